@@ -51,7 +51,7 @@ import moderngl
 
 from passkit.core.device import Device
 from passkit.core.frame import CORE_SHADERS, GraphResources, PassContext
-from passkit.core.geometry import SceneGeometry, attach_skinned_variant, gl_matrix, palette_joints
+from passkit.core.geometry import SceneGeometry, attach_variants, gl_matrix
 from passkit.core.graph import CompiledGraph, PassNode
 from passkit.core.renderer import Session
 from passkit.core.shader import load_program
@@ -90,8 +90,7 @@ class Floor:
 
         def mesh_program(fragment: str) -> moderngl.Program:
             prog = compile_("mesh", fragment)
-            skinned = {"SKINNED": 1, "MAX_JOINTS": palette_joints(caps["max_vertex_uniform_vectors"])}
-            attach_skinned_variant(prog, lambda: compile_("mesh", fragment, skinned))
+            attach_variants(prog, lambda defines: compile_("mesh", fragment, defines), "the floor")
             return prog
 
         self.flat_mesh = mesh_program("floor_flat")

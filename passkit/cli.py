@@ -208,15 +208,18 @@ def cmd_profiles(args) -> int:
 def cmd_passes(args) -> int:
     from passkit.core.plugins import build_registry
 
+    from passkit.core.plugins import CoreSettings
+
     reg = build_registry()
+    owners = [(CoreSettings.name, "passkit", CoreSettings), *((name, reg.provider[f"pass:{name}"], cls) for name, cls in sorted(reg.passes.items()))]
     rows = [
         {
             "name": name,
-            "plugin": reg.provider[f"pass:{name}"],
+            "plugin": plugin,
             "description": cls.description,
             "settings": [{"key": s.key, "default": s.default, "doc": s.doc} for s in cls.settings],
         }
-        for name, cls in sorted(reg.passes.items())
+        for name, plugin, cls in owners
     ]
     pipes = {name: list(p.passes) for name, p in sorted(reg.pipelines.items())}
     if args.json:
@@ -290,7 +293,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     saved = logger.propagate, logger.level
     logger.addHandler(handler)
     logger.propagate = False  # warnings go to stderr in our one-line form only
-    logger.setLevel(logging.INFO if debug else logging.WARNING)
+    logger.setLevel(logging.DEBUG if debug else logging.INFO)
     try:
         args = _parser().parse_args(argv)
         return COMMANDS[args.command](args)

@@ -29,8 +29,8 @@ def test_cesium_man_static_mesh():
     # Y-up, metres: a 1.5 m figure standing on the ground
     assert scene.bounds[0][1] == pytest.approx(0.0, abs=0.02)
     assert scene.bounds[1][1] == pytest.approx(1.51, abs=0.02)
-    tex = mesh.parts[0].material.diffuse_texture
-    assert tex is not None and tex.pixels.dtype == np.float32 and tex.pixels.shape == (1024, 1024, 3)
+    tex = mesh.parts[0].material.textures["diffuseColor"].texture
+    assert tex.pixels.dtype == np.float32 and tex.pixels.shape == (1024, 1024, 3)
     assert 0.0 <= tex.pixels.min() and tex.pixels.max() <= 1.0
     # the camera frames the figure
     c = scene.camera
@@ -56,7 +56,8 @@ def test_pixar_lbs_meshes():
 
 def test_subdiv_pyramids_instance_proxies(caplog):
     with caplog.at_level(logging.WARNING, logger="passkit"):
-        scene = extract_scene(open_stage(DATA / "subdiv_pyramids" / "Creases_SpinningPyramids.usda"))
+        stage = open_stage(DATA / "subdiv_pyramids" / "Creases_SpinningPyramids.usda")
+        scene = extract_scene(stage)
     assert sorted(m.path for m in scene.meshes) == [
         "/World/Pyramid_CornerCreases/geo/shape",
         "/World/Pyramid_EdgeCreases/geo/shape",
@@ -67,8 +68,16 @@ def test_subdiv_pyramids_instance_proxies(caplog):
     assert not np.allclose(a.world, b.world)  # three instances, three places
     subdiv = [r for r in caplog.records if "control cage" in r.getMessage()]
     assert len(subdiv) == 1
-    # diffuse from a UsdPrimvarReader_float3 reading displayColor
-    assert not np.allclose(a.parts[0].material.diffuse_color, 0.18)
+    # diffuse from a UsdPrimvarReader_float3 reading displayColor, uniform (one colour per face): drawn per
+    # vertex, each triangle's three vertices holding its face's colour
+    assert a.parts[0].material.primvars == {"diffuseColor": "displayColor"}
+    from pxr import UsdGeom
+
+    authored = np.asarray(UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(a.path)).GetPrimvar("displayColor").ComputeFlattened())
+    tris = np.concatenate([p.indices for p in a.parts])
+    corner = a.colors[tris][..., :3]  # (T, 3 corners, rgb)
+    assert np.allclose(corner, corner[:, :1])  # flat per triangle
+    assert {tuple(np.round(c, 5)) for c in corner[:, 0]} <= {tuple(np.round(c, 5)) for c in authored}
 
 
 def test_subdiv_pyramids_authored_camera():
@@ -97,8 +106,8 @@ def test_mini_car_subsets_materials():
     assert set(subsets) == {"_1_greyMediumMax", "_2_redMax", "_4_windowMax", "_5_greyLightMax"}
     assert sum(len(p.indices) for p in body.parts) == body.triangle_count
     red = subsets["_2_redMax"].material
-    assert red.path.endswith("redMaterial") and red.diffuse_texture is not None
-    rgb = red.diffuse_texture.pixels.reshape(-1, 3).mean(0)
+    assert red.path.endswith("redMaterial") and "diffuseColor" in red.textures
+    rgb = red.textures["diffuseColor"].texture.pixels.reshape(-1, 3).mean(0)
     assert rgb[0] > 0.3 and rgb[1] < 0.1 and rgb[2] < 0.1
     # the kit is in centimetres but labelled metersPerUnit = 1: about 2.5 "metres" of wheel base
     assert scene.bounds[1][2] - scene.bounds[0][2] == pytest.approx(498.4, abs=1)

@@ -36,12 +36,14 @@ def test_srgb_decode():
 def test_texture_through_material_interface():
     scene = extract_scene(open_stage(PS / "testPreviewSurfaceTexture.usda"))
     mat = scene.meshes[0].parts[0].material
-    tex = mat.diffuse_texture
-    assert tex is not None and tex.path.endswith("grid.png")  # the interface input, not grid_1.png
+    tex = mat.textures["diffuseColor"].texture
+    assert tex.path.endswith("grid.png")  # the interface input, not grid_1.png
     assert tex.pixels.shape == (512, 512, 4) and tex.pixels.dtype == np.float32
     assert mat.roughness == pytest.approx(0.8)  # connected to the material's inputs:roughness
     assert mat.glossiness == pytest.approx(glossiness_from_roughness(0.8))
-    assert np.allclose(mat.diffuse_color, 1.0)  # the texel is the colour (metallic 0)
+    mean = tex.pixels[..., :3].reshape(-1, 3).astype(np.float64).mean(axis=0)
+    assert np.allclose(mat.base_color, mean, atol=1e-6)  # the constant of a textured input: its mean
+    assert np.allclose(mat.diffuse_color, mean, atol=1e-6)  # metallic 0
     assert np.allclose(mat.specular_color, 0.04)
     assert scene.meshes[0].uvs is not None
 
@@ -52,10 +54,10 @@ def test_texture_rows_bottom_first_and_srgb(tmp_path):
     raw = oiio.ImageBuf(str(PS / "texSRGB.png")).get_pixels(oiio.FLOAT)
     scene = extract_scene(open_stage(PS / "testPreviewSurfaceSourceColorSpace.usda"))
     mats = {m.path.rsplit("/", 1)[-1]: m for mesh in scene.meshes for m in (p.material for p in mesh.parts)}
-    srgb = mats["Material2"].diffuse_texture.pixels
+    srgb = mats["Material2"].textures["diffuseColor"].texture.pixels
     assert np.allclose(srgb[0], srgb_to_linear(raw[-1]), atol=1e-6)  # row 0 = bottom row, decoded
     raw_lin = oiio.ImageBuf(str(PS / "texLinear.png")).get_pixels(oiio.FLOAT)
-    lin = mats["Material1"].diffuse_texture.pixels
+    lin = mats["Material1"].textures["diffuseColor"].texture.pixels
     assert np.allclose(lin[::-1], raw_lin)  # sourceColorSpace = raw: not decoded
 
 
@@ -69,7 +71,7 @@ def test_auto_color_space_decodes_8bit(tmp_path):
     raw_lin = oiio.ImageBuf(str(PS / "texLinear.png")).get_pixels(oiio.FLOAT)
     scene = extract_scene(open_stage(tmp_path / "s.usda"))
     mat = next(p.material for m in scene.meshes for p in m.parts if p.material.path.endswith("Material1"))
-    assert np.allclose(mat.diffuse_texture.pixels[::-1], srgb_to_linear(raw_lin), atol=1e-6)
+    assert np.allclose(mat.textures["diffuseColor"].texture.pixels[::-1], srgb_to_linear(raw_lin), atol=1e-6)
 
 
 def test_specular_workflow_scene():
@@ -123,7 +125,7 @@ def test_missing_texture_warns_once_and_uses_fallback(caplog):
     with caplog.at_level(logging.WARNING, logger="passkit"):
         scene = extract_scene(open_stage(PS / "testPreviewSurfaceTextureFallback.usda"))
     mat = scene.meshes[0].parts[0].material
-    assert mat.diffuse_texture is None
+    assert "diffuseColor" not in mat.textures
     assert np.allclose(mat.diffuse_color, [0, 0, 1])  # the UsdUVTexture fallback
     msgs = [r.getMessage() for r in caplog.records if "somethingWrong.jpg" in r.getMessage()]
     assert len(msgs) == 1

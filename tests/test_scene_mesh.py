@@ -290,7 +290,9 @@ def Mesh "Plain"
     m, plain = scene_of(tmp_path, body).meshes
     assert m.double_sided and not m.casts_shadow and m.terrain
     assert not plain.double_sided and plain.casts_shadow and not plain.terrain
-    assert np.allclose(m.parts[0].material.diffuse_color, 1 / 3)
+    assert np.allclose(m.parts[0].material.diffuse_color, 1 / 3)  # the constant: the primvar's mean
+    assert m.parts[0].material.primvars == {"diffuseColor": "displayColor"}  # drawn per vertex
+    assert np.allclose(m.colors[:, :3][np.argsort(m.point_indices)], np.eye(3)) and np.allclose(m.colors[:, 3], 1)
     assert np.allclose(plain.parts[0].material.diffuse_color, 0.18)
 
 

@@ -33,7 +33,7 @@ import moderngl
 import numpy as np
 
 from passkit.core.device import Device, format_info, is_software_renderer
-from passkit.core.geometry import SceneGeometry, attach_skinned_variant, palette_joints
+from passkit.core.geometry import SceneGeometry, attach_variants, palette_joints
 from passkit.core.graph import CompiledGraph, PassNode
 from passkit.core.scene.model import Scene
 from passkit.core.shader import load_program
@@ -52,16 +52,20 @@ def program_source(node: PassNode, name: str):
     return load_program(decl.vertex, decl.fragment, shader_search_path(node), decl.defines)
 
 
-def has_skinned_variant(node: PassNode, name: str) -> bool:
-    """Programs whose vertex shader is the shared ``mesh`` path get a ``SKINNED`` variant."""
+def has_variants(node: PassNode, name: str) -> bool:
+    """Programs whose vertex shader is the shared ``mesh`` path are compiled in variants (skinning, instancing, materials)."""
     return node.programs[name].vertex in ("mesh", "mesh.vert.glsl")
 
 
-def skinned_program_source(node: PassNode, name: str, caps):
-    """The ``SKINNED`` variant: the pass's defines plus ``SKINNED = 1`` and ``MAX_JOINTS`` from the vertex uniform budget."""
+def variant_program_source(node: PassNode, name: str, defines: dict):
+    """A variant of a mesh program: the pass's defines plus ``defines`` (``SKINNED``, ``INSTANCED``, ``MAT_*``)."""
     decl = node.programs[name]
-    defines = {**decl.defines, "SKINNED": 1, "MAX_JOINTS": palette_joints(caps["max_vertex_uniform_vectors"])}
-    return load_program(decl.vertex, decl.fragment, shader_search_path(node), defines)
+    return load_program(decl.vertex, decl.fragment, shader_search_path(node), {**decl.defines, **defines})
+
+
+def skinned_defines(caps) -> dict:
+    """The ``SKINNED`` variant's defines: the flag and ``MAX_JOINTS`` from the vertex uniform budget."""
+    return {"SKINNED": 1, "MAX_JOINTS": palette_joints(caps["max_vertex_uniform_vectors"])}
 
 
 class GraphResources:
@@ -90,8 +94,8 @@ class GraphResources:
             for name in node.programs:
                 vs, fs = program_source(node, name).translate("glsl_330", language_caps, pass_name=node.name, profile=device.profile.name)
                 self.programs[node.name, name] = device.program(node.name, name, vs, fs)
-                if has_skinned_variant(node, name):  # compiled on first use by SceneGeometry.draw
-                    attach_skinned_variant(self.programs[node.name, name], lambda node=node, name=name: self.skinned_program(node, name))
+                if has_variants(node, name):  # each variant compiled on first use by SceneGeometry.draw
+                    attach_variants(self.programs[node.name, name], lambda defines, node=node, name=name: self.variant_program(node, name, defines), f"pass '{node.name}'")
 
     def compare_sampler(self, pass_name: str, resource: str) -> moderngl.Sampler:
         """The depth-compare sampler of ``resource`` (created once; the device checks shadow_samplers)."""
@@ -100,15 +104,12 @@ class GraphResources:
             sampler = self._samplers[resource] = self.device.compare_sampler(pass_name, resource, self.objects[resource])
         return sampler
 
-    def skinned_program(self, node: PassNode, name: str) -> moderngl.Program:
-        """Compile the ``SKINNED`` variant of a mesh program (once; kept in ``programs[pass, name + "#SKINNED"]``)."""
-        key = (node.name, name + "#SKINNED")
-        prog = self.programs.get(key)
-        if prog is None:
-            caps = dict(self.device.profile.caps)
-            vs, fs = skinned_program_source(node, name, caps).translate("glsl_330", caps, pass_name=node.name, profile=self.device.profile.name)
-            prog = self.programs[key] = self.device.program(node.name, name + " (SKINNED)", vs, fs)
-        return prog
+    def variant_program(self, node: PassNode, name: str, defines: dict) -> moderngl.Program:
+        """Compile a variant of a mesh program (``SceneGeometry`` caches it per set of defines)."""
+        caps = dict(self.device.profile.caps)
+        vs, fs = variant_program_source(node, name, defines).translate("glsl_330", caps, pass_name=node.name, profile=self.device.profile.name)
+        label = " ".join(f"{k}" if v == 1 else f"{k}={v}" for k, v in sorted(defines.items()) if not k.startswith("MAT_") or k == "MAT_TEXTURES")
+        return self.device.program(node.name, f"{name} ({label})", vs, fs)
 
     def query(self, key: tuple, **kind) -> moderngl.Query:
         """A GL query object, created once per key and reused (moderngl cannot release queries)."""

@@ -3,45 +3,58 @@
 Every geometry pass draws through :class:`SceneGeometry`, which binds the
 shared vertex layout of ``mesh.vert.glsl`` (the one vertex path all passes
 use): ``a_position`` (vec3, object space), ``a_normal`` (vec3, object
-space), ``a_uv`` (vec2, USD ``st``). Attributes a program does not use are
-skipped. Per draw it sets ``u_model`` (object -> world) and
-``u_normal_matrix`` (inverse-transpose of its upper 3x3), and, if the program
-declares them, the material uniforms ``u_diffuse``, ``u_specular``,
-``u_emissive``, ``u_gloss``, ``u_use_texture`` and sampler ``u_diffuse_tex``
-(texture unit 0).
+space), ``a_uv`` (vec2, the texture coordinates); meshes with primvar colours
+or normal-mapped materials add ``a_color`` / ``a_tangent`` (vec4 each) in a
+second buffer. Attributes a program does not use are skipped. Per draw it
+sets ``u_model`` (object -> world) and ``u_normal_matrix`` (inverse-transpose
+of its upper 3x3), and the material of each part: the four constants
+``u_diffuse``, ``u_specular``, ``u_emissive``, ``u_gloss``, plus what the
+part's material variant binds (:mod:`passkit.core.shading`: textures on units
+``MATERIAL_UNIT_BASE`` and up, ``u_mat_params``, ``u_mat_st``).
 
-Skinned meshes (``Mesh.skin``) add ``a_joints`` / ``a_weights`` (vec4 each,
-joint indices as floats) in a second buffer and ``u_palette`` (3 vec4 rows per
-joint, :func:`palette_joints` joints) per draw, and are drawn with the
-program's ``SKINNED`` variant (:func:`attach_skinned_variant`; the graph
-attaches one to every program whose vertex shader is ``mesh``), which
-:meth:`SceneGeometry.draw` picks by itself. A mesh referencing more joints than
-one palette holds is split into palette batches. See ``docs/skinning.md``.
+Variants: a program whose vertex shader is ``mesh.vert.glsl`` gets a variant
+factory (:func:`attach_variants`; the graph attaches one to every such
+program), and :meth:`SceneGeometry.draw` draws each part with the variant its
+mesh and material need: ``SKINNED`` for skinned meshes (``a_joints`` /
+``a_weights`` in a further buffer, ``u_palette`` per palette batch,
+:func:`palette_joints` joints; a mesh referencing more joints than one palette
+holds is split into palette batches, ``docs/skinning.md``), ``INSTANCED`` for
+instanced meshes under a profile with ``instancing`` (per-instance matrices in
+an instance buffer, one instanced draw; without the capability each instance
+is its own draw with its own ``u_model``), and the ``MAT_*`` features. Each
+variant first receives every uniform value the pass set on the program.
+
+Parts are drawn by blend mode: the opaque passes draw opaque and masked
+materials, :meth:`SceneGeometry.draw_blended` the blended ones, back to front.
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import moderngl
 import numpy as np
 
 from passkit.core.device import Device
+from passkit.core.glext import set_texture_wrap
 from passkit.core.scene.model import Material, Mesh, Scene, Texture
+from passkit.core.shading import BASE, MATERIAL_UNIT_BASE, Variant, constant_uniforms, material_variant
 from passkit.errors import CapabilityError
 
 _LAYOUT = (("a_position", 3), ("a_normal", 3), ("a_uv", 2))
 _SKIN_LAYOUT = (("a_joints", 4), ("a_weights", 4))
-DIFFUSE_UNIT = 0
+_STREAM_LAYOUT = (("a_tangent", 4), ("a_color", 4))
+_INSTANCE_LAYOUT = (("a_inst_m0", 4), ("a_inst_m1", 4), ("a_inst_m2", 4), ("a_inst_m3", 4), ("a_inst_n0", 3), ("a_inst_n1", 3), ("a_inst_n2", 3))
 
 #: vertex uniform vectors ``mesh.vert.glsl`` keeps for everything but the palette
 #: (u_model 4 + u_normal_matrix 3 + u_view_proj 4 = 11, rounded up for passes' additions)
 SKIN_RESERVED_VECTORS = 16
-#: the ``program.extra`` key of a program's skinned variant
-SKINNED_VARIANT = "passkit.skinned"
-_NOT_PER_PASS = ("u_palette",)
+#: the ``program.extra`` key of a program's variant factory
+VARIANTS = "passkit.variants"
+_NOT_PER_PASS = ("u_palette", "u_model", "u_normal_matrix")
+_SAMPLER_TYPES = (0x8B5E, 0x8B5F, 0x8B60, 0x8B62, 0x8DC1)  # sampler2D, 3D, Cube, 2DShadow, 2DArray
 
 log = logging.getLogger("passkit")
 
@@ -54,10 +67,13 @@ def palette_joints(max_vertex_uniform_vectors: int) -> int:
     return max(1, (int(max_vertex_uniform_vectors) - SKIN_RESERVED_VECTORS) // 3)
 
 
-def attach_skinned_variant(program: moderngl.Program, variant) -> None:
-    """Give ``program`` its ``SKINNED`` variant: a program, or a no-argument callable compiling it on first use."""
+def attach_variants(program: moderngl.Program, factory: Callable[[dict[str, Any]], moderngl.Program], label: str = "") -> None:
+    """Give ``program`` its variant factory: ``factory(defines)`` compiles the program with extra defines.
+
+    ``label`` (``"pass 'lpp.material'"``) names the program in warnings.
+    """
     extra = program.extra if isinstance(program.extra, dict) else {}
-    extra[SKINNED_VARIANT] = variant
+    extra[VARIANTS] = (factory, {}, label)
     program.extra = extra
 
 
@@ -70,15 +86,23 @@ def normal_matrix(model: np.ndarray) -> np.ndarray:
     return np.linalg.inv(np.asarray(model, dtype=np.float64)[:3, :3]).T
 
 
+def instance_rows(worlds: np.ndarray) -> np.ndarray:
+    """(N, 25) float32 instance-buffer rows: the model matrix's 4 columns, then the normal matrix's 3."""
+    m = np.asarray(worlds, np.float64)
+    n = np.linalg.inv(m[:, :3, :3]).transpose(0, 2, 1)
+    return np.concatenate([m.transpose(0, 2, 1).reshape(len(m), 16), n.transpose(0, 2, 1).reshape(len(m), 9)], axis=1).astype(np.float32)
+
+
 @dataclass
 class GpuPart:
     ibo: moderngl.Buffer
     count: int
     material: Material
+    variants: dict[tuple, Variant] = field(default_factory=dict)  # (usage, free units) -> variant
 
 
 class UniformCache:
-    """Name -> uniform per program, and packed material bytes per material, looked up once.
+    """Name -> uniform per program, and packed material bytes per (material, variant), looked up once.
 
     moderngl's ``name in program`` walks every member, and packing numpy values
     per draw showed up as most of a frame's Python time.
@@ -86,7 +110,7 @@ class UniformCache:
 
     def __init__(self):
         self._programs: dict[int, tuple[moderngl.Program, dict[str, Any]]] = {}
-        self._materials: dict[tuple[int, bool], tuple[Material, list[tuple[str, bytes]]]] = {}
+        self._materials: dict[tuple[int, int], tuple[Material, list[tuple[str, bytes]]]] = {}
 
     def uniforms(self, program: moderngl.Program) -> dict[str, Any]:
         found = self._programs.get(id(program))
@@ -94,43 +118,41 @@ class UniformCache:
             found = self._programs[id(program)] = (program, {name: program[name] for name in program})
         return found[1]
 
-    def material(self, m: Material, use_texture: bool) -> list[tuple[str, bytes]]:
-        key = (id(m), use_texture)
+    def material(self, m: Material, variant: Variant) -> list[tuple[str, bytes]]:
+        key = (id(m), id(variant))
         cached = self._materials.get(key)
         if cached is None or cached[0] is not m:
-            data = [
-                ("u_diffuse", np.asarray(m.diffuse_color, np.float32).tobytes()),
-                ("u_specular", np.asarray(m.specular_color, np.float32).tobytes()),
-                ("u_emissive", np.asarray(m.emissive_color, np.float32).tobytes()),
-                ("u_gloss", np.float32(m.glossiness).tobytes()),
-                ("u_use_texture", np.float32(1.0 if use_texture else 0.0).tobytes()),
-            ]
-            cached = self._materials[key] = (m, data)
+            cached = self._materials[key] = (m, [*constant_uniforms(m, variant), *variant.params])
         return cached[1]
 
 
 class GpuBatch:
     """One vertex buffer and its parts: a whole mesh, or one palette batch of a split skinned mesh."""
 
-    def __init__(self, device: Device, positions, normals, uvs, parts: list[GpuPart], joints=None, weights=None, palette: bytes | None = None):
+    def __init__(self, device: Device, positions, normals, uvs, parts: list[GpuPart], joints=None, weights=None, palette: bytes | None = None, streams=None):
         interleaved = np.hstack([positions, normals, uvs]).astype(np.float32)
         self.vbo = device.buffer(interleaved.tobytes())
         self.skin_vbo = None
         if joints is not None:
             self.skin_vbo = device.buffer(np.hstack([joints, weights]).astype(np.float32).tobytes())
+        self.stream_vbo = None if streams is None else device.buffer(np.ascontiguousarray(streams, np.float32).tobytes())
         self.parts = parts
         self.palette = palette  # u_palette bytes (3 * palette_joints vec4), skinned batches only
         self.source_vertices: np.ndarray | None = None  # the mesh vertices this batch holds (None: all, in order)
         self._gl = device.gl
-        self._vaos: dict[tuple[int, int], moderngl.VertexArray] = {}
+        self._vaos: dict[tuple[int, int, int], moderngl.VertexArray] = {}
 
-    def vao(self, program: moderngl.Program, part: GpuPart) -> moderngl.VertexArray:
-        key = (program.glo, part.ibo.glo)
+    def vao(self, program: moderngl.Program, part: GpuPart, instances: moderngl.Buffer | None = None) -> moderngl.VertexArray:
+        key = (program.glo, part.ibo.glo, instances.glo if instances is not None else 0)
         vao = self._vaos.get(key)
         if vao is None:
             content = [_content(self.vbo, _LAYOUT, program)]
             if self.skin_vbo is not None:
                 content.append(_content(self.skin_vbo, _SKIN_LAYOUT, program))
+            if self.stream_vbo is not None:
+                content.append(_content(self.stream_vbo, _STREAM_LAYOUT, program))
+            if instances is not None:
+                content.append(_content(instances, _INSTANCE_LAYOUT, program, "/i"))
             content = [c for c in content if len(c) > 2]
             vao = self._vaos[key] = self._gl.vertex_array(program, content, index_buffer=part.ibo, index_element_size=4)
         return vao
@@ -141,7 +163,7 @@ class GpuBatch:
         self._vaos.clear()
 
 
-def _content(buffer, layout, program) -> tuple:
+def _content(buffer, layout, program, suffix: str = "") -> tuple:
     fmt, names = [], []
     for name, n in layout:
         if name in program:
@@ -149,21 +171,47 @@ def _content(buffer, layout, program) -> tuple:
             names.append(name)
         else:
             fmt.append(f"{4 * n}x")
-    return (buffer, " ".join(fmt), *names)
+    return (buffer, " ".join(fmt) + suffix, *names)
+
+
+def _streams(mesh: Mesh) -> np.ndarray | None:
+    """(V, 8) tangent + colour rows for the stream buffer (defaults where one is missing), or None."""
+    if mesh.tangents is None and mesh.colors is None:
+        return None
+    n = len(mesh.positions)
+    tangents = mesh.tangents if mesh.tangents is not None else np.tile(np.float32([1, 0, 0, 1]), (n, 1))
+    colors = mesh.colors if mesh.colors is not None else np.ones((n, 4), np.float32)
+    return np.hstack([tangents, colors]).astype(np.float32)
 
 
 class GpuMesh:
+    """A mesh's GPU copy: its batches, its transform uniforms and, when instanced, its instance buffer."""
+
     def __init__(self, device: Device, mesh: Mesh):
         uvs = mesh.uvs if mesh.uvs is not None else np.zeros((len(mesh.positions), 2), np.float32)
         self.mesh = mesh
         self.skinned = mesh.skin is not None
+        streams = _streams(mesh)
         if self.skinned:
-            self.batches = _skin_batches(device, mesh, uvs)
+            self.batches = _skin_batches(device, mesh, uvs, streams)
         else:
             parts = [_gpu_part(device, p.indices, p.material) for p in mesh.parts if p.indices.size]
-            self.batches = [GpuBatch(device, mesh.positions, mesh.normals, uvs, parts)]
+            self.batches = [GpuBatch(device, mesh.positions, mesh.normals, uvs, parts, streams=streams)]
         self.parts = [part for batch in self.batches for part in batch.parts]
         self.transform_uniforms = [("u_model", gl_matrix(mesh.world)), ("u_normal_matrix", gl_matrix(normal_matrix(mesh.world)))]
+        #: instanced draws: one buffer of instance_rows, when the profile has ``instancing``
+        self.instance_vbo = None
+        self.per_instance: list[list[tuple[str, bytes]]] = []  # without it: the transform uniforms of each copy
+        if mesh.instances is not None:
+            if device.profile.caps["instancing"]:
+                self.instance_vbo = device.buffer(instance_rows(mesh.instances).tobytes())
+            else:
+                self.per_instance = [[("u_model", gl_matrix(m)), ("u_normal_matrix", gl_matrix(normal_matrix(m)))] for m in mesh.instances]
+
+    @property
+    def instanced(self) -> bool:
+        """Drawn with the ``INSTANCED`` variant (one instanced draw per part)."""
+        return self.instance_vbo is not None
 
     def release(self) -> None:
         for batch in self.batches:
@@ -181,7 +229,7 @@ def palette_rows(matrices: np.ndarray, joints: int) -> bytes:
     return rows.tobytes()
 
 
-def _skin_batches(device: Device, mesh: Mesh, uvs: np.ndarray) -> list[GpuBatch]:
+def _skin_batches(device: Device, mesh: Mesh, uvs: np.ndarray, streams: np.ndarray | None) -> list[GpuBatch]:
     """A skinned mesh as palette batches of at most :func:`palette_joints` joints each.
 
     Vertices are uploaded in skeleton bind space (``geom_bind`` applied on the
@@ -196,6 +244,9 @@ def _skin_batches(device: Device, mesh: Mesh, uvs: np.ndarray) -> list[GpuBatch]
     g = skin.geom_bind
     positions = (mesh.positions.astype(np.float64) @ g[:3, :3].T + g[:3, 3]).astype(np.float32)
     normals = skin.bind_normals(mesh.normals).astype(np.float32)
+    if streams is not None:  # tangents go to bind space like positions (directions: the 3x3 alone)
+        streams = streams.copy()
+        streams[:, :3] = streams[:, :3] @ g[:3, :3].T.astype(np.float32)
     joints = np.asarray(skin.joint_indices, np.int64)
     weights = np.asarray(skin.weights, np.float32)
     used = np.where(weights > 0, joints, -1)
@@ -238,7 +289,7 @@ def _skin_batches(device: Device, mesh: Mesh, uvs: np.ndarray) -> list[GpuBatch]
 
         vj = np.where(take(weights) > 0, local[take(joints)], 0).astype(np.float32)
         parts = [_gpu_part(device, t, m) for t, m in remapped if t.size]
-        batch = GpuBatch(device, take(positions), take(normals), take(uvs), parts, vj, take(weights), palette_rows(skin.palette[joint_list], limit))
+        batch = GpuBatch(device, take(positions), take(normals), take(uvs), parts, vj, take(weights), palette_rows(skin.palette[joint_list], limit), None if streams is None else take(streams))
         batch.source_vertices = verts
         batches.append(batch)
     return batches
@@ -250,7 +301,7 @@ class SceneGeometry:
     def __init__(self, device: Device):
         self.device = device
         self._meshes: dict[int, GpuMesh] = {}
-        self._textures: dict[int, moderngl.Texture] = {}
+        self._textures: dict[tuple, tuple[Texture, moderngl.Texture]] = {}
         self._triangle = device.buffer(np.array([-1, -1, 3, -1, -1, 3], np.float32).tobytes())
         self._fullscreen: dict[int, moderngl.VertexArray] = {}
         self._shapes: dict[str, InstancedShape] = {}
@@ -260,7 +311,7 @@ class SceneGeometry:
         self._order_scene: Scene | None = None
         self._corners_scene: Scene | None = None
         self._corners = np.zeros((0, 8, 4))
-        self._warned_variant: set[int] = set()
+        self._warned_variant: set = set()
 
     def shape(self, key: str, positions: np.ndarray, indices: np.ndarray, instance_names: tuple[str, ...]) -> "InstancedShape":
         """An :class:`InstancedShape`, uploaded on first request under ``key`` and reused after."""
@@ -313,89 +364,177 @@ class SceneGeometry:
             batch = self._merged[key] = MergedBatch(self.device, meshes)
         return batch
 
-    def texture(self, tex: Texture) -> moderngl.Texture:
-        gl_tex = self._textures.get(id(tex))
-        if gl_tex is None:
-            gl_tex = self._textures[id(tex)] = self.device.sampled_texture(tex.pixels)
-        return gl_tex
+    def texture(self, tex: Texture, wrap: tuple[str, str] = ("repeat", "repeat")) -> moderngl.Texture:
+        """The GL texture of a material :class:`Texture` under a (wrapS, wrapT), uploaded once per pair.
+
+        ``black`` is drawn as clamp-to-edge with the shader zeroing what lies
+        outside [0, 1] (``mat_texel``): GL ES 2.0 has no clamp-to-border.
+        """
+        key = (id(tex), wrap)
+        found = self._textures.get(key)
+        if found is None or found[0] is not tex:
+            gl_tex = self.device.sampled_texture(tex.pixels)
+            set_texture_wrap(gl_tex, *("clamp" if w == "black" else w for w in wrap))
+            found = self._textures[key] = (tex, gl_tex)
+        return found[1]
 
     def visible(self, scene: Scene, view_proj: np.ndarray) -> list[GpuMesh]:
         """The scene's meshes (in material order) whose world box is not entirely outside the frustum.
 
         Boxes are taken once per scene: static meshes from their vertices, skinned
-        ones from their skinned points at the scene's time code.
+        ones from their skinned points at the scene's time code, instanced ones as
+        the union of their copies.
         """
         meshes = self.by_material(scene)
         if self._corners_scene is not scene:
             boxes = np.array([gpu.mesh.world_bounds for gpu in meshes]).reshape(-1, 2, 3)
-            pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)
-            corners = np.where(pick[None], boxes[:, 1:2, :], boxes[:, 0:1, :])
-            self._corners = np.concatenate([corners, np.ones(corners.shape[:2] + (1,))], axis=-1)
+            self._corners = box_corners(boxes)
             self._corners_scene = scene
-        clip = self._corners @ np.asarray(view_proj, dtype=np.float64).T
-        w = clip[..., 3:4]
-        outside = np.any(np.all(clip[..., :3] > w, axis=1) | np.all(clip[..., :3] < -w, axis=1), axis=1)
+        outside = outside_frustum(self._corners, view_proj)
         return [gpu for gpu, out in zip(meshes, outside) if not out]
 
-    def draw(self, program: moderngl.Program, scene: Scene, *, materials: bool = True, view_proj: np.ndarray | None = None) -> int:
-        """Draw every part of every mesh with ``program``; returns the draw-call count.
+    def free_units(self, program: moderngl.Program) -> int:
+        """Texture units a material may use in ``program``: the profile's, less the pass's own samplers."""
+        own = sum(u.array_length for name, u in self.cache.uniforms(program).items()
+                  if isinstance(u, moderngl.Uniform) and u.gl_type in _SAMPLER_TYPES and name != "u_mat_tex")
+        return int(self.device.profile.caps["max_texture_units"]) - own
 
-        With ``view_proj`` (world -> clip), meshes whose world box lies wholly
-        outside the view frustum are skipped.
+    def draw(self, program: moderngl.Program, scene: Scene, *, materials: bool = True, view_proj: np.ndarray | None = None) -> int:
+        """Draw every opaque and masked part of every mesh with ``program``; returns the draw-call count.
+
+        ``materials=False`` (depth-only passes) binds only what cut-outs need to
+        discard their fragments. With ``view_proj`` (world -> clip), meshes whose
+        world box lies wholly outside the view frustum are skipped (and, on the
+        per-draw instancing path, each copy whose box does).
 
         Single-sided meshes are drawn with back faces culled (counter-clockwise
         front faces, after the extraction fixed ``leftHanded`` winding).
-        Skinned meshes are drawn with the program's ``SKINNED`` variant, which
-        first receives every uniform value the pass set on ``program``.
         """
+        meshes = self.by_material(scene) if view_proj is None else self.visible(scene, view_proj)
+        return self._draw(program, [(gpu, None) for gpu in meshes], "surface" if materials else "clip", False, view_proj)
+
+    def draw_blended(self, program: moderngl.Program, scene: Scene, eye: np.ndarray, view_proj: np.ndarray, before=None) -> int:
+        """Draw the blended parts, every copy back to front by the distance of its box centre from ``eye``.
+
+        ``before(mesh, copy)`` runs ahead of each copy's draws (per-object uniforms
+        such as the nearest lights); each copy is its own draw, whatever the
+        profile, so the order holds. Within one copy triangles are not sorted.
+        """
+        items = []
+        for gpu in self.visible(scene, view_proj):
+            if not any(p.material.blended for p in gpu.parts):
+                continue
+            boxes = gpu.mesh.instance_bounds
+            keep = ~outside_frustum(box_corners(boxes), view_proj)
+            centres = boxes.mean(axis=1)
+            for copy in np.flatnonzero(keep):
+                items.append((float(np.linalg.norm(centres[copy] - eye)), gpu, int(copy)))
+        items.sort(key=lambda item: -item[0])
+        calls = 0
+        for _, gpu, copy in items:
+            if before is not None:
+                before(gpu.mesh, copy)
+            calls += self._draw(program, [(gpu, copy)], "surface", True, None)
+        return calls
+
+    def _draw(self, program, items: list[tuple[GpuMesh, int | None]], usage: str, blended: bool, view_proj) -> int:
+        """Draw ``items`` ((mesh, copy or None for all copies)), the parts whose blend mode is ``blended``."""
         calls = 0
         gl = self.device.gl
         base_uniforms = self.cache.uniforms(program)
-        variant = None
-        current = None
-        uniforms = base_uniforms
+        units = self.free_units(program)
+        programs: dict[tuple, tuple[moderngl.Program, dict]] = {}
         culling = None
-        bound = None
-        for gpu in self.by_material(scene) if view_proj is None else self.visible(scene, view_proj):
-            prog = program
-            if gpu.skinned:
-                if variant is None:
-                    variant = self._skinned_variant(program, base_uniforms)
-                prog, uniforms = variant
-            else:
-                uniforms = base_uniforms
-            if prog is not current:
-                current, bound = prog, None
+        bound: tuple | None = None
+        current = None
+        for gpu, copy in items:
             if culling is not (not gpu.mesh.double_sided):
                 culling = not gpu.mesh.double_sided
                 (gl.enable if culling else gl.disable)(moderngl.CULL_FACE)
-            for name, data in gpu.transform_uniforms:
-                if name in uniforms:
-                    uniforms[name].write(data)
+            instanced = gpu.instanced and copy is None
+            transforms = gpu.transform_uniforms
+            copies = [transforms]
+            if gpu.mesh.instances is not None and copy is not None:  # one copy (sorted blended draws)
+                m = gpu.mesh.instances[copy]
+                copies = [[("u_model", gl_matrix(m)), ("u_normal_matrix", gl_matrix(normal_matrix(m)))]]
+            elif gpu.mesh.instances is not None and not instanced:  # the per-draw path: each visible copy
+                picked = range(len(gpu.per_instance))
+                if view_proj is not None:
+                    picked = np.flatnonzero(~outside_frustum(box_corners(gpu.mesh.instance_bounds), view_proj))
+                copies = [gpu.per_instance[i] for i in picked]
             for batch in gpu.batches:
-                if batch.palette is not None and "u_palette" in uniforms:
-                    uniforms["u_palette"].write(batch.palette)
                 for part in batch.parts:
-                    if materials and part.material is not bound:
-                        self.bind_material(prog, part.material, uniforms)
-                        bound = part.material
-                    batch.vao(prog, part).render(moderngl.TRIANGLES, vertices=part.count)
-                    calls += 1
+                    if part.material.blended is not blended:
+                        continue
+                    variant = self.variant(part, gpu.mesh, usage, units, program)
+                    key = (gpu.skinned, instanced, variant.defines)
+                    found = programs.get(key)
+                    if found is None:
+                        found = programs[key] = self._variant(program, base_uniforms, key)
+                    prog, uniforms = found
+                    if prog is not current:
+                        current, bound = prog, None
+                    if bound != (id(part.material), id(variant)):
+                        self.bind_material(prog, part.material, variant, uniforms)
+                        bound = (id(part.material), id(variant))
+                    if batch.palette is not None and "u_palette" in uniforms:
+                        uniforms["u_palette"].write(batch.palette)
+                    if instanced:
+                        batch.vao(prog, part, gpu.instance_vbo).render(moderngl.TRIANGLES, vertices=part.count, instances=len(gpu.mesh.instances))
+                        calls += 1
+                        continue
+                    vao = batch.vao(prog, part)
+                    for transform in copies:
+                        for name, data in transform:
+                            if name in uniforms:
+                                uniforms[name].write(data)
+                        vao.render(moderngl.TRIANGLES, vertices=part.count)
+                        calls += 1
         gl.disable(moderngl.CULL_FACE)
         return calls
 
-    def _skinned_variant(self, program: moderngl.Program, base_uniforms: dict) -> tuple[moderngl.Program, dict]:
-        """``program``'s SKINNED variant with the pass's uniform values copied in (or ``program`` itself, warned, without one)."""
-        extra = program.extra if isinstance(program.extra, dict) else {}
-        variant = extra.get(SKINNED_VARIANT)
-        if variant is None:
-            if program.glo not in self._warned_variant:
-                self._warned_variant.add(program.glo)
-                log.warning("a program without a SKINNED variant (its vertex shader is not mesh.vert.glsl) draws skinned meshes in their bind pose")
+    def variant(self, part: GpuPart, mesh: Mesh, usage: str, units: int, program: moderngl.Program) -> Variant:
+        """The material variant of ``part`` for ``usage`` with ``units`` free texture units (cached per part)."""
+        found = part.variants.get((usage, units))
+        if found is None:
+            found = part.variants[(usage, units)] = material_variant(part.material, mesh, usage, units)
+            if found.dropped:
+                extra = program.extra if isinstance(program.extra, dict) else {}
+                label = extra.get(VARIANTS, (None, None, "a pass"))[2]
+                warn_key = (part.material.path, label)
+                if warn_key not in self._warned_variant:
+                    self._warned_variant.add(warn_key)
+                    log.warning(
+                        "material %s: its textures need more texture units than %s has left under profile '%s' (max_texture_units %d); "
+                        "drawing %s as their mean values",
+                        part.material.path or mesh.path, label, self.device.profile.name, self.device.profile.caps["max_texture_units"], ", ".join(found.dropped),
+                    )
+        return found
+
+    def _variant(self, program: moderngl.Program, base_uniforms: dict, key: tuple) -> tuple[moderngl.Program, dict]:
+        """The program variant for (skinned, instanced, material defines), with the pass's uniform values copied in."""
+        skinned, instanced, material_defines = key
+        defines = dict(material_defines)
+        if skinned:
+            defines["SKINNED"] = 1
+            defines["MAX_JOINTS"] = palette_joints(self.device.profile.caps["max_vertex_uniform_vectors"])
+        if instanced:
+            defines["INSTANCED"] = 1
+        if not defines:
             return program, base_uniforms
-        if not isinstance(variant, moderngl.Program):
-            variant = variant()
-            extra[SKINNED_VARIANT] = variant
+        extra = program.extra if isinstance(program.extra, dict) else {}
+        found = extra.get(VARIANTS)
+        if found is None:
+            warn_key = ("no-variants", program.glo)
+            if warn_key not in self._warned_variant:
+                self._warned_variant.add(warn_key)
+                log.warning("a program whose vertex shader is not mesh.vert.glsl has no variants: skinned meshes draw in their bind pose, materials without their textures")
+            return program, base_uniforms
+        factory, compiled, _label = found
+        variant_key = tuple(sorted(defines.items()))
+        variant = compiled.get(variant_key)
+        if variant is None:
+            variant = compiled[variant_key] = factory(defines)
         uniforms = self.cache.uniforms(variant)
         for name, uniform in uniforms.items():
             src = base_uniforms.get(name)
@@ -408,15 +547,35 @@ class SceneGeometry:
                 uniform.write(src.read())
         return variant, uniforms
 
-    def bind_material(self, program: moderngl.Program, m: Material, uniforms: dict | None = None) -> None:
+    def bind_material(self, program: moderngl.Program, m: Material, variant: Variant = BASE, uniforms: dict | None = None) -> None:
+        """Write ``m``'s constants and bind what ``variant`` samples (textures, transforms, parameters)."""
         uniforms = self.cache.uniforms(program) if uniforms is None else uniforms
-        use_tex = m.diffuse_texture is not None and "u_diffuse_tex" in uniforms
-        for name, data in self.cache.material(m, use_tex):
+        for name, data in self.cache.material(m, variant):
             if name in uniforms:
                 uniforms[name].write(data)
-        if use_tex:
-            uniforms["u_diffuse_tex"].value = DIFFUSE_UNIT
-            self.texture(m.diffuse_texture).use(DIFFUSE_UNIT)
+        if variant.textures:
+            units = [MATERIAL_UNIT_BASE + i for i in range(len(variant.textures))]
+            for unit, tex in zip(units, variant.textures):
+                self.texture(tex.texture, tex.wrap).use(unit)
+            if "u_mat_tex" in uniforms:
+                uniforms["u_mat_tex"].value = units if len(units) > 1 else units[0]
+        if variant.st_rows and "u_mat_st" in uniforms:
+            uniforms["u_mat_st"].write(variant.st_rows)
+
+
+def box_corners(boxes: np.ndarray) -> np.ndarray:
+    """(N, 8, 4) homogeneous corners of (N, 2, 3) (min, max) boxes."""
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 2, 3)
+    pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)
+    corners = np.where(pick[None], boxes[:, 1:2, :], boxes[:, 0:1, :])
+    return np.concatenate([corners, np.ones(corners.shape[:2] + (1,))], axis=-1)
+
+
+def outside_frustum(corners: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
+    """(N,) bool: boxes (their :func:`box_corners`) wholly outside one clip plane of ``view_proj``."""
+    clip = corners @ np.asarray(view_proj, dtype=np.float64).T
+    w = clip[..., 3:4]
+    return np.any(np.all(clip[..., :3] > w, axis=1) | np.all(clip[..., :3] < -w, axis=1), axis=1)
 
 
 class MergedBatch:

@@ -17,11 +17,20 @@ import pluggy
 
 from passkit import hookspecs
 from passkit.core.profile import ProfileRegistry
+from passkit.core.scene.default_light import SETTINGS as DEFAULT_LIGHT_SETTINGS
 from passkit.errors import PasskitError
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
 
 GROUP = "passkit"
+
+
+class CoreSettings:
+    """The settings passkit itself declares (scene extraction), listed beside the passes' own."""
+
+    name = "scene"
+    description = "Scene extraction (passkit core)."
+    settings = DEFAULT_LIGHT_SETTINGS
 
 
 @dataclass
@@ -36,9 +45,9 @@ class Registry:
     plugins: dict[str, str] = field(default_factory=dict)  # plugin name -> distribution/module
 
     def declared_settings(self) -> dict[str, Setting]:
-        """Every setting any pass or modifier declares, by key."""
+        """Every setting passkit's scene extraction, any pass or any modifier declares, by key."""
         out: dict[str, Setting] = {}
-        owners = [*self.passes.values(), *self.modifiers.values()]
+        owners = [CoreSettings, *self.passes.values(), *self.modifiers.values()]
         for owner in owners:
             for s in owner.settings:
                 if s.key in out and out[s.key] != s:

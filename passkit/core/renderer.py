@@ -32,6 +32,7 @@ from passkit.core.modifiers import apply_modifiers
 from passkit.core.plugins import Registry, build_registry
 from passkit.core.profile import Profile
 from passkit.core.scene.extract import extract_scene
+from passkit.core.scene.textures import TextureCache
 from passkit.core.settings import Settings, resolve_settings
 from passkit.core.stage import open_stage, read_render_settings
 from passkit.errors import CapabilityError, PasskitError
@@ -75,6 +76,7 @@ class Session:
         self._resources: GraphResources | None = None
         self._geometry: SceneGeometry | None = None
         self._device: Device | None = None
+        self.textures = TextureCache(int(self.profile.caps["max_texture_size"]))  # each file read once per session
 
     def _profile(self) -> Profile:
         profile = self.registry.profiles.resolve(self.profile_ref or self.info.profile or DEFAULT_PROFILE)
@@ -111,7 +113,7 @@ class Session:
 
     def scene_at(self, time: Usd.TimeCode):
         apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings)
-        return extract_scene(self.stage, time, self.camera)
+        return extract_scene(self.stage, time, self.camera, self.textures, self.settings["scene.default_light"])
 
     def draw(self, graph: CompiledGraph, scene, timing: str = "off", count: bool = False) -> FrameReport:
         return execute(graph, self._resources, self._geometry, scene, timing, count)

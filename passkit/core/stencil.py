@@ -1,9 +1,8 @@
 """The GL stencil binding: the few entry points moderngl 5.13 does not wrap.
 
 moderngl has no stencil API, so passkit calls the GL functions itself, on
-moderngl's own context (function pointers from ``eglGetProcAddress``; the
-context is current on this thread). moderngl never touches stencil state,
-so what is set here stays set until changed here.
+moderngl's own context (:mod:`passkit.core.glext`). moderngl never touches
+stencil state, so what is set here stays set until changed here.
 
 What it covers:
 
@@ -22,12 +21,12 @@ drive state through ``ctx.stencil``.
 
 from __future__ import annotations
 
-import ctypes
 from contextlib import contextmanager
 
 import moderngl
 
-GL_TEXTURE_2D = 0x0DE1
+from passkit.core.glext import GL_TEXTURE_2D, GL_TEXTURE_BINDING_2D, gl
+
 GL_RENDERBUFFER = 0x8D41
 GL_FRAMEBUFFER = 0x8D40
 GL_FRAMEBUFFER_BINDING = 0x8CA6
@@ -37,7 +36,6 @@ GL_DEPTH_STENCIL = 0x84F9
 GL_UNSIGNED_INT_24_8 = 0x84FA
 GL_STENCIL_TEST = 0x0B90
 GL_STENCIL_BUFFER_BIT = 0x0400
-GL_TEXTURE_BINDING_2D = 0x8069
 GL_RENDERBUFFER_BINDING = 0x8CA7
 
 FACES = {"front": 0x0404, "back": 0x0405, "both": 0x0408}
@@ -52,60 +50,6 @@ OPS = {
     "incr_wrap": 0x8507,
     "decr_wrap": 0x8508,
 }
-
-_u = ctypes.c_uint
-_i = ctypes.c_int
-_SIGNATURES = {
-    "glEnable": (_u,),
-    "glDisable": (_u,),
-    "glStencilFuncSeparate": (_u, _u, _i, _u),
-    "glStencilOpSeparate": (_u, _u, _u, _u),
-    "glStencilMaskSeparate": (_u, _u),
-    "glClearStencil": (_i,),
-    "glClear": (_u,),
-    "glBindFramebuffer": (_u, _u),
-    "glFramebufferTexture2D": (_u, _u, _u, _u, _i),
-    "glFramebufferRenderbuffer": (_u, _u, _u, _u),
-    "glBindTexture": (_u, _u),
-    "glTexImage2D": (_u, _i, _i, _i, _i, _i, _u, _u, ctypes.c_void_p),
-    "glBindRenderbuffer": (_u, _u),
-    "glRenderbufferStorage": (_u, _u, _i, _i),
-    "glGetIntegerv": (_u, ctypes.POINTER(_i)),
-}
-
-
-class _GL:
-    """Lazily resolved GL function pointers (valid for whichever context is current)."""
-
-    def __init__(self):
-        egl = ctypes.CDLL("libEGL.so.1")
-        egl.eglGetProcAddress.restype = ctypes.c_void_p
-        egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
-        self._egl = egl
-
-    def __getattr__(self, name: str):
-        addr = self._egl.eglGetProcAddress(name.encode())
-        if not addr:
-            raise RuntimeError(f"GL entry point {name} is not available")
-        fn = ctypes.CFUNCTYPE(None, *_SIGNATURES[name])(addr)
-        setattr(self, name, fn)
-        return fn
-
-    def get_int(self, pname: int) -> int:
-        out = _i(0)
-        self.glGetIntegerv(pname, ctypes.byref(out))
-        return out.value
-
-
-_gl: _GL | None = None
-
-
-def gl() -> _GL:
-    global _gl
-    if _gl is None:
-        _gl = _GL()
-    return _gl
-
 
 def make_depth_stencil(obj, size: tuple[int, int]) -> None:
     """Re-specify a moderngl depth texture/renderbuffer's storage as GL_DEPTH24_STENCIL8."""

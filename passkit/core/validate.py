@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from passkit.core.frame import has_skinned_variant, program_source, skinned_program_source
+from passkit.core.frame import has_variants, program_source, skinned_defines, variant_program_source
 from passkit.core.graph import CompiledGraph
 from passkit.core.shadercheck import check_program, raise_for
 
@@ -19,8 +19,8 @@ def validate_programs(graph: CompiledGraph) -> int:
     for node in graph.passes:
         for name in node.programs:
             diagnostics.extend(check_program(program_source(node, name), graph.profile, node.name))
-            if has_skinned_variant(node, name):  # its SKINNED variant too (not counted as a program)
-                skinned = skinned_program_source(node, name, graph.profile.caps)
+            if has_variants(node, name):  # its SKINNED variant too (not counted as a program)
+                skinned = variant_program_source(node, name, skinned_defines(graph.profile.caps))
                 diagnostics.extend(check_program(skinned, graph.profile, f"{node.name} (SKINNED)"))
             count += 1
     raise_for(diagnostics)

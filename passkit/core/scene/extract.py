@@ -31,11 +31,13 @@ from passkit.core.stage import stage_meters_per_unit, stage_up_axis_matrix
 from passkit.errors import PasskitError
 
 from .camera import authored_camera, default_camera
+from .default_light import apply_default_light
 from .lights import extract_light
 from .material import MaterialReader
-from .mesh import Geometry, cube_geometry, material_subsets, mesh_geometry, sphere_geometry
-from .model import Light, Mesh, MeshPart, Scene
+from .mesh import Geometry, cube_geometry, material_subsets, mesh_geometry, sphere_geometry, vertex_tangents
+from .model import Light, Material, Mesh, MeshPart, Scene
 from .skinning import SkinningReader
+from .textures import TextureCache
 
 log = logging.getLogger("passkit")
 
@@ -69,11 +71,11 @@ def _gf_to_np(m) -> np.ndarray:
 
 
 class _Extractor:
-    def __init__(self, stage: Usd.Stage, time):
+    def __init__(self, stage: Usd.Stage, time, textures: TextureCache | None = None):
         self.stage = stage
         self.time = time
         self.warn = _Warnings()
-        self.materials = MaterialReader(time, self.warn)
+        self.materials = MaterialReader(time, self.warn, textures)
         self.xforms = UsdGeom.XformCache(time)
         self.to_world = stage_up_axis_matrix(stage)
         self.mpu = stage_meters_per_unit(stage)
@@ -170,17 +172,17 @@ class _Extractor:
 
     # -- meshes ------------------------------------------------------------
 
-    def geometry(self, prim: Usd.Prim, mesh: UsdGeom.Mesh | None, tessellate) -> Geometry:
+    def geometry(self, prim: Usd.Prim, mesh: UsdGeom.Mesh | None, tessellate, st: str = "st", primvars: tuple[str, ...] = ()) -> Geometry:
         key = None
         if prim.IsInstanceProxy():
-            key = str(prim.GetPrimInPrototype().GetPath())
+            key = (str(prim.GetPrimInPrototype().GetPath()), st, primvars)
             if key in self._geometry_cache:
                 return self._geometry_cache[key]
         if mesh is not None:
             scheme = mesh.GetSubdivisionSchemeAttr().Get(self.time)
             if scheme and scheme != UsdGeom.Tokens.none:
                 self.warn(("subdiv",), "%s: subdivision surfaces (%s) are rendered as their control cage", prim.GetPath(), scheme)
-            geo = mesh_geometry(mesh, self.time, self.warn)
+            geo = mesh_geometry(mesh, self.time, self.warn, st, primvars)
         else:
             geo = tessellate(UsdGeom.Cube(prim) if prim.IsA(UsdGeom.Cube) else UsdGeom.Sphere(prim), self.time)
         if key is not None:
@@ -206,20 +208,47 @@ class _Extractor:
             raise PasskitError(f"{prim.GetPath()}: passkit:shadowProxy target {targets[0]} is not a Mesh")
         return self.build_mesh(target, UsdGeom.Mesh(target))
 
+    def part_materials(self, prim: Usd.Prim, face_count) -> tuple[Material, list[tuple[str, Material, np.ndarray]]]:
+        """(the mesh's own material, [(subset path, material, face indices)] of subsets binding another)."""
+        own = self.materials.for_prim(prim)
+        subsets = []
+        if face_count is not None:
+            for sub_prim, faces in material_subsets(UsdGeom.Imageable(prim), face_count, self.time):
+                mat = self.materials.for_prim(sub_prim, prim)
+                if mat is not own:
+                    subsets.append((str(sub_prim.GetPath()), mat, faces))
+        return own, subsets
+
+    def vertex_streams(self, prim: Usd.Prim, materials: list[Material]) -> tuple[str, dict[str, str]]:
+        """The texture-coordinate primvar and the per-vertex colour/opacity primvars the materials read.
+
+        One of each per mesh: a second, different one warns and is not drawn per vertex.
+        """
+        sts = [m.st_primvar for m in materials if m.textures]
+        wanted: dict[str, str] = {}
+        for m in materials:
+            for role, name in m.primvars.items():
+                if wanted.setdefault(role, name) != name:
+                    self.warn(("streams", str(prim.GetPath()), role), "%s: materials read %s from two primvars (%s, %s); passkit draws %s",
+                              prim.GetPath(), role, wanted[role], name, wanted[role])
+        if len(set(sts)) > 1:
+            self.warn(("st", str(prim.GetPath())), "%s: materials read several texture-coordinate primvars (%s); passkit draws %s", prim.GetPath(), ", ".join(sorted(set(sts))), sts[0])
+        return (sts[0] if sts else "st"), wanted
+
     def build_mesh(self, prim: Usd.Prim, mesh: UsdGeom.Mesh | None, tessellate=None) -> Mesh | None:
-        geo = self.geometry(prim, mesh, tessellate)
+        counts = mesh.GetFaceVertexCountsAttr().Get(self.time) if mesh is not None else None
+        own, subset_defs = self.part_materials(prim, None if counts is None else len(counts))
+        st, streams = self.vertex_streams(prim, [own, *(m for _, m, _ in subset_defs)])
+        geo = self.geometry(prim, mesh, tessellate, st, tuple(sorted(set(streams.values()))))
         if len(geo.triangles) == 0:
             return None
-        own = self.materials.for_prim(prim)
         face_part = np.full(geo.face_count, -1, np.int64)
-        part_defs: list[tuple[str | None, object]] = []
-        for sub_prim, faces in material_subsets(UsdGeom.Imageable(prim), geo.face_count, self.time):
-            mat = self.materials.for_prim(sub_prim, prim)
-            if mat is own:
-                continue
+        part_defs: list[tuple[str, Material]] = []
+        for sub_path, mat, faces in subset_defs:
+            faces = faces[faces < geo.face_count]
             free = faces[face_part[faces] < 0]
             face_part[free] = len(part_defs)
-            part_defs.append((str(sub_prim.GetPath()), mat))
+            part_defs.append((sub_path, mat))
         tri_part = face_part[geo.tri_face]
         parts = []
         rest = geo.triangles[tri_part < 0]
@@ -235,6 +264,9 @@ class _Extractor:
         skinned = self.skinning.skin(prim, geo.point_indices)
         if skinned is not None:
             skin, world = skinned
+        tangents = None
+        if geo.uvs is not None and any("normal" in p.material.textures for p in parts):
+            tangents = vertex_tangents(geo.positions, geo.normals, geo.uvs, geo.triangles)
         return Mesh(
                 path=str(prim.GetPath()),
                 positions=geo.positions,
@@ -247,7 +279,21 @@ class _Extractor:
                 casts_shadow=_bool_attr(prim, "passkit:castsShadow", t, True),
                 terrain=_bool_attr(prim, "passkit:terrain", t, False),
                 skin=skin,
+                colors=vertex_colors(geo, streams),
+                tangents=tangents,
             )
+
+
+def vertex_colors(geo: Geometry, streams: dict[str, str]) -> np.ndarray | None:
+    """(V, 4) per-vertex diffuseColor (rgb) and opacity (a) from the primvars named in ``streams``, or None."""
+    color = geo.extra.get(streams.get("diffuseColor", ""))
+    opacity = geo.extra.get(streams.get("opacity", ""))
+    if color is None and opacity is None:
+        return None
+    n = len(geo.positions)
+    rgb = np.ones((n, 3), np.float32) if color is None else np.broadcast_to(color[:, :3] if color.shape[1] >= 3 else color[:, :1], (n, 3))
+    a = np.ones((n, 1), np.float32) if opacity is None else opacity[:, :1]
+    return np.ascontiguousarray(np.concatenate([rgb, a], axis=1), np.float32)
 
 
 def _silently_skipped(prim: Usd.Prim) -> bool:
@@ -270,16 +316,25 @@ def mesh_bounds(meshes: list[Mesh]) -> np.ndarray:
     return np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
 
 
-def extract_scene(stage: Usd.Stage, time=Usd.TimeCode.Default(), camera_path: str | None = None) -> Scene:
+def extract_scene(
+    stage: Usd.Stage,
+    time=Usd.TimeCode.Default(),
+    camera_path: str | None = None,
+    textures: TextureCache | None = None,
+    default_light: str = "auto",
+) -> Scene:
     """Extract meshes, materials, lights and the camera of ``stage`` at ``time``.
 
     ``camera_path`` names a ``UsdGeom.Camera`` (``PasskitError`` if it is not
     one); without it the default camera frames the scene bounds (see
-    :mod:`passkit.core.scene.camera`).
+    :mod:`passkit.core.scene.camera`). ``textures`` is the session's texture
+    cache (each file read once however many frames are extracted); without it
+    this extraction reads its own. ``default_light`` is the ``scene.default_light``
+    setting (:mod:`passkit.core.scene.default_light`).
     """
     if not isinstance(time, Usd.TimeCode):
         time = Usd.TimeCode(float(time))
-    ex = _Extractor(stage, time)
+    ex = _Extractor(stage, time, textures)
     if camera_path:
         camera = authored_camera(stage, str(camera_path), ex.to_world, ex.mpu, time)
     ex.run()
@@ -291,7 +346,7 @@ def extract_scene(stage: Usd.Stage, time=Usd.TimeCode.Default(), camera_path: st
     for light in ex.lights:
         if light.kind == "dome":
             ambient = ambient + light.color
-    return Scene(
+    scene = Scene(
         source=stage.GetRootLayer().identifier,
         time=math.nan if time.IsDefault() else float(time.GetValue()),
         meshes=ex.meshes,
@@ -302,3 +357,5 @@ def extract_scene(stage: Usd.Stage, time=Usd.TimeCode.Default(), camera_path: st
         sh=None if ex.sh is None else ex.sh.astype(np.float32),
         glossiness_override=ex.glossiness_override,
     )
+    apply_default_light(scene, default_light)
+    return scene

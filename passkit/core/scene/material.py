@@ -9,32 +9,49 @@ Reading rules (also in ``docs/attributes.md``):
   id and is treated as a material without a surface (display colour fallback).
 * Each input is read from the source it is connected to (following material
   interface inputs), else its authored value, else the UsdPreviewSurface
-  default. ``diffuseColor`` may be connected to a ``UsdUVTexture`` (decoded to
-  linear ``float32``, bottom row first, ``scale``/``bias`` applied) or to a
-  ``UsdPrimvarReader_float3`` (the mesh's primvar, averaged, else the reader's
-  fallback).
+  default. Every input the specification lets a texture drive
+  (:data:`~passkit.core.scene.model.TEXTURE_INPUTS`) may be connected to a
+  ``UsdUVTexture`` (:mod:`passkit.core.scene.textures`: decode, scale, bias; its
+  ``wrapS``/``wrapT``; its ``st`` from a ``UsdPrimvarReader_float2`` through any
+  chain of ``UsdTransform2d``), and ``diffuseColor``/``opacity`` to a
+  ``UsdPrimvarReader_float3``/``_float``: a primvar of vertex, varying,
+  faceVarying or uniform interpolation is drawn per vertex (interpolated per
+  pixel); a constant one, or a missing one (the reader's ``fallback``), is a
+  constant.
+* A textured input's constant is the texture's mean (what a profile that cannot
+  bind the texture draws, see ``docs/attributes.md``); a texture that cannot be
+  read warns once naming the file and the material and the input takes the
+  UsdUVTexture's ``fallback``.
 * Metallic workflow (``useSpecularWorkflow = 0``, the default):
-  ``specular = lerp(0.04, diffuse, metallic)`` and ``diffuse *= 1 - metallic``.
-  With a diffuse texture the lerp uses the texture's mean colour, and
-  ``diffuse_color`` holds only the ``1 - metallic`` factor (the renderer
-  multiplies the texel by ``diffuse_color``). Specular workflow: ``specular =
-  specularColor``.
-* ``glossiness = glossiness_from_roughness(roughness)``.
-* No material (or no usable surface): ``primvars:displayColor`` (constant, or
-  the mean of its values), else grey 0.18; specular 0.04 (the metallic workflow
-  default for a dielectric), roughness 0.5.
+  ``specular = lerp(0.04, base, metallic)`` and ``diffuse = base * (1 - metallic)``,
+  per pixel when a texture or primvar varies either. Specular workflow:
+  ``specular = specularColor``.
+* ``glossiness = glossiness_from_roughness(roughness)`` (per pixel with a
+  roughness texture).
+* ``occlusion`` scales the ambient term only; ``normal`` is a tangent-space
+  normal (the texture's scale/bias must map it to [-1, 1], as the specification
+  says; an 8-bit normal map with none warns).
+* Not drawn (one warning per material when authored away from their defaults):
+  ``clearcoat``, ``clearcoatRoughness``, ``displacement``; ``ior`` has no effect on
+  the Blinn-Phong model.
+* No material (or no usable surface): ``primvars:displayColor`` and
+  ``primvars:displayOpacity`` (constant, or per vertex as above), else grey
+  0.18; specular 0.04 (the metallic workflow default for a dielectric),
+  roughness 0.5.
 """
 
 from __future__ import annotations
 
 import logging
-import os
-import tempfile
+import math
 
 import numpy as np
-from pxr import Ar, Sdf, Usd, UsdGeom, UsdShade
+from pxr import Sdf, Usd, UsdGeom, UsdShade
 
-from .model import Material, Texture
+from .model import TEXTURE_INPUTS, WRAP_MODES, Material, TextureInput
+from .textures import TextureCache, load_texture, srgb_to_linear
+
+__all__ = ["MaterialReader", "glossiness_from_roughness", "load_texture", "srgb_to_linear"]
 
 log = logging.getLogger("passkit")
 
@@ -50,7 +67,17 @@ PREVIEW_DEFAULTS = {
     "metallic": 0.0,
     "roughness": 0.5,
     "opacity": 1.0,
+    "opacityThreshold": 0.0,
+    "occlusion": 1.0,
+    "normal": (0.0, 0.0, 1.0),
+    "clearcoat": 0.0,
+    "clearcoatRoughness": 0.01,
+    "displacement": 0.0,
 }
+_COLOR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor", "normal")
+_UNDRAWN = ("clearcoat", "clearcoatRoughness", "displacement")
+#: UsdUVTexture output -> channel index (rgb/rgba: the first three)
+_OUTPUT_CHANNEL = {"r": 0, "g": 1, "b": 2, "a": 3}
 
 
 def glossiness_from_roughness(r: float) -> float:
@@ -59,85 +86,10 @@ def glossiness_from_roughness(r: float) -> float:
     The exponent whose Blinn-Phong lobe matches a Beckmann lobe of
     ``alpha = r**2`` (Walter et al. 2007, "Microfacet models for refraction",
     ``n = 2 / alpha**2 - 2``), clamped to ``[1, 2048]``; ``r`` is floored at 0.01.
+    Twin of ``gloss_from_roughness`` in ``lighting.glsl``.
     """
     r = max(float(r), 0.01)
     return float(min(max(2.0 / r**4 - 2.0, 1.0), 2048.0))
-
-
-# ---------------------------------------------------------------------------
-# Textures
-# ---------------------------------------------------------------------------
-
-
-def srgb_to_linear(x: np.ndarray) -> np.ndarray:
-    """The sRGB transfer function, inverted (IEC 61966-2-1)."""
-    x = np.asarray(x, np.float32)
-    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
-
-
-def _read_image_bytes_to_file(resolved: str) -> str | None:
-    """Package-relative paths (``a.usdz[tex.png]``) -> a temporary file OpenImageIO can read."""
-    asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
-    if asset is None:
-        return None
-    data = bytes(asset.GetBuffer())
-    inner = resolved.rsplit("[", 1)[-1].rstrip("]")
-    suffix = os.path.splitext(inner)[1] or ".img"
-    fd, tmp = tempfile.mkstemp(prefix="passkit_tex_", suffix=suffix)
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(data)
-    return tmp
-
-
-def load_texture(resolved: str, color_space: str = "auto", display: str | None = None) -> Texture | None:
-    """Read an image through OpenImageIO into a linear, bottom-row-first :class:`Texture`.
-
-    ``color_space`` is ``UsdUVTexture.sourceColorSpace``: ``raw`` (no decode),
-    ``sRGB`` (decode colour channels), ``auto`` (decode 8-bit images only).
-    Alpha (a 2nd channel of 2, or 4th of 4) is never decoded. Returns ``None``
-    (and warns, naming the file) when the file is missing or unreadable.
-    """
-    import OpenImageIO as oiio
-
-    name = display or resolved
-    path, tmp = resolved, None
-    try:
-        if "[" in resolved and resolved.endswith("]"):
-            tmp = _read_image_bytes_to_file(resolved)
-            if tmp is None:
-                log.warning("texture %s: cannot open the file inside the package; using the fallback colour", name)
-                return None
-            path = tmp
-        elif not os.path.isfile(resolved):
-            log.warning("texture %s: file not found; using the fallback colour", name)
-            return None
-        buf = oiio.ImageBuf(path)
-        if buf.has_error:
-            log.warning("texture %s: cannot read (%s); using the fallback colour", name, buf.geterror().splitlines()[0])
-            return None
-        spec = buf.spec()
-        pixels = np.asarray(buf.get_pixels(oiio.FLOAT), np.float32)
-        if buf.has_error or pixels.size == 0:
-            log.warning("texture %s: cannot decode; using the fallback colour", name)
-            return None
-    finally:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-    if pixels.ndim == 2:
-        pixels = pixels[:, :, None]
-    pixels = pixels[..., :4]
-    c = pixels.shape[2]
-    eight_bit = spec.format.basetype == oiio.UINT8
-    decode = color_space == "sRGB" or (color_space not in ("raw", "sRGB") and eight_bit)
-    if decode:
-        n_color = 1 if c == 2 else min(c, 3)
-        pixels = pixels.copy()
-        pixels[..., :n_color] = srgb_to_linear(pixels[..., :n_color])
-    pixels = np.ascontiguousarray(pixels[::-1])  # bottom row first
-    return Texture(path=name, pixels=pixels)
 
 
 # ---------------------------------------------------------------------------
@@ -178,29 +130,69 @@ def _vec3(v) -> np.ndarray:
     return a[:3].copy()
 
 
-def display_color(prim: Usd.Prim, time) -> np.ndarray | None:
-    """The prim's ``primvars:displayColor``: constant, or the mean of its values."""
-    return primvar_mean(prim, "displayColor", time)
+def _scalar(v) -> float:
+    return float(np.asarray(v, np.float64).reshape(-1)[0])
 
 
-def primvar_mean(prim: Usd.Prim, name: str, time) -> np.ndarray | None:
+def transform2d(rotation_deg: float, scale, translation) -> np.ndarray:
+    """The (2, 3) affine of ``UsdTransform2d``: ``result = in * scale * rotate + translation``.
+
+    ``rotate`` turns counter-clockwise by ``rotation_deg`` degrees, so with
+    column vectors ``result = R(theta) @ diag(scale) @ in + translation``.
+    """
+    t = math.radians(float(rotation_deg))
+    c, s = math.cos(t), math.sin(t)
+    sx, sy = (float(x) for x in np.asarray(scale, np.float64).reshape(-1)[:2])
+    tx, ty = (float(x) for x in np.asarray(translation, np.float64).reshape(-1)[:2])
+    return np.array([[c * sx, -s * sy, tx], [s * sx, c * sy, ty]], np.float32)
+
+
+def compose_affine(outer: np.ndarray, inner: np.ndarray) -> np.ndarray:
+    """``outer(inner(st))`` of two (2, 3) affines."""
+    return np.concatenate([outer[:, :2] @ inner[:, :2], outer[:, :2] @ inner[:, 2:] + outer[:, 2:]], axis=1).astype(np.float32)
+
+
+def primvar_values(prim: Usd.Prim, name: str, time) -> tuple[np.ndarray, str] | None:
+    """``(values (N, C) float32, interpolation)`` of a primvar with a value, else ``None``."""
     pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
     if not pv or not pv.HasValue():
         return None
     value = pv.ComputeFlattened(time)
-    if value is None or len(value) == 0:
+    if value is None:
         return None
-    arr = np.asarray(value, np.float32).reshape(len(value), -1)
-    return _vec3(arr.mean(axis=0))
+    if not pv.GetTypeName().isArray:  # a scalar-typed primvar (``float primvars:roughness = 0.2``): one value
+        value = [value]
+    arr = np.asarray(value, np.float32)
+    if arr.size == 0 or not np.all(np.isfinite(arr)):
+        return None
+    return arr.reshape(len(arr), -1), str(pv.GetInterpolation())
+
+
+def display_color(prim: Usd.Prim, time) -> np.ndarray | None:
+    """The prim's ``primvars:displayColor`` when constant (its first value); ``None`` otherwise or unauthored."""
+    found = primvar_values(prim, "displayColor", time)
+    if found is None or found[1] != UsdGeom.Tokens.constant:
+        return None
+    return _vec3(found[0][0])
+
+
+class _Input:
+    """One surface input, resolved: a constant, and maybe a texture or a per-vertex primvar."""
+
+    def __init__(self, value, texture: TextureInput | None = None, primvar: str | None = None, key=None):
+        self.value = value
+        self.texture = texture
+        self.primvar = primvar
+        self.key = key  # mesh-dependent part of the material's cache key
 
 
 class MaterialReader:
-    """Reads and caches materials and textures for one extraction."""
+    """Reads and caches the materials of one extraction; textures come from a session :class:`TextureCache`."""
 
-    def __init__(self, time=Usd.TimeCode.Default(), warn_once=None):
+    def __init__(self, time=Usd.TimeCode.Default(), warn_once=None, textures: TextureCache | None = None):
         self.time = time
+        self.textures = textures if textures is not None else TextureCache()
         self._materials: dict = {}
-        self._textures: dict = {}
         self._warned: set = set()
         self._warn_once = warn_once or self._default_warn_once
 
@@ -223,19 +215,42 @@ class MaterialReader:
 
     # -- materials ---------------------------------------------------------
 
+    def _primvar_input(self, geom_prim: Usd.Prim, name: str, fallback, scalar: bool, per_vertex: bool = True) -> _Input:
+        """A primvar read per vertex (non-constant), as a constant (constant), or ``fallback`` (missing).
+
+        Without ``per_vertex`` (inputs other than diffuseColor and opacity) a varying primvar
+        is drawn as its mean, with one warning.
+        """
+        found = primvar_values(geom_prim, name, self.time) if name else None
+        if found is None:
+            value = fallback
+        elif found[1] != UsdGeom.Tokens.constant and per_vertex:  # the constant: its mean, like a texture's
+            mean = found[0].astype(np.float64).mean(axis=0)
+            return _Input(_scalar(mean) if scalar else _vec3(mean), primvar=name, key=("primvar", name, tuple(np.round(mean, 6))))
+        else:
+            values = found[0]
+            if found[1] != UsdGeom.Tokens.constant:
+                self._warn_once(("pv-mean", str(geom_prim.GetPath()), name), "%s: primvar %s varies over the mesh; passkit draws it per vertex only for diffuseColor and opacity, here as its mean", geom_prim.GetPath(), name)
+                values = values.mean(axis=0, keepdims=True)
+            value = _scalar(values[0]) if scalar else _vec3(values[0])
+        key = round(value, 6) if scalar else tuple(np.round(value, 6))
+        return _Input(value, key=("constant", key))
+
     def fallback(self, geom_prim: Usd.Prim) -> Material:
-        color = display_color(geom_prim, self.time)
-        if color is None:
-            color = np.full(3, DEFAULT_GREY, np.float32)
-        key = ("<fallback>", tuple(np.round(color, 6)))
+        color = self._primvar_input(geom_prim, "displayColor", np.full(3, DEFAULT_GREY, np.float32), scalar=False)
+        opacity = self._primvar_input(geom_prim, "displayOpacity", 1.0, scalar=True)
+        key = ("<fallback>", color.key, opacity.key)
         if key not in self._materials:
             self._materials[key] = Material(
                 path="",
-                diffuse_color=color.astype(np.float32),
+                diffuse_color=np.asarray(color.value, np.float32),
                 specular_color=np.full(3, DIELECTRIC_SPECULAR, np.float32),
                 emissive_color=np.zeros(3, np.float32),
                 roughness=0.5,
                 glossiness=glossiness_from_roughness(0.5),
+                opacity=float(opacity.value),
+                base_color=np.asarray(color.value, np.float32),
+                primvars={k: v.primvar for k, v in (("diffuseColor", color), ("opacity", opacity)) if v.primvar},
             )
         return self._materials[key]
 
@@ -261,98 +276,197 @@ class MaterialReader:
         if shader is None:
             return self.fallback(geom_prim)
         t = self.time
-
-        diffuse, texture, primvar_key = self._diffuse(shader, geom_prim)
-        key = (str(material.GetPath()), primvar_key)
+        path = str(material.GetPath())
+        inputs = {name: self._input(shader, name, geom_prim, path) for name in TEXTURE_INPUTS}
+        key = (path, *(inputs[n].key for n in TEXTURE_INPUTS))
         if key in self._materials:
             return self._materials[key]
 
-        use_specular = int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0)
-        metallic = float(_authored_value(shader, "metallic", t, PREVIEW_DEFAULTS["metallic"]))
-        roughness = float(_authored_value(shader, "roughness", t, PREVIEW_DEFAULTS["roughness"]))
-        emissive = _vec3(_authored_value(shader, "emissiveColor", t, PREVIEW_DEFAULTS["emissiveColor"]))
-        opacity = float(_authored_value(shader, "opacity", t, PREVIEW_DEFAULTS["opacity"]))
+        for name in _UNDRAWN:
+            src = _value_source(shader, name, t)
+            if src is not None and (src[0] == "output" or not np.isclose(_scalar(src[1]), PREVIEW_DEFAULTS[name])):
+                self._warn_once(("undrawn", path, name), "material %s: %s is not drawn (passkit's Blinn-Phong model has none)", path, name)
 
+        use_specular = bool(int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
+        threshold = max(float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0), 0.0)
+        base = _vec3(inputs["diffuseColor"].value)
+        metallic = float(np.clip(inputs["metallic"].value, 0.0, 1.0))
+        roughness = float(inputs["roughness"].value)
         if use_specular:
-            specular = _vec3(_authored_value(shader, "specularColor", t, PREVIEW_DEFAULTS["specularColor"]))
-            diffuse_color = diffuse if texture is None else np.ones(3, np.float32)
+            specular = _vec3(inputs["specularColor"].value)
+            diffuse = base
         else:
-            metallic = float(np.clip(metallic, 0.0, 1.0))
-            base = diffuse if texture is None else _vec3(texture.pixels[..., :3].reshape(-1, min(3, texture.pixels.shape[2])).mean(axis=0))
             specular = (DIELECTRIC_SPECULAR * (1.0 - metallic) + base * metallic).astype(np.float32)
-            factor = 1.0 - metallic
-            diffuse_color = (diffuse if texture is None else np.ones(3, np.float32)) * factor
-
+            diffuse = base * (1.0 - metallic)
+        textures = {n: i.texture for n, i in inputs.items() if i.texture is not None}
+        if not use_specular:
+            textures.pop("specularColor", None)  # specularColor only counts in the specular workflow
+        else:
+            textures.pop("metallic", None)
+        normal = textures.get("normal")
+        if normal is not None and np.all(normal.texture.pixels >= 0):
+            self._warn_once(
+                ("normal-range", path),
+                "material %s: the normal map %s holds no negative values: UsdPreviewSurface expects a tangent-space normal in "
+                "[-1, 1] (set the UsdUVTexture's scale (2, 2, 2, 1) and bias (-1, -1, -1, 0))",
+                path,
+                normal.texture.path,
+            )
         mat = Material(
-            path=str(material.GetPath()),
-            diffuse_color=np.asarray(diffuse_color, np.float32),
+            path=path,
+            diffuse_color=np.asarray(diffuse, np.float32),
             specular_color=np.asarray(specular, np.float32),
-            emissive_color=np.asarray(emissive, np.float32),
+            emissive_color=_vec3(inputs["emissiveColor"].value),
             roughness=roughness,
             glossiness=glossiness_from_roughness(roughness),
-            opacity=opacity,
-            diffuse_texture=texture,
+            opacity=float(np.clip(inputs["opacity"].value, 0.0, 1.0)),
+            base_color=base,
+            metallic=metallic,
+            use_specular_workflow=use_specular,
+            opacity_threshold=threshold,
+            occlusion=float(np.clip(inputs["occlusion"].value, 0.0, 1.0)),
+            textures=textures,
+            primvars={n: inputs[n].primvar for n in ("diffuseColor", "opacity") if inputs[n].primvar},
+            st_primvar=self._st_primvar(textures, shader),
         )
         self._materials[key] = mat
         return mat
 
-    def _diffuse(self, shader: UsdShade.Shader, geom_prim: Usd.Prim):
-        """(constant diffuse colour, texture or None, cache-key part for mesh-dependent values)."""
+    def _st_primvar(self, textures: dict[str, TextureInput], shader: UsdShade.Shader) -> str:
+        names = {tex.st_primvar for tex in textures.values()} - {None}
+        if len(names) > 1:
+            self._warn_once(
+                ("st-sets", str(shader.GetPath())),
+                "shader %s: textures read several texture-coordinate primvars (%s); passkit draws one set per mesh and uses %s",
+                shader.GetPath(),
+                ", ".join(sorted(names)),
+                sorted(names)[0],
+            )
+        return sorted(names)[0] if names else "st"
+
+    # -- inputs --------------------------------------------------------------
+
+    def _input(self, shader: UsdShade.Shader, name: str, geom_prim: Usd.Prim, material: str) -> _Input:
         t = self.time
-        default = np.asarray(PREVIEW_DEFAULTS["diffuseColor"], np.float32)
-        src = _value_source(shader, "diffuseColor", t)
+        scalar = name not in _COLOR_INPUTS
+        default = PREVIEW_DEFAULTS[name]
+        default = float(default) if scalar else np.asarray(default, np.float32)
+        src = _value_source(shader, name, t)
         if src is None:
-            return default, None, None
+            return _Input(default, key=None)
         if src[0] == "value":
-            return _vec3(src[1]), None, None
-        _kind, upstream, _output = src
+            return _Input(_scalar(src[1]) if scalar else _vec3(src[1]), key=None)
+        _kind, upstream, output = src
         up_id = upstream.GetShaderId() or ""
         if up_id == "UsdUVTexture":
-            return self._uv_texture(upstream, default)
+            return self._texture_input(upstream, output, name, scalar, default, material)
         if up_id.startswith("UsdPrimvarReader"):
-            varname = _authored_value(upstream, "varname", t, "")
-            color = primvar_mean(geom_prim, str(varname), t) if varname else None
-            if color is None:
-                fb = _authored_value(upstream, "fallback", t, None)
-                color = _vec3(fb) if fb is not None else default
-            return color, None, ("primvar", tuple(np.round(color, 6)))
+            varname = str(_authored_value(upstream, "varname", t, "") or "")
+            fb = _authored_value(upstream, "fallback", t, None)
+            fallback = default if fb is None else (_scalar(fb) if scalar else _vec3(fb))
+            return self._primvar_input(geom_prim, varname, fallback, scalar, per_vertex=name in ("diffuseColor", "opacity"))
         self._warn_once(
-            ("upstream", up_id),
-            "shader %s: diffuseColor connected to unsupported shader %s; using the default",
+            ("upstream", str(shader.GetPath()), name),
+            "shader %s: %s is connected to %s (%s), which passkit does not evaluate; using the default",
             shader.GetPath(),
-            up_id,
+            name,
+            upstream.GetPath(),
+            up_id or "no shader id",
         )
-        return default, None, None
+        return _Input(default, key=None)
 
-    def _uv_texture(self, tex: UsdShade.Shader, default: np.ndarray):
+    def _texture_input(self, tex: UsdShade.Shader, output: str, name: str, scalar: bool, default, material: str) -> _Input:
         t = self.time
         fb = _authored_value(tex, "fallback", t, None)
-        fallback = _vec3(fb) if fb is not None else default
+        if fb is not None:
+            fb4 = np.asarray(fb, np.float32).reshape(-1)
+            channel = _OUTPUT_CHANNEL.get(output, 0)
+            fallback = float(fb4[min(channel, len(fb4) - 1)]) if scalar else _vec3(fb4[:3] if output in ("rgb", "rgba") else fb4[min(channel, len(fb4) - 1)])
+        else:
+            fallback = default
         file_src = _value_source(tex, "file", t)
         if file_src is None or file_src[0] != "value" or not isinstance(file_src[1], Sdf.AssetPath) or not file_src[1].path:
-            return fallback, None, None
+            return _Input(fallback, key=None)
         asset = file_src[1]
         if "<UDIM>" in asset.path.upper():
-            self._warn_once(("udim", asset.path), "texture %s: UDIM textures are not supported; using the fallback colour", asset.path)
-            return fallback, None, None
+            self._warn_once(("udim", asset.path), "texture %s (material %s): UDIM textures are not supported; using the fallback value", asset.path, material)
+            return _Input(fallback, key=None)
         resolved = asset.resolvedPath
-        color_space = str(_authored_value(tex, "sourceColorSpace", t, "auto") or "auto")
-        scale = np.asarray(_authored_value(tex, "scale", t, (1, 1, 1, 1)), np.float32)
-        bias = np.asarray(_authored_value(tex, "bias", t, (0, 0, 0, 0)), np.float32)
         display = resolved or asset.path
-        key = (display, color_space, tuple(scale), tuple(bias))
-        if key not in self._textures:
-            texture = None
-            if not resolved:
-                self._warn_once(("missing", asset.path), "texture %s: file not found; using the fallback colour", asset.path)
-            else:
-                texture = load_texture(resolved, color_space, display)
-            if texture is not None and (np.any(scale != 1) or np.any(bias != 0)):
-                c = texture.pixels.shape[2]
-                px = texture.pixels * scale[:c] + bias[:c]
-                texture = Texture(path=texture.path, pixels=px.astype(np.float32))
-            self._textures[key] = texture
-        texture = self._textures[key]
-        if texture is None:
-            return fallback, None, None
-        return np.ones(3, np.float32), texture, None
+        if not resolved:
+            self._warn_once(("missing", asset.path), "texture %s (material %s): file not found; using the fallback value", asset.path, material)
+            return _Input(fallback, key=None)
+        color_space = str(_authored_value(tex, "sourceColorSpace", t, "auto") or "auto")
+        scale = _authored_value(tex, "scale", t, (1, 1, 1, 1))
+        bias = _authored_value(tex, "bias", t, (0, 0, 0, 0))
+        found = self.textures.texture(resolved, color_space, display, scale, bias, why=f" (material {material}); using the fallback value")
+        if found is None:
+            return _Input(fallback, key=None)
+        texture, image = found
+        channels = _swizzle(output, texture.pixels.shape[2], scalar)
+        if channels is None:  # the alpha of an image without alpha: UsdUVTexture gives 1
+            return _Input(1.0 if scalar else np.ones(3, np.float32), key=None)
+        wrap = tuple(self._wrap(tex, axis, image.wrap, material) for axis in ("S", "T"))
+        st_primvar, st = self._st(tex)
+        sampled = texture.pixels[..., ["rgba".index(c) for c in channels]]
+        mean = sampled.reshape(-1, len(channels)).astype(np.float64).mean(axis=0)
+        value = float(mean[0]) if scalar else _vec3(mean)
+        tin = TextureInput(texture=texture, channels=channels, wrap=wrap, st=st, st_primvar=st_primvar)
+        return _Input(value, texture=tin, key=None)
+
+    def _wrap(self, tex: UsdShade.Shader, axis: str, metadata: tuple[str, str] | None, material: str) -> str:
+        mode = str(_authored_value(tex, f"wrap{axis}", self.time, "useMetadata") or "useMetadata")
+        if mode == "useMetadata":
+            return metadata[0 if axis == "S" else 1] if metadata else "black"
+        if mode not in WRAP_MODES:
+            self._warn_once(("wrap", str(tex.GetPath()), mode), "shader %s: wrap%s %r is not a UsdUVTexture wrap mode; using black", tex.GetPath(), axis, mode)
+            return "black"
+        return mode
+
+    def _st(self, tex: UsdShade.Shader) -> tuple[str | None, np.ndarray | None]:
+        """(primvar name or None for the mesh's default, affine or None) feeding a UsdUVTexture's ``st``."""
+        affine = None
+        src = _value_source(tex, "st", self.time)
+        for _ in range(16):  # a chain of UsdTransform2d ending at a primvar reader
+            if src is None or src[0] != "output":
+                return None, affine
+            node = src[1]
+            node_id = node.GetShaderId() or ""
+            if node_id.startswith("UsdPrimvarReader"):
+                varname = str(_authored_value(node, "varname", self.time, "") or "")
+                return (varname or None), affine
+            if node_id != "UsdTransform2d":
+                self._warn_once(("st-node", str(node.GetPath())), "shader %s: st comes from %s (%s), which passkit does not evaluate; using the mesh's st", tex.GetPath(), node.GetPath(), node_id)
+                return None, affine
+            m = transform2d(
+                _authored_value(node, "rotation", self.time, 0.0),
+                _authored_value(node, "scale", self.time, (1.0, 1.0)),
+                _authored_value(node, "translation", self.time, (0.0, 0.0)),
+            )
+            affine = m if affine is None else compose_affine(affine, m)
+            src = _value_source(node, "in", self.time)
+        return None, affine
+
+
+def _swizzle(output: str, channels: int, scalar: bool) -> str | None:
+    """The GLSL swizzle of a UsdUVTexture output on an image of ``channels`` channels (None: no such channel).
+
+    A grey image's rgb is its one channel three times; a grey + alpha image keeps alpha second.
+    """
+    names = {1: "r", 2: "ra", 3: "rgb", 4: "rgba"}[channels]  # what each stored channel means
+    stored = "rgba"[:channels]
+    if output in ("rgb", "rgba"):
+        picked = "rgb"
+        if scalar:
+            picked = "r"
+    else:
+        picked = output if output in _OUTPUT_CHANNEL else "r"
+    out = ""
+    for c in picked:
+        if c in names:
+            out += stored[names.index(c)]
+        elif c in "gb" and channels <= 2:
+            out += "r"  # a grey image: every colour channel is the grey one
+        else:
+            return None
+    return out if scalar or len(out) == 3 else out * 3

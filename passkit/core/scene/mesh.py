@@ -19,7 +19,7 @@ Rules (also in ``docs/attributes.md``):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
@@ -36,6 +36,7 @@ class Geometry:
     triangles: np.ndarray  # (T, 3) uint32
     tri_face: np.ndarray  # (T,) int64: the USD face each triangle comes from
     face_count: int
+    extra: dict[str, np.ndarray] = field(default_factory=dict)  # further primvars, (V, C) float32 each
 
 
 @dataclass
@@ -70,9 +71,9 @@ def read_normals(mesh: UsdGeom.Mesh, time) -> Attr | None:
     return None
 
 
-def read_uvs(prim: Usd.Prim, time) -> Attr | None:
-    """``primvars:st``, else the first ``texCoord2f[]`` (or ``float2[]`` role texCoord) primvar."""
-    attr = _primvar(prim, "st", time)
+def read_uvs(prim: Usd.Prim, time, name: str = "st") -> Attr | None:
+    """Primvar ``name`` (default ``st``), else the first ``texCoord2f[]`` (or ``float2[]`` role texCoord) primvar."""
+    attr = _primvar(prim, name, time)
     if attr is not None:
         return attr
     for pv in UsdGeom.PrimvarsAPI(prim).GetPrimvarsWithValues():
@@ -150,12 +151,18 @@ def build_geometry(
     *,
     normals: Attr | None = None,
     uvs: Attr | None = None,
+    extra: dict[str, Attr] | None = None,
     left_handed: bool = False,
     holes: np.ndarray | None = None,
     where: str = "",
     warn=None,
 ) -> Geometry:
-    """Triangulate a polygon mesh and lay its attributes out per vertex."""
+    """Triangulate a polygon mesh and lay its attributes out per vertex.
+
+    ``extra`` are further primvars (any interpolation) laid out like ``uvs``, returned in
+    :attr:`Geometry.extra` under the same names (a primvar with too few values warns and is left out).
+    """
+    extra = {name: attr for name, attr in (extra or {}).items() if attr is not None}
     points = np.asarray(points, np.float32).reshape(-1, 3)
     counts = np.asarray(counts, np.int64).reshape(-1)
     indices = np.asarray(indices, np.int64).reshape(-1)
@@ -197,10 +204,10 @@ def build_geometry(
             return None
         out = _expand(attr, indices, corner_faces, n_corners, n_points, n_faces, what, where)
         if out is None and warn is not None:
-            warn(("count", what), "%s: %s has too few values for %s interpolation; ignoring it", where, what, attr.interpolation)
+            warn(("count", where, what), "%s: %s has too few values for %s interpolation; ignoring it", where, what, attr.interpolation)
         return out
 
-    split = any(a is not None and a.interpolation in ("uniform", "faceVarying") for a in (normals, uvs))
+    split = any(a is not None and a.interpolation in ("uniform", "faceVarying") for a in (normals, uvs, *extra.values()))
     if not split:
         # One vertex per USD point.
         if normals is not None:
@@ -216,20 +223,23 @@ def build_geometry(
                 nrm = smooth()
         else:
             nrm = smooth()
-        uv = None
-        if uvs is not None:
-            uc = expand(uvs, "st")
-            if uc is not None:
-                uv = np.zeros((n_points, 2), np.float32)
-                uv[indices] = uc[:, :2]
+        def per_point(attr, what, width):
+            corner = expand(attr, what)
+            if corner is None:
+                return None
+            out = np.zeros((n_points, width), np.float32)
+            out[indices] = corner[:, :width]
+            return out
+
         return Geometry(
             positions=points,
             normals=nrm,
             point_indices=np.arange(n_points, dtype=np.int32),
-            uvs=uv,
+            uvs=None if uvs is None else per_point(uvs, "st", 2),
             triangles=point_tris.astype(np.uint32),
             tri_face=tri_face,
             face_count=n_faces,
+            extra={k: v for k, v in ((k, per_point(a, k, a.values.shape[1])) for k, a in extra.items()) if v is not None},
         )
 
     # Per-corner expansion, then dedupe.
@@ -246,6 +256,9 @@ def build_geometry(
     if uc is not None:
         uc = np.asarray(uc[:, :2], np.float32)
         cols.append(uc.astype(np.float64))
+    ec = {k: v for k, v in ((k, expand(a, k)) for k, a in extra.items()) if v is not None}
+    ec = {k: np.asarray(v, np.float32) for k, v in ec.items()}
+    cols.extend(v.astype(np.float64) for v in ec.values())
     table = np.ascontiguousarray(np.concatenate(cols, axis=1))
     rows = table.view(np.dtype((np.void, table.dtype.itemsize * table.shape[1]))).reshape(-1)
     _, first_of, inverse = np.unique(rows, return_index=True, return_inverse=True)
@@ -264,11 +277,56 @@ def build_geometry(
         triangles=corner_to_vertex[corner_tris].astype(np.uint32),
         tri_face=tri_face,
         face_count=n_faces,
+        extra={k: v[src] for k, v in ec.items()},
     )
 
 
-def mesh_geometry(mesh: UsdGeom.Mesh, time, warn=None) -> Geometry:
-    """Triangulated geometry of a ``UsdGeom.Mesh`` at ``time`` (object space, USD units)."""
+def vertex_tangents(positions: np.ndarray, normals: np.ndarray, uvs: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(V, 4) float32 unit tangents (xyz, along +u) and bitangent signs (w) for normal mapping.
+
+    Per triangle, the edge vectors solved for ``dP/du`` and ``dP/dv`` (Lengyel,
+    "Computing Tangent Space Basis Vectors for an Arbitrary Mesh", 2001), summed at
+    its vertices weighted by the triangle's uv area, then made orthogonal to the
+    vertex normal (Gram-Schmidt). ``w = sign((n x t) . dP/dv)``, so the shader's
+    bitangent is ``cross(n, t) * w``. Where the uvs are degenerate the tangent is any
+    unit vector perpendicular to the normal. Normal maps baked with MikkTSpace agree
+    up to that tool's per-corner splitting.
+    """
+    p = np.asarray(positions, np.float64)
+    uv = np.asarray(uvs, np.float64)
+    n = np.asarray(normals, np.float64)
+    tri = np.asarray(triangles, np.int64).reshape(-1, 3)
+    e1, e2 = p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]]
+    d1, d2 = uv[tri[:, 1]] - uv[tri[:, 0]], uv[tri[:, 2]] - uv[tri[:, 0]]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    # Lengyel's directions are (...) / det; weighted by the uv area |det| that is (...) * sign(det)
+    weight = np.where(np.abs(det) > 1e-20, np.sign(det), 0.0)[:, None]
+    sdir = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * weight
+    tdir = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * weight
+    t_acc = np.zeros_like(p)
+    b_acc = np.zeros_like(p)
+    for k in range(3):
+        for axis in range(3):
+            t_acc[:, axis] += np.bincount(tri[:, k], weights=sdir[:, axis], minlength=len(p))
+            b_acc[:, axis] += np.bincount(tri[:, k], weights=tdir[:, axis], minlength=len(p))
+    t = t_acc - n * np.sum(n * t_acc, axis=1, keepdims=True)
+    length = np.linalg.norm(t, axis=1)
+    bad = length < 1e-12
+    if bad.any():  # any perpendicular: n x (the axis least aligned with n)
+        axis = np.eye(3)[np.argmin(np.abs(n[bad]), axis=1)]
+        t[bad] = np.cross(n[bad], axis)
+        length[bad] = np.linalg.norm(t[bad], axis=1)
+    t /= np.maximum(length, 1e-20)[:, None]
+    w = np.where(np.sum(np.cross(n, t) * b_acc, axis=1) < 0.0, -1.0, 1.0)
+    return np.concatenate([t, w[:, None]], axis=1).astype(np.float32)
+
+
+def mesh_geometry(mesh: UsdGeom.Mesh, time, warn=None, st: str = "st", primvars: tuple[str, ...] = ()) -> Geometry:
+    """Triangulated geometry of a ``UsdGeom.Mesh`` at ``time`` (object space, USD units).
+
+    ``st`` names the texture-coordinate primvar (:func:`read_uvs`); ``primvars`` are
+    further primvars to lay out per vertex (:attr:`Geometry.extra`, when authored).
+    """
     prim = mesh.GetPrim()
     where = str(prim.GetPath())
     points = mesh.GetPointsAttr().Get(time)
@@ -283,7 +341,8 @@ def mesh_geometry(mesh: UsdGeom.Mesh, time, warn=None) -> Geometry:
         np.asarray(counts),
         np.asarray(indices),
         normals=read_normals(mesh, time),
-        uvs=read_uvs(prim, time),
+        uvs=read_uvs(prim, time, st),
+        extra={name: _primvar(prim, name, time) for name in primvars},
         left_handed=(orientation == UsdGeom.Tokens.leftHanded),
         holes=None if holes is None else np.asarray(holes),
         where=where,

@@ -27,18 +27,66 @@ import numpy as np
 
 @dataclass(frozen=True, eq=False)
 class Texture:
-    """An image read through OpenImageIO, decoded to linear values."""
+    """An image read through OpenImageIO, decoded to linear values.
+
+    ``scale``/``bias`` of the UsdUVTexture that reads it are already applied, so
+    ``pixels`` hold exactly what the node outputs; one :class:`Texture` is shared by
+    every input that reads the same file with the same decode, scale and bias.
+    """
 
     path: str
     pixels: np.ndarray  # (H, W, C) float32, linear, bottom row first, C in 1..4
+
+
+#: UsdPreviewSurface inputs a texture may drive, in the order their textures are dropped when a
+#: profile's ``max_texture_units`` cannot hold them all (least visible first).
+TEXTURE_INPUTS = ("occlusion", "specularColor", "metallic", "roughness", "emissiveColor", "normal", "opacity", "diffuseColor")
+#: UsdUVTexture ``wrapS``/``wrapT`` modes passkit draws (``useMetadata`` is resolved to one of these)
+WRAP_MODES = ("repeat", "clamp", "mirror", "black")
+
+
+@dataclass(frozen=True, eq=False)
+class TextureInput:
+    """One UsdPreviewSurface input read from a ``UsdUVTexture``.
+
+    ``channels`` are the texture channels the input takes, as a GLSL swizzle of
+    the texture's stored channels (``"rgb"``, ``"rrr"`` for a one-channel image
+    read as a colour, ``"a"``, ...). ``st`` is the ``UsdTransform2d`` applied to
+    the texture coordinates, as the 2x3 affine ``st' = st @ A[:, :2].T + A[:, 2]``
+    (``in * scale * rotate + translation``), or ``None`` for none.
+    """
+
+    texture: Texture
+    channels: str
+    wrap: tuple[str, str] = ("black", "black")  # (wrapS, wrapT), from WRAP_MODES
+    st: np.ndarray | None = None  # (2, 3) float32 affine of the texture coordinates
+    st_primvar: str | None = None  # the UsdPrimvarReader_float2's varname (None: the mesh's st)
+
+    def key(self) -> tuple:
+        """What makes two inputs share one texture unit: the same image, wrap and coordinates."""
+        st = None if self.st is None else tuple(np.round(self.st, 6).ravel())
+        return (id(self.texture), self.wrap, st)
 
 
 @dataclass(eq=False)
 class Material:
     """A UsdPreviewSurface reduced to the Lambert + Blinn-Phong model.
 
-    ``glossiness`` is the Blinn-Phong exponent ``n`` derived from
-    ``roughness`` (see :func:`passkit.core.scene.material.glossiness_from_roughness`).
+    ``diffuse_color`` and ``specular_color`` are the *derived* Lambert albedo and
+    Blinn-Phong specular colour of the constant inputs (metallic workflow:
+    ``specular = lerp(0.04, base, metallic)``, ``diffuse = base * (1 - metallic)``);
+    ``base_color``, ``metallic`` and ``use_specular_workflow`` keep the authored
+    values the shader needs when a texture or a primvar varies them per pixel.
+    ``glossiness`` is the Blinn-Phong exponent ``n`` derived from ``roughness``
+    (see :func:`passkit.core.scene.material.glossiness_from_roughness`).
+
+    ``textures`` maps an input name of :data:`TEXTURE_INPUTS` to its texture;
+    ``primvars`` maps ``diffuseColor`` / ``opacity`` to the primvar a
+    ``UsdPrimvarReader`` (or the display-colour fallback) reads for it, drawn per
+    vertex from :attr:`Mesh.colors`. ``st_primvar`` names the texture coordinates.
+    ``opacity_threshold > 0`` makes the material *masked* (cut out below the
+    threshold); ``opacity < 1`` (or an opacity texture or primvar) without a
+    threshold makes it *blended* (:attr:`blended`).
     """
 
     path: str
@@ -48,7 +96,25 @@ class Material:
     roughness: float
     glossiness: float
     opacity: float = 1.0
-    diffuse_texture: Texture | None = None
+    base_color: np.ndarray | None = None  # (3,) authored diffuseColor (None: equals diffuse_color)
+    metallic: float = 0.0
+    use_specular_workflow: bool = False
+    opacity_threshold: float = 0.0
+    occlusion: float = 1.0
+    textures: dict[str, TextureInput] = field(default_factory=dict)
+    primvars: dict[str, str] = field(default_factory=dict)
+    st_primvar: str = "st"
+
+    @property
+    def masked(self) -> bool:
+        return self.opacity_threshold > 0.0
+
+    @property
+    def blended(self) -> bool:
+        """Drawn by the transparent pass: opacity below 1 somewhere, and no threshold."""
+        if self.masked:
+            return False
+        return self.opacity < 1.0 or "opacity" in self.textures or "opacity" in self.primvars
 
 
 @dataclass(eq=False)
@@ -130,24 +196,62 @@ class Mesh:
     point_indices: np.ndarray  # (V,) int32
     parts: list[MeshPart]
     world: np.ndarray  # (4, 4) float64 object -> passkit world
-    uvs: np.ndarray | None = None  # (V, 2) float32, USD st
+    uvs: np.ndarray | None = None  # (V, 2) float32, the texture coordinates (``Material.st_primvar``)
     double_sided: bool = False
     casts_shadow: bool = True
     terrain: bool = False
     skin: Skin | None = None  # GPU linear-blend skinning; ``world`` is then the Skeleton's
     shadow_proxy: "Mesh | None" = None  # drawn into shadow maps instead (``passkit:shadowProxy``)
+    # (V, 4) float32 per-vertex diffuseColor (rgb) and opacity (a) from primvars (``Material.primvars``)
+    colors: np.ndarray | None = None
+    # (V, 4) float32 object-space unit tangents (xyz) and bitangent sign (w), for normal maps
+    tangents: np.ndarray | None = None
+    # (N, 4, 4) float64: drawn once per matrix (PointInstancer or native instances of one prototype);
+    # each replaces ``world`` (which is then the identity)
+    instances: np.ndarray | None = None
 
     @property
     def triangle_count(self) -> int:
-        return sum(len(p.indices) for p in self.parts)
+        return sum(len(p.indices) for p in self.parts) * self.instance_count
+
+    @property
+    def instance_count(self) -> int:
+        return 1 if self.instances is None else len(self.instances)
+
+    @property
+    def worlds(self) -> np.ndarray:
+        """(N, 4, 4) object -> world matrix of every drawn copy (one row without instances)."""
+        return self.world[None] if self.instances is None else self.instances
+
+    @cached_property
+    def local_bounds(self) -> np.ndarray:
+        """(2, 3) (min, max) of the vertices in the space ``world`` maps from (skinned: skinned points)."""
+        p = self.skin.skin_points(self.positions) if self.skin is not None else self.positions.astype(np.float64)
+        if not len(p):
+            return np.zeros((2, 3))
+        return np.stack([p.min(axis=0), p.max(axis=0)])
+
+    @cached_property
+    def instance_bounds(self) -> np.ndarray:
+        """(N, 2, 3) world-space (min, max) of each drawn copy: the local box through each matrix."""
+        lo, hi = self.local_bounds
+        pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)
+        corners = np.where(pick, hi, lo)  # (8, 3)
+        m = self.worlds
+        world = np.einsum("nij,kj->nki", m[:, :3, :3], corners) + m[:, None, :3, 3]
+        return np.stack([world.min(axis=1), world.max(axis=1)], axis=1)
 
     @cached_property
     def world_bounds(self) -> np.ndarray:
         """(2, 3) world-space (min, max) of its vertices; skinned meshes use their skinned points.
 
         Computed once: meshes are immutable per extracted frame, and scene bounds,
-        frustum culling and shadow-caster culling all ask.
+        frustum culling and shadow-caster culling all ask. Instanced meshes take
+        the union of their copies' boxes.
         """
+        if self.instances is not None:
+            boxes = self.instance_bounds
+            return np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
         p = self.skin.skin_points(self.positions) if self.skin is not None else self.positions.astype(np.float64)
         p = p @ self.world[:3, :3].T + self.world[:3, 3]
         return np.stack([p.min(axis=0), p.max(axis=0)])

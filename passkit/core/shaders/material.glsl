@@ -1,19 +1,145 @@
 // material.glsl: the fragment side of the shared geometry path: mesh.vert.glsl's varyings and the
-// material uniforms SceneGeometry.bind_material sets (passkit/core/geometry.py), for every pass that
-// shades a surface.
+// UsdPreviewSurface inputs of the material being drawn (bound by passkit/core/shading.py), reduced to
+// passkit's Lambert + Blinn-Phong model. numpy twin: passkit.core.shading.surface().
+//
+// The base variant (no MAT_* feature) reads only the four constants below, as every material without
+// textures or primvars does. A variant adds, by define (material_features.glsl):
+//   MAT_<INPUT>_TEX  sampler slot of u_mat_tex holding the input's texture, with
+//   MAT_<INPUT>_SWZ  the channels it reads, MAT_<INPUT>_UV its texture coordinates and
+//   MAT_<INPUT>_BORDER (1, 1) per axis whose wrap mode is black (outside [0, 1] reads 0);
+//   INPUT in DIFFUSE EMISSIVE SPECULAR METALNESS ROUGHNESS OPACITY NORMAL OCCLUSION;
+//   MAT_VERTEX_COLOR / MAT_VERTEX_OPACITY  diffuseColor / opacity from v_color;
+//   MAT_PER_PIXEL_METALLIC  the metallic workflow evaluated per pixel (base or metallic varies);
+//   MAT_MASKED  discard below opacityThreshold; MAT_AO  occlusion scales the ambient term.
+#include "common.glsl"
+#include "material_features.glsl"
+
 VARYING vec3 v_world_pos;
 VARYING vec3 v_normal;
 VARYING vec2 v_uv;
+#if MAT_ST_SETS > 1
+VARYING vec4 v_uv_x;  // texture-coordinate sets 1 (xy) and 2 (zw)
+#endif
+#if MAT_COLORS
+VARYING vec4 v_color;
+#endif
+#if MAT_TANGENTS
+VARYING vec4 v_tangent;
+#endif
 
-uniform vec3 u_diffuse;  // linear albedo, times the diffuse texture when u_use_texture is 1
+// Constants: the derived Lambert albedo and specular colour (with MAT_PER_PIXEL_METALLIC: u_diffuse is the
+// base colour and u_specular unused), emissive colour, Blinn-Phong exponent.
+uniform vec3 u_diffuse;
 uniform vec3 u_specular;
 uniform vec3 u_emissive;
-uniform float u_gloss;  // Blinn-Phong exponent
-uniform float u_use_texture;
-uniform sampler2D u_diffuse_tex;
+uniform float u_gloss;
+#if MAT_PARAMS
+uniform vec4 u_mat_params;     // metallic, roughness, opacity, opacityThreshold
+uniform float u_mat_occlusion;
+#endif
+#if MAT_TEXTURES > 0
+uniform sampler2D u_mat_tex[MAT_TEXTURES];
+#endif
 
-vec3 material_albedo() {
-    vec3 albedo = u_diffuse;
-    if (u_use_texture > 0.5) albedo *= TEXTURE2D(u_diffuse_tex, v_uv).rgb;
-    return albedo;
+struct Surface {
+    vec3 diffuse;    // Lambert albedo
+    vec3 specular;   // Blinn-Phong specular colour
+    vec3 emissive;   // emitted radiance
+    float gloss;     // Blinn-Phong exponent, 1 .. 2048
+    float opacity;   // 1 = opaque
+    float occlusion; // scales the ambient term
+    vec3 normal;     // world-space unit shading normal, facing the viewer's side
+};
+
+// A texel that reads 0 outside [0, 1] on the axes of `border` (the "black" wrap mode).
+vec4 mat_texel(sampler2D s, vec2 uv, vec2 border) {
+    vec2 outside = vec2(greaterThan(uv, vec2(1.0))) + vec2(lessThan(uv, vec2(0.0)));
+    float keep = 1.0 - max(outside.x * border.x, outside.y * border.y);
+    return TEXTURE2D(s, uv) * keep;
+}
+
+// The Blinn-Phong exponent of a UsdPreviewSurface roughness (twin: glossiness_from_roughness).
+float gloss_from_roughness(float r) {
+    float a2 = max(r, 0.01);
+    a2 = a2 * a2;
+    return clamp(2.0 / (a2 * a2) - 2.0, 1.0, 2048.0);
+}
+
+// The opacity at this fragment (1 without opacity features).
+float material_opacity() {
+    float opacity = 1.0;
+#if MAT_PARAMS
+    opacity = u_mat_params.z;
+#endif
+#ifdef MAT_VERTEX_OPACITY
+    opacity = v_color.a;
+#endif
+#ifdef MAT_OPACITY_TEX
+    opacity = mat_texel(u_mat_tex[MAT_OPACITY_TEX], MAT_OPACITY_UV, MAT_OPACITY_BORDER).MAT_OPACITY_SWZ;
+#endif
+    return opacity;
+}
+
+// Masked materials (opacityThreshold > 0): drop the fragment below the threshold. Every geometry pass
+// calls it, depth-only ones included, so cut-outs cut their shadows too.
+void material_clip() {
+#ifdef MAT_MASKED
+    if (material_opacity() < u_mat_params.w) discard;
+#endif
+}
+
+// The shading normal: the geometric one, perturbed by a normal map, flipped toward the viewer on
+// back faces (double-sided meshes: the back of a surface faces the other way everywhere).
+vec3 material_normal() {
+    vec3 n = normalize(v_normal);
+#if MAT_TANGENTS && defined(MAT_NORMAL_TEX)
+    // tangent frame (mesh.vert.glsl): t along +u, b = cross(n, t) * w; the map is tangent space in [-1, 1]
+    vec3 t = normalize(v_tangent.xyz - n * dot(n, v_tangent.xyz));
+    vec3 b = cross(n, t) * v_tangent.w;
+    vec3 m = mat_texel(u_mat_tex[MAT_NORMAL_TEX], MAT_NORMAL_UV, MAT_NORMAL_BORDER).MAT_NORMAL_SWZ;
+    n = normalize(t * m.x + b * m.y + n * m.z);
+#endif
+    return gl_FrontFacing ? n : -n;
+}
+
+Surface material_surface() {
+    Surface s;
+    vec3 base = u_diffuse;
+#ifdef MAT_VERTEX_COLOR
+    base = v_color.rgb;
+#endif
+#ifdef MAT_DIFFUSE_TEX
+    base = mat_texel(u_mat_tex[MAT_DIFFUSE_TEX], MAT_DIFFUSE_UV, MAT_DIFFUSE_BORDER).MAT_DIFFUSE_SWZ;
+#endif
+    s.diffuse = base;
+    s.specular = u_specular;
+#ifdef MAT_SPECULAR_TEX
+    s.specular = mat_texel(u_mat_tex[MAT_SPECULAR_TEX], MAT_SPECULAR_UV, MAT_SPECULAR_BORDER).MAT_SPECULAR_SWZ;
+#endif
+#ifdef MAT_PER_PIXEL_METALLIC
+    float metallic = u_mat_params.x;
+#ifdef MAT_METALNESS_TEX
+    metallic = clamp(mat_texel(u_mat_tex[MAT_METALNESS_TEX], MAT_METALNESS_UV, MAT_METALNESS_BORDER).MAT_METALNESS_SWZ, 0.0, 1.0);
+#endif
+    s.diffuse = base * (1.0 - metallic);
+    s.specular = mix(vec3(0.04), base, metallic);
+#endif
+    s.emissive = u_emissive;
+#ifdef MAT_EMISSIVE_TEX
+    s.emissive = mat_texel(u_mat_tex[MAT_EMISSIVE_TEX], MAT_EMISSIVE_UV, MAT_EMISSIVE_BORDER).MAT_EMISSIVE_SWZ;
+#endif
+    s.gloss = u_gloss;
+#ifdef MAT_ROUGHNESS_TEX
+    s.gloss = gloss_from_roughness(mat_texel(u_mat_tex[MAT_ROUGHNESS_TEX], MAT_ROUGHNESS_UV, MAT_ROUGHNESS_BORDER).MAT_ROUGHNESS_SWZ);
+#endif
+    s.opacity = material_opacity();
+    s.occlusion = 1.0;
+#ifdef MAT_AO
+    s.occlusion = u_mat_occlusion;
+#ifdef MAT_OCCLUSION_TEX
+    s.occlusion = mat_texel(u_mat_tex[MAT_OCCLUSION_TEX], MAT_OCCLUSION_UV, MAT_OCCLUSION_BORDER).MAT_OCCLUSION_SWZ;
+#endif
+#endif
+    s.normal = material_normal();
+    return s;
 }

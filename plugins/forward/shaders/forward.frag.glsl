@@ -19,10 +19,10 @@ uniform vec2 u_inv_size;
 uniform vec4 u_light_b[MAX_LIGHTS];
 
 void main() {
-    vec3 n = normalize(v_normal);
-    if (!gl_FrontFacing) n = -n;
+    material_clip();
+    Surface s = material_surface();
+    vec3 n = s.normal;
     vec3 v = normalize(u_camera_pos - v_world_pos);
-    vec3 albedo = material_albedo();
 
     float shadow = 1.0;  // for the shadow-casting light (a.w < 0)
 #if SHADOWS
@@ -47,10 +47,10 @@ void main() {
         } else if (a.w < 0.0) {
             att = shadow;
         }
-        vec2 ds = blinn_phong(n, l, v, u_gloss) * att;
+        vec2 ds = blinn_phong(n, l, v, s.gloss) * att;
         diffuse += ds.x * (1.0 - spec_only) * c;
         specular += ds.y * (1.0 - diff_only) * c;
     }
-    vec3 color = albedo * (diffuse + u_base * sh_irradiance(n)) + u_specular * specular + u_base * u_emissive;
+    vec3 color = s.diffuse * (diffuse + u_base * s.occlusion * sh_irradiance(n)) + s.specular * specular + u_base * s.emissive;
     FRAG_COLOR = vec4(color * u_output_scale, 1.0);
 }

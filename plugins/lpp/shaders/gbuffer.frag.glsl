@@ -6,9 +6,9 @@
 uniform mat4 u_view;
 
 void main() {
-    vec3 n = normalize(v_normal);
-    if (!gl_FrontFacing) n = -n;
-    vec3 n_view = normalize(mat3(u_view) * n);
+    material_clip();
+    Surface s = material_surface();
+    vec3 n_view = normalize(mat3(u_view) * s.normal);
     float depth = -(u_view * vec4(v_world_pos, 1.0)).z;
-    FRAG_COLOR = gbuffer_encode(n_view, u_gloss, depth);
+    FRAG_COLOR = gbuffer_encode(n_view, s.gloss, depth);
 }

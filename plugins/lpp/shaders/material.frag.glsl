@@ -14,12 +14,11 @@ uniform vec3 u_spec_chroma;
 uniform float u_output_scale;
 
 void main() {
-    vec3 albedo = material_albedo();
+    material_clip();
+    Surface s = material_surface();
     vec4 light = TEXTURE2D(u_light_buffer, gl_FragCoord.xy * u_inv_size) * u_light_decode;
     float lum = luminance(light.rgb);
     vec3 chroma = light.rgb / max(lum, 1e-4) + u_spec_chroma * (max(1e-4 - lum, 0.0) * 1e4);  // no mediump overflow
-    vec3 n = normalize(v_normal);
-    if (!gl_FrontFacing) n = -n;
-    vec3 color = albedo * light.rgb + u_specular * light.a * chroma + u_emissive + albedo * sh_irradiance(n);
+    vec3 color = s.diffuse * light.rgb + s.specular * light.a * chroma + s.emissive + s.diffuse * s.occlusion * sh_irradiance(s.normal);
     FRAG_COLOR = vec4(color * u_output_scale, 1.0);
 }

@@ -1,0 +1,245 @@
+"""Material variants: which shader features one material on one mesh needs, and their GPU bindings.
+
+Every program whose vertex shader is ``mesh.vert.glsl`` is compiled on demand
+in *variants*, one per set of defines (``material_features.glsl``,
+``material.glsl``, ``mesh.vert.glsl``): ``SKINNED`` and ``INSTANCED`` from the
+mesh, and the ``MAT_*`` features of :func:`material_variant` from the material.
+A material without textures, per-vertex primvars, cut-out or occlusion has no
+feature and draws with the base variant, the program as declared, reading only
+``u_diffuse``, ``u_specular``, ``u_emissive`` and ``u_gloss``.
+
+Usages (what a pass draws the material for):
+
+``surface``
+    shading passes: every feature;
+``clip``
+    depth-only passes (``materials=False``): only what a masked (cut-out)
+    material needs to discard its fragments.
+
+Texture units: a variant samples at most the profile's ``max_texture_units``
+minus the samplers its pass uses itself. Inputs that read the same image with
+the same wrap modes and coordinates share one unit; when a material still
+needs more, inputs are dropped in :data:`~passkit.core.scene.model.TEXTURE_INPUTS`
+order (occlusion first, diffuse colour last) and drawn as their constant (the
+texture's mean), with one warning naming material, pass and profile. Material
+textures sit on GL units :data:`MATERIAL_UNIT_BASE` and up, above any unit a
+pass binds.
+
+Texture-coordinate transforms (``UsdTransform2d``) are evaluated per vertex:
+up to :data:`MAX_ST_SETS` distinct transforms per material (the vertex stage's
+``u_mat_st`` rows, the varyings ``v_uv`` and ``v_uv_x``); a fourth warns and
+shares the first set's.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from passkit.core.scene.model import TEXTURE_INPUTS, Material, Mesh, TextureInput
+
+log = logging.getLogger("passkit")
+
+#: first GL texture unit of material textures (passes bind their own resources below it)
+MATERIAL_UNIT_BASE = 8
+MAX_ST_SETS = 3
+#: texture input -> the define prefix the shader uses
+INPUT_DEFINE = {
+    "diffuseColor": "MAT_DIFFUSE",
+    "emissiveColor": "MAT_EMISSIVE",
+    "specularColor": "MAT_SPECULAR",
+    "metallic": "MAT_METALNESS",
+    "roughness": "MAT_ROUGHNESS",
+    "opacity": "MAT_OPACITY",
+    "normal": "MAT_NORMAL",
+    "occlusion": "MAT_OCCLUSION",
+}
+_UV_SETS = ("v_uv", "v_uv_x.xy", "v_uv_x.zw")
+_CLIP_INPUTS = ("opacity",)
+_IDENTITY_ST = np.array([[1, 0, 0], [0, 1, 0]], np.float32)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One material's features for one usage: the defines (the program variant) and what to bind.
+
+    ``textures`` are the sampler slots in order (``u_mat_tex[i]``), ``st_rows``
+    the ``u_mat_st`` vertex uniform bytes (empty without transforms), ``params``
+    the bytes of ``u_mat_params`` and ``u_mat_occlusion``.
+    """
+
+    defines: tuple[tuple[str, object], ...]
+    textures: tuple[TextureInput, ...] = ()
+    st_rows: bytes = b""
+    params: tuple[tuple[str, bytes], ...] = ()
+    dropped: tuple[str, ...] = ()  # inputs whose textures did not fit the texture units
+
+
+BASE = Variant(defines=())
+
+
+def _st_sets(inputs: dict[str, TextureInput], where: str) -> tuple[list[np.ndarray], dict[str, int]]:
+    """The distinct transforms of the inputs (identity where none) and each input's set index."""
+    sets: list[np.ndarray] = []
+    index: dict[str, int] = {}
+    for name, tex in inputs.items():
+        st = _IDENTITY_ST if tex.st is None else np.asarray(tex.st, np.float32)
+        found = next((i for i, s in enumerate(sets) if np.allclose(s, st, atol=1e-7)), None)
+        if found is None:
+            if len(sets) < MAX_ST_SETS:
+                sets.append(st)
+                found = len(sets) - 1
+            else:
+                log.warning("material %s: more than %d texture-coordinate transforms; %s uses the first one's", where, MAX_ST_SETS, name)
+                found = 0
+        index[name] = found
+    if all(np.allclose(s, _IDENTITY_ST) for s in sets):
+        return [], {name: 0 for name in index}
+    return sets, index
+
+
+def material_variant(material: Material, mesh: Mesh, usage: str, units: int) -> Variant:
+    """The variant that draws ``material`` on ``mesh`` for ``usage`` with ``units`` free texture units."""
+    clip = usage == "clip"
+    if clip and not material.masked:
+        return BASE
+    wanted = [n for n in TEXTURE_INPUTS if n in material.textures and (not clip or n in _CLIP_INPUTS)]
+    if mesh.uvs is None:
+        wanted = []  # no texture coordinates: every input takes its constant
+    if "normal" in wanted and (mesh.tangents is None or clip):
+        wanted.remove("normal")
+    dropped: list[str] = []
+
+    def slots_of(names):
+        keys: list[tuple] = []
+        for n in names:
+            k = material.textures[n].key()
+            if k not in keys:
+                keys.append(k)
+        return keys
+
+    while len(slots_of(wanted)) > max(units, 0):
+        dropped.append(wanted.pop(0))  # TEXTURE_INPUTS order: least visible first
+    inputs = {n: material.textures[n] for n in reversed(TEXTURE_INPUTS) if n in wanted}
+    defines: dict[str, object] = {}
+    keys = slots_of(inputs)
+    textures: list[TextureInput] = []
+    for k in keys:
+        textures.append(next(t for t in inputs.values() if t.key() == k))
+    sets, set_of = _st_sets(inputs, material.path or mesh.path)
+    for name, tex in inputs.items():
+        prefix = INPUT_DEFINE[name]
+        defines[f"{prefix}_TEX"] = keys.index(tex.key())
+        defines[f"{prefix}_SWZ"] = tex.channels
+        defines[f"{prefix}_UV"] = _UV_SETS[set_of[name]]
+        defines[f"{prefix}_BORDER"] = f"vec2({float(tex.wrap[0] == 'black'):.1f}, {float(tex.wrap[1] == 'black'):.1f})"
+    if textures:
+        defines["MAT_TEXTURES"] = len(textures)
+    if sets:
+        defines["MAT_ST_SETS"] = len(sets)
+    colors = mesh.colors is not None
+    vertex_color = colors and "diffuseColor" in material.primvars and not clip
+    vertex_opacity = colors and "opacity" in material.primvars and (material.masked or material.blended)
+    if vertex_color:
+        defines["MAT_VERTEX_COLOR"] = 1
+    if vertex_opacity:
+        defines["MAT_VERTEX_OPACITY"] = 1
+    if vertex_color or vertex_opacity:
+        defines["MAT_COLORS"] = 1
+    if "normal" in inputs:
+        defines["MAT_TANGENTS"] = 1
+    per_pixel_base = "diffuseColor" in inputs or vertex_color
+    if not clip and not material.use_specular_workflow and (per_pixel_base or "metallic" in inputs):
+        defines["MAT_PER_PIXEL_METALLIC"] = 1
+    if not clip and ("occlusion" in inputs or material.occlusion < 1.0):
+        defines["MAT_AO"] = 1
+    if material.masked:
+        defines["MAT_MASKED"] = 1
+    if not defines:
+        return BASE
+    defines["MAT_PARAMS"] = 1
+    params = (
+        ("u_mat_params", np.array([material.metallic, material.roughness, material.opacity, material.opacity_threshold], np.float32).tobytes()),
+        ("u_mat_occlusion", np.float32(material.occlusion).tobytes()),
+    )
+    st_rows = b"".join(np.asarray(s, np.float32).tobytes() for s in sets)
+    return Variant(tuple(sorted(defines.items())), tuple(textures), st_rows, params, tuple(dropped))
+
+
+def constant_uniforms(material: Material, variant: Variant) -> list[tuple[str, bytes]]:
+    """The four constants every variant reads (``u_diffuse`` is the base colour under per-pixel metallic)."""
+    per_pixel = any(k == "MAT_PER_PIXEL_METALLIC" for k, _ in variant.defines)
+    diffuse = material.base_color if per_pixel and material.base_color is not None else material.diffuse_color
+    return [
+        ("u_diffuse", np.asarray(diffuse, np.float32).tobytes()),
+        ("u_specular", np.asarray(material.specular_color, np.float32).tobytes()),
+        ("u_emissive", np.asarray(material.emissive_color, np.float32).tobytes()),
+        ("u_gloss", np.float32(material.glossiness).tobytes()),
+    ]
+
+
+# --------------------------------------------------------------------------- numpy twin
+
+
+def st_transform(st: np.ndarray, affine: np.ndarray | None) -> np.ndarray:
+    """(N, 2) texture coordinates through a (2, 3) ``UsdTransform2d`` affine (twin of ``mesh.vert.glsl``)."""
+    st = np.asarray(st, np.float64)
+    if affine is None:
+        return st
+    a = np.asarray(affine, np.float64)
+    return st @ a[:, :2].T + a[:, 2]
+
+
+def sample(tex: TextureInput, st: np.ndarray) -> np.ndarray:
+    """(N, len(channels)) nearest-texel reads of ``tex`` at (N, 2) raw st, honouring transform and wrap.
+
+    The twin of ``mat_texel`` for tests (the GPU filters bilinearly with mipmaps:
+    compare away from texel edges or on flat regions).
+    """
+    uv = st_transform(st, tex.st)
+    h, w = tex.texture.pixels.shape[:2]
+    out_of = np.zeros(len(uv), bool)
+    coords = []
+    for axis, (mode, size) in enumerate(zip(tex.wrap, (w, h))):
+        u = uv[:, axis]
+        if mode == "black":
+            out_of |= (u < 0) | (u > 1)
+        if mode == "repeat":
+            u = u - np.floor(u)
+        elif mode == "mirror":
+            f = np.mod(u, 2.0)
+            u = np.where(f > 1, 2 - f, f)
+        coords.append(np.clip(np.floor(np.clip(u, 0, 1) * size), 0, size - 1).astype(np.int64))
+    texels = tex.texture.pixels[coords[1], coords[0]]
+    picked = texels[:, ["rgba".index(c) for c in tex.channels]]
+    picked[out_of] = 0.0
+    return picked
+
+
+def surface(material: Material, *, base=None, metallic=None, specular=None, roughness=None, emissive=None, opacity=None, occlusion=None) -> dict[str, np.ndarray]:
+    """The shader's ``Surface`` from per-pixel input values (each (N, C) or None for the constant).
+
+    Numpy twin of ``material_surface()`` in ``material.glsl``, normal aside.
+    """
+    from passkit.core.scene.material import glossiness_from_roughness
+
+    b = np.asarray(material.base_color if base is None else base, np.float64).reshape(-1, 3)
+    if material.use_specular_workflow:
+        diffuse = b if base is not None else np.asarray(material.diffuse_color, np.float64).reshape(1, 3)
+        spec = np.asarray(material.specular_color if specular is None else specular, np.float64).reshape(-1, 3)
+    else:
+        m = np.asarray(material.metallic if metallic is None else metallic, np.float64).reshape(-1, 1)
+        diffuse = b * (1 - m)
+        spec = 0.04 * (1 - m) + b * m
+    r = None if roughness is None else np.asarray(roughness, np.float64).reshape(-1)
+    gloss = np.array([material.glossiness]) if r is None else np.array([glossiness_from_roughness(x) for x in r])
+    return {
+        "diffuse": diffuse,
+        "specular": spec,
+        "emissive": np.asarray(material.emissive_color if emissive is None else emissive, np.float64).reshape(-1, 3),
+        "gloss": gloss,
+        "opacity": np.asarray(material.opacity if opacity is None else opacity, np.float64).reshape(-1),
+        "occlusion": np.asarray(material.occlusion if occlusion is None else occlusion, np.float64).reshape(-1),
+    }
