@@ -118,6 +118,19 @@ def test_check(cli, stage):
     assert stdout.startswith("ok: pipeline 'forward' under profile 'iphone4s' (glsl_es_100)")
 
 
+def test_check_needs_no_activated_venv_nor_system_glslang(tmp_path):
+    """The venv's ``passkit`` script with PATH=/usr/bin:/bin: the validator comes from the installed wheel."""
+    script = Path(sys.executable).parent / "passkit"
+    stage = Path(__file__).resolve().parents[1] / "stages" / "basic.usda"
+    proc = subprocess.run(
+        [str(script), "check", str(stage)],
+        capture_output=True, text=True, timeout=TIMEOUT_S, cwd=tmp_path, env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)},
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert proc.stdout.startswith("ok: pipeline 'lpp' under profile 'iphone4s' (glsl_es_100)")
+
+
 def test_graph_text_dot_and_json(cli, stage, tmp_path):
     stdout = ok(cli("graph", stage, "--profile", "iphone4s", "--pipeline", "forward"))
     assert "pipeline forward under profile iphone4s" in stdout

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +9,7 @@ import pytest
 
 from passkit.core.profile import ProfileRegistry
 from passkit.core.shader import CORE_SHADER_DIR, eval_int, load_program
+from passkit.core.shadercheck import find_glslang
 from passkit.errors import CapabilityError, PasskitError
 
 DATA = Path(__file__).parent / "data" / "shaders"
@@ -217,13 +216,13 @@ def test_dialect_program_compiles_as_330_on_egl(ctx, profiles):
     ctx.program(vertex_shader=shadow[0], fragment_shader=shadow[1])
 
 
-@pytest.mark.skipif(shutil.which("glslangValidator") is None, reason="glslangValidator (glslang-tools) not installed")
 def test_dialect_program_validates_as_es_100(profiles):
     prog = load_program("basic", "basic", [DATA], {"ENV_SCALE": 0.5})
     vs, fs = prog.translate("glsl_es_100", profiles["iphone4s"].caps)
+    glslang = find_glslang()
     for stage, text in (("vert", vs), ("frag", fs)):
-        proc = subprocess.run(["glslangValidator", "--stdin", "-S", stage], input=text, capture_output=True, text=True)
-        assert proc.returncode == 0, proc.stdout
+        rc, output = glslang.run(["--stdin", "-S", stage], text)
+        assert rc == 0, output
 
 
 def test_frag_data_locations_are_colour_attachments(ctx, profiles):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -322,7 +321,6 @@ def test_usdlux_diffuse_and_specular_multipliers(tmp_path, pipeline):
     np.testing.assert_allclose(half, 0.5 * diff + 2 * spec, atol=2e-2)
 
 
-@pytest.mark.skipif(shutil.which("glslangValidator") is None, reason="glslangValidator (glslang-tools) not installed")
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 @pytest.mark.parametrize("profile", ["iphone4s", "desktop"])
 def test_sh_demo_checks(pipeline, profile):

@@ -463,13 +463,8 @@ def test_foot_ik_style_session_overrides_are_seen(tmp_path):
 
 @pytest.mark.parametrize("prof", ["iphone4s", "desktop"])
 def test_check_validates_skinned_variants(tmp_path, prof):
-    from passkit.core.shadercheck import glslang_path
     from passkit.core.validate import validate_programs
 
-    try:
-        glslang_path()
-    except Exception:
-        pytest.skip("glslangValidator not installed")
     for pipeline in ("forward", "lpp"):
         session = Session(str(CESIUM), prof, pipeline)
         assert validate_programs(session.compile()) >= 1
