@@ -152,9 +152,12 @@ def cmd_render(args) -> int:
 
 
 def cmd_check(args) -> int:
+    from passkit.core.usdcheck import validate_stage
     from passkit.core.validate import validate_programs
 
     session = _session(args)
+    for finding in validate_stage(session.stage):  # OpenUSD's validators: warnings, never a failure
+        logging.getLogger(PREFIX).warning("%s: %s", args.scene, finding)
     graph = session.compile()
     count = validate_programs(graph)
     print(

@@ -30,7 +30,7 @@ log = logging.getLogger("passkit")
 _READABLE = (".usd", ".usda", ".usdc", ".usdz")
 
 
-def _first_line(text: str) -> str:
+def tf_message(text: str) -> str:
     """The most useful single line of a Tf error dump."""
     lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
     for ln in lines:
@@ -58,7 +58,7 @@ def open_stage(path: str | os.PathLike) -> Usd.Stage:
     try:
         stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
     except Tf.ErrorException as err:
-        raise PasskitError(f"{path}: cannot open USD stage: {_first_line(str(err))}") from None
+        raise PasskitError(f"{path}: cannot open USD stage: {tf_message(str(err))}") from None
     if stage is None:
         raise PasskitError(f"{path}: cannot open USD stage")
     for err in stage.GetCompositionErrors():
