@@ -9,7 +9,12 @@ A pass is a class with
 * ``setup(builder, settings, profile)``: declares the resources it creates,
   reads and writes, its framebuffers, its programs and any capability it
   needs, through the :class:`~passkit.core.graph.PassBuilder`. No GL here:
-  ``passkit check`` runs ``setup`` only;
+  ``passkit check`` runs ``setup`` only. Each created resource declares how
+  ``--aov`` shows it in a PNG/JPG/TIF: ``builder.create(name, format, size,
+  view=...)`` with a built-in view (``"color"``, the default: as stored;
+  ``"radiance"``; ``"normal"``; ``"depth"``; ``"mask"``) or a numpy callable
+  ``(pixels, info) -> rgb``, the twin of the pass's own encoding
+  (:mod:`passkit.core.views`, ``docs/aovs.md``). An EXR gets the raw values;
 * ``execute(ctx, scene)``: draws, with the GL objects the graph allocated
   for it (``ctx.texture(name)``, ``ctx.framebuffer(name)``, ``ctx.program(name)``).
   A pass never creates GL objects itself.

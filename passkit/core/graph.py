@@ -30,6 +30,7 @@ from typing import Any
 
 from passkit.core.device import check_framebuffer, check_resource, format_info
 from passkit.core.profile import Profile
+from passkit.core.views import View, check_view, describe
 from passkit.errors import CapabilityError, PasskitError
 from passkit.passes import Pass, Pipeline
 
@@ -76,6 +77,7 @@ class ResourceDecl:
     format: str
     size: Size
     creator: str  # pass name, or "" for imports
+    view: View = "color"  # how a display file shows it (passkit.core.views)
 
 
 @dataclass
@@ -120,13 +122,19 @@ class PassBuilder:
     def pass_name(self) -> str:
         return self._node.name
 
-    def create(self, name: str, format: str, size: Size) -> str:
-        """Create a render target; depth formats become textures only if some pass reads them."""
+    def create(self, name: str, format: str, size: Size, *, view: View = "color") -> str:
+        """Create a render target; depth formats become textures only if some pass reads them.
+
+        ``view``: how ``--aov name`` shows it in a PNG/JPG/TIF, a built-in view
+        name or a callable ``(pixels, info) -> rgb`` (:mod:`passkit.core.views`);
+        an EXR gets the raw values.
+        """
         format_info(format)
+        check_view(view, self._node.name, name)
         if name in self._resources:
             other = self._resources[name].creator or "the graph"
             raise PasskitError(f"pass '{self._node.name}' creates resource '{name}', which {other} already creates")
-        self._resources[name] = ResourceDecl(name, format, size, self._node.name)
+        self._resources[name] = ResourceDecl(name, format, size, self._node.name, view)
         self._node.creates.append(name)
         return name
 
@@ -231,6 +239,7 @@ class CompiledGraph:
                     "size": list(r.size),
                     "size_class": str(r.decl.size),
                     "kind": _kind(r),
+                    "view": describe(r.decl.view),
                     "lifetime": [r.first, r.last],
                     "slot": r.slot,
                     "aliases": [n for n in self.slots[r.slot] if n != r.name],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from passkit.core.graph import CompiledGraph
+from passkit.core.views import describe
 
 
 def _res(graph: CompiledGraph, name: str) -> str:
@@ -27,7 +28,7 @@ def to_text(graph: CompiledGraph) -> str:
         kind = "depth texture" if r.sampled and "depth" in r.decl.format else ("depth renderbuffer" if "depth" in r.decl.format else "texture")
         lines.append(
             f"  {r.name:16} {r.decl.format:16} {r.size[0]:>5}x{r.size[1]:<5} {str(r.decl.size):12} {kind:18} "
-            f"passes {r.first}-{r.last}  slot {r.slot}{'  aliases ' + ', '.join(alias) if alias else ''}  {r.bytes / 1024:.0f} KiB"
+            f"passes {r.first}-{r.last}  slot {r.slot}{'  aliases ' + ', '.join(alias) if alias else ''}  {r.bytes / 1024:.0f} KiB  view {describe(r.decl.view)}"
         )
     lines.append(f"total render-target memory: {graph.total_bytes} bytes ({graph.total_bytes / 1024:.0f} KiB) in {len(graph.slots)} objects")
     return "\n".join(lines)

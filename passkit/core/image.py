@@ -1,12 +1,16 @@
 """Image output through OpenImageIO: display images, linear EXR with AOV layers, atomic writes.
 
 * ``.png`` / ``.jpg`` / ``.tif``: the back buffer, 8-bit, display encoded.
-  AOVs go to sibling files ``<stem>.<aov><suffix>``, clamped to [0, 1]
-  (use ``.exr`` for exact values).
-* ``.exr``: half float, the linear scene radiance (before exposure and
-  gamma) as ``R, G, B`` at the back-buffer size, and each AOV as a layer
-  ``<aov>.R/G/B/A`` (``<aov>.Z`` for one channel), resampled to that size
-  with OpenImageIO when its resource is smaller.
+  AOVs go to sibling files ``<stem>.<aov><suffix>``: each resource through
+  the display view its pass declared (:mod:`passkit.core.views`; the
+  renderer applies it), clamped to [0, 1].
+* ``.exr``: the linear scene radiance (before exposure and gamma) as
+  ``R, G, B`` at the back-buffer size, and each AOV as a layer
+  ``<aov>.R/G/B/A`` (``<aov>.Z`` for one channel) with its raw values,
+  resampled to that size with OpenImageIO when its resource is smaller.
+  Channels are half float, except the layers named in ``full_float``
+  (depth buffers and ``rgba32f`` targets), which are 32-bit float: half
+  precision steps by 1/2048 near depth 1, metres of view depth.
 
 Every file is written to a temporary name in the same folder and renamed
 into place, so a failure never leaves a partial file. Metadata
@@ -112,21 +116,18 @@ def write_display(path: str, rgb: np.ndarray, meta: dict[str, str]) -> None:
     _write(path, oiio.ImageSpec(w, h, c, oiio.UINT8), data, meta)
 
 
-def write_aov(path: str, pixels: np.ndarray, meta: dict[str, str]) -> None:
-    """An AOV as an 8-bit sibling image, values clamped to [0, 1]."""
-    write_display(path, pixels if pixels.shape[2] != 2 else np.dstack([pixels, np.zeros_like(pixels[..., :1])]), meta)
-
-
-def write_exr(path: str, layers: dict[str, np.ndarray], size: tuple[int, int], meta: dict[str, str]) -> None:
-    """Half-float EXR: layer ``""`` is the beauty (R, G, B); others become ``name.R`` ... channels."""
-    planes, names = [], []
+def write_exr(path: str, layers: dict[str, np.ndarray], size: tuple[int, int], meta: dict[str, str], full_float: tuple[str, ...] = ()) -> None:
+    """EXR: layer ``""`` is the beauty (R, G, B); others become ``name.R`` ... channels (``full_float``: 32-bit)."""
+    planes, names, formats = [], [], []
     for prefix, pixels in layers.items():
         pixels = _resize(np.asarray(pixels, np.float32), size)
         planes.append(pixels)
         names.extend(_channel_names(prefix, pixels.shape[2]))
-    data = np.concatenate(planes, axis=2).astype(np.float16)
+        formats.extend([oiio.FLOAT if prefix in full_float else oiio.HALF] * pixels.shape[2])
+    data = np.concatenate(planes, axis=2)
     spec = oiio.ImageSpec(size[0], size[1], data.shape[2], oiio.HALF)
     spec.channelnames = tuple(names)
+    spec.channelformats = tuple(oiio.TypeDesc(f) for f in formats)
     spec.attribute("compression", "zip")
     _write(path, spec, data, meta)
 

@@ -22,8 +22,8 @@ from typing import Any, Sequence
 import moderngl
 from pxr import Usd
 
-from passkit.core import image
-from passkit.core.device import Device
+from passkit.core import image, views
+from passkit.core.device import Device, format_info
 from passkit.core.frame import FrameReport, GraphResources, execute
 from passkit.core.geometry import SceneGeometry
 from passkit.core.graph import BACKBUFFER, CompiledGraph, compile_graph
@@ -200,7 +200,7 @@ def render(
                 "passkit:scene": str(scene_path),
                 "passkit:time": "default" if tc.IsDefault() else f"{tc.GetValue():g}",
             }
-            _write(session, graph, path, kind, list(aovs), meta)
+            _write(session, graph, scene, path, kind, list(aovs), meta)
             if progress:
                 progress(index + 1, len(time_codes))
         if save_modified:
@@ -232,16 +232,21 @@ def export_modified(stage: Usd.Stage, target: str) -> None:
             raise PasskitError(f"--save-modified {target}: USD could not export the stage")
 
 
-def _write(session: Session, graph: CompiledGraph, path: str, kind: str, aovs: list[str], meta: dict[str, str]) -> None:
+def _write(session: Session, graph: CompiledGraph, scene, path: str, kind: str, aovs: list[str], meta: dict[str, str]) -> None:
+    """The frame's files: an EXR with the raw AOV layers, or a display image and each AOV through its view."""
     size = session.profile.backbuffer
     if kind == "exr":
         radiance = session.read(SCENE)[..., :3] / scene_format(session.profile)[1]
         layers = {"": radiance, **{name: session.read(name) for name in aovs}}
-        image.write_exr(path, layers, size, meta)
+        full = tuple(name for name in aovs if format_info(graph.resources[name].decl.format).dtype == "f4")
+        image.write_exr(path, layers, size, meta, full_float=full)
         return
     image.write_display(path, session.read(BACKBUFFER)[..., :3], meta)
     for name in aovs:
-        image.write_aov(image.sibling(path, name), session.read(name), meta)
+        decl = graph.resources[name].decl
+        info = views.ViewInfo.of(decl.format, session.profile, scene)
+        rgb = views.apply(decl.view, session.read(name), info, pass_name=decl.creator or "graph", resource=name)
+        image.write_display(image.sibling(path, name), rgb, meta)
 
 
 @contextmanager
