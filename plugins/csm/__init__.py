@@ -35,6 +35,7 @@ from passkit.core.shadows import MASK, shadow_light, shadows_enabled
 from passkit.errors import CapabilityError
 
 from .cascades import Cascade, aabb_corners, casters_visible, fit_cascades
+from .packing import atlas_view
 
 SHADERS = Path(__file__).parent / "shaders"
 ATLAS, ATLAS_DEPTH, RAW_MASK, BLUR_TMP, CASCADES_AOV = "shadow_atlas", "shadow_atlas_depth", "shadow_mask_raw", "shadow_mask_tmp", "shadow_cascades"
@@ -132,11 +133,11 @@ class ShadowMapPass(Pass):
         self.storage = storage(profile)
         atlas = Size.fixed(size * n, size)
         if self.storage == "depth":
-            builder.create(ATLAS, "depth24", atlas)
+            builder.create(ATLAS, "depth24", atlas, view=atlas_view)
             builder.framebuffer("atlas", depth=ATLAS)
         else:
-            builder.create(ATLAS, "rgba8", atlas)
-            builder.create(ATLAS_DEPTH, "depth24", atlas)
+            builder.create(ATLAS, "rgba8", atlas, view=atlas_view)
+            builder.create(ATLAS_DEPTH, "depth24", atlas, view=atlas_view)
             builder.framebuffer("atlas", color=[ATLAS], depth=ATLAS_DEPTH)
         builder.program("depth", "mesh", "shadow_depth", {"SHADOW_PACKED": int(self.storage == "packed")})
         self._casters: tuple = (None, [], None)
@@ -199,7 +200,7 @@ class MaskPass(Pass):
         builder.read(depth_res)
         builder.read(ATLAS, compare=self.compare == "hardware")
         out = RAW_MASK if settings["csm.blur"] else MASK
-        builder.create(out, "rgba8", Size.internal())
+        builder.create(out, "rgba8", Size.internal(), view="mask")
         builder.framebuffer("mask", color=[out])
         self.depth_res = depth_res
         defines = {
@@ -243,8 +244,8 @@ class BlurPass(Pass):
         if not (shadows_enabled(settings) and settings["csm.blur"]):
             return
         builder.read(RAW_MASK)
-        builder.create(BLUR_TMP, "rgba8", Size.internal())
-        builder.create(MASK, "rgba8", Size.internal())
+        builder.create(BLUR_TMP, "rgba8", Size.internal(), view="mask")
+        builder.create(MASK, "rgba8", Size.internal(), view="mask")
         builder.framebuffer("h", color=[BLUR_TMP])
         builder.framebuffer("v", color=[MASK])
         builder.program("blur", "fullscreen", "shadow_blur", {"BLUR_RADIUS": settings["csm.blur.radius"]})
@@ -271,7 +272,7 @@ class CascadesAOV(Pass):
         depth_res, packed_scene = scene_depth_source(profile)
         self.depth_res = depth_res
         builder.read(depth_res)
-        builder.create(CASCADES_AOV, "rgba8", Size.internal())
+        builder.create(CASCADES_AOV, "rgba8", Size.internal(), view="color")
         builder.framebuffer("aov", color=[CASCADES_AOV])
         builder.program("debug", "fullscreen", "cascade_debug", {"SCENE_DEPTH_PACKED": packed_scene})
 

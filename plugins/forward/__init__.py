@@ -60,7 +60,7 @@ class ForwardDepth(Pass):
     shader_dir = SHADERS
 
     def setup(self, builder, settings, profile):
-        builder.create("depth", "depth24", Size.internal())
+        builder.create("depth", "depth24", Size.internal(), view="depth")
         builder.framebuffer("depth", depth="depth")
         builder.program("depth", "mesh", "depth")
 
@@ -83,7 +83,7 @@ class ForwardShade(Pass):
 
     def setup(self, builder, settings, profile):
         fmt, _ = scene_format(profile)
-        builder.create(SCENE, fmt, Size.internal())
+        builder.create(SCENE, fmt, Size.internal(), view="radiance")
         builder.framebuffer("main", color=[SCENE], depth="depth", depth_writes=False)
         self.shadows = shadows_enabled(settings)
         if self.shadows:
@@ -145,8 +145,8 @@ class ForwardNormals(Pass):
 
     def setup(self, builder, settings, profile):
         self.encode = not profile.caps["color_half_float"]
-        builder.create("normals", "rgba8" if self.encode else "rgba16f", Size.internal())
-        builder.create("normals_depth", "depth24", Size.internal())
+        builder.create("normals", "rgba8" if self.encode else "rgba16f", Size.internal(), view="normal")
+        builder.create("normals_depth", "depth24", Size.internal(), view="depth")
         builder.framebuffer("aov", color=["normals"], depth="normals_depth")
         builder.program("normals", "mesh", "normals")
 

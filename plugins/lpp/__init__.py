@@ -33,8 +33,10 @@ from passkit.errors import CapabilityError
 
 from passkit.core.lighting import encode_entry, light_entries
 from passkit.core.sh import scene_sh_uniform
+from passkit.core.views import StoredRadiance
 
 from .encoding import LIGHT_RANGE, specular_chroma
+from .views import packed_gbuffer_view
 from .volume import VOLUME_CIRCUMRADIUS, light_volume
 
 SHADERS = Path(__file__).parent / "shaders"
@@ -101,8 +103,8 @@ class GBufferPass(Pass):
 
     def setup(self, builder, settings, profile):
         self.layout = gbuffer_layout(settings, profile)
-        builder.create(GBUFFER, self.layout.format, Size.internal())
-        builder.create(DEPTH, self.layout.depth_format, Size.internal())
+        builder.create(GBUFFER, self.layout.format, Size.internal(), view=packed_gbuffer_view if self.layout.packed else "normal")
+        builder.create(DEPTH, self.layout.depth_format, Size.internal(), view="depth")
         builder.framebuffer("gbuffer", color=[GBUFFER], depth=DEPTH)
         builder.program("gbuffer", "mesh", "gbuffer", self.layout.defines())
 
@@ -140,7 +142,7 @@ class LightsPass(Pass):
         self.threshold = settings["lpp.falloff.threshold"]
         half = profile.caps["color_half_float"]
         self.store_scale = 1.0 if half else 1.0 / LIGHT_RANGE
-        builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal())
+        builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal(), view=StoredRadiance(self.store_scale))
         builder.read(GBUFFER)
         if not self.layout.packed:
             builder.read(DEPTH)
@@ -308,7 +310,7 @@ class MaterialPass(Pass):
         fmt, _ = scene_format(profile)
         self.light_decode = 1.0 if profile.caps["color_half_float"] else LIGHT_RANGE
         builder.read(LIGHT_BUFFER)
-        builder.create(SCENE, fmt, Size.internal())
+        builder.create(SCENE, fmt, Size.internal(), view="radiance")
         builder.framebuffer("scene", color=[SCENE], depth=DEPTH, depth_writes=False)
         builder.program("material", "mesh", "material")
 

@@ -31,9 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from passkit import Pass, Setting, hookimpl
-from passkit.core.color import gamma_uniform, parse_gamma
+from passkit.core.color import gamma_uniform, parse_gamma, srgb_encode
 from passkit.core.graph import BACKBUFFER, Size
 from passkit.core.hdr import SCENE, scene_format
+from passkit.core.views import StoredRadiance
 
 SHADERS = Path(__file__).parent / "shaders"
 HDR, LDR, GRADED = "post_hdr", "post_ldr", "post_graded"
@@ -126,10 +127,16 @@ def _bloom_scale(ctx, cfg: PostConfig) -> float:
     return float(ctx.settings["post.bloom.intensity"] / cfg.store)
 
 
-def _hdr_store(ctx, cfg: PostConfig) -> float:
+def _hdr_store(settings, cfg: PostConfig) -> float:
     """Exposed radiance -> post_hdr texel. rgba8 (no float targets): the scene's range encoding
     divided by 2^exposure, so the separate chain clips where the scene target does, not earlier."""
-    return cfg.store if cfg.store == 1.0 else float(cfg.store * 2.0 ** -ctx.settings["post.exposure"])
+    return cfg.store if cfg.store == 1.0 else float(cfg.store * 2.0 ** -settings["post.exposure"])
+
+
+def ldr_view(pixels, info) -> np.ndarray:
+    """``post_ldr`` / ``post_graded``: tone-mapped linear values (sqrt-encoded in rgba8), sRGB-encoded."""
+    c = pixels[..., :3].astype(np.float64)
+    return srgb_encode(c * c if info.format == "rgba8" else c)
 
 
 class Bloom(Pass):
@@ -152,7 +159,7 @@ class Bloom(Pass):
         source = SCENE
         for level in range(cfg.levels):
             for name in (bloom_name(level) + "_down", bloom_name(level)):
-                builder.create(name, cfg.hdr_format, Size.scale(source, 0.5))
+                builder.create(name, cfg.hdr_format, Size.scale(source, 0.5), view=StoredRadiance(cfg.store))
                 builder.framebuffer(name, color=[name])
             source = bloom_name(level) + "_down"
         builder.program("bright", "fullscreen", "bloom_bright")
@@ -268,7 +275,7 @@ class BloomAdd(Pass):
         builder.read(SCENE)
         if cfg.bloom:
             builder.read(bloom_name(0))
-        builder.create(HDR, cfg.hdr_format, Size.internal())
+        builder.create(HDR, cfg.hdr_format, Size.internal(), view=StoredRadiance(_hdr_store(settings, cfg)))
         builder.framebuffer("out", color=[HDR])
         builder.program("add", "fullscreen", "bloom_add", {"BLOOM": int(cfg.bloom)})
 
@@ -278,7 +285,7 @@ class BloomAdd(Pass):
         prog = ctx.program("add")
         ctx.bind(prog, "u_scene", SCENE, 0, filter="nearest")
         ctx.set(prog, "u_scale", _scale(ctx))
-        ctx.set(prog, "u_store_scale", _hdr_store(ctx, cfg))
+        ctx.set(prog, "u_store_scale", _hdr_store(ctx.settings, cfg))
         if cfg.bloom:
             ctx.bind(prog, "u_bloom", bloom_name(0), 1)
             ctx.set(prog, "u_bloom_scale", _bloom_scale(ctx, cfg))
@@ -295,7 +302,7 @@ class ToneMap(Pass):
         if cfg.combined:
             return
         builder.read(HDR)
-        builder.create(LDR, cfg.ldr_format, Size.internal())
+        builder.create(LDR, cfg.ldr_format, Size.internal(), view=ldr_view)
         builder.framebuffer("out", color=[LDR])
         builder.program("tonemap", "fullscreen", "tonemap", {"LDR_SQRT": int(cfg.ldr_sqrt)})
 
@@ -303,7 +310,7 @@ class ToneMap(Pass):
         ctx.framebuffer("out").use()
         prog = ctx.program("tonemap")
         ctx.bind(prog, "u_hdr", HDR, 0, filter="nearest")
-        ctx.set(prog, "u_decode", 1.0 / _hdr_store(ctx, self.cfg))
+        ctx.set(prog, "u_decode", 1.0 / _hdr_store(ctx.settings, self.cfg))
         ctx.set(prog, "u_bias", ctx.settings["post.tonemap.bias"])
         ctx.geometry.fullscreen(prog)
 
@@ -318,7 +325,7 @@ class PhotoFilter(Pass):
         if cfg.combined:
             return
         builder.read(LDR)
-        builder.create(GRADED, cfg.ldr_format, Size.internal())
+        builder.create(GRADED, cfg.ldr_format, Size.internal(), view=ldr_view)
         builder.framebuffer("out", color=[GRADED])
         builder.program("photofilter", "fullscreen", "photofilter", {"LDR_SQRT": int(cfg.ldr_sqrt)})
 

@@ -6,6 +6,8 @@ It provides, through ``@passkit.hookimpl``:
   targets through ONE framebuffer (MRT, ``FRAG_DATA(0)``/``FRAG_DATA(1)``);
   ``testplugin.resolve`` combines them into the back buffer. Needs
   ``max_draw_buffers >= 2``: refused under iphone4s, fine on desktop.
+  ``testplugin_b`` declares a plugin-supplied display view
+  (:func:`blue_mask_view`: its B channel as grey).
 * pipeline ``testplugin.glsl330_demo``: ``testplugin.bits`` draws a
   one-pixel checkerboard with ``uint`` bit operations, GLSL 3.30 only, so
   ``passkit check`` fails under an ES 1.00 profile.
@@ -18,6 +20,8 @@ It provides, through ``@passkit.hookimpl``:
 from __future__ import annotations
 
 from pathlib import Path
+
+import numpy as np
 
 import passkit
 from passkit import Pass, Pipeline, Setting, StageModifier
@@ -36,14 +40,19 @@ SEEN_ATTR = "testplugin:seen"
 RUN_LOG: list[str] = []
 
 
+def blue_mask_view(pixels, info):
+    """Display view of ``testplugin_b``: channel B (1 in the upper half) as grey."""
+    return np.repeat(pixels[..., 2:3], 3, axis=-1)
+
+
 class MrtPass(Pass):
     name = "testplugin.mrt"
     description = "Two rgba8 colour targets written in one draw (MRT)."
     shader_dir = SHADERS
 
     def setup(self, builder, settings, profile):
-        builder.create(MRT_A, "rgba8", Size.internal())
-        builder.create(MRT_B, "rgba8", Size.internal())
+        builder.create(MRT_A, "rgba8", Size.internal(), view="color")
+        builder.create(MRT_B, "rgba8", Size.internal(), view=blue_mask_view)
         builder.framebuffer("mrt", color=[MRT_A, MRT_B])
         builder.program("mrt", "fullscreen", "mrt")
 
