@@ -29,7 +29,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 class _StderrHandler(logging.Handler):
-    """``passkit: warning: ...`` lines on stderr, each distinct message once per run (frame ranges repeat them)."""
+    """``passkit: warning: ...`` and ``passkit: info: ...`` lines on stderr, each distinct message
+    once per run (frame ranges repeat them); ``passkit: debug: ...`` too with ``--debug``."""
 
     def __init__(self):
         super().__init__()
@@ -40,7 +41,7 @@ class _StderrHandler(logging.Handler):
         if message in self.seen:
             return
         self.seen.add(message)
-        level = "warning" if record.levelno >= logging.WARNING else "info"
+        level = "warning" if record.levelno >= logging.WARNING else "info" if record.levelno >= logging.INFO else "debug"
         print(f"{PREFIX}: {level}: {message}", file=sys.stderr)
 
 
@@ -290,7 +291,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     saved = logger.propagate, logger.level
     logger.addHandler(handler)
     logger.propagate = False  # warnings go to stderr in our one-line form only
-    logger.setLevel(logging.INFO if debug else logging.WARNING)
+    logger.setLevel(logging.DEBUG if debug else logging.INFO)
     try:
         args = _parser().parse_args(argv)
         return COMMANDS[args.command](args)

@@ -103,6 +103,20 @@ def y_up_stage(tmp_path: Path, lights: str, specular=(0.0, 0.0, 0.0)) -> Path:
     return path
 
 
+def make_orthographic(stage_path: Path, camera: str = "/Cam", horizontal: float | None = None, vertical: float | None = None) -> None:
+    """Turn ``camera`` of the stage file into an orthographic camera (apertures in tenths of a scene unit)."""
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(stage_path))
+    cam = UsdGeom.Camera(stage.GetPrimAtPath(camera))
+    cam.CreateProjectionAttr(UsdGeom.Tokens.orthographic)
+    if horizontal is not None:
+        cam.CreateHorizontalApertureAttr(horizontal)
+    if vertical is not None:
+        cam.CreateVerticalApertureAttr(vertical)
+    stage.GetRootLayer().Save()
+
+
 def expected_radiance(session: Session, scene, size, albedo, specular, gloss, lights) -> tuple[np.ndarray, np.ndarray]:
     """Closed-form radiance of the plane y = 0 per pixel centre, and the mask of pixels on the plane."""
     w, h = size
@@ -121,7 +135,7 @@ def expected_radiance(session: Session, scene, size, albedo, specular, gloss, li
     n = np.broadcast_to([0.0, 1.0, 0.0], p.shape)
     total = np.zeros_like(p)
     for pos, color, rng, exponent in lights:
-        total += lighting.shade_point(p, n, cam.world_position, albedo, specular, gloss, pos, color, rng, exponent)
+        total += lighting.shade_point(p, n, cam.eye, albedo, specular, gloss, pos, color, rng, exponent)
     return total, on_plane
 
 

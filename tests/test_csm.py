@@ -20,6 +20,7 @@ from passkit_csm import frame_cascades
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "stages"))
 import make_stages  # noqa: E402
+from scenes import make_orthographic  # noqa: E402
 
 SIZE = (256, 192)
 
@@ -115,6 +116,24 @@ def test_plane_facing_the_light_has_no_acne(tmp_path, light_dir):
     ground = depth < 1.0
     false_shadow = (mask[ground] < 0.99).mean()
     assert false_shadow < 0.005, f"{false_shadow:.4%} falsely shadowed"
+
+
+def test_box_shadow_under_an_orthographic_camera(tmp_path):
+    """Cascades fitted to the box-shaped slices of an orthographic view (6 x 4.5 m window) still
+    match the analytic shadow, and the mask is finite, in [0, 1], and lit away from the box."""
+    stage = shadow_stage(tmp_path, LIGHT)
+    make_orthographic(stage, "/Camera", 60.0, 45.0)
+    session, _, scene = run_frame(stage, tiny(tmp_path), csm_blur="false")
+    assert scene.camera.orthographic
+    mask = session.read("shadow_mask")[..., 0]
+    assert np.isfinite(mask).all() and mask.min() >= 0.0 and mask.max() <= 1.0
+    world = world_positions(session, scene)
+    ground = np.abs(world[..., 1]) < 1e-2
+    want = analytic_shadow(world[..., [0, 2]][ground], LIGHT)
+    got = mask[ground] < 0.5
+    iou = (want & got).sum() / (want | got).sum()
+    assert want.sum() > 500 and (~got).sum() > 10 * want.sum()
+    assert iou >= 0.95, f"IoU {iou:.3f}"
 
 
 def test_shadows_reach_contact(tmp_path):

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
-from scenes import sphere_light, tiny_profile, y_up_stage
+from scenes import make_orthographic, sphere_light, tiny_profile, y_up_stage
 
 import passkit
 from passkit.core import depth as depth_twin
@@ -75,24 +75,58 @@ def test_light_volume_encloses_the_unit_sphere():
     assert plane_distance.min() == pytest.approx(1.0)  # every face outside the unit sphere, outward winding
 
 
-def test_position_from_depth_twin():
-    from passkit.core.scene.model import frustum_matrix
+@pytest.mark.parametrize("kind", ["perspective", "orthographic"])
+def test_position_from_depth_twin(kind):
+    from passkit.core.scene.model import frustum_matrix, ortho_matrix
 
-    proj = frustum_matrix(-0.12, 0.1, -0.07, 0.08, 0.1, 50.0)  # off-centre on purpose
+    make = frustum_matrix if kind == "perspective" else ortho_matrix
+    proj = make(-0.12, 0.1, -0.07, 0.08, 0.1, 50.0)  # off-centre on purpose
     p = np.array([[0.3, -0.2, -2.0], [-1.0, 0.5, -7.5]])
     clip = np.c_[p, np.ones(2)] @ proj.T
     ndc = clip[:, :3] / clip[:, 3:]
     d = ndc[:, 2] * 0.5 + 0.5
     np.testing.assert_allclose(depth_twin.linear_depth(d, proj), [2.0, 7.5])
     np.testing.assert_allclose(depth_twin.view_position(ndc[:, :2], [2.0, 7.5], proj), p)
+    eye = depth_twin.view_eye(proj)
+    toward = lighting.toward_eye(eye, p)
+    if kind == "perspective":  # toward the origin
+        np.testing.assert_allclose(eye, [0, 0, 0, 1])
+        np.testing.assert_allclose(toward, -p / np.linalg.norm(p, axis=1, keepdims=True))
+    else:  # parallel rays: +Z everywhere
+        np.testing.assert_allclose(eye, [0, 0, 1, 0])
+        np.testing.assert_allclose(toward, [[0, 0, 1], [0, 0, 1]])
+
+
+def test_orthographic_position_hand_case():
+    """glOrtho over x in [-1, 3], y in [-1, 1], depth [1, 5]: a point at ndc (0.5, -0.5), d = 0.75."""
+    from passkit.core.scene.model import ortho_matrix
+
+    proj = ortho_matrix(-1.0, 3.0, -1.0, 1.0, 1.0, 5.0)
+    # z_ndc = 0.5 -> depth 1 + (0.5 + 1) / 2 * 4 = 4; x = 1 + 0.5 * 2 = 2; y = -0.5
+    assert depth_twin.linear_depth(0.75, proj) == pytest.approx(4.0)
+    np.testing.assert_allclose(depth_twin.view_position([0.5, -0.5], 4.0, proj), [2.0, -0.5, -4.0])
+    depth_u, ray_u = depth_twin.projection_uniforms(proj)
+    np.testing.assert_allclose(depth_u, [-0.5, -1.5, 0.0, 1.0])
+    np.testing.assert_allclose(ray_u, [2.0, 1.0, 0.5, 0.0])  # x = (x_ndc + 0.5) * 2
+
+
+def test_projection_uniforms_refuse_other_matrices():
+    from passkit.core.scene.model import frustum_matrix
+
+    skewed = frustum_matrix(-1.0, 1.0, -1.0, 1.0, 0.1, 10.0)
+    skewed[0, 3] = 0.2  # a perspective matrix with a translation: neither kind
+    with pytest.raises(ValueError, match="not a glFrustum or glOrtho"):
+        depth_twin.projection_uniforms(skewed)
 
 
 # -- GPU read-backs against the twins ---------------------------------------------------------------
 
 
-def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0, 0.0, 0.0)):
+def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0, 0.0, 0.0), orthographic: bool = False):
     light = sphere_light("L", (0.4, 1.0, -0.3), intensity=2.0, rng=3.0, exponent=1.5)
     stage = y_up_stage(tmp_path, light, specular)
+    if orthographic:  # a 3.6 x 2.4 m window (apertures 36 x 24 tenths of a metre)
+        make_orthographic(stage)
     profile = tiny_profile(tmp_path)
     overrides = {"lpp.gbuffer.layout": layout, "lpp.falloff": falloff}
     session = Session(str(stage), str(profile), "lpp", "/Cam", overrides)
@@ -121,9 +155,11 @@ def plane_geometry(scene, size):
     return p, mask, cam.view, proj
 
 
+@pytest.mark.parametrize("orthographic", [False, True], ids=["perspective", "orthographic"])
 @pytest.mark.parametrize("layout", ["depth", "packed"])
-def test_gbuffer_read_back_matches_twins(tmp_path, layout):
-    session, scene = plane_session(tmp_path, layout)
+def test_gbuffer_read_back_matches_twins(tmp_path, layout, orthographic):
+    session, scene = plane_session(tmp_path, layout, orthographic=orthographic)
+    assert scene.camera.orthographic == orthographic
     g = session.read("gbuffer")
     p, mask, view, proj = plane_geometry(scene, (96, 64))
     n_view = view[:3, :3] @ [0.0, 1.0, 0.0]
@@ -140,16 +176,15 @@ def test_gbuffer_read_back_matches_twins(tmp_path, layout):
     np.testing.assert_allclose(encoding.decode_gloss(g[..., 3][mask]), gloss, rtol=2e-3)
 
 
-@pytest.mark.parametrize("falloff", ["linear", "inverse-quadratic"])
-def test_light_buffer_read_back_matches_twins(tmp_path, falloff):
-    session, scene = plane_session(tmp_path, "depth", falloff, specular=(0.5, 0.5, 0.5))
+@pytest.mark.parametrize("falloff, orthographic", [("linear", False), ("inverse-quadratic", False), ("linear", True)], ids=["linear", "inverse-quadratic", "linear-orthographic"])
+def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic):
+    session, scene = plane_session(tmp_path, "depth", falloff, specular=(0.5, 0.5, 0.5), orthographic=orthographic)
     lb = session.read("light_buffer")
     p, mask, view, proj = plane_geometry(scene, (96, 64))
     light = next(li for li in scene.lights if li.kind == "sphere")
     to_light = light.position - p
     d = np.linalg.norm(to_light, axis=-1)
-    eye = scene.camera.world_position
-    v = (eye - p) / np.linalg.norm(eye - p, axis=-1, keepdims=True)
+    v = lighting.toward_eye(scene.camera.eye, p)
     gloss = scene.meshes[0].parts[0].material.glossiness
     ndl, spec = lighting.blinn_phong(np.broadcast_to([0.0, 1.0, 0.0], p.shape), to_light / d[..., None], v, gloss)
     if falloff == "linear":
@@ -166,7 +201,7 @@ def test_light_buffer_read_back_matches_twins(tmp_path, falloff):
 # -- lpp against the forward reference ---------------------------------------------------------------
 
 
-def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camera_inside: bool = False, shadows: bool = False) -> Path:
+def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camera_inside: bool = False, shadows: bool = False, orthographic: bool = False) -> Path:
     path = tmp_path / "boxes.usda"
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
@@ -200,6 +235,8 @@ def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camer
     eye = (1.4, 0.9, 1.5) if camera_inside else (4.0, 3.2, 5.0)  # inside: within 3 m of /Lights/P0
     make_stages.camera(stage, "/Camera", eye, (0, 0.4, 0))
     stage.GetRootLayer().Save()
+    if orthographic:  # a 6 x 4.5 m window
+        make_orthographic(path, "/Camera", 60.0, 45.0)
     return path
 
 
@@ -212,19 +249,30 @@ def render_exr(tmp_path, stage, pipeline, name, aovs=(), **overrides):
 
 
 def interior(depth: np.ndarray) -> np.ndarray:
-    """Pixels away from silhouette edges: the depth varies little over their 3x3 neighbourhood."""
+    """Pixels away from silhouette edges and creases: the depth is planar over their 3x3 neighbourhood.
+
+    A plane's depth-buffer value is affine in screen position under both projections
+    (``1 / z`` is, for perspective), so the second differences through the centre vanish
+    there, up to a few half-float steps of the EXR depth.
+    """
     d = np.pad(depth, 1, mode="edge")
-    stack = np.stack([d[i : i + depth.shape[0], j : j + depth.shape[1]] for i in range(3) for j in range(3)])
-    return (stack.max(0) - stack.min(0)) < 1.5e-3  # a few half-float steps of the EXR depth
+    at = lambda i, j: d[1 + i : 1 + i + depth.shape[0], 1 + j : 1 + j + depth.shape[1]]  # noqa: E731
+    second = [np.abs(at(-i, -j) + at(i, j) - 2.0 * at(0, 0)) for i, j in ((0, 1), (1, 0), (1, 1), (1, -1))]
+    return np.max(second, axis=0) < 1.5e-3
 
 
 @pytest.mark.parametrize(
-    "specular, white_light_only, camera_inside, shadows",
-    [(False, False, False, False), (True, True, False, False), (False, False, True, False), (False, False, False, True)],
-    ids=["diffuse-many-lights", "specular-one-white-light", "camera-inside-a-volume", "shadowed-sun"],
+    "specular, white_light_only, camera_inside, shadows, orthographic",
+    [
+        (False, False, False, False, False), (True, True, False, False, False), (False, False, True, False, False),
+        (False, False, False, True, False), (True, True, False, False, True), (False, False, False, True, True),
+        (False, False, True, False, True),
+    ],
+    ids=["diffuse-many-lights", "specular-one-white-light", "camera-inside-a-volume", "shadowed-sun",
+         "orthographic-specular-one-white-light", "orthographic-shadowed-sun", "orthographic-near-plane-in-volumes"],
 )
-def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside, shadows):
-    stage = boxes_stage(tmp_path, specular=specular, white_light_only=white_light_only, camera_inside=camera_inside, shadows=shadows)
+def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside, shadows, orthographic):
+    stage = boxes_stage(tmp_path, specular=specular, white_light_only=white_light_only, camera_inside=camera_inside, shadows=shadows, orthographic=orthographic)
     fwd, fspec = render_exr(tmp_path, stage, "forward", "fwd", aovs=["depth"])
     lpp, _ = render_exr(tmp_path, stage, "lpp", "lpp")
     assert fspec.channelnames[3] == "depth.Z"
@@ -232,6 +280,22 @@ def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside
     assert keep.sum() > 3000  # of 160 x 120
     rel = np.abs(lpp[..., :3] - fwd[..., :3])[keep] / np.maximum(fwd[..., :3][keep], 0.02)
     assert rel.max() < 1e-2, f"max relative error {rel.max():.4f}"
+
+
+def test_volumes_at_the_near_plane():
+    """Perspective: near the eye. Orthographic: reaching the near plane anywhere across the image."""
+    from passkit.core.scene.camera import look_at
+    from passkit.core.scene.model import Camera
+    from passkit_lpp import volumes_at_the_near_plane
+
+    view = look_at(np.zeros(3), np.array([0.0, 0.0, -1.0]))
+    centres = np.array([[0.0, 0.0, -1.0], [10.0, 0.0, -1.0], [10.0, 0.0, -5.0], [0.0, 0.0, 3.0]])
+    radii = np.full(4, 1.5)
+    persp = Camera(None, view, 50.0, 36.0, 24.0, 0.1, 100.0)
+    ortho = Camera(None, view, 50.0, 36.0, 24.0, 0.1, 100.0, orthographic=True)
+    # volume 1 crosses the near plane 10 m to the side: its front faces are clipped in ortho only
+    assert volumes_at_the_near_plane(persp, centres, radii).tolist() == [True, False, False, False]
+    assert volumes_at_the_near_plane(ortho, centres, radii).tolist() == [True, True, False, True]
 
 
 def test_layouts_and_stencil_modes_agree_on_the_back_buffer(tmp_path):

@@ -3,8 +3,8 @@
 * ``.png`` / ``.jpg`` / ``.tif``: the back buffer, 8-bit, display encoded.
   AOVs go to sibling files ``<stem>.<aov><suffix>``, clamped to [0, 1]
   (use ``.exr`` for exact values).
-* ``.exr``: half float, the linear scene radiance (before exposure and
-  gamma) as ``R, G, B`` at the back-buffer size, and each AOV as a layer
+* ``.exr``: half float, the linear scene radiance (before exposure, both
+  ``post.exposure`` and the camera's UsdGeom exposure, and gamma) as ``R, G, B`` at the back-buffer size, and each AOV as a layer
   ``<aov>.R/G/B/A`` (``<aov>.Z`` for one channel), resampled to that size
   with OpenImageIO when its resource is smaller.
 

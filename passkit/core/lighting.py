@@ -30,6 +30,17 @@ def inverse_quadratic_radius(k: float, threshold: float) -> float:
     return float((-k + np.sqrt(k * k - 4.0 * k * c)) / (2.0 * k))
 
 
+def toward_eye(eye, position):
+    """Unit vectors from ``position`` (..., 3) toward ``eye``, a homogeneous (4,) point.
+
+    ``eye`` is ``(position, 1)`` for a perspective camera, ``(backward axis, 0)`` for an
+    orthographic one (:attr:`passkit.core.scene.model.Camera.eye`): ``normalize(eye.xyz - p * eye.w)``.
+    """
+    e = np.asarray(eye, dtype=np.float64)
+    v = e[:3] - np.asarray(position, dtype=np.float64) * e[3]
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
 def blinn_phong(n, l, v, gloss):
     """(N.L, (N.H)^gloss * N.L) along the last axis."""
     n, l, v = (np.asarray(x, dtype=np.float64) for x in (n, l, v))
@@ -41,14 +52,15 @@ def blinn_phong(n, l, v, gloss):
 
 
 def shade_point(position, normal, eye, albedo, specular, gloss, light_pos, light_color, light_range, exponent=1.0):
-    """Radiance of surface points lit by one point light, as the forward pass computes it."""
+    """Radiance of surface points lit by one point light, as the forward pass computes it.
+
+    ``eye``: the camera's homogeneous eye (:attr:`passkit.core.scene.model.Camera.eye`).
+    """
     position = np.asarray(position, dtype=np.float64)
     to_light = np.asarray(light_pos, dtype=np.float64) - position
     d = np.linalg.norm(to_light, axis=-1, keepdims=True)
     l = to_light / np.maximum(d, 1e-6)
-    v = np.asarray(eye, dtype=np.float64) - position
-    v = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    ndl, spec = blinn_phong(normal, l, v, gloss)
+    ndl, spec = blinn_phong(normal, l, toward_eye(eye, position), gloss)
     att = falloff_linear(d[..., 0], light_range, exponent)
     color = np.asarray(light_color, dtype=np.float64)
     return (ndl * att)[..., None] * color * np.asarray(albedo) + (spec * att)[..., None] * color * np.asarray(specular)

@@ -31,6 +31,7 @@ from passkit.core.hdr import LDR_RANGE, SCENE, has_linear_hdr, scene_format
 from passkit.core.modifiers import apply_modifiers
 from passkit.core.plugins import Registry, build_registry
 from passkit.core.profile import Profile
+from passkit.core.scene.camera import stage_cameras
 from passkit.core.scene.extract import extract_scene
 from passkit.core.settings import Settings, resolve_settings
 from passkit.core.stage import open_stage, read_render_settings
@@ -71,7 +72,8 @@ class Session:
         self.profile = self._profile()
         self.pipeline = self.registry.pipeline(self.pipeline_name or self.info.pipeline or self.profile.pipeline or DEFAULT_PIPELINE)
         self.settings = self._settings()
-        self.camera = self.camera or self.info.camera
+        self._camera_path: str | None = None
+        self._camera_chosen = False
         self._resources: GraphResources | None = None
         self._geometry: SceneGeometry | None = None
         self._device: Device | None = None
@@ -109,9 +111,30 @@ class Session:
         self._resources = GraphResources(graph, self._device)
         self._geometry = SceneGeometry(self._device)
 
+    def camera_path(self, time: Usd.TimeCode) -> str | None:
+        """The camera rendered through, chosen once (at the first frame's ``time``).
+
+        ``--camera`` (:attr:`camera`), else the render settings' camera, else the stage's
+        only camera (:func:`passkit.core.scene.camera.stage_cameras`; one info line names
+        it), else None: the default camera framing the scene bounds.
+        """
+        if not self._camera_chosen:
+            self._camera_path = self.camera or self.info.camera or self._only_camera(time)
+            self._camera_chosen = True
+        return self._camera_path
+
+    def _only_camera(self, time: Usd.TimeCode) -> str | None:
+        found = stage_cameras(self.stage, time)
+        if len(found) == 1:
+            log.info("%s: rendering through %s, the stage's only camera (no --camera, no render settings camera)", self.scene_path, found[0])
+            return found[0]
+        if found:
+            log.info("%s: %d cameras and no --camera or render settings camera: rendering through the default framing camera (name one with --camera)", self.scene_path, len(found))
+        return None
+
     def scene_at(self, time: Usd.TimeCode):
         apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings)
-        return extract_scene(self.stage, time, self.camera)
+        return extract_scene(self.stage, time, self.camera_path(time))
 
     def draw(self, graph: CompiledGraph, scene, timing: str = "off", count: bool = False) -> FrameReport:
         return execute(graph, self._resources, self._geometry, scene, timing, count)

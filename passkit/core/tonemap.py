@@ -47,6 +47,9 @@ def post_grade(hdr, bias: float, tint, density: float):
 
 
 def post_display(radiance, *, exposure: float = 0.0, bias: float = 2.0, tint=(1.0, 1.0, 1.0), density: float = 0.0, gamma: float = 0.0):
-    """Linear radiance (..., 3) -> display-encoded [0, 1], as ``post.present`` does (no bloom): gamma <= 0 is sRGB."""
+    """Linear radiance (..., 3) -> display-encoded [0, 1], as ``post.present`` does (no bloom): gamma <= 0 is sRGB.
+
+    ``exposure`` in stops: ``post.exposure`` plus ``log2`` of the camera's exposure scale.
+    """
     hdr = np.asarray(radiance, dtype=np.float64) * 2.0**exposure
     return display_encode(post_grade(hdr, bias, tint, density), gamma)

@@ -5,7 +5,7 @@ is the unit vector from surfaces *toward* the light (``Light.direction``).
 
 * **Splits** (practical split scheme, Zhang et al. 2006): for ``N`` cascades over
   ``[near, far]``, ``d_i = lambda * near * (far / near)^(i/N) + (1 - lambda) * (near + (far - near) * i / N)``.
-* **Fit**: each slice of the view frustum is enclosed in a bounding sphere
+* **Fit**: each slice of the view frustum (a box, for an orthographic camera) is enclosed in a bounding sphere
   (centre = mean of its 8 corners, radius = farthest corner, rounded *up* to a
   multiple of 1/16 m so small rotations of the camera do not resize it). The
   cascade is the orthographic box of half-width ``r`` around the centre, seen
@@ -26,6 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from passkit.core.depth import view_position
+from passkit.core.scene.model import ortho_matrix
+
 RADIUS_QUANTUM = 1.0 / 16.0  # metres
 
 
@@ -40,11 +43,11 @@ def split_distances(near: float, far: float, count: int, lam: float) -> np.ndarr
 def frustum_slice_corners(view: np.ndarray, proj: np.ndarray, d0: float, d1: float) -> np.ndarray:
     """World-space corners (8, 3) of the view frustum between view depths ``d0`` and ``d1``."""
     inv_view = np.linalg.inv(view)
-    # points at view depth d on the rays through the ndc corners (x, y) = (+-1, +-1)
+    # points at view depth d through the ndc corners (x, y) = (+-1, +-1): on the rays of a
+    # perspective camera, on the parallel lines of an orthographic one
     d, x, y = np.meshgrid([d0, d1], [-1.0, 1.0], [-1.0, 1.0], indexing="ij")
-    d, x, y = d.ravel(), x.ravel(), y.ravel()
-    view_pts = np.stack([(x + proj[0, 2]) / proj[0, 0] * d, (y + proj[1, 2]) / proj[1, 1] * d, -d, np.ones_like(d)], axis=1)
-    return (view_pts @ inv_view.T)[:, :3]
+    view_pts = view_position(np.stack([x.ravel(), y.ravel()], 1), d.ravel(), proj)
+    return view_pts @ inv_view[:3, :3].T + inv_view[:3, 3]
 
 
 def light_basis(light_dir: np.ndarray) -> np.ndarray:
@@ -56,17 +59,6 @@ def light_basis(light_dir: np.ndarray) -> np.ndarray:
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return np.stack([x, y, z])
-
-
-def ortho(left, right, bottom, top, near, far) -> np.ndarray:
-    m = np.eye(4)
-    m[0, 0] = 2.0 / (right - left)
-    m[1, 1] = 2.0 / (top - bottom)
-    m[2, 2] = -2.0 / (far - near)
-    m[0, 3] = -(right + left) / (right - left)
-    m[1, 3] = -(top + bottom) / (top - bottom)
-    m[2, 3] = -(far + near) / (far - near)
-    return m
 
 
 @dataclass(frozen=True)
@@ -117,7 +109,7 @@ def fit_cascades(
         light_view = np.eye(4)
         light_view[:3, :3] = rot
         light_view[:3, 3] = -np.array([c[0], c[1], top])
-        light_proj = ortho(-radius, radius, -radius, radius, 0.0, top - bottom)
+        light_proj = ortho_matrix(-radius, radius, -radius, radius, 0.0, top - bottom)
         atlas = np.eye(4)
         atlas[0, 0], atlas[0, 3] = 0.5 / count, (i + 0.5) / count
         atlas[1, 1], atlas[1, 3] = 0.5, 0.5

@@ -26,7 +26,7 @@ from passkit.core.shadows import shadow_light, shadows_enabled
 
 SHADERS = Path(__file__).parent / "shaders"
 #: fragment uniform vectors the forward shader uses besides the light arrays
-#: (5 material, u_camera_pos, u_base, u_output_scale, u_light_count, u_sh[7] of sh.glsl, u_inv_size)
+#: (5 material, u_eye, u_base, u_output_scale, u_light_count, u_sh[7] of sh.glsl, u_inv_size)
 RESERVED_FRAGMENT_VECTORS = 17
 MAX_LIGHTS_CAP = 32
 
@@ -105,7 +105,7 @@ class ForwardShade(Pass):
         w, h = ctx.size(SCENE)
         view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
         prog["u_view_proj"].write(gl_matrix(proj @ view))
-        ctx.set(prog, "u_camera_pos", scene.camera.world_position)
+        ctx.set(prog, "u_eye", scene.camera.eye)
         ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
         ctx.set(prog, "u_output_scale", scene_format(ctx.profile)[1])
         lights = [light for light in scene.lights if light.kind in ("distant", "sphere")]

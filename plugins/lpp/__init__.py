@@ -43,6 +43,20 @@ MAX_DIRECTIONAL = 4  # directional lights per full-screen pass
 GBUFFER, DEPTH, LIGHT_BUFFER = "gbuffer", "depth", "light_buffer"
 
 
+def volumes_at_the_near_plane(camera, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Which light volumes (world ``centres``, circumradii in metres) may reach the near plane.
+
+    Their front faces may be clipped, so they are drawn with back faces alone (the
+    camera-inside case). Perspective: the volume comes within ``2 near`` of the eye.
+    Orthographic: the near plane spans the whole image, so any volume reaching the
+    view depth ``2 near``, wherever it lies across the image.
+    """
+    margin = radii + 2.0 * camera.near
+    if camera.orthographic:
+        return -(centres @ camera.view[2, :3] + camera.view[2, 3]) < margin
+    return np.linalg.norm(centres - camera.world_position, axis=1) < margin
+
+
 @dataclass(frozen=True)
 class Layout:
     """The resolved G-buffer layout for a profile and settings."""
@@ -244,8 +258,7 @@ class LightsPass(Pass):
             return
         mark = programs[-1]  # the minimal shader (simple) or the lighting shader itself (full)
         fbo = ctx.framebuffer("lights")
-        eye = ctx.scene.camera.world_position
-        inside = np.linalg.norm(data[:, :3] - eye, axis=1) < data[:, 3] * VOLUME_CIRCUMRADIUS + 2.0 * ctx.scene.camera.near
+        inside = volumes_at_the_near_plane(ctx.scene.camera, data[:, :3], data[:, 3] * VOLUME_CIRCUMRADIUS)
         if inside.any():
             self.inside(ctx, shape, point, data[inside])
         outside = data[~inside]

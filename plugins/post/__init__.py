@@ -117,9 +117,15 @@ def post_config(settings, profile) -> PostConfig:
 
 
 
+def exposure(ctx) -> float:
+    """The radiance multiplier before bloom and tone mapping: ``2^post.exposure`` times the
+    camera's ``exposure_scale`` (``UsdGeom.Camera.ComputeLinearExposureScale``)."""
+    return float(2.0 ** ctx.settings["post.exposure"] * ctx.scene.camera.exposure_scale)
+
+
 def _scale(ctx) -> float:
-    """Scene texel -> exposed radiance: the range decode times 2^exposure."""
-    return float(2.0 ** ctx.settings["post.exposure"] / scene_format(ctx.profile)[1])
+    """Scene texel -> exposed radiance: the range decode times the exposure."""
+    return float(exposure(ctx) / scene_format(ctx.profile)[1])
 
 
 def _bloom_scale(ctx, cfg: PostConfig) -> float:
@@ -128,8 +134,8 @@ def _bloom_scale(ctx, cfg: PostConfig) -> float:
 
 def _hdr_store(ctx, cfg: PostConfig) -> float:
     """Exposed radiance -> post_hdr texel. rgba8 (no float targets): the scene's range encoding
-    divided by 2^exposure, so the separate chain clips where the scene target does, not earlier."""
-    return cfg.store if cfg.store == 1.0 else float(cfg.store * 2.0 ** -ctx.settings["post.exposure"])
+    divided by the exposure, so the separate chain clips where the scene target does, not earlier."""
+    return cfg.store if cfg.store == 1.0 else float(cfg.store / exposure(ctx))
 
 
 class Bloom(Pass):
@@ -210,7 +216,7 @@ class Present(Pass):
     description = "Last post pass, internal size -> back buffer: (combined) bloom add, filmic tone map, photo filter; display gamma; upsample."
     shader_dir = SHADERS
     settings = (
-        Setting("post.exposure", 0.0, "Exposure in stops: radiance is multiplied by 2^exposure before bloom and tone mapping.", kind=float),
+        Setting("post.exposure", 0.0, "Exposure in stops: radiance is multiplied by 2^exposure (and by the camera's UsdGeom exposure scale) before bloom and tone mapping.", kind=float),
         Setting(
             "post.gamma",
             "srgb",

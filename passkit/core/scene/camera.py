@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Gf, Sdf, Usd, UsdGeom
 
 from passkit.errors import PasskitError
 
@@ -24,6 +24,8 @@ DEFAULT_FOCAL_LENGTH = 50.0
 DEFAULT_HORIZONTAL_APERTURE = 36.0
 DEFAULT_VERTICAL_APERTURE = 24.0
 DEFAULT_DIRECTION = np.array([1.0, 1.0, 2.0]) / math.sqrt(6.0)
+#: scene units per aperture unit: apertures and their offsets are tenths of a scene unit
+APERTURE_UNIT = Gf.Camera.APERTURE_UNIT
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 1.0, 0.0)) -> np.ndarray:
@@ -74,11 +76,15 @@ def default_camera(bounds: np.ndarray | None) -> Camera:
 
 
 def authored_camera(stage: Usd.Stage, path: str, stage_to_world: np.ndarray, meters_per_unit: float, time) -> Camera:
-    prim = stage.GetPrimAtPath(path) if path else None
-    if not prim:
-        raise PasskitError(f"camera {path}: no such prim in {stage.GetRootLayer().identifier}")
-    if not prim.IsA(UsdGeom.Camera):
-        raise PasskitError(f"camera {path}: prim is a {prim.GetTypeName() or 'typeless prim'}, not a Camera")
+    """The ``UsdGeom.Camera`` at ``path`` in passkit world space (``PasskitError`` naming it when unusable).
+
+    Read through ``Gf.Camera`` (``UsdGeom.Camera.GetCamera``): projection, apertures and
+    offsets (tenths of a scene unit), focal length, clipping range (scene units, times
+    ``metersPerUnit``), and ``ComputeLinearExposureScale`` (``exposure`` and the
+    ``exposure:iso/time/fStop/responsivity`` attributes). Perspective cameras need a
+    positive focal length; orthographic ones ignore it.
+    """
+    prim = _camera_prim(stage, path)
     cam = UsdGeom.Camera(prim)
     gf = cam.GetCamera(time)
     local_to_stage = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(time), np.float64).T
@@ -86,10 +92,17 @@ def authored_camera(stage: Usd.Stage, path: str, stage_to_world: np.ndarray, met
     clip = gf.clippingRange
     near = float(clip.min) * meters_per_unit
     far = float(clip.max) * meters_per_unit
+    orthographic = gf.projection == Gf.Camera.Orthographic
+    where = f"camera {prim.GetPath()}"
     if not (near > 0 and far > near):
-        raise PasskitError(f"camera {path}: clippingRange ({clip.min}, {clip.max}) must satisfy 0 < near < far")
-    if gf.focalLength <= 0 or gf.horizontalAperture <= 0 or gf.verticalAperture <= 0:
-        raise PasskitError(f"camera {path}: focalLength and apertures must be positive")
+        raise PasskitError(f"{where}: clippingRange ({clip.min:g}, {clip.max:g}) must satisfy 0 < near < far")
+    if not (gf.horizontalAperture > 0 and gf.verticalAperture > 0):
+        raise PasskitError(f"{where}: horizontalAperture and verticalAperture must be positive (got {gf.horizontalAperture:g}, {gf.verticalAperture:g})")
+    if not orthographic and not gf.focalLength > 0:
+        raise PasskitError(f"{where}: a perspective camera needs a positive focalLength (got {gf.focalLength:g})")
+    exposure_scale = float(cam.ComputeLinearExposureScale(time))
+    if not (math.isfinite(exposure_scale) and exposure_scale > 0):
+        raise PasskitError(f"{where}: exposure attributes give a linear exposure scale of {exposure_scale:g}; it must be finite and positive (check exposure:fStop)")
     return Camera(
         path=str(prim.GetPath()),
         view=np.linalg.inv(world),
@@ -100,4 +113,46 @@ def authored_camera(stage: Usd.Stage, path: str, stage_to_world: np.ndarray, met
         far=far,
         horizontal_aperture_offset=float(gf.horizontalApertureOffset),
         vertical_aperture_offset=float(gf.verticalApertureOffset),
+        orthographic=orthographic,
+        aperture_unit=APERTURE_UNIT * meters_per_unit,
+        exposure_scale=exposure_scale,
     )
+
+
+def _camera_prim(stage: Usd.Stage, path: str) -> Usd.Prim:
+    """The Camera prim at ``path``; an explicit choice may be invisible or of any purpose, not inactive."""
+    where = f"camera {path}"
+    prim = stage.GetPrimAtPath(path) if path else None
+    if not prim:
+        parent = Sdf.Path(path).GetParentPath() if path and Sdf.Path.IsValidPathString(path) else None
+        while parent and parent != Sdf.Path.absoluteRootPath and not stage.GetPrimAtPath(parent):
+            parent = parent.GetParentPath()
+        ancestor = stage.GetPrimAtPath(parent) if parent else None
+        if ancestor and ancestor.GetPath() != Sdf.Path.absoluteRootPath and not ancestor.IsActive():
+            raise PasskitError(f"{where}: it lies under the inactive prim {ancestor.GetPath()}")
+        raise PasskitError(f"{where}: no such prim in {stage.GetRootLayer().identifier}")
+    if not prim.IsA(UsdGeom.Camera):
+        raise PasskitError(f"{where}: prim is a {prim.GetTypeName() or 'typeless prim'}, not a Camera")
+    if not prim.IsActive():
+        raise PasskitError(f"{where}: the prim is inactive (active = false)")
+    return prim
+
+
+def stage_cameras(stage: Usd.Stage, time) -> list[str]:
+    """Paths of the cameras the stage shows: the candidates of the only-camera rule.
+
+    Active, defined, non-abstract Camera prims (instance proxies included) whose computed
+    visibility at ``time`` is ``inherited`` and whose computed purpose is ``default`` or
+    ``render``: the same prims passkit's traversal would draw were they geometry.
+    """
+    found = []
+    for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+        if not prim.IsA(UsdGeom.Camera):
+            continue
+        imageable = UsdGeom.Imageable(prim)
+        if imageable.ComputeVisibility(time) == UsdGeom.Tokens.invisible:
+            continue
+        if imageable.ComputePurpose() in (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy):
+            continue
+        found.append(str(prim.GetPath()))
+    return found

@@ -177,11 +177,16 @@ class Light:
 
 @dataclass(eq=False)
 class Camera:
-    """A pinhole camera: view matrix and projection for a given image aspect.
+    """A ``UsdGeom.Camera`` (or the default framing camera): view matrix and projection.
 
-    Apertures and focal length are in the same unit (USD authors them in
-    tenths of scene units; only their ratios matter); ``near``/``far`` are
-    metres in passkit world space.
+    Apertures, aperture offsets and the focal length are as USD authors them, in
+    tenths of a scene unit (millimetres on a centimetre stage). A perspective
+    camera only uses their ratios; an orthographic one sees a window of
+    ``aperture * aperture_unit`` metres (``aperture_unit = 0.1 * metersPerUnit``,
+    ``Gf.Camera``'s ``APERTURE_UNIT`` in passkit's metres) and ignores the
+    focal length. ``near``/``far`` are metres in passkit world space.
+    ``exposure_scale`` is ``UsdGeom.Camera.ComputeLinearExposureScale``: the
+    multiplier of the radiance the post passes grade (with ``2^post.exposure``).
     """
 
     path: str | None  # None for the default camera framing the bounds
@@ -193,28 +198,56 @@ class Camera:
     far: float
     horizontal_aperture_offset: float = 0.0
     vertical_aperture_offset: float = 0.0
+    orthographic: bool = False
+    aperture_unit: float = 0.001  # metres per aperture unit: 0.1 * metersPerUnit
+    exposure_scale: float = 1.0
 
-    def projection(self, aspect: float) -> np.ndarray:
-        """OpenGL projection for an image of ``width / height == aspect``.
+    def window(self, aspect: float) -> tuple[float, float, float, float]:
+        """(left, right, bottom, top) of the image window for ``width / height == aspect``.
 
-        The aperture is conformed to the image by expanding it (UsdRender's
-        default ``aspectRatioConformPolicy``, ``expandAperture``).
+        In aperture units, offsets applied, conformed to the image by expanding the
+        aperture about its centre (UsdRender's default ``aspectRatioConformPolicy``,
+        ``expandAperture``; the offsets are kept, as ``CameraUtilConformWindow`` does).
         """
         h, v = self.horizontal_aperture, self.vertical_aperture
         if h / v < aspect:
             h = v * aspect
         else:
             v = h / aspect
-        n, f = self.near, self.far
-        right = 0.5 * h / self.focal_length * n
-        top = 0.5 * v / self.focal_length * n
-        ox = self.horizontal_aperture_offset / self.focal_length * n
-        oy = self.vertical_aperture_offset / self.focal_length * n
-        return frustum_matrix(-right + ox, right + ox, -top + oy, top + oy, n, f)
+        ox, oy = self.horizontal_aperture_offset, self.vertical_aperture_offset
+        return -h / 2 + ox, h / 2 + ox, -v / 2 + oy, v / 2 + oy
+
+    def projection(self, aspect: float) -> np.ndarray:
+        """OpenGL projection for an image of ``width / height == aspect`` (the window of :meth:`window`).
+
+        Perspective: the window over the focal length is the tangent window at
+        distance 1, scaled to the near plane (``glFrustum``). Orthographic: the
+        window in metres (``glOrtho``). ``Gf.Camera.frustum.ComputeProjectionMatrix()``
+        gives the same matrix, in scene units and row-vector form.
+        """
+        left, right, bottom, top = self.window(aspect)
+        if self.orthographic:
+            s = self.aperture_unit
+            return ortho_matrix(left * s, right * s, bottom * s, top * s, self.near, self.far)
+        s = self.near / self.focal_length
+        return frustum_matrix(left * s, right * s, bottom * s, top * s, self.near, self.far)
 
     @property
     def world_position(self) -> np.ndarray:
+        """The camera's origin in world space (the centre of projection of a perspective camera)."""
         return np.linalg.inv(self.view)[:3, 3]
+
+    @property
+    def eye(self) -> np.ndarray:
+        """(4,) the centre of projection in homogeneous world coordinates.
+
+        ``(position, 1)`` for a perspective camera; ``(backward axis, 0)``, the point at
+        infinity behind the image, for an orthographic one. The unit vector from a
+        surface point ``p`` toward the eye is ``normalize(eye.xyz - p * eye.w)``
+        (:func:`passkit.core.lighting.toward_eye`).
+        """
+        world = np.linalg.inv(self.view)
+        return np.r_[world[:3, 2], 0.0] if self.orthographic else np.r_[world[:3, 3], 1.0]
 
 
 def frustum_matrix(left: float, right: float, bottom: float, top: float, near: float, far: float) -> np.ndarray:
@@ -227,6 +260,18 @@ def frustum_matrix(left: float, right: float, bottom: float, top: float, near: f
     m[2, 2] = -(far + near) / (far - near)
     m[2, 3] = -2 * far * near / (far - near)
     m[3, 2] = -1.0
+    return m
+
+
+def ortho_matrix(left: float, right: float, bottom: float, top: float, near: float, far: float) -> np.ndarray:
+    """The ``glOrtho`` matrix (column-vector convention)."""
+    m = np.eye(4)
+    m[0, 0] = 2.0 / (right - left)
+    m[1, 1] = 2.0 / (top - bottom)
+    m[2, 2] = -2.0 / (far - near)
+    m[0, 3] = -(right + left) / (right - left)
+    m[1, 3] = -(top + bottom) / (top - bottom)
+    m[2, 3] = -(far + near) / (far - near)
     return m
 
 

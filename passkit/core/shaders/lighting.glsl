@@ -8,6 +8,12 @@ float falloff_linear(float d, float range, float exponent) {
     return pow(saturate(1.0 - d / range), exponent);
 }
 
+// Unit vector from p toward the eye given in homogeneous coordinates of the same space:
+// (position, 1) for a perspective camera, (backward axis, 0) for an orthographic one.
+vec3 toward_eye(vec4 eye, vec3 p) {
+    return normalize(eye.xyz - p * eye.w);
+}
+
 // (N.L, (N.H)^gloss * N.L) for unit N, L (toward the light) and V (toward the eye).
 vec2 blinn_phong(vec3 n, vec3 l, vec3 v, float gloss) {
     float ndl = saturate(dot(n, l));

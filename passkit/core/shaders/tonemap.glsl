@@ -2,7 +2,7 @@
 //
 // Filmic tone curve (John Hable, "Filmic Tonemapping Operators", filmicgames.com/archives/75):
 //   f(x) = (x (A x + C B) + D E) / (x (A x + B) + D F) - E / F
-//   ldr  = f(bias * hdr) / f(W)          hdr: exposed linear radiance (radiance * 2^post.exposure)
+//   ldr  = f(bias * hdr) / f(W)          hdr: exposed linear radiance (radiance * 2^post.exposure * camera exposure scale)
 // A = 0.15 (shoulder strength), B = 0.50 (linear strength), C = 0.10 (linear angle),
 // D = 0.20 (toe strength), E = 0.02 (toe numerator), F = 0.30 (toe denominator), W = 11.2 (white point).
 // The result reaches 1 at hdr = W / bias and is clipped there by the display encode.

@@ -4,7 +4,7 @@
 #include "position.glsl"
 
 uniform sampler2D u_scene_depth;
-uniform vec2 u_proj_depth;
+uniform vec4 u_proj_depth;  // position.glsl
 
 float scene_view_depth(vec2 uv) {
 #if SCENE_DEPTH_PACKED

@@ -52,7 +52,7 @@ float shadow_compare(vec2 uv, float ref) {
 
 void main() {
     float depth = scene_view_depth(v_uv);
-    vec3 p = view_position(v_uv * 2.0 - 1.0, max(depth, 1e-3), u_proj_ray);
+    vec3 p = view_position(v_uv * 2.0 - 1.0, max(depth, 1e-3), u_proj_ray, u_proj_depth);
     vec4 coord = vec4(0.0);
     float tile = -1.0;
     for (int i = 0; i < MAX_CASCADES; i++) {

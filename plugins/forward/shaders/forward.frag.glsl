@@ -4,7 +4,7 @@
 #include "sh.glsl"
 #include "material.glsl"
 
-uniform vec3 u_camera_pos;
+uniform vec4 u_eye;  // the camera's eye, homogeneous world coordinates (Camera.eye)
 uniform float u_base;
 uniform float u_output_scale;
 uniform float u_light_count;
@@ -21,7 +21,7 @@ uniform vec4 u_light_b[MAX_LIGHTS];
 void main() {
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;
-    vec3 v = normalize(u_camera_pos - v_world_pos);
+    vec3 v = toward_eye(u_eye, v_world_pos);
     vec3 albedo = material_albedo();
 
     float shadow = 1.0;  // for the shadow-casting light (a.w < 0)

@@ -48,7 +48,7 @@ uniform sampler2D u_gbuffer;
 #if !GBUFFER_PACKED
 uniform sampler2D u_depth;
 #endif
-uniform vec2 u_proj_depth;
+uniform vec4 u_proj_depth;  // position.glsl
 
 // Decode the G-buffer at uv: unit view normal, gloss and positive view depth (0 where nothing was drawn).
 float gbuffer_decode(vec2 uv, out vec3 n, out float gloss) {

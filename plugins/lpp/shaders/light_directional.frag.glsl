@@ -20,8 +20,8 @@ void main() {
     vec3 n;
     float gloss;
     float depth = gbuffer_decode(v_uv, n, gloss);
-    vec3 p = view_position(v_uv * 2.0 - 1.0, max(depth, 1e-3), u_proj_ray);
-    vec3 v = normalize(-p);
+    vec3 p = view_position(v_uv * 2.0 - 1.0, max(depth, 1e-3), u_proj_ray, u_proj_depth);
+    vec3 v = toward_eye(view_eye(u_proj_depth), p);
     float covered = depth > 0.0 ? 1.0 : 0.0;  // background: add nothing (no discard, see light_point)
     float mask = 1.0;
 #if SHADOWS

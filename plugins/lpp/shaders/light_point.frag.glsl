@@ -15,12 +15,12 @@ void main() {
     float gloss;
     float depth = gbuffer_decode(uv, n, gloss);
     // no discard for background pixels (depth 0): it would turn off early depth/stencil rejection
-    vec3 p = view_position(uv * 2.0 - 1.0, depth, u_proj_ray);
+    vec3 p = view_position(uv * 2.0 - 1.0, depth, u_proj_ray, u_proj_depth);
     vec3 to_light = v_light.xyz - p;
     float d = length(to_light);
     vec3 color = v_color.rgb;
     float exponent_or_k = v_color.a;
     vec2 terms = entry_terms(color, exponent_or_k);
     float att = depth > 0.0 ? point_falloff(d, v_light.w, exponent_or_k) : 0.0;
-    FRAG_COLOR = light_terms(light_contribution(n, to_light / max(d, 1e-6), normalize(-p), gloss, att, color), terms) * u_store_scale;
+    FRAG_COLOR = light_terms(light_contribution(n, to_light / max(d, 1e-6), toward_eye(view_eye(u_proj_depth), p), gloss, att, color), terms) * u_store_scale;
 }

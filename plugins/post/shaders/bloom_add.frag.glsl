@@ -3,7 +3,7 @@
 
 VARYING vec2 v_uv;
 uniform sampler2D u_scene;
-uniform float u_scale;  // decode * 2^exposure
+uniform float u_scale;  // decode * 2^post.exposure * the camera's exposure scale
 uniform float u_store_scale;  // 1, or 1 / the range encoding of an rgba8 target
 #if BLOOM
 uniform sampler2D u_bloom;

@@ -5,7 +5,7 @@
 VARYING vec2 v_uv;
 uniform sampler2D u_scene;
 uniform vec2 u_src_texel;  // 1 / the scene target's size
-uniform float u_scale;  // decode (1 / the scene's range encoding) * 2^exposure
+uniform float u_scale;  // decode (1 / the scene's range encoding) * 2^post.exposure * camera exposure scale
 uniform float u_threshold;
 uniform float u_store_scale;  // 1, or 1 / the range encoding of rgba8 bloom targets
 

@@ -12,7 +12,7 @@ uniform float u_gamma;  // > 0: power law; <= 0: sRGB curve
 uniform vec2 u_src_size;  // the internal size: of the scene target, or of the graded target
 #if COMBINED
 uniform sampler2D u_scene;
-uniform float u_scale;  // decode * 2^exposure
+uniform float u_scale;  // decode * 2^post.exposure * the camera's exposure scale
 uniform float u_bias;
 uniform vec3 u_tint;
 uniform float u_density;
