@@ -355,3 +355,60 @@ def test_outputs_get_the_usual_file_mode(tmp_path, stage):
     finally:
         os.umask(old)
     assert stat.S_IMODE(out.stat().st_mode) == 0o644
+
+
+# --------------------------------------------------------------------------- cameras
+
+
+def edit_camera(stage_path: Path, **attrs) -> None:
+    """Author attributes on the /World/Cam of a :func:`make_stage` stage (USD names, ':' as '_')."""
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(stage_path))
+    prim = stage.GetPrimAtPath("/World/Cam")
+    for key, value in attrs.items():
+        prim.GetAttribute(key.replace("_", ":")).Set(value)
+    stage.GetRootLayer().Save()
+
+
+def test_the_stages_only_camera_is_used_and_named_once(cli, tmp_path, tiny_profile_toml):
+    import passkit
+    from passkit.core.image import read_image
+
+    stage = make_stage(tmp_path, "one_camera.usda", render_settings=False)
+    proc = cli("render", stage, "--profile", str(tiny_profile_toml), "--pipeline", "forward", "--frames", "1:2", "-o", tmp_path / "out_#.png")
+    ok(proc)
+    assert proc.stderr.splitlines() == [f"passkit: info: {stage}: rendering through /World/Cam, the stage's only camera (no --camera, no render settings camera)"]
+    passkit.render(str(stage), str(tmp_path / "explicit.png"), profile=str(tiny_profile_toml), pipeline="forward", camera="/World/Cam")
+    explicit = read_image(str(tmp_path / "explicit.png"))[0]
+    for frame in ("out_0001.png", "out_0002.png"):
+        assert (read_image(str(tmp_path / frame))[0] == explicit).all()
+    # check and graph choose no camera: no line
+    assert cli("check", stage, "--profile", str(tiny_profile_toml), "--pipeline", "forward").stderr == ""
+
+
+@pytest.mark.parametrize(
+    "attrs, needle",
+    [
+        ({"horizontalAperture": 0.0}, "horizontalAperture and verticalAperture must be positive (got 0, 24)"),
+        ({"verticalAperture": -24.0}, "horizontalAperture and verticalAperture must be positive (got 36, -24)"),
+        ({"clippingRange": (5.0, 5.0)}, "clippingRange (5, 5) must satisfy 0 < near < far"),
+    ],
+)
+def test_bad_camera_is_one_error_line(cli, tmp_path, attrs, needle):
+    from pxr import Gf
+
+    stage = make_stage(tmp_path, "bad_camera.usda")
+    edit_camera(stage, **{k: Gf.Vec2f(*v) if isinstance(v, tuple) else v for k, v in attrs.items()})
+    before = files_in(tmp_path)
+    error(cli("render", stage, "--profile", TINY_PROFILE, "-o", tmp_path / "out.png"), 2, f"camera /World/Cam: {needle}")
+    assert files_in(tmp_path) == before
+
+
+def test_orthographic_camera_without_focal_length_renders(cli, tmp_path):
+    from pxr import UsdGeom
+
+    stage = make_stage(tmp_path, "ortho.usda")
+    edit_camera(stage, projection=UsdGeom.Tokens.orthographic, focalLength=0.0, horizontalAperture=60.0, verticalAperture=45.0)
+    ok(cli("render", stage, "--profile", TINY_PROFILE, "-o", tmp_path / "ortho.png"))
+    assert (tmp_path / "ortho.png").exists()
