@@ -4,13 +4,13 @@
   AOVs go to sibling files ``<stem>.<aov><suffix>``: each resource through
   the display view its pass declared (:mod:`passkit.core.views`; the
   renderer applies it), clamped to [0, 1].
-* ``.exr``: the linear scene radiance (before exposure and gamma) as
-  ``R, G, B`` at the back-buffer size, and each AOV as a layer
-  ``<aov>.R/G/B/A`` (``<aov>.Z`` for one channel) with its raw values,
-  resampled to that size with OpenImageIO when its resource is smaller.
-  Channels are half float, except the layers named in ``full_float``
-  (depth buffers and ``rgba32f`` targets), which are 32-bit float: half
-  precision steps by 1/2048 near depth 1, metres of view depth.
+* ``.exr``: the linear scene radiance (before exposure, both ``post.exposure``
+  and the camera's UsdGeom exposure, and gamma) as ``R, G, B`` at the
+  back-buffer size, and each AOV as a layer ``<aov>.R/G/B/A`` (``<aov>.Z``
+  for one channel) with its raw values, resampled to that size with
+  OpenImageIO when its resource is smaller. Channels are half float, except
+  the layers named in ``full_float`` (depth buffers and ``rgba32f`` targets),
+  which are 32-bit float: half precision steps by 1/2048 near depth 1.
 
 Every file is written to a temporary name in the same folder and renamed
 into place, so a failure never leaves a partial file. Metadata

@@ -118,19 +118,25 @@ def post_config(settings, profile) -> PostConfig:
 
 
 
+def exposure(ctx) -> float:
+    """The radiance multiplier before bloom and tone mapping: ``2^post.exposure`` times the
+    camera's ``exposure_scale`` (``UsdGeom.Camera.ComputeLinearExposureScale``)."""
+    return float(2.0 ** ctx.settings["post.exposure"] * ctx.scene.camera.exposure_scale)
+
+
 def _scale(ctx) -> float:
-    """Scene texel -> exposed radiance: the range decode times 2^exposure."""
-    return float(2.0 ** ctx.settings["post.exposure"] / scene_format(ctx.profile)[1])
+    """Scene texel -> exposed radiance: the range decode times the exposure."""
+    return float(exposure(ctx) / scene_format(ctx.profile)[1])
 
 
 def _bloom_scale(ctx, cfg: PostConfig) -> float:
     return float(ctx.settings["post.bloom.intensity"] / cfg.store)
 
 
-def _hdr_store(settings, cfg: PostConfig) -> float:
+def _hdr_store(cfg: PostConfig, exposure_factor: float) -> float:
     """Exposed radiance -> post_hdr texel. rgba8 (no float targets): the scene's range encoding
-    divided by 2^exposure, so the separate chain clips where the scene target does, not earlier."""
-    return cfg.store if cfg.store == 1.0 else float(cfg.store * 2.0 ** -settings["post.exposure"])
+    divided by the exposure, so the separate chain clips where the scene target does, not earlier."""
+    return cfg.store if cfg.store == 1.0 else float(cfg.store / exposure_factor)
 
 
 def ldr_view(pixels, info) -> np.ndarray:
@@ -217,7 +223,7 @@ class Present(Pass):
     description = "Last post pass, internal size -> back buffer: (combined) bloom add, filmic tone map, photo filter; display gamma; upsample."
     shader_dir = SHADERS
     settings = (
-        Setting("post.exposure", 0.0, "Exposure in stops: radiance is multiplied by 2^exposure before bloom and tone mapping.", kind=float),
+        Setting("post.exposure", 0.0, "Exposure in stops: radiance is multiplied by 2^exposure (and by the camera's UsdGeom exposure scale) before bloom and tone mapping.", kind=float),
         Setting(
             "post.gamma",
             "srgb",
@@ -275,7 +281,7 @@ class BloomAdd(Pass):
         builder.read(SCENE)
         if cfg.bloom:
             builder.read(bloom_name(0))
-        builder.create(HDR, cfg.hdr_format, Size.internal(), view=StoredRadiance(_hdr_store(settings, cfg)))
+        builder.create(HDR, cfg.hdr_format, Size.internal(), view=StoredRadiance(_hdr_store(cfg, 2.0 ** settings["post.exposure"])))  # the camera's exposure is not known at setup
         builder.framebuffer("out", color=[HDR])
         builder.program("add", "fullscreen", "bloom_add", {"BLOOM": int(cfg.bloom)})
 
@@ -285,7 +291,7 @@ class BloomAdd(Pass):
         prog = ctx.program("add")
         ctx.bind(prog, "u_scene", SCENE, 0, filter="nearest")
         ctx.set(prog, "u_scale", _scale(ctx))
-        ctx.set(prog, "u_store_scale", _hdr_store(ctx.settings, cfg))
+        ctx.set(prog, "u_store_scale", _hdr_store(cfg, exposure(ctx)))
         if cfg.bloom:
             ctx.bind(prog, "u_bloom", bloom_name(0), 1)
             ctx.set(prog, "u_bloom_scale", _bloom_scale(ctx, cfg))
@@ -310,7 +316,7 @@ class ToneMap(Pass):
         ctx.framebuffer("out").use()
         prog = ctx.program("tonemap")
         ctx.bind(prog, "u_hdr", HDR, 0, filter="nearest")
-        ctx.set(prog, "u_decode", 1.0 / _hdr_store(ctx.settings, self.cfg))
+        ctx.set(prog, "u_decode", 1.0 / _hdr_store(self.cfg, exposure(ctx)))
         ctx.set(prog, "u_bias", ctx.settings["post.tonemap.bias"])
         ctx.geometry.fullscreen(prog)
 
