@@ -130,7 +130,7 @@ def build(stage: Path):
         if light.kind == "distant":
             colour, intensity = _colour(light.color)
             peer.add(pyrender.DirectionalLight(color=colour, intensity=intensity), pose=_frame(light.direction))
-        elif light.kind == "sphere":
+        elif light.kind == "point":
             colour, intensity = _colour(light.color)
             pose = np.eye(4)
             pose[:3, 3] = light.position
@@ -197,7 +197,7 @@ def run(stage: Path = DEFAULT_STAGE, frames: int = 30, warmup: int = 3, shadows:
         peer, _, scene, (w, h) = build(stage)
         counts = {
             "directional": sum(1 for l in scene.lights if l.kind == "distant"),
-            "point": sum(1 for l in scene.lights if l.kind == "sphere"),
+            "point": sum(1 for l in scene.lights if l.kind == "point"),
             "ambient (DomeLight)": sum(1 for l in scene.lights if l.kind == "dome"),
         }
         out.update(width=w, height=h, triangles=scene.triangle_count, meshes=len(scene.meshes), lights=counts)

@@ -4,7 +4,7 @@ Every stage here is written by this script with the USD API, so it can be
 regenerated and reviewed as text; nothing in ``stages/`` is a binary blob.
 
 ``lights_<N>.usda`` (N = 3, 30, 100, 300)
-    A ground with 25 boxes and N SphereLights: the light-scaling benchmark.
+    A ground with 25 boxes and N SphereLights (``treatAsPoint``): the light-scaling benchmark.
 
 ``basic.usda``
     A ground plane, three boxes and a sphere with UsdPreviewSurface
@@ -83,6 +83,14 @@ def plane(stage: Usd.Stage, path: str, half: float, material) -> UsdGeom.Mesh:
     return mesh
 
 
+def point_light(stage: Usd.Stage, path: str) -> UsdLux.SphereLight:
+    """A SphereLight with ``treatAsPoint``: passkit's classic point light, colour ``color * intensity``
+    (without it a SphereLight's colour is scaled by its projected area, ``docs/attributes.md`` 2.5)."""
+    light = UsdLux.SphereLight.Define(stage, path)
+    light.CreateTreatAsPointAttr(True)
+    return light
+
+
 def render_settings(stage: Usd.Stage, camera: str, profile: str, resolution=(480, 320)) -> None:
     settings = UsdRender.Settings.Define(stage, "/Render/Settings")
     settings.CreateResolutionAttr(Gf.Vec2i(*resolution))
@@ -119,7 +127,7 @@ def make_basic(path: Path) -> None:
     colors = [(1.0, 0.4, 0.2), (0.2, 0.6, 1.0), (0.3, 1.0, 0.4), (1.0, 0.9, 0.5)]
     for i, color in enumerate(colors):
         angle = i * math.pi / 2 + math.pi / 4
-        light = UsdLux.SphereLight.Define(stage, f"/World/Lights/Point{i}")
+        light = point_light(stage, f"/World/Lights/Point{i}")
         light.CreateColorAttr(Gf.Vec3f(*color))
         light.CreateIntensityAttr(1.5)
         light.CreateRadiusAttr(0.05)
@@ -156,7 +164,7 @@ def make_lights(path: Path, count: int, seed: int = 7) -> None:
     sun.CreateIntensityAttr(0.3)
     sun.AddRotateXYZOp().Set(Gf.Vec3f(-60, 100, 0))
     for k in range(count):
-        light = UsdLux.SphereLight.Define(stage, f"/World/Lights/Point{k:03d}")
+        light = point_light(stage, f"/World/Lights/Point{k:03d}")
         hue = rnd.random()
         light.CreateColorAttr(Gf.Vec3f(*_hue(hue)))
         light.CreateIntensityAttr(1.2)
@@ -197,7 +205,7 @@ def make_footik_demo(path: Path) -> None:
     sun.CreateColorAttr(Gf.Vec3f(1.0, 0.95, 0.85))
     sun.AddRotateXYZOp().Set(Gf.Vec3f(-55, 40, 0))
     for i, (color, pos) in enumerate([((1.0, 0.55, 0.3), (1.2, 1.2, 0.6)), ((0.3, 0.6, 1.0), (-1.3, 1.0, -1.0))]):
-        light = UsdLux.SphereLight.Define(stage, f"/World/Lights/Point{i}")
+        light = point_light(stage, f"/World/Lights/Point{i}")
         light.CreateColorAttr(Gf.Vec3f(*color))
         light.CreateIntensityAttr(1.2)
         light.CreateRadiusAttr(0.05)
@@ -270,7 +278,7 @@ def make_seed_scene(path: Path) -> None:
         light.CreateColorAttr(Gf.Vec3f(*color))
         light.AddRotateXYZOp().Set(Gf.Vec3f(*rot))
     for k in range(30):
-        light = UsdLux.SphereLight.Define(stage, f"/World/Lights/Point{k:02d}")
+        light = point_light(stage, f"/World/Lights/Point{k:02d}")
         light.CreateColorAttr(Gf.Vec3f(*_hue(rnd.random())))
         light.CreateIntensityAttr(1.0)
         light.CreateRadiusAttr(0.05)

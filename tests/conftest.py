@@ -8,8 +8,8 @@
   through the real ``passkit`` entry-point group of the installed dist-info.
 * ``plugin_registry``: ``build_registry()`` with the test plugin visible.
 * ``gl``: the process-wide headless GL context.
-* ``make_stage(tmp_path, ...)``: a small .usda (plane, SphereLight, camera,
-  UsdRender.Settings prim) written into ``tmp_path``.
+* ``make_stage(tmp_path, ...)``: a small .usda (plane, SphereLight with
+  ``treatAsPoint``, camera, UsdRender.Settings prim) written into ``tmp_path``.
 """
 
 from __future__ import annotations
@@ -132,7 +132,8 @@ def make_stage(
 ) -> Path:
     """Write a small lit stage and return its path.
 
-    A 4x4 m ground plane at y = 0, a SphereLight 1.5 m above it, a camera at
+    A 4x4 m ground plane at y = 0, a SphereLight 1.5 m above it (``treatAsPoint``:
+    passkit's classic point light of colour ``intensity``), a camera at
     (0, 3, 5) looking down 30 degrees, and (``render_settings``) a
     ``/Render/Settings`` RenderSettings prim whose camera is that camera.
     ``settings`` become ``passkit:<ns>:<name>`` attributes (``{"post.exposure": 1.0}``),
@@ -177,6 +178,7 @@ def Xform "World"
 
     def SphereLight "Light"
     {{
+        bool treatAsPoint = 1
         float inputs:intensity = 5
         float inputs:radius = 0.1
         double3 xformOp:translate = (0, 1.5, 0)

@@ -1,8 +1,9 @@
 """Small stages and image checks shared by the pipeline tests (forward, lpp).
 
 ``y_up_stage`` writes a 6x6 m plane (y = 0, UsdPreviewSurface) seen by a camera at
-(0, 3, 3) looking at the origin, with the lights you pass; ``expected_radiance`` is
-its closed-form radiance per pixel centre (numpy twins of the shaders).
+(0, 3, 3) looking at the origin, with the lights you pass; ``plane_points`` is the
+plane point under each pixel centre and ``expected_radiance`` its closed-form
+radiance (numpy twins of the shaders).
 """
 
 from __future__ import annotations
@@ -78,6 +79,7 @@ def sphere_light(name: str, pos, color=(1.0, 0.9, 0.8), intensity=2.0, rng=3.0, 
         f"""\
         def SphereLight "{name}"
         {{
+            bool treatAsPoint = 1
             float inputs:intensity = {intensity}
             color3f inputs:color = {tuple(color)}
             float passkit:range = {rng}
@@ -103,8 +105,8 @@ def y_up_stage(tmp_path: Path, lights: str, specular=(0.0, 0.0, 0.0)) -> Path:
     return path
 
 
-def expected_radiance(session: Session, scene, size, albedo, specular, gloss, lights) -> tuple[np.ndarray, np.ndarray]:
-    """Closed-form radiance of the plane y = 0 per pixel centre, and the mask of pixels on the plane."""
+def plane_points(scene, size) -> tuple[np.ndarray, np.ndarray]:
+    """World position on the plane y = 0 under each pixel centre (rows top first), and the mask of pixels on the plane."""
     w, h = size
     cam = scene.camera
     inv = np.linalg.inv(cam.projection(w / h) @ cam.view)
@@ -118,10 +120,16 @@ def expected_radiance(session: Session, scene, size, albedo, specular, gloss, li
     t = -near[..., 1] / d[..., 1]
     p = near + t[..., None] * d
     on_plane = (t > 0) & (np.abs(p[..., 0]) < 2.9) & (np.abs(p[..., 2]) < 2.9)
+    return p, on_plane
+
+
+def expected_radiance(session: Session, scene, size, albedo, specular, gloss, lights) -> tuple[np.ndarray, np.ndarray]:
+    """Closed-form radiance of the plane y = 0 per pixel centre, and the mask of pixels on the plane."""
+    p, on_plane = plane_points(scene, size)
     n = np.broadcast_to([0.0, 1.0, 0.0], p.shape)
     total = np.zeros_like(p)
     for pos, color, rng, exponent in lights:
-        total += lighting.shade_point(p, n, cam.world_position, albedo, specular, gloss, pos, color, rng, exponent)
+        total += lighting.shade_point(p, n, scene.camera.world_position, albedo, specular, gloss, pos, color, rng, exponent)
     return total, on_plane
 
 

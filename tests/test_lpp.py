@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
-from scenes import sphere_light, tiny_profile, y_up_stage
+from scenes import plane_points, sphere_light, tiny_profile, y_up_stage
 
 import passkit
 from passkit.core import depth as depth_twin
@@ -105,20 +105,8 @@ def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0,
 
 def plane_geometry(scene, size):
     """Per-pixel world position on the plane, mask, and the camera matrices."""
-    w, h = size
-    cam = scene.camera
-    proj = cam.projection(w / h)
-    inv = np.linalg.inv(proj @ cam.view)
-    xs = (np.arange(w) + 0.5) / w * 2 - 1
-    ys = 1 - (np.arange(h) + 0.5) / h * 2
-    gx, gy = np.meshgrid(xs, ys)
-    near = np.stack([gx, gy, -np.ones_like(gx), np.ones_like(gx)], -1) @ inv.T
-    far = np.stack([gx, gy, np.ones_like(gx), np.ones_like(gx)], -1) @ inv.T
-    near, far = near[..., :3] / near[..., 3:], far[..., :3] / far[..., 3:]
-    t = -near[..., 1] / (far - near)[..., 1]
-    p = near + t[..., None] * (far - near)
-    mask = (t > 0) & (np.abs(p[..., 0]) < 2.9) & (np.abs(p[..., 2]) < 2.9)
-    return p, mask, cam.view, proj
+    p, mask = plane_points(scene, size)
+    return p, mask, scene.camera.view, scene.camera.projection(size[0] / size[1])
 
 
 @pytest.mark.parametrize("layout", ["depth", "packed"])
@@ -145,7 +133,7 @@ def test_light_buffer_read_back_matches_twins(tmp_path, falloff):
     session, scene = plane_session(tmp_path, "depth", falloff, specular=(0.5, 0.5, 0.5))
     lb = session.read("light_buffer")
     p, mask, view, proj = plane_geometry(scene, (96, 64))
-    light = next(li for li in scene.lights if li.kind == "sphere")
+    light = next(li for li in scene.lights if li.kind == "point")
     to_light = light.position - p
     d = np.linalg.norm(to_light, axis=-1)
     eye = scene.camera.world_position
@@ -183,6 +171,7 @@ def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camer
     ]
     for i, (pos, color) in enumerate(lights):
         light = UsdLux.SphereLight.Define(stage, f"/Lights/P{i}")
+        light.CreateTreatAsPointAttr(True)
         light.CreateColorAttr(Gf.Vec3f(*color))
         light.CreateIntensityAttr(1.5)
         light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(3.0)

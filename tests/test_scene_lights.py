@@ -73,6 +73,7 @@ def SphereLight "Authored" (prepend apiSchemas = ["ShadowAPI"])
 }
 def SphereLight "Derived"
 {
+    bool treatAsPoint = 1
     color3f inputs:color = (0.5, 1, 0.25)
     float inputs:intensity = 4
 }
@@ -83,7 +84,7 @@ def SphereLight "Dim"
 """
     lights = by_name(lights_of(tmp_path, body, up="Z", mpu=0.01))
     a = lights["Authored"]
-    assert a.kind == "sphere"
+    assert a.kind == "point" and not a.shaped
     assert np.allclose(a.position, [1, 3, -2])  # Z-up centimetres -> Y-up metres
     assert a.range == pytest.approx(2.5)  # scene units -> metres
     assert a.falloff_exponent == 2.0 and not a.casts_shadow
@@ -123,18 +124,169 @@ def DomeLight "Hidden"
     assert len([r for r in caplog.records if "sky.hdr" in r.getMessage()]) == 1
 
 
-def test_unsupported_light_types_warn_once_per_type(tmp_path, caplog):
+def test_area_lights_colour_is_radiance_times_projected_area(tmp_path):
+    """colour = L * A_proj (m^2, world scale included); normalize divides by the surface area."""
     body = """
-def RectLight "R1" {}
-def RectLight "R2" {}
+def RectLight "Rect"
+{
+    float inputs:width = 2
+    float inputs:height = 0.5
+    float inputs:intensity = 3
+    float3 xformOp:scale = (1.5, 2, 7)
+    uniform token[] xformOpOrder = ["xformOp:scale"]
+}
+def RectLight "RectNormalized"
+{
+    float inputs:width = 2
+    float inputs:height = 0.5
+    float inputs:intensity = 3
+    bool inputs:normalize = 1
+    float3 xformOp:scale = (1.5, 2, 7)
+    uniform token[] xformOpOrder = ["xformOp:scale"]
+}
+def DiskLight "Disk"
+{
+    float inputs:intensity = 2
+    float3 xformOp:scale = (2, 3, 1)
+    uniform token[] xformOpOrder = ["xformOp:scale"]
+}
+def CylinderLight "Cylinder"
+{
+    float inputs:length = 2
+    float inputs:radius = 0.25
+    float inputs:intensity = 5
+}
+def CylinderLight "CylinderNormalized"
+{
+    float inputs:length = 2
+    float inputs:radius = 0.25
+    float inputs:intensity = 5
+    bool inputs:normalize = 1
+}
+def SphereLight "Sphere"
+{
+    float inputs:intensity = 4
+    float3 xformOp:scale = (2, 2, 2)
+    uniform token[] xformOpOrder = ["xformOp:scale"]
+}
+def SphereLight "SphereNormalized"
+{
+    float inputs:intensity = 4
+    bool inputs:normalize = 1
+}
+def SphereLight "Point"
+{
+    float inputs:intensity = 4
+    bool treatAsPoint = 1
+}
+def SphereLight "ZeroRadius"
+{
+    float inputs:intensity = 4
+    float inputs:radius = 0
+}
+"""
+    lights = by_name(lights_of(tmp_path, body))
+    expect = {
+        "Rect": 3 * (2 * 1.5) * (0.5 * 2),  # w h, scaled by X and Y
+        "RectNormalized": 3.0,
+        "Disk": 2 * math.pi * 0.25 * 2 * 3,  # pi r^2 (fallback radius 0.5), an ellipse under (2, 3) scale
+        "Cylinder": 5 * 2 * 0.25 * 2,  # 2 r length
+        "CylinderNormalized": 5 / math.pi,  # (2 r length) / (2 pi r length)
+        "Sphere": 4 * math.pi * 1.0**2,  # pi r^2 of the scaled radius 0.5 * 2
+        "SphereNormalized": 4 / 4,  # (pi r^2) / (4 pi r^2)
+        "Point": 4.0,
+        "ZeroRadius": 4.0,
+    }
+    for name, value in expect.items():
+        light = lights[name]
+        assert light.kind == "point"
+        assert np.allclose(light.color, value, rtol=1e-6), (name, light.color, value)
+        assert light.range == pytest.approx(math.sqrt(256 * value))  # the derived range follows the colour
+    assert [lights[n].lobe for n in ("Rect", "Disk", "Cylinder", "Sphere", "Point")] == ["cosine", "cosine", "sine", "none", "none"]
+    assert lights["Rect"].shaped and lights["Cylinder"].shaped and not lights["Sphere"].shaped
+
+
+def test_area_light_size_in_metres_and_its_frame(tmp_path):
+    """A 100 x 100 cm rect light in a Z-up centimetre stage is 1 m^2; its frame is orthonormal, -Z its axis."""
+    body = """
+def RectLight "Rect"
+{
+    float inputs:width = 100
+    float inputs:height = 100
+    float inputs:intensity = 2
+    float3 xformOp:rotateXYZ = (30, 0, 0)
+    float3 xformOp:scale = (1, 1, 3)
+    uniform token[] xformOpOrder = ["xformOp:rotateXYZ", "xformOp:scale"]
+}
+"""
+    rect = lights_of(tmp_path, body, up="Z", mpu=0.01).lights[0]
+    assert np.allclose(rect.color, 2.0)
+    frame = rect.frame
+    assert np.allclose(frame.T @ frame, np.eye(3), atol=1e-9) and np.linalg.det(frame) == pytest.approx(1.0)
+    # local -Z of an unrotated Z-up light is stage -Z = world -Y; rotated 30 degrees about X
+    c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
+    stage_z = np.array([0.0, -s, c])  # the light's +Z in stage space
+    assert np.allclose(frame[:, 2], [stage_z[0], stage_z[2], -stage_z[1]], atol=1e-6)
+
+
+def test_shaping_api_reads_cone_softness_and_focus(tmp_path, caplog):
+    body = """
+def SphereLight "Spot" (prepend apiSchemas = ["ShapingAPI"])
+{
+    bool treatAsPoint = 1
+    float inputs:shaping:cone:angle = 30
+    float inputs:shaping:cone:softness = 0.5
+    float inputs:shaping:focus = 2
+    color3f inputs:shaping:focusTint = (0.5, 0, 0)
+}
+def SphereLight "Clamped" (prepend apiSchemas = ["ShapingAPI"])
+{
+    bool treatAsPoint = 1
+    float inputs:shaping:cone:angle = 270
+    float inputs:shaping:cone:softness = 3
+    float inputs:shaping:focus = -1
+}
+def SphereLight "FocusOnly" (prepend apiSchemas = ["ShapingAPI"])
+{
+    bool treatAsPoint = 1
+    float inputs:shaping:focus = 4
+}
+"""
+    with caplog.at_level(logging.WARNING, logger="passkit"):
+        lights = by_name(lights_of(tmp_path, body))
+    spot = lights["Spot"]
+    assert spot.cone_angle == pytest.approx(math.radians(30)) and spot.cone_softness == 0.5 and spot.focus == 2.0 and spot.shaped
+    clamped = lights["Clamped"]
+    assert clamped.cone_angle == pytest.approx(math.pi) and clamped.cone_softness == 1.0 and clamped.focus == 0.0
+    focus = lights["FocusOnly"]
+    assert focus.cone_angle is None and focus.focus == 4.0  # the unauthored fallback cone (90) is not applied
+    msgs = [r.getMessage() for r in caplog.records if r.name == "passkit"]
+    assert [m for m in msgs if "focusTint" in m] == ["/Spot: shaping:focusTint is not supported; the focus fades to black"]
+
+
+def test_non_emitting_and_unsupported_lights_warn_once_naming_the_prim(tmp_path, caplog):
+    body = """
+def PortalLight "Portal1" {}
+def PortalLight "Portal2" {}
+def GeometryLight "Geo" {}
+def Mesh "Glow" (prepend apiSchemas = ["MeshLightAPI"])
+{
+    uniform token subdivisionScheme = "none"
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+}
+def RectLight "R" {}
 def DiskLight "D" {}
 def CylinderLight "C" {}
 def SphereLight "S" {}
 """
     with caplog.at_level(logging.WARNING, logger="passkit"):
         scene = lights_of(tmp_path, body)
-    assert [l.kind for l in scene.lights] == ["sphere"]
+    assert [l.path for l in scene.lights] == ["/R", "/D", "/C", "/S"]
     msgs = [r.getMessage() for r in caplog.records if r.name == "passkit"]
-    assert sum("RectLight" in m for m in msgs) == 1
-    assert sum("DiskLight" in m for m in msgs) == 1
-    assert sum("CylinderLight" in m for m in msgs) == 1
+    for prim in ("/Portal1", "/Portal2", "/Geo", "/Glow"):
+        assert sum(m.startswith(prim + ":") for m in msgs) == 1, (prim, msgs)
+    assert any(m.startswith("/Portal1: PortalLight emits no light") for m in msgs)
+    assert any(m.startswith("/Geo: light type GeometryLight is not supported") for m in msgs)
+    assert len(scene.meshes) == 1  # the mesh light is still drawn as geometry

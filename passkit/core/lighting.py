@@ -40,8 +40,12 @@ def blinn_phong(n, l, v, gloss):
     return ndl, spec
 
 
-def shade_point(position, normal, eye, albedo, specular, gloss, light_pos, light_color, light_range, exponent=1.0):
-    """Radiance of surface points lit by one point light, as the forward pass computes it."""
+def shade_point(position, normal, eye, albedo, specular, gloss, light_pos, light_color, light_range, exponent=1.0, shape=None):
+    """Radiance of surface points lit by one point light, as the forward pass computes it.
+
+    ``shape``: ``(frame, shape_row)`` of a shaped light (:func:`shape_entry`'s inputs:
+    the light's (3, 3) local axes in world space and its :func:`shape_row`), else ``None``.
+    """
     position = np.asarray(position, dtype=np.float64)
     to_light = np.asarray(light_pos, dtype=np.float64) - position
     d = np.linalg.norm(to_light, axis=-1, keepdims=True)
@@ -50,8 +54,112 @@ def shade_point(position, normal, eye, albedo, specular, gloss, light_pos, light
     v = v / np.linalg.norm(v, axis=-1, keepdims=True)
     ndl, spec = blinn_phong(normal, l, v, gloss)
     att = falloff_linear(d[..., 0], light_range, exponent)
+    if shape is not None:
+        frame, row = shape
+        att = att * emission_shape(-l @ np.asarray(frame, dtype=np.float64), row)  # world -> light frame
     color = np.asarray(light_color, dtype=np.float64)
     return (ndl * att)[..., None] * color * np.asarray(albedo) + (spec * att)[..., None] * color * np.asarray(specular)
+
+
+# -- Shaped point lights: the emitter's lobe and UsdLux.ShapingAPI ----------------------------
+#
+# A shaped light's emission toward a surface point is scaled by ``emission_shape(e, row)``,
+# ``e`` the unit direction from the light to the point in the light's own frame (primary axis
+# -Z, a cylinder's axis X) and ``row`` = (lobe, focus, cone angle, smooth start), the fourth
+# vec4 of a shaped light (:func:`shape_row`). Twin: ``emission_shape`` in lighting.glsl.
+
+LOBES = {"none": 0.0, "cosine": 1.0, "sine": 2.0}
+#: cone angle (radians) of a light without a cone: above pi, so no direction is cut
+NO_CONE = 4.0
+
+
+def smoothstep_safe(edge0, edge1, x):
+    """Hermite ``t^2 (3 - 2t)``, ``t = saturate((x - edge0) / (edge1 - edge0))``; a step at ``edge0`` when the edges meet."""
+    t = np.clip((np.asarray(x, dtype=np.float64) - edge0) / max(edge1 - edge0, 1e-6), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def emission_shape(direction, row):
+    """The angular factor of a shaped point light toward ``direction`` (unit, light frame, last axis).
+
+    ``row`` = (lobe, focus, cone angle, smooth start), :func:`shape_row`. With ``c = -e.z``,
+    the cosine of the angle theta to the primary axis (local -Z):
+
+    * lobe: 0 none = 1; 1 cosine = ``max(c, 0)`` (one-sided Lambertian emitter, rect and disk);
+      2 sine = ``sqrt(1 - e.x^2)``, the sine of the angle to the local X axis (cylinder);
+    * cone (UsdLux ShapingAPI): 0 where ``theta > cone angle``, else
+      ``1 - smoothstep(smooth start, cone angle, theta)``;
+    * focus (UsdLux ShapingAPI, focusTint black): ``|c| ** focus`` (1 when focus is 0).
+    """
+    e = np.asarray(direction, dtype=np.float64)
+    lobe, focus, cone, start = (float(x) for x in row)
+    c = -e[..., 2]
+    if lobe == LOBES["cosine"]:
+        shape = np.maximum(c, 0.0)
+    elif lobe == LOBES["sine"]:
+        shape = np.sqrt(np.maximum(1.0 - e[..., 0] ** 2, 0.0))
+    else:
+        shape = np.ones_like(c)
+    theta = np.arccos(np.clip(c, -1.0, 1.0))
+    shape = shape * np.where(theta > cone, 0.0, 1.0 - smoothstep_safe(start, cone, theta))
+    if focus > 0.0:
+        shape = shape * np.abs(c) ** focus
+    return shape
+
+
+def cone_smooth_start(cone_angle: float, softness: float) -> float:
+    """UsdLux ``theta_smoothStart = lerp(softness, theta_cutoff, 0)``, softness clamped to [0, 1]."""
+    return (1.0 - min(max(float(softness), 0.0), 1.0)) * float(cone_angle)
+
+
+def shape_row(light) -> np.ndarray:
+    """(lobe, focus, cone angle, smooth start) of a :class:`~passkit.core.scene.model.Light`, angles in radians."""
+    cone = NO_CONE if light.cone_angle is None else float(light.cone_angle)
+    start = NO_CONE if light.cone_angle is None else cone_smooth_start(cone, light.cone_softness)
+    return np.array([LOBES[light.lobe], max(float(light.focus), 0.0), cone, start])
+
+
+def quat_from_rotation(r) -> np.ndarray:
+    """The unit quaternion (x, y, z, w) of a (3, 3) rotation matrix (column-vector convention).
+
+    Shepperd's method: solved from the largest of the trace and the diagonal, so it stays exact at
+    180-degree turns.
+    """
+    r = np.asarray(r, dtype=np.float64)
+    t = np.trace(r)
+    k = int(np.argmax([t, r[0, 0], r[1, 1], r[2, 2]]))
+    if k == 0:
+        s = 2.0 * np.sqrt(1.0 + t)
+        q = [(r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, s / 4.0]
+    elif k == 1:
+        s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        q = [s / 4.0, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s, (r[2, 1] - r[1, 2]) / s]
+    elif k == 2:
+        s = 2.0 * np.sqrt(1.0 - r[0, 0] + r[1, 1] - r[2, 2])
+        q = [(r[0, 1] + r[1, 0]) / s, s / 4.0, (r[1, 2] + r[2, 1]) / s, (r[0, 2] - r[2, 0]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 - r[0, 0] - r[1, 1] + r[2, 2])
+        q = [(r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, s / 4.0, (r[1, 0] - r[0, 1]) / s]
+    q = np.array(q)
+    return q / np.linalg.norm(q)
+
+
+def quat_rotate_inverse(q, v):
+    """``v`` (last axis) rotated by the inverse of unit quaternion ``q`` (x, y, z, w): world -> the rotated frame."""
+    q = np.asarray(q, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    u = -q[:3]
+    t = 2.0 * np.cross(u, v)
+    return v + q[3] * t + np.cross(u, t)
+
+
+def shape_entry(light, rotation=None) -> np.ndarray:
+    """The two extra vec4 of a shaped light's entry: its frame as a quaternion (in the space ``rotation``
+    maps world to, e.g. the view's 3x3; identity: world) and :func:`shape_row`."""
+    frame = np.asarray(light.frame, dtype=np.float64)
+    if rotation is not None:
+        frame = np.asarray(rotation, dtype=np.float64) @ frame
+    return np.concatenate([quat_from_rotation(frame), shape_row(light)])
 
 
 # -- UsdLux diffuse / specular multipliers in the light arrays -----------------------------

@@ -6,6 +6,10 @@ convention and falloff as the light pre-pass. Lights go to the shader in
 uniform arrays of ``MAX_LIGHTS`` (two vec4 each), sized from the profile's
 ``max_fragment_uniform_vectors``; more lights than fit are drawn in further
 batches added with blending (the multi-pass forward of ES 2.0 devices).
+A frame with a shaped light (an area light's lobe, a ShapingAPI cone or focus:
+:attr:`passkit.core.scene.model.Light.shaped`) uses the ``SHAPED`` variant
+instead: four vec4 per light, so fewer lights per batch; other frames keep the
+two-vec4 program and its batch size.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from passkit import Pass, Pipeline, hookimpl
 from passkit.core.geometry import gl_matrix
 from passkit.core.graph import Size
 from passkit.core.hdr import SCENE, scene_format
-from passkit.core.lighting import encode_entry, light_entries
+from passkit.core.lighting import encode_entry, light_entries, shape_entry
 from passkit.core.sh import scene_sh_uniform
 from passkit.core.shadows import MASK as SHADOW_MASK
 from passkit.core.shadows import shadow_light, shadows_enabled
@@ -29,27 +33,33 @@ SHADERS = Path(__file__).parent / "shaders"
 #: (5 material, u_camera_pos, u_base, u_output_scale, u_light_count, u_sh[7] of sh.glsl, u_inv_size)
 RESERVED_FRAGMENT_VECTORS = 17
 MAX_LIGHTS_CAP = 32
+#: vec4 per light: classic (position/direction + range, colour + exponent) and shaped (+ frame quaternion, shape)
+VECTORS_PER_LIGHT, VECTORS_PER_SHAPED_LIGHT = 2, 4
 
 
-def lights_per_batch(max_fragment_uniform_vectors: int) -> int:
-    """Lights one draw can take: two vec4 each, after the material and camera uniforms."""
-    return max(1, min(MAX_LIGHTS_CAP, (max_fragment_uniform_vectors - RESERVED_FRAGMENT_VECTORS) // 2))
+def lights_per_batch(max_fragment_uniform_vectors: int, vectors_per_light: int = VECTORS_PER_LIGHT) -> int:
+    """Lights one draw can take: ``vectors_per_light`` vec4 each, after the material and camera uniforms."""
+    return max(1, min(MAX_LIGHTS_CAP, (max_fragment_uniform_vectors - RESERVED_FRAGMENT_VECTORS) // vectors_per_light))
 
 
-def light_arrays(lights, shadowed=None) -> tuple[np.ndarray, np.ndarray]:
+def light_arrays(lights, shadowed=None, shaped: bool = False) -> tuple[np.ndarray, ...]:
     """(a, b) uniform arrays, one row per entry (:func:`passkit.core.lighting.light_entries`):
     a = position+range, or direction+0 (direction+-1 for the shadow-casting light ``shadowed``),
     b = colour+falloff exponent, the UsdLux diffuse/specular multipliers carried as signs
-    (:func:`passkit.core.lighting.encode_entry`)."""
-    rows_a, rows_b = [], []
+    (:func:`passkit.core.lighting.encode_entry`). ``shaped``: also (c, d), the light's world
+    frame as a quaternion and its shape row (:func:`passkit.core.lighting.shape_entry`;
+    distant and unshaped lights get the identity and a shape that changes nothing)."""
+    rows = []
     for light in lights:
         pos = light.direction if light.kind == "distant" else light.position
         rng = (-1.0 if light is shadowed else 0.0) if light.kind == "distant" else light.range
+        extra = shape_entry(light) if shaped else ()
         for color, lights_diffuse, lights_specular in light_entries(light.color, light.diffuse, light.specular):
             rgb, e = encode_entry(color, light.falloff_exponent, lights_diffuse, lights_specular)
-            rows_a.append([*pos, rng])
-            rows_b.append([*rgb, e])
-    return np.array(rows_a, np.float32).reshape(-1, 4), np.array(rows_b, np.float32).reshape(-1, 4)
+            rows.append([*pos, rng, *rgb, e, *extra])
+    width = 4 * (VECTORS_PER_SHAPED_LIGHT if shaped else VECTORS_PER_LIGHT)
+    table = np.array(rows, np.float32).reshape(-1, width)
+    return tuple(table[:, i : i + 4] for i in range(0, width, 4))
 
 
 class ForwardDepth(Pass):
@@ -88,8 +98,10 @@ class ForwardShade(Pass):
         self.shadows = shadows_enabled(settings)
         if self.shadows:
             builder.read(SHADOW_MASK)
-        self.max_lights = lights_per_batch(profile.caps["max_fragment_uniform_vectors"])
-        builder.program("shade", "mesh", "forward", {"MAX_LIGHTS": self.max_lights, "SHADOWS": int(self.shadows)})
+        vectors = profile.caps["max_fragment_uniform_vectors"]
+        self.max_lights = {False: lights_per_batch(vectors), True: lights_per_batch(vectors, VECTORS_PER_SHAPED_LIGHT)}
+        for shaped, name in ((False, "shade"), (True, "shade_shaped")):
+            builder.program(name, "mesh", "forward", {"MAX_LIGHTS": self.max_lights[shaped], "SHADOWS": int(self.shadows), "SHAPED": int(shaped)})
 
     def execute(self, ctx, scene):
         gl = ctx.gl
@@ -97,28 +109,29 @@ class ForwardShade(Pass):
         fbo.use()
         fbo.depth_mask = False  # the pre-pass owns the depth
         fbo.clear(0.0, 0.0, 0.0, 1.0)
-        prog = ctx.program("shade")
+        lights = [light for light in scene.lights if light.kind in ("distant", "point")]
+        shaped = any(light.shaped for light in lights)
+        prog = ctx.program("shade_shaped" if shaped else "shade")
         if self.shadows:
             ctx.bind(prog, "u_shadow_mask", SHADOW_MASK, 1, filter="nearest")
             sw, sh = ctx.size(SHADOW_MASK)
             ctx.set(prog, "u_inv_size", (1.0 / sw, 1.0 / sh))
-        w, h = ctx.size(SCENE)
         view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
         prog["u_view_proj"].write(gl_matrix(proj @ view))
         ctx.set(prog, "u_camera_pos", scene.camera.world_position)
         ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
         ctx.set(prog, "u_output_scale", scene_format(ctx.profile)[1])
-        lights = [light for light in scene.lights if light.kind in ("distant", "sphere")]
-        all_a, all_b = light_arrays(lights, shadow_light(scene) if self.shadows else None)
-        batches = [(all_a[i : i + self.max_lights], all_b[i : i + self.max_lights]) for i in range(0, len(all_a), self.max_lights)]
-        batches = batches or [(all_a, all_b)]
+        arrays = light_arrays(lights, shadow_light(scene) if self.shadows else None, shaped)
+        names = ("u_light_a", "u_light_b", "u_light_c", "u_light_d")[: len(arrays)]
+        size = self.max_lights[shaped]
         gl.enable(moderngl.DEPTH_TEST)
-        for index, (a, b) in enumerate(batches):
-            batch = a
-            pad = np.zeros((self.max_lights - len(batch), 4), np.float32)
-            prog["u_light_a"].write(np.vstack([a, pad]).tobytes())
-            prog["u_light_b"].write(np.vstack([b, pad]).tobytes())
-            ctx.set(prog, "u_light_count", len(batch))
+        for index, start in enumerate(range(0, max(len(arrays[0]), 1), size)):
+            count = len(arrays[0][start : start + size])
+            for name, table in zip(names, arrays):
+                batch = np.zeros((size, 4), np.float32)
+                batch[:count] = table[start : start + size]
+                prog[name].write(batch.tobytes())
+            ctx.set(prog, "u_light_count", count)
             ctx.set(prog, "u_base", 1.0 if index == 0 else 0.0)
             gl.depth_func = "<="
             if index == 0:

@@ -31,7 +31,7 @@ from passkit.core.shadows import MASK as SHADOW_MASK
 from passkit.core.shadows import shadow_light, shadows_enabled
 from passkit.errors import CapabilityError
 
-from passkit.core.lighting import encode_entry, light_entries
+from passkit.core.lighting import encode_entry, light_entries, shape_entry
 from passkit.core.sh import scene_sh_uniform
 
 from .encoding import LIGHT_RANGE, specular_chroma
@@ -152,12 +152,17 @@ class LightsPass(Pass):
             builder.read(SHADOW_MASK)
         defines = {**self.layout.defines(), "FALLOFF_INVERSE_QUADRATIC": int(self.inverse)}
         builder.program("directional", "fullscreen", "light_directional", {**defines, "SHADOWS": int(self.shadows), "MAX_DIRECTIONAL": MAX_DIRECTIONAL})
-        builder.program("point", "light_volume", "light_point", defines)
+        # shaped lights (area lobes, ShapingAPI) take a variant with two more vec4 per volume;
+        # a frame without any keeps the classic program
+        builder.program("point", "light_volume", "light_point", {**defines, "SHAPED": 0})
+        builder.program("point_shaped", "light_volume", "light_point", {**defines, "SHAPED": 1})
         if self.mode == "simple":
-            builder.program("mark", "light_volume", "stencil_mark", defines)
+            builder.program("mark", "light_volume", "stencil_mark", {**defines, "SHAPED": 0})
 
-    def point_data(self, scene) -> np.ndarray:
-        """Instance rows: (position, volume radius, colour, exponent or k) per sphere light entry.
+    def point_data(self, scene, view: np.ndarray, shaped: bool) -> np.ndarray:
+        """Instance rows: (position, volume radius, colour, exponent or k) per point light entry,
+        and with ``shaped`` (:func:`passkit.core.lighting.shape_entry`) the light's frame as a
+        view-space quaternion and its shape row.
 
         A light whose UsdLux diffuse and specular multipliers differ gives a diffuse-only and a
         specular-only row, flagged by signs (:func:`passkit.core.lighting.encode_entry`).
@@ -165,12 +170,13 @@ class LightsPass(Pass):
         rows = []
         radius = inverse_quadratic_radius(self.k, self.threshold) if self.inverse else None
         for light in scene.lights:
-            if light.kind == "sphere":
+            if light.kind == "point":
                 r = radius if self.inverse else light.range
+                extra = shape_entry(light, view[:3, :3]) if shaped else ()
                 for color, lights_diffuse, lights_specular in light_entries(light.color, light.diffuse, light.specular):
                     rgb, e = encode_entry(color, self.k if self.inverse else light.falloff_exponent, lights_diffuse, lights_specular)
-                    rows.append([*light.position, r, *rgb, e])
-        return np.array(rows, np.float32).reshape(-1, 8)
+                    rows.append([*light.position, r, *rgb, e, *extra])
+        return np.array(rows, np.float32).reshape(-1, 16 if shaped else 8)
 
     def _bind_gbuffer(self, ctx, prog, proj) -> None:
         ctx.bind(prog, "u_gbuffer", GBUFFER, 0, filter="nearest")
@@ -191,9 +197,10 @@ class LightsPass(Pass):
         gl.enable(moderngl.BLEND)
         gl.blend_func = moderngl.ONE, moderngl.ONE
         self.directional(ctx, scene, view, proj)
-        data = self.point_data(scene)
+        shaped = any(light.shaped for light in scene.lights)
+        data = self.point_data(scene, view, shaped)
         if len(data):
-            self.points(ctx, data, view, proj)
+            self.points(ctx, data, view, proj, shaped)
         fbo.depth_mask = True
         gl.disable(moderngl.BLEND)
         gl.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
@@ -221,11 +228,14 @@ class LightsPass(Pass):
             ctx.set(prog, "u_dir_terms", terms)
             ctx.geometry.fullscreen(prog)
 
-    def points(self, ctx, data, view, proj) -> None:
+    def points(self, ctx, data, view, proj, shaped: bool) -> None:
         gl, st = ctx.gl, ctx.stencil
         positions, triangles = light_volume()
-        shape = ctx.geometry.shape("lpp.light_volume", positions, triangles, ("i_light_a", "i_light_b"))
-        point = ctx.program("point")
+        if shaped:
+            shape = ctx.geometry.shape("lpp.light_volume_shaped", positions, triangles, ("i_light_a", "i_light_b", "i_light_c", "i_light_d"))
+        else:
+            shape = ctx.geometry.shape("lpp.light_volume", positions, triangles, ("i_light_a", "i_light_b"))
+        point = ctx.program("point_shaped" if shaped else "point")
         self._bind_gbuffer(ctx, point, proj)
         w, h = ctx.size(LIGHT_BUFFER)
         ctx.set(point, "u_inv_size", (1.0 / w, 1.0 / h))

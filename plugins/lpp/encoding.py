@@ -77,7 +77,7 @@ def specular_chroma(lights) -> np.ndarray:
     """
     total = np.zeros(3)
     for light in lights:
-        if light.kind in ("distant", "sphere") and light.diffuse <= 0.0 and light.specular > 0.0:
+        if light.kind in ("distant", "point") and light.diffuse <= 0.0 and light.specular > 0.0:
             total += np.asarray(light.color, np.float64) * light.specular
     lum = float(total @ LUMINANCE)
     return total / lum if lum > 0 else np.ones(3)

@@ -110,6 +110,8 @@ class _Extractor:
             if prim.IsA(UsdGeom.Gprim) or prim.HasAPI(UsdLux.LightAPI):
                 if img.ComputePurpose() in _SKIP_PURPOSES:
                     continue
+            if prim.IsA(UsdGeom.Gprim) and prim.HasAPI(UsdLux.LightAPI):
+                self.warn(("light", str(prim.GetPath())), "%s: lights on geometry (MeshLightAPI) are not supported; drawn as geometry only", prim.GetPath())
             if prim.IsA(UsdGeom.Mesh):
                 self.add_mesh(prim, UsdGeom.Mesh(prim))
             elif prim.IsA(UsdGeom.Cube):

@@ -1,15 +1,24 @@
 """UsdLux lights -> :class:`~passkit.core.scene.model.Light` in passkit world space.
 
-Rules (also in ``docs/attributes.md``):
+Rules (specified, with a worked example, in ``docs/attributes.md`` 2.5):
 
-* colour = ``inputs:color * inputs:intensity * 2**inputs:exposure``, times
+* ``L`` = ``inputs:color * inputs:intensity * 2**inputs:exposure``, times
   ``UsdLux.BlackbodyTemperatureAsRgb(inputs:colorTemperature)`` when
   ``inputs:enableColorTemperature`` is on.
-* DistantLight: ``direction`` = the light's world +Z axis, normalised.
-* SphereLight: ``position`` = the light's world origin; ``range`` =
-  ``passkit:range`` (scene units, converted to metres with ``metersPerUnit``),
-  else ``max(sqrt(256 * max(colour)), 1e-3)`` metres: where an inverse-square
-  light of that colour falls to 1/256 of its brightest channel.
+* DistantLight: colour ``L``; ``direction`` = the light's world +Z axis, normalised.
+* SphereLight, RectLight, DiskLight, CylinderLight: a point light (kind ``"point"``) at
+  the light's world origin, approximating the emitter. Colour = ``L * A``, ``A`` the
+  emitter's largest projected area in square metres (rect ``w h``, disk ``pi r^2``,
+  cylinder ``2 r length``, sphere ``pi r^2``; world-space sizes, the prim's scale and
+  ``metersPerUnit`` included), divided by its surface area (rect ``w h``, disk
+  ``pi r^2``, cylinder ``2 pi r length``, sphere ``4 pi r^2``) when ``inputs:normalize``
+  is on. A SphereLight with ``treatAsPoint`` (or a zero radius) is the classic point
+  light: colour ``L``. Rect and disk lights emit one-sided down their local -Z with a
+  cosine lobe, cylinders (axis local X, no caps) with the sine of the angle to their
+  axis. ``UsdLux.ShapingAPI`` cone and focus shape any of them.
+* ``range`` = ``passkit:range`` (scene units, converted to metres with
+  ``metersPerUnit``), else ``max(sqrt(256 * max(colour)), 1e-3)`` metres: where an
+  inverse-square light of that colour falls to 1/256 of its brightest channel.
 * DomeLight: constant ambient (colour only; a ``texture:file`` warns once unless the
   scene has an SH environment, ``passkit:sh:ambient``, which replaces it in the shaders).
 * ``passkit:falloffExponent`` (float, default 1).
@@ -17,13 +26,14 @@ Rules (also in ``docs/attributes.md``):
   negative values clamped to 0) -> ``Light.diffuse`` / ``Light.specular``.
 * Shadows: ``casts_shadow`` is true only where ``UsdLux.ShadowAPI`` is applied
   and ``inputs:shadow:enable`` (USD fallback true) is on.
-* RectLight, DiskLight, CylinderLight, PortalLight, GeometryLight and plugin
-  lights: one warning per type, skipped.
+* PortalLight, GeometryLight, plugin lights and other light types: one warning
+  naming the prim, skipped.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from pxr import Usd, UsdLux
@@ -35,6 +45,7 @@ MIN_RANGE = 1e-3
 
 
 def light_color(prim: Usd.Prim, time) -> np.ndarray:
+    """``L``: UsdLux colour times intensity times 2^exposure (times the blackbody colour when enabled)."""
     api = UsdLux.LightAPI(prim)
     color = np.asarray(api.GetColorAttr().Get(time) or (1.0, 1.0, 1.0), np.float64)
     intensity = float(api.GetIntensityAttr().Get(time) if api.GetIntensityAttr().Get(time) is not None else 1.0)
@@ -78,6 +89,102 @@ def _float_attr(prim: Usd.Prim, name: str, time, default: float) -> float:
     return default
 
 
+def _get(attr, time, default: float) -> float:
+    v = attr.Get(time) if attr else None
+    return default if v is None else float(v)
+
+
+# -- area lights as point lights -----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Emitter:
+    """A UsdLux area light's shape in world space, for its point-light approximation.
+
+    ``projected_area``: the largest area it shows from any direction, m^2; ``ratio``: that
+    over its surface area (what ``inputs:normalize`` leaves: rect and disk 1, cylinder 1/pi,
+    sphere 1/4; a constant of the shape, so zero-size emitters normalise too); ``lobe``: see
+    :class:`~passkit.core.scene.model.Light`.
+    """
+
+    projected_area: float
+    ratio: float
+    lobe: str
+
+    def color_scale(self, normalize: bool) -> float:
+        """``A_proj / A_surface`` with ``inputs:normalize``, else ``A_proj``."""
+        return self.ratio if normalize else self.projected_area
+
+
+def emitter(prim: Usd.Prim, m3: np.ndarray, time) -> Emitter | None:
+    """The :class:`Emitter` of a Rect/Disk/Cylinder/SphereLight; ``None`` for a point (``treatAsPoint`` or zero radius).
+
+    ``m3``: the upper 3x3 of the light's passkit world matrix (``metersPerUnit`` folded in), so
+    its columns are the world-space lengths of the local unit axes, in metres. Rect and disk
+    areas scale with ``|X x Y|`` (exact for any linear map); a cylinder's length with ``|X|`` and its
+    radius with ``sqrt(|Y x Z|)``, a sphere's radius with ``cbrt(|det|)`` (exact for uniform scale).
+    """
+    x, y, z = m3[:, 0], m3[:, 1], m3[:, 2]
+    if prim.IsA(UsdLux.RectLight):
+        light = UsdLux.RectLight(prim)
+        area = _get(light.GetWidthAttr(), time, 1.0) * _get(light.GetHeightAttr(), time, 1.0) * np.linalg.norm(np.cross(x, y))
+        return Emitter(float(abs(area)), 1.0, "cosine")
+    if prim.IsA(UsdLux.DiskLight):
+        r = _get(UsdLux.DiskLight(prim).GetRadiusAttr(), time, 0.5)
+        return Emitter(float(math.pi * r * r * np.linalg.norm(np.cross(x, y))), 1.0, "cosine")
+    if prim.IsA(UsdLux.CylinderLight):
+        light = UsdLux.CylinderLight(prim)
+        length = abs(_get(light.GetLengthAttr(), time, 1.0)) * float(np.linalg.norm(x))
+        r = abs(_get(light.GetRadiusAttr(), time, 0.5)) * math.sqrt(float(np.linalg.norm(np.cross(y, z))))
+        return Emitter(2.0 * r * length, 1.0 / math.pi, "sine")
+    light = UsdLux.SphereLight(prim)
+    r = abs(_get(light.GetRadiusAttr(), time, 0.5)) * abs(float(np.linalg.det(m3))) ** (1.0 / 3.0)
+    if bool(light.GetTreatAsPointAttr().Get(time)) or r == 0.0:
+        return None
+    return Emitter(math.pi * r * r, 0.25, "none")
+
+
+def light_frame(m3: np.ndarray) -> np.ndarray:
+    """(3, 3) orthonormal columns: the light's -Z emission axis kept, X orthogonalised to it (scale and shear removed)."""
+    z = m3[:, 2] if np.linalg.norm(m3[:, 2]) > 1e-12 else np.cross(m3[:, 0], m3[:, 1])
+    if np.linalg.norm(z) < 1e-12:
+        return np.eye(3)
+    z = z / np.linalg.norm(z)
+    x = m3[:, 0] - np.dot(m3[:, 0], z) * z
+    if np.linalg.norm(x) < 1e-12:
+        x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1.0, 0.0, 0.0], z)
+    x = x / np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def shaping(prim: Usd.Prim, time, warn_once) -> dict:
+    """``UsdLux.ShapingAPI`` cone and focus as :class:`Light` fields (``docs/attributes.md`` 2.5).
+
+    The cone applies where ``inputs:shaping:cone:angle`` is authored (its fallback, 90, would cut
+    the back half of sphere and cylinder lights, which the schema's focus notes say emit both
+    ways); angle clamped to [0, 180] degrees, softness to [0, 1]; focus < 0 is ignored. A
+    non-black ``focusTint`` and IES profiles are not supported: one warning naming the prim.
+    """
+    api = UsdLux.ShapingAPI(prim)
+    out: dict = {}
+    angle = api.GetShapingConeAngleAttr()
+    if angle and angle.HasAuthoredValue():
+        out["cone_angle"] = math.radians(min(max(_get(angle, time, 90.0), 0.0), 180.0))
+        out["cone_softness"] = min(max(_get(api.GetShapingConeSoftnessAttr(), time, 0.0), 0.0), 1.0)
+    out["focus"] = max(_get(api.GetShapingFocusAttr(), time, 0.0), 0.0)
+    path = str(prim.GetPath())
+    tint = api.GetShapingFocusTintAttr()
+    if out["focus"] > 0.0 and tint and tint.HasAuthoredValue() and any(float(c) != 0.0 for c in tint.Get(time)):
+        warn_once(("focus-tint", path), "%s: shaping:focusTint is not supported; the focus fades to black", path)
+    ies = api.GetShapingIesFileAttr()
+    if ies and ies.HasAuthoredValue() and ies.Get(time) and ies.Get(time).path:
+        warn_once(("ies", path), "%s: IES profile %s is not supported; ignored", path, ies.Get(time).path)
+    return out
+
+
+POINT_LIKE = (UsdLux.SphereLight, UsdLux.RectLight, UsdLux.DiskLight, UsdLux.CylinderLight)
+
+
 def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, time, warn_once) -> Light | None:
     """A :class:`Light` for a supported UsdLux prim (``world``: its passkit world matrix), else ``None``."""
     path = str(prim.GetPath())
@@ -90,14 +197,24 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
         n = np.linalg.norm(d)
         d = d / n if n > 0 else np.array([0.0, 0.0, 1.0])
         return Light(path, "distant", color, direction=d.astype(np.float32), falloff_exponent=falloff, casts_shadow=shadow, **terms)
-    if prim.IsA(UsdLux.SphereLight):
+    if any(prim.IsA(t) for t in POINT_LIKE):
+        m3 = np.asarray(world[:3, :3], np.float64)
+        shape = emitter(prim, m3, time)
+        lobe = "none"
+        if shape is not None:
+            normalize = bool(UsdLux.LightAPI(prim).GetNormalizeAttr().Get(time))
+            color = (color * shape.color_scale(normalize)).astype(np.float32)
+            lobe = shape.lobe
         attr = prim.GetAttribute("passkit:range")
         if attr and attr.HasAuthoredValue():
             rng = max(float(attr.Get(time)) * meters_per_unit, MIN_RANGE)
         else:
             rng = derived_range(color)
         pos = np.asarray(world[:3, 3], np.float32)
-        return Light(path, "sphere", color, position=pos, range=rng, falloff_exponent=falloff, casts_shadow=shadow, **terms)
+        return Light(
+            path, "point", color, position=pos, range=rng, falloff_exponent=falloff, casts_shadow=shadow,
+            frame=light_frame(m3), lobe=lobe, **shaping(prim, time, warn_once), **terms,
+        )
     if prim.IsA(UsdLux.DomeLight) or (hasattr(UsdLux, "DomeLight_1") and prim.IsA(UsdLux.DomeLight_1)):
         tex = prim.GetAttribute("inputs:texture:file")
         if tex and tex.HasAuthoredValue() and tex.Get(time) and tex.Get(time).path:
@@ -109,5 +226,8 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
             )
         return Light(path, "dome", color, falloff_exponent=falloff, casts_shadow=shadow, **terms)
     type_name = str(prim.GetTypeName()) or "LightAPI"
-    warn_once(("light", type_name), "%s: light type %s is not supported; skipping lights of this type", path, type_name)
+    if prim.IsA(UsdLux.PortalLight):
+        warn_once(("light", path), "%s: PortalLight emits no light of its own (it guides a DomeLight's sampling); skipped", path)
+    else:
+        warn_once(("light", path), "%s: light type %s is not supported; skipped", path, type_name)
     return None

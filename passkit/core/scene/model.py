@@ -157,22 +157,43 @@ class Mesh:
 class Light:
     """A UsdLux light in passkit world space.
 
+    ``kind`` is ``"distant"``, ``"point"`` (every light at a position:
+    SphereLight, RectLight, DiskLight, CylinderLight) or ``"dome"``.
+
     ``direction`` (distant lights) is the unit vector from a surface *toward*
     the light, i.e. the light prim's +Z axis in world space (UsdLux lights
-    shine down their local -Z). ``range`` (sphere lights) is in metres: the
+    shine down their local -Z). ``range`` (point lights) is in metres: the
     distance where ``saturate(1 - d / range) ** falloff_exponent`` reaches 0.
+
+    A point light's emission may depend on direction (``shaped``): ``frame``
+    holds the light's local X, Y, Z axes in world space as columns (unit,
+    orthogonal); ``lobe`` is the emitter's own lobe (``"cosine"``: one-sided
+    ``max(cos, 0)`` to the local -Z axis, rect and disk lights; ``"sine"``: sine
+    of the angle to the local X axis, cylinder lights); ``cone_angle``
+    (radians, ``None``: no cone), ``cone_softness`` and ``focus`` are
+    UsdLux.ShapingAPI's. The factor is :func:`passkit.core.lighting.emission_shape`.
     """
 
     path: str
-    kind: Literal["distant", "sphere", "dome"]
+    kind: Literal["distant", "point", "dome"]
     color: np.ndarray  # (3,) float32
     direction: np.ndarray | None = None  # (3,) distant
-    position: np.ndarray | None = None  # (3,) sphere
+    position: np.ndarray | None = None  # (3,) point
     range: float = 0.0
     falloff_exponent: float = 1.0
     casts_shadow: bool = False
     diffuse: float = 1.0  # UsdLux inputs:diffuse, multiplier of the diffuse term
     specular: float = 1.0  # UsdLux inputs:specular, multiplier of the specular term
+    frame: np.ndarray = field(default_factory=lambda: np.eye(3))  # (3, 3) point: local axes (columns) in world space
+    lobe: Literal["none", "cosine", "sine"] = "none"
+    cone_angle: float | None = None  # radians, in [0, pi]
+    cone_softness: float = 0.0  # in [0, 1]
+    focus: float = 0.0  # >= 0
+
+    @property
+    def shaped(self) -> bool:
+        """Whether the emission depends on direction (the pipelines' shaped-light programs)."""
+        return self.kind == "point" and (self.lobe != "none" or self.cone_angle is not None or self.focus > 0.0)
 
 
 @dataclass(eq=False)

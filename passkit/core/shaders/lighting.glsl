@@ -1,4 +1,4 @@
-// lighting.glsl: the shared BRDF and falloff (numpy twins in passkit/core/lighting.py).
+// lighting.glsl: the shared BRDF, falloffs and shaped-light emission (numpy twins in passkit/core/lighting.py).
 // Lambert diffuse + unnormalised Blinn-Phong specular, light colour convention of
 // the SH seed post: a light of colour c facing a white Lambertian surface shows c (no 1/pi).
 #include "common.glsl"
@@ -19,4 +19,35 @@ vec2 blinn_phong(vec3 n, vec3 l, vec3 v, float gloss) {
 // Inverse-quadratic falloff 1 / (1 + k d + k d^2), k in 1/metres (and 1/metres^2).
 float falloff_inverse_quadratic(float d, float k) {
     return 1.0 / (1.0 + k * d + k * d * d);
+}
+
+// v rotated by the inverse of the unit quaternion q = (x, y, z, w): into the frame q rotates to.
+vec3 quat_rotate_inverse(vec4 q, vec3 v) {
+    vec3 u = -q.xyz;
+    vec3 t = 2.0 * cross(u, v);
+    return v + q.w * t + cross(u, t);
+}
+
+// Hermite smoothstep that is a step at edge0 when the edges meet (GLSL's is undefined there).
+float smoothstep_safe(float edge0, float edge1, float x) {
+    float t = saturate((x - edge0) / max(edge1 - edge0, 1e-6));
+    return t * t * (3.0 - 2.0 * t);
+}
+
+// Angular factor of a shaped point light toward e (unit, from the light, in the light's frame:
+// primary axis -Z, a cylinder's axis X). shape = (lobe: 0 none, 1 cosine max(-e.z, 0), 2 sine
+// sqrt(1 - e.x^2); focus; cone angle; smooth start), angles in radians: UsdLux ShapingAPI's cone
+// (0 beyond the angle, 1 - smoothstep(start, angle, theta) inside) and focus |cos theta|^focus.
+float emission_shape(vec3 e, vec4 shape) {
+    float c = -e.z;
+    float lobe = 1.0;
+    if (shape.x > 1.5) {
+        lobe = sqrt(max(1.0 - e.x * e.x, 0.0));
+    } else if (shape.x > 0.5) {
+        lobe = max(c, 0.0);
+    }
+    float theta = acos(clamp(c, -1.0, 1.0));
+    float cone = theta > shape.z ? 0.0 : 1.0 - smoothstep_safe(shape.w, shape.z, theta);
+    float focus = shape.y > 0.0 ? pow(abs(c), shape.y) : 1.0;
+    return lobe * cone * focus;
 }

@@ -17,6 +17,12 @@ uniform vec2 u_inv_size;
 // rgb: colour (color * intensity * 2^exposure * UsdLux diffuse/specular); a: falloff exponent.
 // Specular-only entry: rgb negated; diffuse-only entry: a = -1 - exponent (passkit.core.lighting.encode_entry).
 uniform vec4 u_light_b[MAX_LIGHTS];
+#if SHAPED
+// Shaped lights (passkit.core.lighting.shape_entry): c = the light's frame as a unit quaternion
+// (light -> world); d = (lobe, focus, cone angle, smooth start) of emission_shape (lighting.glsl).
+uniform vec4 u_light_c[MAX_LIGHTS];
+uniform vec4 u_light_d[MAX_LIGHTS];
+#endif
 
 void main() {
     vec3 n = normalize(v_normal);
@@ -44,6 +50,9 @@ void main() {
             float d = length(to_light);
             l = to_light / max(d, 1e-6);
             att = falloff_linear(d, a.w, b.a < 0.0 ? -1.0 - b.a : b.a);
+#if SHAPED
+            att *= emission_shape(quat_rotate_inverse(u_light_c[i], -l), u_light_d[i]);
+#endif
         } else if (a.w < 0.0) {
             att = shadow;
         }

@@ -4,6 +4,10 @@
 
 VARYING vec4 v_light;
 VARYING vec4 v_color;
+#if SHAPED
+VARYING vec4 v_orientation;  // the light's frame, light -> view space (unit quaternion)
+VARYING vec4 v_shape;  // (lobe, focus, cone angle, smooth start)
+#endif
 
 uniform vec2 u_inv_size;  // 1 / light-buffer size
 uniform vec4 u_proj_ray;
@@ -22,5 +26,9 @@ void main() {
     float exponent_or_k = v_color.a;
     vec2 terms = entry_terms(color, exponent_or_k);
     float att = depth > 0.0 ? point_falloff(d, v_light.w, exponent_or_k) : 0.0;
-    FRAG_COLOR = light_terms(light_contribution(n, to_light / max(d, 1e-6), normalize(-p), gloss, att, color), terms) * u_store_scale;
+    vec3 l = to_light / max(d, 1e-6);
+#if SHAPED
+    att *= emission_shape(quat_rotate_inverse(v_orientation, -l), v_shape);
+#endif
+    FRAG_COLOR = light_terms(light_contribution(n, l, normalize(-p), gloss, att, color), terms) * u_store_scale;
 }
