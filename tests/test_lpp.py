@@ -154,7 +154,39 @@ def test_light_buffer_read_back_matches_twins(tmp_path, falloff):
 # -- lpp against the forward reference ---------------------------------------------------------------
 
 
-def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camera_inside: bool = False, shadows: bool = False) -> Path:
+def shaped_lights(stage) -> None:
+    """A rect, a disk (normalised), a cylinder and a soft ShapingAPI spot, each with a 3 m range."""
+    rect = UsdLux.RectLight.Define(stage, "/Lights/Rect")
+    rect.CreateWidthAttr(0.6)
+    rect.CreateHeightAttr(0.3)
+    rect.CreateIntensityAttr(8.0)
+    rect.CreateColorAttr(Gf.Vec3f(1.0, 0.6, 0.3))
+    disk = UsdLux.DiskLight.Define(stage, "/Lights/Disk")
+    disk.CreateRadiusAttr(0.2)
+    disk.CreateIntensityAttr(1.5)
+    disk.CreateNormalizeAttr(True)
+    disk.CreateColorAttr(Gf.Vec3f(0.3, 0.6, 1.0))
+    tube = UsdLux.CylinderLight.Define(stage, "/Lights/Tube")
+    tube.CreateLengthAttr(1.0)
+    tube.CreateRadiusAttr(0.1)
+    tube.CreateIntensityAttr(6.0)
+    tube.CreateColorAttr(Gf.Vec3f(0.5, 1.0, 0.5))
+    spot = UsdLux.SphereLight.Define(stage, "/Lights/Spot")
+    spot.CreateTreatAsPointAttr(True)
+    spot.CreateIntensityAttr(3.0)
+    shaping = UsdLux.ShapingAPI.Apply(spot.GetPrim())
+    shaping.CreateShapingConeAngleAttr(25.0)
+    shaping.CreateShapingConeSoftnessAttr(0.3)
+    shaping.CreateShapingFocusAttr(1.0)
+    placed = [(rect, (1.6, 1.2, 1.2), (-70, 30, 0)), (disk, (-1.8, 1.0, 1.3), (-90, 0, 0)), (tube, (0.0, 1.2, -1.8), (0, 30, 0)), (spot, (0.2, 1.6, 0.9), (-75, 0, 0))]
+    for light, pos, rot in placed:
+        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(3.0)
+        light.GetPrim().CreateAttribute("passkit:falloffExponent", Sdf.ValueTypeNames.Float).Set(1.3)
+        light.AddTranslateOp().Set(Gf.Vec3d(*pos))
+        light.AddRotateXYZOp().Set(Gf.Vec3f(*rot))
+
+
+def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camera_inside: bool = False, shadows: bool = False, shaped: bool = False) -> Path:
     path = tmp_path / "boxes.usda"
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
@@ -177,6 +209,8 @@ def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camer
         light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(3.0)
         light.GetPrim().CreateAttribute("passkit:falloffExponent", Sdf.ValueTypeNames.Float).Set(1.3)
         light.AddTranslateOp().Set(Gf.Vec3d(*pos))
+    if shaped:
+        shaped_lights(stage)
     if not white_light_only:
         sun = UsdLux.DistantLight.Define(stage, "/Lights/Sun")
         if shadows:
@@ -208,12 +242,13 @@ def interior(depth: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize(
-    "specular, white_light_only, camera_inside, shadows",
-    [(False, False, False, False), (True, True, False, False), (False, False, True, False), (False, False, False, True)],
-    ids=["diffuse-many-lights", "specular-one-white-light", "camera-inside-a-volume", "shadowed-sun"],
+    "specular, white_light_only, camera_inside, shadows, shaped",
+    [(False, False, False, False, False), (True, True, False, False, False), (False, False, True, False, False), (False, False, False, True, False),
+     (False, False, False, False, True), (False, False, True, False, True)],
+    ids=["diffuse-many-lights", "specular-one-white-light", "camera-inside-a-volume", "shadowed-sun", "shaped-lights", "shaped-camera-inside"],
 )
-def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside, shadows):
-    stage = boxes_stage(tmp_path, specular=specular, white_light_only=white_light_only, camera_inside=camera_inside, shadows=shadows)
+def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside, shadows, shaped):
+    stage = boxes_stage(tmp_path, specular=specular, white_light_only=white_light_only, camera_inside=camera_inside, shadows=shadows, shaped=shaped)
     fwd, fspec = render_exr(tmp_path, stage, "forward", "fwd", aovs=["depth"])
     lpp, _ = render_exr(tmp_path, stage, "lpp", "lpp")
     assert fspec.channelnames[3] == "depth.Z"

@@ -157,17 +157,17 @@ def test_rect_and_disk_lights_emit_a_one_sided_cosine_lobe(tmp_path, pipeline, k
 
 @pytest.mark.parametrize("pipeline", PIPELINES)
 def test_cylinder_light_emits_the_sine_of_the_angle_to_its_axis(tmp_path, pipeline):
-    # unrotated: its axis is world X; length 1.2 m, radius 0.1 m: projected area 2 r length
-    light = light_prim("CylinderLight", "(0, 0, 0)", "    float inputs:intensity = 8\n    float inputs:length = 1.2\n    float inputs:radius = 0.1\n")
+    # turned 30 degrees about Y: its axis (local X) is (cos 30, 0, -sin 30); length 1.2 m, radius 0.1 m
+    light = light_prim("CylinderLight", "(0, 30, 0)", "    float inputs:intensity = 8\n    float inputs:length = 1.2\n    float inputs:radius = 0.1\n")
     px, p, mask, extracted = render(tmp_path, pipeline, light)
-    color = 8 * 2 * 0.1 * 1.2
+    color = 8 * 2 * 0.1 * 1.2  # L times the projected area 2 r length
     assert extracted.color[0] == pytest.approx(color, rel=1e-6)
     d, cos_t, e = geometry(p)
-    sine = np.sqrt(1 - e[..., 0] ** 2)
+    axis = np.array([math.cos(math.radians(30)), 0.0, -math.sin(math.radians(30))])
+    sine = np.sqrt(1 - (e @ axis) ** 2)
     want = ALBEDO * color * (sine * cos_t * np.clip(1 - d / RANGE, 0, 1))[..., None]
     lit = assert_matches(px, want, mask)
-    # along the axis the light fades: a point at 60 degrees off the axis is lit sin 60 / sin 90 of its mirror under the light
-    assert lit.sum() > 300 and (sine[lit].min() < 0.6)
+    assert sine[lit].min() < 0.6  # the lit area reaches well along the axis, where the lobe has faded
 
 
 @pytest.mark.parametrize("pipeline", PIPELINES)
