@@ -290,3 +290,60 @@ def SphereLight "S" {}
     assert any(m.startswith("/Portal1: PortalLight emits no light") for m in msgs)
     assert any(m.startswith("/Geo: light type GeometryLight is not supported") for m in msgs)
     assert len(scene.meshes) == 1  # the mesh light is still drawn as geometry
+
+
+def test_the_worked_example_of_the_docs(tmp_path):
+    """docs/attributes.md 2.5: a 50 x 40 cm RectLight scaled (2, 1, 1) on a centimetre stage."""
+    from passkit.core import lighting
+
+    body = """
+def RectLight "Rect"
+{
+    float inputs:width = 50
+    float inputs:height = 40
+    float inputs:intensity = 10
+    color3f inputs:color = (1, 0.8, 0.6)
+    float passkit:range = 300
+    float3 xformOp:rotateXYZ = (-90, 0, 0)
+    float3 xformOp:scale = (2, 1, 1)
+    uniform token[] xformOpOrder = ["xformOp:rotateXYZ", "xformOp:scale"]
+}
+def RectLight "Normalized"
+{
+    float inputs:width = 50
+    float inputs:height = 40
+    float inputs:intensity = 10
+    color3f inputs:color = (1, 0.8, 0.6)
+    bool inputs:normalize = 1
+}
+def RectLight "Derived"
+{
+    float inputs:width = 100
+    float inputs:height = 40
+    float inputs:intensity = 10
+}
+def SphereLight "Sphere"
+{
+    float inputs:radius = 10
+    float inputs:intensity = 100
+}
+def SphereLight "SphereNormalized"
+{
+    float inputs:radius = 10
+    float inputs:intensity = 100
+    bool inputs:normalize = 1
+}
+"""
+    lights = by_name(lights_of(tmp_path, body, up="Y", mpu=0.01))
+    rect = lights["Rect"]
+    np.testing.assert_allclose(rect.color, [4, 3.2, 2.4], rtol=1e-6)
+    assert rect.range == pytest.approx(3.0)
+    np.testing.assert_allclose(lights["Normalized"].color, [10, 8, 6], rtol=1e-6)
+    assert lights["Derived"].range == pytest.approx(32.0)
+    assert lights["Sphere"].color[0] == pytest.approx(math.pi) and lights["SphereNormalized"].color[0] == pytest.approx(25.0)
+    shape = (rect.frame, lighting.shape_row(rect))
+    below = lighting.shade_point([0, -1, 0], [0, 1, 0], [0, 5, 5], 1.0, 0.0, 1.0, rect.position, rect.color, rect.range, shape=shape)
+    np.testing.assert_allclose(below, [2.667, 2.133, 1.6], atol=1e-3)
+    off_axis = [2 * math.sin(math.radians(60)), -1.0, 0.0]  # 2 m away, 60 degrees off the axis
+    far = lighting.shade_point(off_axis, [0, 1, 0], [0, 5, 5], 1.0, 0.0, 1.0, rect.position, rect.color, rect.range, shape=shape)
+    np.testing.assert_allclose(far, [0.333, 0.267, 0.2], atol=1e-3)

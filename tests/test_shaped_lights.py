@@ -191,3 +191,41 @@ def test_spot_light_cone_edge_softness_and_focus(tmp_path, pipeline, softness, f
     outside = mask & (theta > 36)
     assert outside.sum() > 1000 and np.abs(px[outside]).max() < 1e-3
     assert (mask & (theta < 34)).sum() > 300
+
+
+def rect_row(count: int) -> str:
+    """``count`` small rect lights facing down in a row across the plane."""
+    return "".join(
+        light_prim("RectLight", DOWN, "    float inputs:intensity = 6\n    float inputs:width = 0.3\n    float inputs:height = 0.3\n").replace('"L"', f'"L{i}"').replace(
+            f"(0, {H}, 0)", f"({-2.0 + 4.0 * i / (count - 1):.3f}, 0.7, 0)"
+        )
+        for i in range(count)
+    )
+
+
+def test_more_shaped_lights_than_one_batch_add_up(tmp_path):
+    """Forward's shaped batches (four vec4 a light) split and add up like the classic ones."""
+    stage = y_up_stage(tmp_path, rect_row(6))
+    small = tiny_profile(tmp_path, extra="[caps]\nmax_fragment_uniform_vectors = 33").rename(tmp_path / "small.toml")
+    assert lights_per_batch(33, VECTORS_PER_SHAPED_LIGHT) == 4  # 6 lights: two draws
+    images = []
+    for profile in (tiny_profile(tmp_path), small):
+        out = tmp_path / f"{profile.stem}.exr"
+        passkit.render(str(stage), str(out), pipeline="forward", profile=str(profile), camera="/Cam")
+        images.append(read_image(str(out))[0][..., :3])
+    assert images[0].max() > 0.2
+    np.testing.assert_allclose(images[0], images[1], atol=2e-3)
+
+
+def test_shaped_light_volumes_on_the_per_draw_path(tmp_path):
+    """Without instancing (iOS profiles) the shaped rows go to the volume shader as per-draw uniforms: same image."""
+    stage = y_up_stage(tmp_path, rect_row(3) + light_prim("SphereLight", DOWN, "    bool treatAsPoint = 1\n    float inputs:shaping:cone:angle = 30\n", "ShapingAPI"))
+    images = []
+    for inherits in ("desktop", "iphone4s"):
+        profile = tiny_profile(tmp_path, inherits=inherits)
+        out = tmp_path / f"{inherits}.exr"
+        result = passkit.render(str(stage), str(out), pipeline="lpp", profile=str(profile), camera="/Cam")
+        assert result.graph.profile.caps["instancing"] == (inherits == "desktop")
+        images.append(read_image(str(out))[0][..., :3])
+    assert images[0].max() > 0.2
+    np.testing.assert_allclose(images[0], images[1], atol=2e-3)
