@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
-from scenes import make_orthographic, sphere_light, tiny_profile, y_up_stage
+from scenes import make_orthographic, plane_points, sphere_light, tiny_profile, y_up_stage
 
 import passkit
 from passkit.core import depth as depth_twin
@@ -139,20 +139,8 @@ def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0,
 
 def plane_geometry(scene, size):
     """Per-pixel world position on the plane, mask, and the camera matrices."""
-    w, h = size
-    cam = scene.camera
-    proj = cam.projection(w / h)
-    inv = np.linalg.inv(proj @ cam.view)
-    xs = (np.arange(w) + 0.5) / w * 2 - 1
-    ys = 1 - (np.arange(h) + 0.5) / h * 2
-    gx, gy = np.meshgrid(xs, ys)
-    near = np.stack([gx, gy, -np.ones_like(gx), np.ones_like(gx)], -1) @ inv.T
-    far = np.stack([gx, gy, np.ones_like(gx), np.ones_like(gx)], -1) @ inv.T
-    near, far = near[..., :3] / near[..., 3:], far[..., :3] / far[..., 3:]
-    t = -near[..., 1] / (far - near)[..., 1]
-    p = near + t[..., None] * (far - near)
-    mask = (t > 0) & (np.abs(p[..., 0]) < 2.9) & (np.abs(p[..., 2]) < 2.9)
-    return p, mask, cam.view, proj
+    p, mask = plane_points(scene, size)
+    return p, mask, scene.camera.view, scene.camera.projection(size[0] / size[1])
 
 
 @pytest.mark.parametrize("orthographic", [False, True], ids=["perspective", "orthographic"])
@@ -181,7 +169,7 @@ def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic):
     session, scene = plane_session(tmp_path, "depth", falloff, specular=(0.5, 0.5, 0.5), orthographic=orthographic)
     lb = session.read("light_buffer")
     p, mask, view, proj = plane_geometry(scene, (96, 64))
-    light = next(li for li in scene.lights if li.kind == "sphere")
+    light = next(li for li in scene.lights if li.kind == "point")
     to_light = light.position - p
     d = np.linalg.norm(to_light, axis=-1)
     v = lighting.toward_eye(scene.camera.eye, p)
@@ -201,7 +189,39 @@ def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic):
 # -- lpp against the forward reference ---------------------------------------------------------------
 
 
-def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camera_inside: bool = False, shadows: bool = False, orthographic: bool = False) -> Path:
+def shaped_lights(stage) -> None:
+    """A rect, a disk (normalised), a cylinder and a soft ShapingAPI spot, each with a 3 m range."""
+    rect = UsdLux.RectLight.Define(stage, "/Lights/Rect")
+    rect.CreateWidthAttr(0.6)
+    rect.CreateHeightAttr(0.3)
+    rect.CreateIntensityAttr(8.0)
+    rect.CreateColorAttr(Gf.Vec3f(1.0, 0.6, 0.3))
+    disk = UsdLux.DiskLight.Define(stage, "/Lights/Disk")
+    disk.CreateRadiusAttr(0.2)
+    disk.CreateIntensityAttr(1.5)
+    disk.CreateNormalizeAttr(True)
+    disk.CreateColorAttr(Gf.Vec3f(0.3, 0.6, 1.0))
+    tube = UsdLux.CylinderLight.Define(stage, "/Lights/Tube")
+    tube.CreateLengthAttr(1.0)
+    tube.CreateRadiusAttr(0.1)
+    tube.CreateIntensityAttr(6.0)
+    tube.CreateColorAttr(Gf.Vec3f(0.5, 1.0, 0.5))
+    spot = UsdLux.SphereLight.Define(stage, "/Lights/Spot")
+    spot.CreateTreatAsPointAttr(True)
+    spot.CreateIntensityAttr(3.0)
+    shaping = UsdLux.ShapingAPI.Apply(spot.GetPrim())
+    shaping.CreateShapingConeAngleAttr(25.0)
+    shaping.CreateShapingConeSoftnessAttr(0.3)
+    shaping.CreateShapingFocusAttr(1.0)
+    placed = [(rect, (1.6, 1.2, 1.2), (-70, 30, 0)), (disk, (-1.8, 1.0, 1.3), (-90, 0, 0)), (tube, (0.0, 1.2, -1.8), (0, 30, 0)), (spot, (0.2, 1.6, 0.9), (-75, 0, 0))]
+    for light, pos, rot in placed:
+        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(3.0)
+        light.GetPrim().CreateAttribute("passkit:falloffExponent", Sdf.ValueTypeNames.Float).Set(1.3)
+        light.AddTranslateOp().Set(Gf.Vec3d(*pos))
+        light.AddRotateXYZOp().Set(Gf.Vec3f(*rot))
+
+
+def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camera_inside: bool = False, shadows: bool = False, shaped: bool = False, orthographic: bool = False) -> Path:
     path = tmp_path / "boxes.usda"
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
@@ -218,11 +238,14 @@ def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camer
     ]
     for i, (pos, color) in enumerate(lights):
         light = UsdLux.SphereLight.Define(stage, f"/Lights/P{i}")
+        light.CreateTreatAsPointAttr(True)
         light.CreateColorAttr(Gf.Vec3f(*color))
         light.CreateIntensityAttr(1.5)
         light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(3.0)
         light.GetPrim().CreateAttribute("passkit:falloffExponent", Sdf.ValueTypeNames.Float).Set(1.3)
         light.AddTranslateOp().Set(Gf.Vec3d(*pos))
+    if shaped:
+        shaped_lights(stage)
     if not white_light_only:
         sun = UsdLux.DistantLight.Define(stage, "/Lights/Sun")
         if shadows:
@@ -262,17 +285,18 @@ def interior(depth: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize(
-    "specular, white_light_only, camera_inside, shadows, orthographic",
+    "specular, white_light_only, camera_inside, shadows, orthographic, shaped",
     [
-        (False, False, False, False, False), (True, True, False, False, False), (False, False, True, False, False),
-        (False, False, False, True, False), (True, True, False, False, True), (False, False, False, True, True),
-        (False, False, True, False, True),
+        (False, False, False, False, False, False), (True, True, False, False, False, False), (False, False, True, False, False, False),
+        (False, False, False, True, False, False), (True, True, False, False, True, False), (False, False, False, True, True, False),
+        (False, False, True, False, True, False), (False, False, False, False, False, True), (False, False, True, False, False, True),
     ],
     ids=["diffuse-many-lights", "specular-one-white-light", "camera-inside-a-volume", "shadowed-sun",
-         "orthographic-specular-one-white-light", "orthographic-shadowed-sun", "orthographic-near-plane-in-volumes"],
+         "orthographic-specular-one-white-light", "orthographic-shadowed-sun", "orthographic-near-plane-in-volumes",
+         "shaped-lights", "shaped-camera-inside"],
 )
-def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside, shadows, orthographic):
-    stage = boxes_stage(tmp_path, specular=specular, white_light_only=white_light_only, camera_inside=camera_inside, shadows=shadows, orthographic=orthographic)
+def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside, shadows, orthographic, shaped):
+    stage = boxes_stage(tmp_path, specular=specular, white_light_only=white_light_only, camera_inside=camera_inside, shadows=shadows, orthographic=orthographic, shaped=shaped)
     fwd, fspec = render_exr(tmp_path, stage, "forward", "fwd", aovs=["depth"])
     lpp, _ = render_exr(tmp_path, stage, "lpp", "lpp")
     assert fspec.channelnames[3] == "depth.Z"
