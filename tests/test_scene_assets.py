@@ -43,7 +43,8 @@ def test_cesium_man_static_mesh():
 def test_pixar_lbs_meshes():
     scene = extract_scene(open_stage(DATA / "openusd_skel_bake" / "lbs.usda"))
     paths = [m.path for m in scene.meshes]
-    assert len(paths) == 5 and "/Root/Mesh" in paths
+    # 3 meshes, the BasisCurves (as tubes) and the Sphere, Cube and Cylinder gprims
+    assert sorted(paths) == sorted(f"/Root/{n}" for n in ("Mesh", "MeshWithFaceVaryingNormals", "MeshWithNormals", "Curves", "Sphere", "Cube", "Cylinder"))
     for m in scene.meshes:
         assert m.triangle_count > 0
         assert np.allclose(np.linalg.norm(m.normals, axis=1), 1, atol=1e-5)

@@ -239,11 +239,11 @@ def Xform "Root"
     }}
     def Mesh "Inactive" (active = false) {{ {tri}
     }}
-    def BasisCurves "C1" {{
+    def NurbsPatch "N1" {{
     }}
-    def BasisCurves "C2" {{
+    def NurbsPatch "N2" {{
     }}
-    def Points "P" {{
+    def NurbsCurves "NC" {{
     }}
     def Cube "Box" {{
         double size = 2
@@ -261,8 +261,8 @@ def Xform "Root"
     assert names == {"/Root/Default", "/Root/Render", "/Root/HiddenGroup/Child", "/Root/Box"}
     assert "/Root/HiddenGroup/Child" not in {m.path for m in s2.meshes}
     assert s1.time == 1.0 and s2.time == 2.0
-    assert sum("BasisCurves" in w for w in warnings) == 1  # once per type
-    assert sum("Points" in w for w in warnings) == 1
+    assert sum("NurbsPatch" in w for w in warnings) == 1  # once per type
+    assert sum("NurbsCurves" in w for w in warnings) == 1
     box = next(m for m in s1.meshes if m.path == "/Root/Box")
     assert box.triangle_count == 12 and len(box.positions) == 24
     assert np.allclose(np.abs(box.positions), 1)

@@ -34,7 +34,10 @@ SKINNED_ASSETS = [LBS, CESIUM, RIGGED]
 
 
 def usdskel_points(stage: Usd.Stage, time: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Pixar's CPU skinning: prim path -> (skeleton-space points, skeleton world (column-vector, USD units))."""
+    """Pixar's CPU skinning: mesh path -> (skeleton-space points, skeleton world (column-vector, USD units)).
+
+    Meshes only: passkit draws BasisCurves and Points as tubes and spheres, whose vertices are not their USD points.
+    """
     out = {}
     xf = UsdGeom.XformCache(time)
     cache = UsdSkel.Cache()
@@ -48,7 +51,7 @@ def usdskel_points(stage: Usd.Stage, time: float) -> dict[str, tuple[np.ndarray,
             xforms = skel_query.ComputeSkinningTransforms(time)
             skel_world = np.array(xf.GetLocalToWorldTransform(binding.GetSkeleton().GetPrim())).T
             for query in binding.GetSkinningTargets():
-                pb = UsdGeom.PointBased(query.GetPrim())
+                pb = UsdGeom.Mesh(query.GetPrim())
                 if not pb:
                     continue
                 points = Vt.Vec3fArray(pb.GetPointsAttr().Get(time))
@@ -87,8 +90,8 @@ def baked_copy(src: Path, dst: Path) -> Path:
     return dst
 
 
-def lit(stage_path: Path, out: Path) -> Path:
-    """A stage sublayering ``stage_path`` with a sun and a constant dome."""
+def lit(stage_path: Path, out: Path, hidden: tuple[str, ...] = ()) -> Path:
+    """A stage sublayering ``stage_path`` with a sun and a constant dome, the ``hidden`` prims made invisible."""
     out.write_text(
         f"""#usda 1.0
 (
@@ -106,6 +109,11 @@ def DomeLight "Sky"
 }}
 """
     )
+    if hidden:
+        stage = Usd.Stage.Open(str(out))
+        for path in hidden:
+            UsdGeom.Imageable(stage.GetPrimAtPath(path)).MakeInvisible()
+        stage.GetRootLayer().Save()
     return out
 
 
@@ -320,9 +328,10 @@ def test_gpu_skinned_positions_match_usdskel(asset):
             if mesh.path not in got:
                 continue
             pos, nrm = got[mesh.path]
-            if mesh.path in ref:
-                want = ref[mesh.path][0][mesh.point_indices] @ mesh.world[:3, :3].T + mesh.world[:3, 3]
-                assert rel_error(pos, want) < 1e-4, mesh.path
+            # meshes against UsdSkel; tessellated curves (their vertices carry their control points' influences) against the numpy twin
+            points = ref[mesh.path][0][mesh.point_indices] if mesh.path in ref else mesh.skin.skin_points(mesh.positions)
+            want = points @ mesh.world[:3, :3].T + mesh.world[:3, 3]
+            assert rel_error(pos, want) < 1e-4, mesh.path
             want_n = mesh.skin.skin_normals(mesh.normals) @ np.linalg.inv(mesh.world[:3, :3])
             want_n /= np.linalg.norm(want_n, axis=1, keepdims=True)
             got_n = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
@@ -370,7 +379,9 @@ def test_render_matches_bake_skinning(tmp_path, asset, times):
     """Forward render (linear EXR) of the GPU-skinned stage against the same stage baked by UsdSkel.BakeSkinning."""
     baked = baked_copy(asset, tmp_path / "baked.usda")
     prof = tiny_profile(tmp_path, 128, 96)
-    gpu_stage, baked_stage = lit(asset, tmp_path / "gpu.usda"), lit(baked, tmp_path / "lit_baked.usda")
+    # lbs.usda's BasisCurves are tubes: skinning the tube (GPU) and tubing the baked points differ by design
+    hidden = ("/Root/Curves",) if asset == LBS else ()
+    gpu_stage, baked_stage = lit(asset, tmp_path / "gpu.usda", hidden), lit(baked, tmp_path / "lit_baked.usda", hidden)
     for t in times:
         a_out, b_out = tmp_path / f"gpu{t:g}.exr", tmp_path / f"baked{t:g}.exr"
         passkit.render(str(gpu_stage), str(a_out), pipeline="forward", profile=str(prof), times=[t])

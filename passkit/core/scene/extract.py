@@ -7,10 +7,15 @@ Traversal rules (also in ``docs/attributes.md``):
   entered. Subtrees whose ``visibility`` is ``invisible`` at the time code are
   skipped. Gprims and lights whose computed ``purpose`` is ``proxy`` or
   ``guide`` are skipped (``default`` and ``render`` are drawn).
-* ``UsdGeom.Mesh`` -> :class:`Mesh` (subdivision meshes as their control
-  cage, with one warning). ``Cube`` and ``Sphere`` are tessellated. Other
-  gprims (Cylinder, Cone, Capsule, Plane, BasisCurves, Points, NurbsPatch, ...),
-  ``PointInstancer`` and ``Volume`` warn once per type and are skipped.
+* Every drawn prim becomes a :class:`Mesh` through one table from schema
+  class to tessellator (``_GEOMETRY``): ``UsdGeom.Mesh`` (subdivision meshes
+  as their control cage, with one warning), and the gprims of
+  :mod:`passkit.core.scene.gprims`: Cube, Sphere, Cylinder, Cylinder_1, Cone,
+  Capsule, Capsule_1, Plane, BasisCurves (tubes) and Points (spheres). A
+  gprim with bad input warns once naming it and is not drawn. Other gprims
+  (NurbsPatch, NurbsCurves, HermiteCurves, TetMesh, ...), ``PointInstancer``
+  and ``Volume`` warn once per type and are skipped.
+* ``materialBind`` GeomSubsets apply to Meshes only.
 * World matrices (``UsdGeom.XformCache`` at the time) are followed by
   :func:`passkit.core.stage.stage_up_axis_matrix`.
 * Skinned meshes (UsdSkel) carry a :class:`Skin` (joint palette at the time
@@ -33,7 +38,8 @@ from passkit.errors import PasskitError
 from .camera import authored_camera, default_camera
 from .lights import extract_light
 from .material import MaterialReader
-from .mesh import Geometry, cube_geometry, material_subsets, mesh_geometry, sphere_geometry
+from .gprims import TESSELLATORS, Tessellator, tessellator_for
+from .mesh import Geometry, material_subsets, mesh_geometry
 from .model import Light, Mesh, MeshPart, Scene
 from .skinning import SkinningReader
 
@@ -110,12 +116,9 @@ class _Extractor:
             if prim.IsA(UsdGeom.Gprim) or prim.HasAPI(UsdLux.LightAPI):
                 if img.ComputePurpose() in _SKIP_PURPOSES:
                     continue
-            if prim.IsA(UsdGeom.Mesh):
-                self.add_mesh(prim, UsdGeom.Mesh(prim))
-            elif prim.IsA(UsdGeom.Cube):
-                self.add_mesh(prim, None, cube_geometry)
-            elif prim.IsA(UsdGeom.Sphere):
-                self.add_mesh(prim, None, sphere_geometry)
+            tessellate = tessellator_for(prim, _GEOMETRY)
+            if tessellate is not None:
+                self.add_mesh(prim, tessellate)
             elif prim.HasAPI(UsdLux.LightAPI):
                 light = extract_light(prim, self.world(prim), self.mpu, t, self._light_warn)
                 if light is not None:
@@ -170,25 +173,19 @@ class _Extractor:
 
     # -- meshes ------------------------------------------------------------
 
-    def geometry(self, prim: Usd.Prim, mesh: UsdGeom.Mesh | None, tessellate) -> Geometry:
+    def geometry(self, prim: Usd.Prim, tessellate: Tessellator) -> Geometry:
         key = None
         if prim.IsInstanceProxy():
             key = str(prim.GetPrimInPrototype().GetPath())
             if key in self._geometry_cache:
                 return self._geometry_cache[key]
-        if mesh is not None:
-            scheme = mesh.GetSubdivisionSchemeAttr().Get(self.time)
-            if scheme and scheme != UsdGeom.Tokens.none:
-                self.warn(("subdiv",), "%s: subdivision surfaces (%s) are rendered as their control cage", prim.GetPath(), scheme)
-            geo = mesh_geometry(mesh, self.time, self.warn)
-        else:
-            geo = tessellate(UsdGeom.Cube(prim) if prim.IsA(UsdGeom.Cube) else UsdGeom.Sphere(prim), self.time)
+        geo = tessellate(prim, self.time, self.warn)
         if key is not None:
             self._geometry_cache[key] = geo
         return geo
 
-    def add_mesh(self, prim: Usd.Prim, mesh: UsdGeom.Mesh | None, tessellate=None) -> None:
-        built = self.build_mesh(prim, mesh, tessellate)
+    def add_mesh(self, prim: Usd.Prim, tessellate: Tessellator) -> None:
+        built = self.build_mesh(prim, tessellate)
         if built is not None:
             built.shadow_proxy = self.shadow_proxy(prim)
             self.meshes.append(built)
@@ -204,16 +201,17 @@ class _Extractor:
         target = self.stage.GetPrimAtPath(targets[0])
         if not target or not target.IsA(UsdGeom.Mesh):
             raise PasskitError(f"{prim.GetPath()}: passkit:shadowProxy target {targets[0]} is not a Mesh")
-        return self.build_mesh(target, UsdGeom.Mesh(target))
+        return self.build_mesh(target, _mesh_geometry)
 
-    def build_mesh(self, prim: Usd.Prim, mesh: UsdGeom.Mesh | None, tessellate=None) -> Mesh | None:
-        geo = self.geometry(prim, mesh, tessellate)
+    def build_mesh(self, prim: Usd.Prim, tessellate: Tessellator) -> Mesh | None:
+        geo = self.geometry(prim, tessellate)
         if len(geo.triangles) == 0:
             return None
         own = self.materials.for_prim(prim)
         face_part = np.full(geo.face_count, -1, np.int64)
         part_defs: list[tuple[str | None, object]] = []
-        for sub_prim, faces in material_subsets(UsdGeom.Imageable(prim), geo.face_count, self.time):
+        subsets = material_subsets(UsdGeom.Imageable(prim), geo.face_count, self.time) if prim.IsA(UsdGeom.Mesh) else []
+        for sub_prim, faces in subsets:
             mat = self.materials.for_prim(sub_prim, prim)
             if mat is own:
                 continue
@@ -248,6 +246,19 @@ class _Extractor:
                 terrain=_bool_attr(prim, "passkit:terrain", t, False),
                 skin=skin,
             )
+
+
+def _mesh_geometry(prim: Usd.Prim, time, warn) -> Geometry:
+    """A ``UsdGeom.Mesh``'s triangles (subdivision surfaces as their control cage, warned once)."""
+    mesh = UsdGeom.Mesh(prim)
+    scheme = mesh.GetSubdivisionSchemeAttr().Get(time)
+    if scheme and scheme != UsdGeom.Tokens.none:
+        warn(("subdiv",), "%s: subdivision surfaces (%s) are rendered as their control cage", prim.GetPath(), scheme)
+    return mesh_geometry(mesh, time, warn)
+
+
+#: schema class -> tessellator, for every prim type drawn (the first class a prim is wins)
+_GEOMETRY: dict[type, Tessellator] = {UsdGeom.Mesh: _mesh_geometry, **TESSELLATORS}
 
 
 def _silently_skipped(prim: Usd.Prim) -> bool:

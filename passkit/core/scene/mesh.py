@@ -292,64 +292,6 @@ def mesh_geometry(mesh: UsdGeom.Mesh, time, warn=None) -> Geometry:
 
 
 # ---------------------------------------------------------------------------
-# Tessellated gprims
-# ---------------------------------------------------------------------------
-
-_CUBE_POINTS = np.array(
-    [[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1], [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], np.float32
-)
-_CUBE_FACES = np.array(
-    [[4, 5, 6, 7], [1, 0, 3, 2], [5, 1, 2, 6], [0, 4, 7, 3], [7, 6, 2, 3], [0, 1, 5, 4]], np.int64
-)
-_CUBE_NORMALS = np.array([[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]], np.float32)
-
-
-def cube_geometry(cube: UsdGeom.Cube, time) -> Geometry:
-    """A ``UsdGeom.Cube`` of edge ``size`` as 6 flat quads (12 triangles)."""
-    size = float(cube.GetSizeAttr().Get(time) or 2.0)
-    return build_geometry(
-        _CUBE_POINTS * (size / 2),
-        np.full(6, 4),
-        _CUBE_FACES.reshape(-1),
-        normals=Attr(_CUBE_NORMALS, "uniform"),
-        where=str(cube.GetPath()),
-    )
-
-
-def sphere_geometry(sphere: UsdGeom.Sphere, time, segments: int = 32, rings: int = 16) -> Geometry:
-    """A ``UsdGeom.Sphere`` as a UV sphere (``segments`` x ``rings``) with analytic normals."""
-    radius = float(sphere.GetRadiusAttr().Get(time) or 1.0)
-    theta = np.linspace(0, np.pi, rings + 1)[1:-1]  # interior rings
-    phi = np.linspace(0, 2 * np.pi, segments, endpoint=False)
-    t, p = np.meshgrid(theta, phi, indexing="ij")
-    ring_pts = np.stack([np.sin(t) * np.cos(p), np.cos(t), -np.sin(t) * np.sin(p)], axis=-1).reshape(-1, 3)
-    unit = np.concatenate([[[0, 1, 0]], ring_pts, [[0, -1, 0]]]).astype(np.float32)
-    top, bottom = 0, len(unit) - 1
-
-    def ring(i, j):
-        return 1 + i * segments + (j % segments)
-
-    faces, counts = [], []
-    for j in range(segments):
-        faces += [top, ring(0, j), ring(0, j + 1)]
-        counts.append(3)
-    for i in range(rings - 3 + 1):
-        for j in range(segments):
-            faces += [ring(i, j), ring(i + 1, j), ring(i + 1, j + 1), ring(i, j + 1)]
-            counts.append(4)
-    for j in range(segments):
-        faces += [bottom, ring(rings - 2, j + 1), ring(rings - 2, j)]
-        counts.append(3)
-    return build_geometry(
-        unit * radius,
-        np.array(counts),
-        np.array(faces),
-        normals=Attr(unit, "vertex"),
-        where=str(sphere.GetPath()),
-    )
-
-
-# ---------------------------------------------------------------------------
 # Subsets
 # ---------------------------------------------------------------------------
 
