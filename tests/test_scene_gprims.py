@@ -586,15 +586,12 @@ def test_double_sided_quad_seen_from_behind_is_drawn_and_lit_by_its_facing_norma
         assert np.allclose(n, [0, 0, -1], atol=1e-2)  # the facing normal
 
 
-def test_double_sided_caster_shadows_from_behind_single_sided_does_not(tmp_path):
-    """csm: single-sided casters go into the merged batch with back faces culled; double-sided ones are drawn unculled.
-
-    The quads face -Z, away from a sun at +Z, above a floor at z = -2: only the double-sided one shadows it.
-    """
-    stage = quads_stage(tmp_path / "casters.usda", (0.0, 0.0, 1.0), facing=-1.0, ground=True)
+def shadow_behind_quads(stage: Path, tmp_path: Path) -> tuple[float, float]:
+    """lpp + csm from a camera at (0, 4, 3): (largest shadow-mask value on the floor behind the double-sided quad,
+    smallest behind the single-sided one)."""
     layer = Usd.Stage.Open(str(stage))
-    cam = UsdGeom.Camera(layer.GetPrimAtPath("/Cam"))
-    cam.GetPrim().GetAttribute("xformOp:transform").Set(Gf.Matrix4d().SetLookAt(Gf.Vec3d(0, 4, 3), Gf.Vec3d(0, 0, -2), Gf.Vec3d(0, 1, 0)).GetInverse())
+    cam = layer.GetPrimAtPath("/Cam")
+    cam.GetAttribute("xformOp:transform").Set(Gf.Matrix4d().SetLookAt(Gf.Vec3d(0, 4, 3), Gf.Vec3d(0, 0, -2), Gf.Vec3d(0, 1, 0)).GetInverse())
     layer.GetRootLayer().Save()
     session = Session(str(stage), str(tiny_profile(tmp_path)), "lpp", "/Cam")
     graph = session.compile(["shadow_mask", "depth"])
@@ -613,4 +610,46 @@ def test_double_sided_caster_shadows_from_behind_single_sided_does_not(tmp_path)
     behind_double = floor & (np.abs(world[..., 0] - 0.7) < 0.35)
     behind_single = floor & (np.abs(world[..., 0] + 0.7) < 0.35)
     assert behind_double.sum() > 10 and behind_single.sum() > 10
-    assert mask[behind_double].max() < 0.1 and mask[behind_single].min() > 0.9
+    return float(mask[behind_double].max()), float(mask[behind_single].min())
+
+
+def test_double_sided_caster_shadows_from_behind_single_sided_does_not(tmp_path):
+    """csm: single-sided casters go into the merged batch with back faces culled; double-sided ones are drawn unculled.
+
+    The quads face -Z, away from a sun at +Z, above a floor at z = -2: only the double-sided one shadows it.
+    """
+    stage = quads_stage(tmp_path / "casters.usda", (0.0, 0.0, 1.0), facing=-1.0, ground=True)
+    double, single = shadow_behind_quads(stage, tmp_path)
+    assert double < 0.1 and single > 0.9
+
+
+def mirror(stage: Path, *paths: str) -> None:
+    """Scale the prims by -1 in x (about their own origin: the quads trade places)."""
+    layer = Usd.Stage.Open(str(stage))
+    for path in paths:
+        UsdGeom.Xformable(layer.GetPrimAtPath(path)).AddScaleOp().Set(Gf.Vec3f(-1, 1, 1))
+    layer.GetRootLayer().Save()
+
+
+@pytest.mark.parametrize("pipeline", ["lpp", "forward"])
+def test_mirrored_quads_keep_their_front(tmp_path, pipeline):
+    """A world matrix with negative determinant turns the winding clockwise on screen: drawn with clockwise fronts,
+    a mirrored single-sided quad facing the camera is not culled and both shade with their facing normal."""
+    light = np.array([0.3, 0.2, -1.0])
+    stage = quads_stage(tmp_path / "mirrored.usda", light, facing=-1.0)  # facing the camera at -Z
+    mirror(stage, "/Single", "/Double")
+    out = tmp_path / "mirrored.exr"
+    passkit.render(str(stage), str(out), pipeline=pipeline, profile=str(tiny_profile(tmp_path)), camera="/Cam")
+    rgb = read_image(str(out))[0][..., :3]
+    h, w = rgb.shape[:2]
+    lambert = 0.5 * (-light[2]) / np.linalg.norm(light)
+    for x0 in (w // 2 - 20, w // 2 + 14):
+        assert np.allclose(rgb[h // 2 - 3 : h // 2 + 3, x0 : x0 + 6], lambert, rtol=0.01)
+
+
+def test_mirrored_single_sided_caster_facing_the_light_shadows(tmp_path):
+    """The merged caster batch reverses a mirrored mesh's triangles, so its front still faces the light."""
+    stage = quads_stage(tmp_path / "mirrored_casters.usda", (0.0, 0.0, 1.0), facing=1.0, ground=True)
+    mirror(stage, "/Single", "/Double")
+    double, single = shadow_behind_quads(stage, tmp_path)  # mirrored in place: the single-sided quad is now at x = +0.7
+    assert double < 0.1 and single < 0.1

@@ -163,6 +163,8 @@ class GpuMesh:
             parts = [_gpu_part(device, p.indices, p.material) for p in mesh.parts if p.indices.size]
             self.batches = [GpuBatch(device, mesh.positions, mesh.normals, uvs, parts)]
         self.parts = [part for batch in self.batches for part in batch.parts]
+        # a mirroring world matrix turns counter-clockwise triangles clockwise on screen
+        self.mirrored = bool(np.linalg.det(np.asarray(mesh.world, np.float64)[:3, :3]) < 0)
         self.transform_uniforms = [("u_model", gl_matrix(mesh.world)), ("u_normal_matrix", gl_matrix(normal_matrix(mesh.world)))]
 
     def release(self) -> None:
@@ -344,7 +346,9 @@ class SceneGeometry:
         outside the view frustum are skipped.
 
         Single-sided meshes are drawn with back faces culled (counter-clockwise
-        front faces, after the extraction fixed ``leftHanded`` winding).
+        front faces, after the extraction fixed ``leftHanded`` winding; clockwise
+        for meshes whose ``world`` mirrors, so the front stays the front and
+        ``gl_FrontFacing`` stays true there, as in Hydra).
         Skinned meshes are drawn with the program's ``SKINNED`` variant, which
         first receives every uniform value the pass set on ``program``.
         """
@@ -355,6 +359,7 @@ class SceneGeometry:
         current = None
         uniforms = base_uniforms
         culling = None
+        mirrored = False
         bound = None
         for gpu in self.by_material(scene) if view_proj is None else self.visible(scene, view_proj):
             prog = program
@@ -369,6 +374,9 @@ class SceneGeometry:
             if culling is not (not gpu.mesh.double_sided):
                 culling = not gpu.mesh.double_sided
                 (gl.enable if culling else gl.disable)(moderngl.CULL_FACE)
+            if gpu.mirrored is not mirrored:
+                mirrored = gpu.mirrored
+                gl.front_face = "cw" if mirrored else "ccw"
             for name, data in gpu.transform_uniforms:
                 if name in uniforms:
                     uniforms[name].write(data)
@@ -382,6 +390,7 @@ class SceneGeometry:
                     batch.vao(prog, part).render(moderngl.TRIANGLES, vertices=part.count)
                     calls += 1
         gl.disable(moderngl.CULL_FACE)
+        gl.front_face = "ccw"
         return calls
 
     def _skinned_variant(self, program: moderngl.Program, base_uniforms: dict) -> tuple[moderngl.Program, dict]:
@@ -428,7 +437,8 @@ class MergedBatch:
         for m in meshes:
             p = m.positions.astype(np.float64) @ m.world[:3, :3].T + m.world[:3, 3]
             positions.append(p.astype(np.float32))
-            indices.extend(part.indices.astype(np.uint32) + base for part in m.parts if part.indices.size)
+            winding = [0, 2, 1] if np.linalg.det(m.world[:3, :3]) < 0 else [0, 1, 2]  # mirrored: keep fronts counter-clockwise
+            indices.extend(part.indices[:, winding].astype(np.uint32) + base for part in m.parts if part.indices.size)
             base += len(p)
         self.count = int(sum(i.size for i in indices))
         self._device = device
