@@ -466,6 +466,11 @@ def Points "PointWidths" {
     point3f[] points = [(0,0,0), (1,0,0), (2,0,0)]
     float[] widths = [0.1, 0.2] (interpolation = "vertex")
 }
+def BasisCurves "NoWidths" {
+    uniform token type = "linear"
+    int[] curveVertexCounts = [2]
+    point3f[] points = [(0,0,0), (3,4,0)]
+}
 def Capsule "Sphere0" {
     double height = 0
 }
@@ -480,8 +485,8 @@ def test_bad_input_warns_once_naming_the_prim_and_never_raises(tmp_path, caplog)
         scene = extract_scene(stage)
     text = [r.getMessage() for r in caplog.records if r.name == "passkit"]
     drawn = {m.path for m in scene.meshes}
-    # drawn: the valid curve of TooShort, BadWidths and PointWidths at the fallback width, a capsule of height 0 (a sphere)
-    assert drawn == {"/TooShort", "/BadWidths", "/PointWidths", "/Sphere0"}
+    # drawn: the valid curve of TooShort; BadWidths, PointWidths and NoWidths at 1% of their extent; a capsule of height 0
+    assert drawn == {"/TooShort", "/BadWidths", "/PointWidths", "/NoWidths", "/Sphere0"}
     expected = {
         "/NegativeSphere": "radius = -1 must be > 0",
         "/FlatCylinder": "height = 0 must be > 0",
@@ -495,15 +500,16 @@ def test_bad_input_warns_once_naming_the_prim_and_never_raises(tmp_path, caplog)
         "/BadWidths": "2 widths do not fit vertex interpolation (3 expected)",
         "/Hermite": "basis 'hermite' is not supported",
         "/NoPoints": "Points has no points",
-        "/PointWidths": "2 widths do not fit vertex interpolation (3 expected)",
+        "/PointWidths": "2 widths do not fit vertex interpolation (3 expected); drawn 0.02 wide",
+        "/NoWidths": "no widths authored; drawn 0.05 wide",
     }
     for prim, words in expected.items():
         hits = [t for t in text if t.startswith(prim + ":")]
         assert len(hits) == 1 and words in hits[0], (prim, hits)
     sphere0 = next(m for m in scene.meshes if m.path == "/Sphere0")
     assert np.allclose(np.linalg.norm(sphere0.positions, axis=1), 0.5, atol=1e-6)
-    fallback = next(m for m in scene.meshes if m.path == "/PointWidths")
-    assert np.allclose(np.linalg.norm(fallback.positions[:12], axis=1), gprims.DEFAULT_WIDTH / 2)
+    fallback = next(m for m in scene.meshes if m.path == "/PointWidths")  # points spanning 2 units: 0.02 wide
+    assert np.allclose(np.linalg.norm(fallback.positions[:12], axis=1), gprims.FALLBACK_WIDTH * 2 / 2)
 
 
 def test_bad_gprims_render_from_the_cli_without_a_traceback(tmp_path):

@@ -60,8 +60,9 @@ ROUND_SEGMENTS = 32
 SPHERE_SEGMENTS = 48
 #: most triangles one BasisCurves or Points prim may produce before it is drawn coarser (then skipped)
 MAX_PRIM_TRIANGLES = 2_000_000
-#: width of curves and points that author none (scene units; USD gives no fallback)
-DEFAULT_WIDTH = 1.0
+#: width of curves and points without usable widths, as a fraction of their points' bounding-box diagonal
+#: (USD gives no fallback; Storm draws such curves as 1-pixel lines, which a view-independent tube cannot be)
+FALLBACK_WIDTH = 0.01
 
 Warn = Callable[..., None]
 Tessellator = Callable[[Usd.Prim, Usd.TimeCode, Warn], Geometry]
@@ -392,14 +393,14 @@ def _curve_segments(points: np.ndarray, counts: np.ndarray, cubic: bool, basis: 
     return _Curves(np.concatenate(pts), np.concatenate(src), index, curve, periodic, n, segs)
 
 
-def _widths(prim: Usd.Prim, time, warn: Warn, per: dict[str, int]) -> tuple[np.ndarray, str]:
+def _widths(prim: Usd.Prim, time, warn: Warn, per: dict[str, int], points: np.ndarray) -> tuple[np.ndarray, str]:
     """``primvars:widths`` (preferred) or ``widths`` with its interpolation; ``per`` = values expected per interpolation.
 
-    Unauthored: :data:`DEFAULT_WIDTH`, constant. A single value is constant
-    whatever its interpolation (a common shortcut for the schema's default
-    ``vertex``). Any other count that does not match warns once naming the
-    prim and falls back to :data:`DEFAULT_WIDTH`. ``faceVarying`` reads as
-    ``varying`` (the same for curves); negative widths are taken as 0.
+    A single value is constant whatever its interpolation (a common shortcut
+    for the schema's default ``vertex``). ``faceVarying`` reads as ``varying``
+    (the same for curves); negative widths are taken as 0. Unauthored widths,
+    or a count that fits no interpolation, warn once naming the prim and use
+    :data:`FALLBACK_WIDTH` times the diagonal of the points' bounding box.
     """
     attr = _primvar(prim, "widths", time)
     if attr is None:
@@ -407,8 +408,11 @@ def _widths(prim: Usd.Prim, time, warn: Warn, per: dict[str, int]) -> tuple[np.n
         if raw is not None and len(raw):
             interp = str(UsdGeom.Curves(prim).GetWidthsInterpolation() if prim.IsA(UsdGeom.Curves) else UsdGeom.Points(prim).GetWidthsInterpolation())
             attr = Attr(np.asarray(raw, np.float32).reshape(-1, 1), interp)
+    fallback = FALLBACK_WIDTH * float(np.linalg.norm(np.ptp(points, axis=0)))
+    path = str(prim.GetPath())
     if attr is None:
-        return np.array([DEFAULT_WIDTH]), "constant"
+        warn(("widths", path), "%s: no widths authored; drawn %.3g wide (%g of its extent)", path, fallback, FALLBACK_WIDTH)
+        return np.array([fallback]), "constant"
     interp = "varying" if attr.interpolation == "faceVarying" else attr.interpolation
     values = np.asarray(attr.values[:, 0], np.float64)
     if len(values) == 1:  # one value is a constant, whatever the (default vertex) interpolation says
@@ -416,11 +420,11 @@ def _widths(prim: Usd.Prim, time, warn: Warn, per: dict[str, int]) -> tuple[np.n
     want = per.get(interp)
     if want is None or len(values) != want:
         warn(
-            ("widths", str(prim.GetPath())),
-            "%s: %d widths do not fit %s interpolation (%s expected); drawn %g wide",
-            prim.GetPath(), len(values), attr.interpolation, "a known interpolation" if want is None else want, DEFAULT_WIDTH,
+            ("widths", path),
+            "%s: %d widths do not fit %s interpolation (%s expected); drawn %.3g wide (%g of its extent)",
+            path, len(values), attr.interpolation, "a known interpolation" if want is None else want, fallback, FALLBACK_WIDTH,
         )
-        return np.array([DEFAULT_WIDTH]), "constant"
+        return np.array([fallback]), "constant"
     return np.maximum(np.nan_to_num(values), 0.0), interp
 
 
@@ -625,7 +629,7 @@ def curves_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
     if not curves.segment_counts.any():
         return _empty()
     per = {"constant": 1, "uniform": len(counts), "vertex": len(points), "varying": int(_varying_counts(curves).sum())}
-    widths, interp = _widths(prim, time, warn, per)
+    widths, interp = _widths(prim, time, warn, per, points)
     level = _within_budget(prim, warn, [_curve_triangle_count(curves, cubic, s, k) for s, k in CURVE_DENSITIES], "with 3 sides and 4 samples per segment")
     if level is None:
         return _empty()
@@ -687,7 +691,7 @@ def points_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
         warn(("points", path), "%s: Points has no points; not drawn", path)
         return _empty()
     n = len(points)
-    widths, interp = _widths(prim, time, warn, {"constant": 1, "vertex": n, "varying": n})
+    widths, interp = _widths(prim, time, warn, {"constant": 1, "vertex": n, "varying": n}, points)
     shape = _within_budget(prim, warn, [n * len(f) for _, f in POINT_SHAPES], "as octahedra")
     if shape is None:
         return _empty()
