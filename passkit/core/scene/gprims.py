@@ -499,7 +499,7 @@ def _reflect_frame(x0, x1, t0, t1, r0) -> np.ndarray:
     return r1
 
 
-def curve_samples(curves: _Curves, cubic: bool, basis: str, samples: int, widths: np.ndarray, interp: str):
+def _curve_samples(curves: _Curves, cubic: bool, basis: str, samples: int, widths: np.ndarray, interp: str):
     """Centre-line samples of every drawn curve: positions, widths, source points, and per-curve (start, count).
 
     Linear curves are sampled at their vertices (exact); cubic segments at
@@ -634,7 +634,7 @@ def curves_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
     if level is None:
         return _empty()
     sides, samples = CURVE_DENSITIES[level]
-    centres, w, source, starts, lengths = _drop_repeats(*curve_samples(curves, cubic, basis, samples, widths, interp), curves.periodic)
+    centres, w, source, starts, lengths = _drop_repeats(*_curve_samples(curves, cubic, basis, samples, widths, interp), curves.periodic)
     if len(lengths) == 0:
         return _empty()
     tangent, normal, bend, stretch = _tube_frames(centres, starts, lengths, curves.periodic)
