@@ -198,15 +198,18 @@ class GpuMesh:
             parts = [_gpu_part(device, p.indices, p.material) for p in mesh.parts if p.indices.size]
             self.batches = [GpuBatch(device, mesh.positions, mesh.normals, uvs, parts, streams=streams)]
         self.parts = [part for batch in self.batches for part in batch.parts]
-        self.transform_uniforms = [("u_model", gl_matrix(mesh.world)), ("u_normal_matrix", gl_matrix(normal_matrix(mesh.world)))]
-        #: instanced draws: one buffer of instance_rows, when the profile has ``instancing``
+        self.transform_uniforms, self.mirrored = _copy_uniforms(mesh.world)
+        #: instanced draws: one buffer of instance_rows, when the profile has ``instancing`` and every
+        #: copy has the same handedness (one winding per draw); else each copy is its own draw
         self.instance_vbo = None
-        self.per_instance: list[list[tuple[str, bytes]]] = []  # without it: the transform uniforms of each copy
+        self.per_instance: list[tuple[list[tuple[str, bytes]], bool]] = []
         if mesh.instances is not None:
-            if device.profile.caps["instancing"]:
+            flips = np.linalg.det(np.asarray(mesh.instances, np.float64)[:, :3, :3]) < 0
+            if device.profile.caps["instancing"] and (flips.all() or not flips.any()):
                 self.instance_vbo = device.buffer(instance_rows(mesh.instances).tobytes())
+                self.mirrored = bool(flips[0])
             else:
-                self.per_instance = [[("u_model", gl_matrix(m)), ("u_normal_matrix", gl_matrix(normal_matrix(m)))] for m in mesh.instances]
+                self.per_instance = [_copy_uniforms(m) for m in mesh.instances]
 
     @property
     def instanced(self) -> bool:
@@ -216,6 +219,16 @@ class GpuMesh:
     def release(self) -> None:
         for batch in self.batches:
             batch.release()
+
+
+def _copy_uniforms(world: np.ndarray) -> tuple[list[tuple[str, bytes]], bool]:
+    """One drawn copy's ``u_model`` / ``u_normal_matrix`` bytes, and whether its matrix mirrors.
+
+    A mirroring world matrix turns counter-clockwise triangles clockwise on screen.
+    """
+    world = np.asarray(world, np.float64)
+    uniforms = [("u_model", gl_matrix(world)), ("u_normal_matrix", gl_matrix(normal_matrix(world)))]
+    return uniforms, bool(np.linalg.det(world[:3, :3]) < 0)
 
 
 def _gpu_part(device: Device, indices: np.ndarray, material: Material) -> GpuPart:
@@ -408,7 +421,9 @@ class SceneGeometry:
         per-draw instancing path, each copy whose box does).
 
         Single-sided meshes are drawn with back faces culled (counter-clockwise
-        front faces, after the extraction fixed ``leftHanded`` winding).
+        front faces, after the extraction fixed ``leftHanded`` winding; clockwise
+        for copies whose world matrix mirrors, so the front stays the front and
+        ``gl_FrontFacing`` stays true there, as in Hydra).
         """
         meshes = self.by_material(scene) if view_proj is None else self.visible(scene, view_proj)
         return self._draw(program, [(gpu, None) for gpu in meshes], "surface" if materials else "clip", False, view_proj)
@@ -447,16 +462,15 @@ class SceneGeometry:
         culling = None
         bound: tuple | None = None
         current = None
+        mirrored = False
         for gpu, copy in items:
             if culling is not (not gpu.mesh.double_sided):
                 culling = not gpu.mesh.double_sided
                 (gl.enable if culling else gl.disable)(moderngl.CULL_FACE)
             instanced = gpu.instanced and copy is None
-            transforms = gpu.transform_uniforms
-            copies = [transforms]
+            copies = [(gpu.transform_uniforms, gpu.mirrored)]
             if gpu.mesh.instances is not None and copy is not None:  # one copy (sorted blended draws)
-                m = gpu.mesh.instances[copy]
-                copies = [[("u_model", gl_matrix(m)), ("u_normal_matrix", gl_matrix(normal_matrix(m)))]]
+                copies = [_copy_uniforms(gpu.mesh.instances[copy])]
             elif gpu.mesh.instances is not None and not instanced:  # the per-draw path: each visible copy
                 picked = range(len(gpu.per_instance))
                 if view_proj is not None:
@@ -480,17 +494,24 @@ class SceneGeometry:
                     if batch.palette is not None and "u_palette" in uniforms:
                         uniforms["u_palette"].write(batch.palette)
                     if instanced:
+                        if gpu.mirrored is not mirrored:
+                            mirrored = gpu.mirrored
+                            gl.front_face = "cw" if mirrored else "ccw"
                         batch.vao(prog, part, gpu.instance_vbo).render(moderngl.TRIANGLES, vertices=part.count, instances=len(gpu.mesh.instances))
                         calls += 1
                         continue
                     vao = batch.vao(prog, part)
-                    for transform in copies:
+                    for transform, flips in copies:
+                        if flips is not mirrored:
+                            mirrored = flips
+                            gl.front_face = "cw" if mirrored else "ccw"
                         for name, data in transform:
                             if name in uniforms:
                                 uniforms[name].write(data)
                         vao.render(moderngl.TRIANGLES, vertices=part.count)
                         calls += 1
         gl.disable(moderngl.CULL_FACE)
+        gl.front_face = "ccw"
         return calls
 
     def variant(self, part: GpuPart, mesh: Mesh, usage: str, units: int, program: moderngl.Program) -> Variant:
@@ -587,7 +608,8 @@ class MergedBatch:
         for m in meshes:
             p = m.positions.astype(np.float64) @ m.world[:3, :3].T + m.world[:3, 3]
             positions.append(p.astype(np.float32))
-            indices.extend(part.indices.astype(np.uint32) + base for part in m.parts if part.indices.size)
+            winding = [0, 2, 1] if np.linalg.det(m.world[:3, :3]) < 0 else [0, 1, 2]  # mirrored: keep fronts counter-clockwise
+            indices.extend(part.indices[:, winding].astype(np.uint32) + base for part in m.parts if part.indices.size)
             base += len(p)
         self.count = int(sum(i.size for i in indices))
         self._device = device

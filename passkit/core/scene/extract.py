@@ -7,10 +7,15 @@ Traversal rules (also in ``docs/attributes.md``):
   entered. Subtrees whose ``visibility`` is ``invisible`` at the time code are
   skipped. Gprims and lights whose computed ``purpose`` is ``proxy`` or
   ``guide`` are skipped (``default`` and ``render`` are drawn).
-* ``UsdGeom.Mesh`` -> :class:`Mesh` (subdivision meshes as their control
-  cage, with one warning). ``Cube`` and ``Sphere`` are tessellated. Other
-  gprims (Cylinder, Cone, Capsule, Plane, BasisCurves, Points, NurbsPatch, ...),
-  ``PointInstancer`` and ``Volume`` warn once per type and are skipped.
+* Every drawn prim becomes a :class:`Mesh` through one table from schema
+  class to tessellator (``_GEOMETRY``): ``UsdGeom.Mesh`` (subdivision meshes
+  as their control cage, with one warning), and the gprims of
+  :mod:`passkit.core.scene.gprims`: Cube, Sphere, Cylinder, Cylinder_1, Cone,
+  Capsule, Capsule_1, Plane, BasisCurves (tubes) and Points (spheres). A
+  gprim with bad input warns once naming it and is not drawn. Other gprims
+  (NurbsPatch, NurbsCurves, HermiteCurves, TetMesh, ...), ``PointInstancer``
+  and ``Volume`` warn once per type and are skipped.
+* ``materialBind`` GeomSubsets apply to Meshes only.
 * World matrices (``UsdGeom.XformCache`` at the time) are followed by
   :func:`passkit.core.stage.stage_up_axis_matrix`.
 * Skinned meshes (UsdSkel) carry a :class:`Skin` (joint palette at the time
@@ -34,7 +39,8 @@ from .camera import authored_camera, default_camera
 from .default_light import apply_default_light
 from .lights import extract_light
 from .material import MaterialReader
-from .mesh import Geometry, cube_geometry, material_subsets, mesh_geometry, sphere_geometry, vertex_tangents
+from .gprims import TESSELLATORS, Tessellator, tessellator_for
+from .mesh import Geometry, material_subsets, mesh_geometry, vertex_tangents
 from .model import Light, Material, Mesh, MeshPart, Scene
 from .skinning import SkinningReader
 from .textures import TextureCache
@@ -114,12 +120,9 @@ class _Extractor:
                     continue
             if prim.IsA(UsdGeom.Gprim) and prim.HasAPI(UsdLux.LightAPI):
                 self.warn(("light", str(prim.GetPath())), "%s: lights on geometry (MeshLightAPI) are not supported; drawn as geometry only", prim.GetPath())
-            if prim.IsA(UsdGeom.Mesh):
-                self.add_mesh(prim, UsdGeom.Mesh(prim))
-            elif prim.IsA(UsdGeom.Cube):
-                self.add_mesh(prim, None, cube_geometry)
-            elif prim.IsA(UsdGeom.Sphere):
-                self.add_mesh(prim, None, sphere_geometry)
+            tessellate = tessellator_for(prim, _GEOMETRY)
+            if tessellate is not None:
+                self.add_mesh(prim, tessellate)
             elif prim.HasAPI(UsdLux.LightAPI):
                 light = extract_light(prim, self.world(prim), self.mpu, t, self._light_warn)
                 if light is not None:
@@ -174,25 +177,23 @@ class _Extractor:
 
     # -- meshes ------------------------------------------------------------
 
-    def geometry(self, prim: Usd.Prim, mesh: UsdGeom.Mesh | None, tessellate, st: str = "st", primvars: tuple[str, ...] = ()) -> Geometry:
+    def geometry(self, prim: Usd.Prim, tessellate: Tessellator, st: str = "st", primvars: tuple[str, ...] = ()) -> Geometry:
+        """The prim's geometry; a Mesh also lays out the ``st`` primvar and ``primvars`` its materials read."""
         key = None
         if prim.IsInstanceProxy():
             key = (str(prim.GetPrimInPrototype().GetPath()), st, primvars)
             if key in self._geometry_cache:
                 return self._geometry_cache[key]
-        if mesh is not None:
-            scheme = mesh.GetSubdivisionSchemeAttr().Get(self.time)
-            if scheme and scheme != UsdGeom.Tokens.none:
-                self.warn(("subdiv",), "%s: subdivision surfaces (%s) are rendered as their control cage", prim.GetPath(), scheme)
-            geo = mesh_geometry(mesh, self.time, self.warn, st, primvars)
+        if tessellate is _mesh_geometry:
+            geo = _mesh_geometry(prim, self.time, self.warn, st, primvars)
         else:
-            geo = tessellate(UsdGeom.Cube(prim) if prim.IsA(UsdGeom.Cube) else UsdGeom.Sphere(prim), self.time)
+            geo = tessellate(prim, self.time, self.warn)
         if key is not None:
             self._geometry_cache[key] = geo
         return geo
 
-    def add_mesh(self, prim: Usd.Prim, mesh: UsdGeom.Mesh | None, tessellate=None) -> None:
-        built = self.build_mesh(prim, mesh, tessellate)
+    def add_mesh(self, prim: Usd.Prim, tessellate: Tessellator) -> None:
+        built = self.build_mesh(prim, tessellate)
         if built is not None:
             built.shadow_proxy = self.shadow_proxy(prim)
             self.meshes.append(built)
@@ -208,7 +209,7 @@ class _Extractor:
         target = self.stage.GetPrimAtPath(targets[0])
         if not target or not target.IsA(UsdGeom.Mesh):
             raise PasskitError(f"{prim.GetPath()}: passkit:shadowProxy target {targets[0]} is not a Mesh")
-        return self.build_mesh(target, UsdGeom.Mesh(target))
+        return self.build_mesh(target, _mesh_geometry)
 
     def part_materials(self, prim: Usd.Prim, face_count) -> tuple[Material, list[tuple[str, Material, np.ndarray]]]:
         """(the mesh's own material, [(subset path, material, face indices)] of subsets binding another)."""
@@ -237,11 +238,11 @@ class _Extractor:
             self.warn(("st", str(prim.GetPath())), "%s: materials read several texture-coordinate primvars (%s); passkit draws %s", prim.GetPath(), ", ".join(sorted(set(sts))), sts[0])
         return (sts[0] if sts else "st"), wanted
 
-    def build_mesh(self, prim: Usd.Prim, mesh: UsdGeom.Mesh | None, tessellate=None) -> Mesh | None:
-        counts = mesh.GetFaceVertexCountsAttr().Get(self.time) if mesh is not None else None
-        own, subset_defs = self.part_materials(prim, None if counts is None else len(counts))
+    def build_mesh(self, prim: Usd.Prim, tessellate: Tessellator) -> Mesh | None:
+        counts = UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get(self.time) if prim.IsA(UsdGeom.Mesh) else None
+        own, subset_defs = self.part_materials(prim, None if counts is None else len(counts))  # subsets: Meshes only
         st, streams = self.vertex_streams(prim, [own, *(m for _, m, _ in subset_defs)])
-        geo = self.geometry(prim, mesh, tessellate, st, tuple(sorted(set(streams.values()))))
+        geo = self.geometry(prim, tessellate, st, tuple(sorted(set(streams.values()))))
         if len(geo.triangles) == 0:
             return None
         face_part = np.full(geo.face_count, -1, np.int64)
@@ -296,6 +297,20 @@ def vertex_colors(geo: Geometry, streams: dict[str, str]) -> np.ndarray | None:
     rgb = np.ones((n, 3), np.float32) if color is None else np.broadcast_to(color[:, :3] if color.shape[1] >= 3 else color[:, :1], (n, 3))
     a = np.ones((n, 1), np.float32) if opacity is None else opacity[:, :1]
     return np.ascontiguousarray(np.concatenate([rgb, a], axis=1), np.float32)
+
+
+def _mesh_geometry(prim: Usd.Prim, time, warn, st: str = "st", primvars: tuple[str, ...] = ()) -> Geometry:
+    """A ``UsdGeom.Mesh``'s triangles (subdivision surfaces as their control cage, warned once), with the
+    texture coordinates ``st`` and the further ``primvars`` its materials read laid out per vertex."""
+    mesh = UsdGeom.Mesh(prim)
+    scheme = mesh.GetSubdivisionSchemeAttr().Get(time)
+    if scheme and scheme != UsdGeom.Tokens.none:
+        warn(("subdiv",), "%s: subdivision surfaces (%s) are rendered as their control cage", prim.GetPath(), scheme)
+    return mesh_geometry(mesh, time, warn, st, primvars)
+
+
+#: schema class -> tessellator, for every prim type drawn (the first class a prim is wins)
+_GEOMETRY: dict[type, Tessellator] = {UsdGeom.Mesh: _mesh_geometry, **TESSELLATORS}
 
 
 def _silently_skipped(prim: Usd.Prim) -> bool:
