@@ -2,10 +2,14 @@
 
 Rules (also in ``docs/attributes.md``):
 
-* Polygons are fan-triangulated from their first corner; faces with fewer than
-  3 corners and faces listed in ``holeIndices`` are dropped.
-  ``orientation = "leftHanded"`` flips the winding so every triangle is
-  counter-clockwise seen from its front.
+* Polygons are triangulated by :func:`passkit.core.scene.triangulate.triangulate`:
+  the fan from the first corner where it is valid (every triangle and convex
+  face), mapbox-earcut in the face's Newell plane otherwise (concave and
+  non-planar faces). ``holeIndices`` faces are not drawn; degenerate faces
+  (< 3 corners, zero area, non-finite points) are dropped with one warning per
+  mesh. ``orientation = "leftHanded"`` flips the winding so every triangle is
+  counter-clockwise seen from its front; ``Geometry.tri_face`` keeps each
+  triangle's USD face.
 * Normals: ``primvars:normals`` if authored, else ``normals``, with any
   interpolation (constant, uniform, vertex/varying, faceVarying; indexed
   primvars are flattened). Without authored normals, each USD point gets the
@@ -23,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom
+
+from .triangulate import triangulate
 
 _PER_POINT = ("vertex", "varying")
 
@@ -120,7 +126,7 @@ def area_weighted_normals(
 
     With ``tri_face`` / ``corner_points`` / ``corner_faces`` the weights are whole
     polygons (the sum of a polygon's triangle cross products is twice its
-    vector area), so the fan triangulation does not bias the result; without
+    vector area), so the triangulation does not bias the result; without
     them each triangle counts on its own.
     """
     p = points.astype(np.float64)
@@ -161,27 +167,13 @@ def build_geometry(
     indices = np.asarray(indices, np.int64).reshape(-1)
     n_points, n_faces, n_corners = len(points), len(counts), len(indices)
 
-    if counts.sum() != n_corners or (n_corners and (indices.min() < 0 or indices.max() >= n_points)):
+    if counts.sum() != n_corners or (n_faces and counts.min() < 0) or (n_corners and (indices.min() < 0 or indices.max() >= n_points)):
         from passkit.errors import PasskitError
 
         raise PasskitError(f"{where}: faceVertexCounts / faceVertexIndices do not match the points")
 
-    starts = np.cumsum(counts) - counts
     corner_faces = np.repeat(np.arange(n_faces), counts)
-
-    # Fan triangulation in corner space.
-    keep = counts >= 3
-    if holes is not None and len(holes):
-        h = np.asarray(holes, np.int64)
-        keep[h[(h >= 0) & (h < n_faces)]] = False
-    ntri = np.where(keep, counts - 2, 0)
-    tri_face = np.repeat(np.arange(n_faces), ntri)
-    first = np.cumsum(ntri) - ntri
-    k = np.arange(len(tri_face)) - np.repeat(first, ntri) + 1
-    s = starts[tri_face]
-    corner_tris = np.stack([s, s + k, s + k + 1], axis=1)
-    if left_handed:
-        corner_tris = corner_tris[:, [0, 2, 1]]
+    corner_tris, tri_face = triangulate(points, counts, indices, left_handed=left_handed, holes=holes, where=where, warn=warn)
 
     point_tris = indices[corner_tris] if len(corner_tris) else np.zeros((0, 3), np.int64)
 

@@ -143,13 +143,15 @@ class Mesh:
 
     @cached_property
     def world_bounds(self) -> np.ndarray:
-        """(2, 3) world-space (min, max) of its vertices; skinned meshes use their skinned points.
+        """(2, 3) world-space (min, max) of its finite vertices; skinned meshes use their skinned points.
 
         Computed once: meshes are immutable per extracted frame, and scene bounds,
-        frustum culling and shadow-caster culling all ask.
+        frustum culling and shadow-caster culling all ask. Non-finite points (only
+        ever in faces the triangulation dropped) are left out.
         """
         p = self.skin.skin_points(self.positions) if self.skin is not None else self.positions.astype(np.float64)
         p = p @ self.world[:3, :3].T + self.world[:3, 3]
+        p = p[np.isfinite(p).all(axis=1)]
         return np.stack([p.min(axis=0), p.max(axis=0)])
 
 
