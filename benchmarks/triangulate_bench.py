@@ -8,10 +8,11 @@ Writes ``<out>/triangulate_bench.json`` and ``<out>/triangulate_bench.md``.
 * **Extraction**: ``extract_scene`` of ``stages/seed_scene.usda`` (41,720 triangles, all
   faces convex) with ``passkit.core.scene.triangulate`` and with the rule it replaced (the
   fan from every face's first corner, no checks), alternating in one process; medians
-  and their ratio. Both must give the same triangles, and the script checks they do.
+  of the thread's CPU time (``time.thread_time``: what other processes on a shared
+  machine disturb least) and of wall time, and their ratios. Both must give the same triangles, and the script checks they do.
 * **Per face**: ``triangulate`` of 2,000 faces of one shape: convex hexagons (fan path),
-  L-shaped hexagons and 24-corner combs (both concave, earcut); per-face microseconds
-  and the earcut faces' cost above the fan's.
+  L-shaped hexagons and 24-corner combs (both concave, earcut); per-face CPU
+  microseconds and the earcut faces' cost above the fan's.
 """
 
 from __future__ import annotations
@@ -54,23 +55,28 @@ def fan_only(points, counts, indices, *, left_handed=False, holes=None, where=""
 
 def extraction(rounds: int) -> dict:
     stage = open_stage(SEED)
-    times: dict[str, list[float]] = {"before": [], "after": []}
+    wall: dict[str, list[float]] = {"before": [], "after": []}
+    cpu: dict[str, list[float]] = {"before": [], "after": []}
     scenes = {}
     try:
         for _ in range(rounds + 1):  # the first round warms caches and is not counted
             for name, fn in (("before", fan_only), ("after", triangulate)):
                 mesh_module.triangulate = fn
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 scenes[name] = extract_scene(stage)
-                times[name].append((time.perf_counter() - t0) * 1e3)
+                cpu[name].append((time.thread_time() - c0) * 1e3)
+                wall[name].append((time.perf_counter() - t0) * 1e3)
     finally:
         mesh_module.triangulate = triangulate
     for a, b in zip(scenes["before"].meshes, scenes["after"].meshes, strict=True):
         for pa, pb in zip(a.parts, b.parts, strict=True):
             if not np.array_equal(pa.indices, pb.indices):
                 raise SystemExit(f"{a.path}: the triangulation changed a convex mesh")
-    before, after = (statistics.median(times[k][1:]) for k in ("before", "after"))
-    return {"triangles": scenes["after"].triangle_count, "before_ms": before, "after_ms": after, "ratio": after / before}
+    out = {"triangles": scenes["after"].triangle_count}
+    for label, samples in (("wall", wall), ("cpu", cpu)):
+        before, after = (statistics.median(samples[k][1:]) for k in ("before", "after"))
+        out[label] = {"before_ms": before, "after_ms": after, "ratio": after / before}
+    return out
 
 
 def shape_mesh(outline: np.ndarray, faces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -100,9 +106,9 @@ def per_face(rounds: int) -> dict:
         triangulate(points, counts, indices)
         samples = []
         for _ in range(max(rounds // 4, 1)):
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             triangulate(points, counts, indices)
-            samples.append(time.perf_counter() - t0)
+            samples.append(time.thread_time() - t0)
         out[name] = {"corners": len(outline), "us_per_face": statistics.median(samples) / FACES * 1e6}
     fan = out["convex hexagon"]["us_per_face"]
     for name in ("L hexagon", "24-corner comb"):
@@ -115,10 +121,13 @@ def markdown(results: dict) -> str:
     out = [
         f"# Polygon triangulation cost ({results['rounds']} rounds)",
         "",
-        f"seed_scene extraction ({e['triangles']:,} triangles): before (fan only) {e['before_ms']:.2f} ms, "
-        f"after {e['after_ms']:.2f} ms, ratio {e['ratio']:.3f}",
+        f"seed_scene extraction ({e['triangles']:,} triangles), medians:",
         "",
-        f"| {FACES:,} faces of | corners | us per face | earcut us per face (above the fan) |",
+        "| clock | before (fan only) ms | after ms | after / before |",
+        "|---|---|---|---|",
+        *(f"| {k} | {e[k]['before_ms']:.2f} | {e[k]['after_ms']:.2f} | {e[k]['ratio']:.3f} |" for k in ("cpu", "wall")),
+        "",
+        f"| {FACES:,} faces of | corners | CPU us per face | earcut us per face (above the fan) |",
         "|---|---|---|---|",
     ]
     for name, r in results["per_face"].items():

@@ -60,7 +60,8 @@ def test_triangulate_bench_quick(tmp_path):
     run_quick("triangulate_bench", tmp_path)  # exits non-zero if the seed scene's triangles changed
     data = json.loads((tmp_path / "triangulate_bench.json").read_text())
     assert data["extraction"]["triangles"] == 41720
-    assert data["extraction"]["before_ms"] > 0 and data["extraction"]["after_ms"] > 0
+    for clock in ("cpu", "wall"):
+        assert data["extraction"][clock]["before_ms"] > 0 and data["extraction"][clock]["after_ms"] > 0
     assert set(data["per_face"]) == {"convex hexagon", "L hexagon", "24-corner comb"}
     assert all(r["us_per_face"] > 0 for r in data["per_face"].values())
     table = (tmp_path / "triangulate_bench.md").read_text()

@@ -33,6 +33,8 @@ Conventions (also in ``docs/attributes.md`` 2.3):
 
 from __future__ import annotations
 
+import functools
+
 import mapbox_earcut
 import numpy as np
 
@@ -57,7 +59,8 @@ def triangulate(
     """
     n_faces = len(counts)
     starts = np.cumsum(counts) - counts
-    drawn = counts >= 3
+    k = _uniform_count(counts)
+    drawn = counts >= 3 if k < 3 else np.ones(n_faces, bool)
     n_holes = 0
     if holes is not None and len(holes):
         h = np.asarray(holes, np.int64)
@@ -66,16 +69,18 @@ def triangulate(
         n_holes = int(np.count_nonzero(hole))
         drawn &= ~hole
 
-    with np.errstate(invalid="ignore"):  # non-finite points give NaN normals: dropped below
-        normal, facing, size2 = _face_geometry(points, counts, indices, starts)
+    with np.errstate(invalid="ignore"):  # non-finite points: inf - inf and 0 * inf below
+        normal, facing, size2 = _face_geometry(points, counts, indices, starts, k)
         area2 = np.einsum("if,if->f", normal, normal)
-        ok = drawn & np.isfinite(area2) & (area2 > (DEGENERATE_AREA * size2) ** 2)
+        # A non-finite point makes size2 inf or NaN, and then this is False.
+        ok = drawn & (area2 > DEGENERATE_AREA**2 * size2 * size2)
         on_fan = ok & (facing >= 0)
     dropped = n_faces - n_holes - int(np.count_nonzero(ok))
 
-    corner_tris, tri_face = _fan(starts, counts, on_fan)
-    ear = np.flatnonzero(ok & ~on_fan)
-    if len(ear):
+    corner_tris, tri_face = _fan(starts, counts, on_fan, k)
+    ear = ok & ~on_fan
+    if ear.any():
+        ear = np.flatnonzero(ear)
         ear_tris, ear_face = _earcut(points, indices, starts[ear], counts[ear], normal[:, ear].T, ear)
         corner_tris = np.concatenate([corner_tris, ear_tris])
         tri_face = np.concatenate([tri_face, ear_face])
@@ -103,8 +108,10 @@ def _uniform_count(counts: np.ndarray) -> int:
     return int(counts[0]) if len(counts) and counts.min() == counts.max() else 0
 
 
-def _face_geometry(points, counts, indices, starts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _face_geometry(points, counts, indices, starts, k) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per face: the Newell normal N (3, F), ``min_k c_k . N`` and the largest squared corner distance from corner 0.
+
+    ``k``: the corner count of every face (0 if they differ).
 
     With ``q_i = p_i - p_0``, the fan triangle ``(0, k, k + 1)`` has twice its vector
     area ``c_k = q_k x q_k+1``, and the c_k sum to N (the other Newell terms vanish
@@ -115,13 +122,12 @@ def _face_geometry(points, counts, indices, starts) -> tuple[np.ndarray, np.ndar
     sees all the others.
     """
     pt = np.asarray(points, np.float64).T
-    k = _uniform_count(counts)
     if k >= 3:  # every face has k corners: (3, k, F) arrays, one row per corner
         p = np.take(pt, indices.reshape(-1, k).T, axis=1)
         q = p[:, 1:] - p[:, :1]
         c = _cross(q[:, :-1], q[:, 1:])
         normal = c.sum(1)
-        facing = np.einsum("ikf,if->kf", c, normal).min(0)
+        facing = np.einsum("ikf,if->kf", c, normal).min(0) if k > 3 else np.zeros(len(counts))  # a triangle is its fan
         size2 = np.einsum("ikf,ikf->kf", q, q).max(0)
         return normal, facing, size2
     # Mixed counts: (3, corners) arrays reduced per face. Two zero columns at the end
@@ -138,12 +144,21 @@ def _face_geometry(points, counts, indices, starts) -> tuple[np.ndarray, np.ndar
     return normal, np.minimum.reduceat(facing, starts), np.maximum.reduceat(size2, starts)
 
 
-def _fan(starts, counts, which) -> tuple[np.ndarray, np.ndarray]:
-    """Fan of the faces ``which`` (bool per face): corners ``(s, s + k, s + k + 1)``, k = 1 .. count - 2."""
-    k = _uniform_count(counts)
-    if k >= 3 and which.all():
-        fan = np.stack([np.zeros(k - 2, np.int64), np.arange(1, k - 1), np.arange(2, k)], axis=1)
-        return (starts[:, None, None] + fan).reshape(-1, 3), np.repeat(np.arange(len(counts)), k - 2)
+@functools.lru_cache(maxsize=64)
+def _fan_of(k: int) -> np.ndarray:
+    """The fan of a k-gon, (k - 2, 3) corner offsets."""
+    fan = np.stack([np.zeros(k - 2, np.int64), np.arange(1, k - 1), np.arange(2, k)], axis=1)
+    fan.flags.writeable = False
+    return fan
+
+
+def _fan(starts, counts, which, uniform) -> tuple[np.ndarray, np.ndarray]:
+    """Fan of the faces ``which`` (bool per face): corners ``(s, s + k, s + k + 1)``, k = 1 .. count - 2.
+
+    ``uniform``: the corner count of every face (0 if they differ).
+    """
+    if uniform >= 3 and which.all():
+        return (starts[:, None, None] + _fan_of(uniform)).reshape(-1, 3), np.repeat(np.arange(len(counts)), uniform - 2)
     ntri = np.where(which, counts - 2, 0)
     tri_face = np.repeat(np.arange(len(counts)), ntri)
     first = np.cumsum(ntri) - ntri
