@@ -57,10 +57,43 @@ def triangulate(
     faceVertexIndices (int64, already checked to match the points). ``warn(key, msg, *args)``
     receives the one degenerate-face warning of this mesh (``where`` names it).
     """
+    with np.errstate(invalid="ignore"):  # non-finite points: inf - inf and 0 * inf below
+        k = _uniform_count(counts)
+        fans = _all_fans(points, indices, k) if k >= 3 and (holes is None or not len(holes)) else None
+        corner_tris, tri_face = fans if fans is not None else _mixed(points, counts, indices, holes, where, warn)
+    if left_handed:
+        corner_tris = corner_tris[:, [0, 2, 1]]
+    return corner_tris, tri_face
+
+
+def _all_fans(points, indices, k) -> tuple[np.ndarray, np.ndarray] | None:
+    """The fast path, for faces of ``k`` corners each: their fans if every face keeps its fan, else None.
+
+    Arrays are (3, corner, face), so each step is one numpy call for the whole mesh
+    (this runs for almost every mesh: its cost is its number of calls).
+    """
+    p = np.take(np.asarray(points, np.float64).T, indices.reshape(-1, k).T, axis=1)
+    q = p[:, 1:] - p[:, :1]
+    c = _cross(q[:, :-1], q[:, 1:])  # (3, k - 2, F): the fan triangles
+    normal = c.sum(1)
+    if not np.einsum("ikf,if->kf", c, normal).min() >= 0:  # (NaN fails too)
+        return None
+    if not _nondegenerate(normal, np.einsum("ikf,ikf->kf", q, q).max(0)).all():
+        return None
+    faces = q.shape[2]
+    return (np.arange(0, faces * k, k)[:, None, None] + _fan_of(k)).reshape(-1, 3), np.repeat(np.arange(faces), k - 2)
+
+
+def _nondegenerate(normal, size2) -> np.ndarray:
+    """``|N| > DEGENERATE_AREA * size2`` per face; a non-finite point makes size2 inf or NaN, and this False."""
+    return np.einsum("if,if->f", normal, normal) > DEGENERATE_AREA**2 * size2 * size2
+
+
+def _mixed(points, counts, indices, holes, where, warn) -> tuple[np.ndarray, np.ndarray]:
+    """Any mesh: fans where valid, earcut elsewhere, holes and degenerate faces dropped (one warning)."""
     n_faces = len(counts)
     starts = np.cumsum(counts) - counts
-    k = _uniform_count(counts)
-    drawn = counts >= 3 if k < 3 else np.ones(n_faces, bool)
+    drawn = counts >= 3
     n_holes = 0
     if holes is not None and len(holes):
         h = np.asarray(holes, np.int64)
@@ -69,25 +102,19 @@ def triangulate(
         n_holes = int(np.count_nonzero(hole))
         drawn &= ~hole
 
-    with np.errstate(invalid="ignore"):  # non-finite points: inf - inf and 0 * inf below
-        normal, facing, size2 = _face_geometry(points, counts, indices, starts, k)
-        area2 = np.einsum("if,if->f", normal, normal)
-        # A non-finite point makes size2 inf or NaN, and then this is False.
-        ok = drawn & (area2 > DEGENERATE_AREA**2 * size2 * size2)
-        on_fan = ok & (facing >= 0)
+    normal, facing, size2 = _corner_geometry(points, counts, indices, starts)
+    ok = drawn & _nondegenerate(normal, size2)
+    on_fan = ok & (facing >= 0)
     dropped = n_faces - n_holes - int(np.count_nonzero(ok))
 
-    corner_tris, tri_face = _fan(starts, counts, on_fan, k)
-    ear = ok & ~on_fan
-    if ear.any():
-        ear = np.flatnonzero(ear)
+    corner_tris, tri_face = _fan(starts, counts, on_fan)
+    ear = np.flatnonzero(ok & ~on_fan)
+    if len(ear):
         ear_tris, ear_face = _earcut(points, indices, starts[ear], counts[ear], normal[:, ear].T, ear)
         corner_tris = np.concatenate([corner_tris, ear_tris])
         tri_face = np.concatenate([tri_face, ear_face])
         order = np.argsort(tri_face, kind="stable")
         corner_tris, tri_face = corner_tris[order], tri_face[order]
-    if left_handed:
-        corner_tris = corner_tris[:, [0, 2, 1]]
     if dropped and warn is not None:
         warn(
             ("degenerate-faces", where),
@@ -98,9 +125,12 @@ def triangulate(
     return corner_tris, tri_face
 
 
+_YZX, _ZXY = [1, 2, 0], [2, 0, 1]
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of vectors stored along the first axis ((3, ...) arrays)."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return a[_YZX] * b[_ZXY] - a[_ZXY] * b[_YZX]
 
 
 def _uniform_count(counts: np.ndarray) -> int:
@@ -108,10 +138,8 @@ def _uniform_count(counts: np.ndarray) -> int:
     return int(counts[0]) if len(counts) and counts.min() == counts.max() else 0
 
 
-def _face_geometry(points, counts, indices, starts, k) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _corner_geometry(points, counts, indices, starts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per face: the Newell normal N (3, F), ``min_k c_k . N`` and the largest squared corner distance from corner 0.
-
-    ``k``: the corner count of every face (0 if they differ).
 
     With ``q_i = p_i - p_0``, the fan triangle ``(0, k, k + 1)`` has twice its vector
     area ``c_k = q_k x q_k+1``, and the c_k sum to N (the other Newell terms vanish
@@ -119,24 +147,18 @@ def _face_geometry(points, counts, indices, starts, k) -> tuple[np.ndarray, np.n
     (``min c_k . N >= 0``): the fan's signed coverage of a point is the boundary's
     winding number around it, so with no negative triangle nothing is covered twice
     or outside. Every convex face passes; so does a concave one whose first corner
-    sees all the others.
+    sees all the others. (:func:`_all_fans` computes the same for equal counts.)
+
+    Arrays are (3, corners), reduced per face. Two zero columns at the end let the
+    cross pair every corner with the next one and give empty faces a column.
     """
-    pt = np.asarray(points, np.float64).T
-    if k >= 3:  # every face has k corners: (3, k, F) arrays, one row per corner
-        p = np.take(pt, indices.reshape(-1, k).T, axis=1)
-        q = p[:, 1:] - p[:, :1]
-        c = _cross(q[:, :-1], q[:, 1:])
-        normal = c.sum(1)
-        facing = np.einsum("ikf,if->kf", c, normal).min(0) if k > 3 else np.zeros(len(counts))  # a triangle is its fan
-        size2 = np.einsum("ikf,ikf->kf", q, q).max(0)
-        return normal, facing, size2
-    # Mixed counts: (3, corners) arrays reduced per face. Two zero columns at the end
-    # let the cross pair every corner with the next one and give empty faces a column.
     m = len(indices)
     q = np.zeros((3, m + 2))
-    p = np.take(pt, indices, axis=1)
+    p = np.take(np.asarray(points, np.float64).T, indices, axis=1)
     q[:, :m] = p - np.take(p, np.repeat(starts, counts), axis=1)
     c = _cross(q[:, :-1], q[:, 1:])  # 0 at each face's first and last corner (q_0 = 0)
+    if not len(counts):
+        return np.zeros((3, 0)), np.zeros(0), np.zeros(0)
     normal = np.add.reduceat(c, starts, axis=1)
     facing = np.zeros(m + 1)
     facing[:m] = np.einsum("ij,ij->j", c[:, :m], np.repeat(normal, counts, axis=1))
@@ -152,13 +174,8 @@ def _fan_of(k: int) -> np.ndarray:
     return fan
 
 
-def _fan(starts, counts, which, uniform) -> tuple[np.ndarray, np.ndarray]:
-    """Fan of the faces ``which`` (bool per face): corners ``(s, s + k, s + k + 1)``, k = 1 .. count - 2.
-
-    ``uniform``: the corner count of every face (0 if they differ).
-    """
-    if uniform >= 3 and which.all():
-        return (starts[:, None, None] + _fan_of(uniform)).reshape(-1, 3), np.repeat(np.arange(len(counts)), uniform - 2)
+def _fan(starts, counts, which) -> tuple[np.ndarray, np.ndarray]:
+    """Fan of the faces ``which`` (bool per face): corners ``(s, s + k, s + k + 1)``, k = 1 .. count - 2."""
     ntri = np.where(which, counts - 2, 0)
     tri_face = np.repeat(np.arange(len(counts)), ntri)
     first = np.cumsum(ntri) - ntri
