@@ -331,7 +331,7 @@ def Mesh "C"
 def test_nan_points_render_like_the_clean_mesh(tmp_path):
     # default pipeline (light pre-pass, cascaded shadows) and the default camera, which frames
     # the scene bounds: a NaN point must change nothing, bounds included
-    sun = 'def DistantLight "Sun"\n{\n    float3 xformOp:rotateXYZ = (-60, 20, 0)\n    uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]\n}\n'
+    sun = 'def DistantLight "Sun"\n{\n    float inputs:intensity = 1\n    float3 xformOp:rotateXYZ = (-60, 20, 0)\n    uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]\n}\n'
     profile = tiny_profile(tmp_path, inherits="iphone4s")
     images = []
     for nan_face in (False, True):
@@ -340,7 +340,8 @@ def test_nan_points_render_like_the_clean_mesh(tmp_path):
         out = tmp_path / f"{nan_face}.png"
         passkit.render(str(stage), str(out), profile=str(profile))
         images.append(read_image(str(out))[0])
-    assert (images[0].max(-1) > 0.05).sum() > 500  # the L is in view
+    lit = images[0].max(-1) > 0.05
+    assert 500 < lit.sum() < 0.5 * lit.size  # the L is in view, and not all of it
     assert np.array_equal(images[0], images[1])
 
 

@@ -39,6 +39,7 @@ import mapbox_earcut
 import numpy as np
 
 DEGENERATE_AREA = 1e-12  # |N| at most this times the squared face size: zero area
+_YZX, _ZXY = np.array([1, 2, 0]), np.array([2, 0, 1])
 
 
 def triangulate(
@@ -54,9 +55,11 @@ def triangulate(
     """``(corner_tris (T, 3) int64, tri_face (T,) int64)`` for a validated polygon mesh.
 
     ``points`` (P, 3) in any units, ``counts`` = faceVertexCounts and ``indices`` =
-    faceVertexIndices (int64, already checked to match the points). ``warn(key, msg, *args)``
-    receives the one degenerate-face warning of this mesh (``where`` names it).
+    faceVertexIndices (already checked to match the points, as ``build_geometry`` does).
+    ``warn(key, msg, *args)`` receives the one degenerate-face warning of this mesh
+    (``where`` names it).
     """
+    counts, indices = np.asarray(counts, np.int64), np.asarray(indices, np.int64)
     with np.errstate(invalid="ignore"):  # non-finite points: inf - inf and 0 * inf below
         k = _uniform_count(counts)
         fans = _all_fans(points, indices, k) if k >= 3 and (holes is None or not len(holes)) else None
@@ -123,9 +126,6 @@ def _mixed(points, counts, indices, holes, where, warn) -> tuple[np.ndarray, np.
             dropped,
         )
     return corner_tris, tri_face
-
-
-_YZX, _ZXY = [1, 2, 0], [2, 0, 1]
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
