@@ -227,6 +227,7 @@ class Mesh:
     def local_bounds(self) -> np.ndarray:
         """(2, 3) (min, max) of the vertices in the space ``world`` maps from (skinned: skinned points)."""
         p = self.skin.skin_points(self.positions) if self.skin is not None else self.positions.astype(np.float64)
+        p = p[np.isfinite(p).all(axis=1)]
         if not len(p):
             return np.zeros((2, 3))
         return np.stack([p.min(axis=0), p.max(axis=0)])
@@ -243,17 +244,21 @@ class Mesh:
 
     @cached_property
     def world_bounds(self) -> np.ndarray:
-        """(2, 3) world-space (min, max) of its vertices; skinned meshes use their skinned points.
+        """(2, 3) world-space (min, max) of its finite vertices; skinned meshes use their skinned points.
 
         Computed once: meshes are immutable per extracted frame, and scene bounds,
         frustum culling and shadow-caster culling all ask. Instanced meshes take
-        the union of their copies' boxes.
+        the union of their copies' boxes. Non-finite points (only ever in faces the
+        triangulation dropped) are left out.
         """
         if self.instances is not None:
             boxes = self.instance_bounds
             return np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
         p = self.skin.skin_points(self.positions) if self.skin is not None else self.positions.astype(np.float64)
         p = p @ self.world[:3, :3].T + self.world[:3, 3]
+        p = p[np.isfinite(p).all(axis=1)]
+        if not len(p):
+            return np.zeros((2, 3))
         return np.stack([p.min(axis=0), p.max(axis=0)])
 
 
