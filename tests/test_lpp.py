@@ -221,7 +221,7 @@ def shaped_lights(stage) -> None:
         light.AddRotateXYZOp().Set(Gf.Vec3f(*rot))
 
 
-def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camera_inside: bool = False, shadows: bool = False, shaped: bool = False, orthographic: bool = False) -> Path:
+def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camera_inside: bool = False, shadows: bool = False, shaped: bool = False, orthographic: bool = False, light_range: float = 3.0) -> Path:
     path = tmp_path / "boxes.usda"
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
@@ -241,7 +241,7 @@ def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camer
         light.CreateTreatAsPointAttr(True)
         light.CreateColorAttr(Gf.Vec3f(*color))
         light.CreateIntensityAttr(1.5)
-        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(3.0)
+        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(light_range)
         light.GetPrim().CreateAttribute("passkit:falloffExponent", Sdf.ValueTypeNames.Float).Set(1.3)
         light.AddTranslateOp().Set(Gf.Vec3d(*pos))
     if shaped:
@@ -285,18 +285,21 @@ def interior(depth: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize(
-    "specular, white_light_only, camera_inside, shadows, orthographic, shaped",
+    "specular, white_light_only, camera_inside, shadows, orthographic, shaped, light_range",
     [
-        (False, False, False, False, False, False), (True, True, False, False, False, False), (False, False, True, False, False, False),
-        (False, False, False, True, False, False), (True, True, False, False, True, False), (False, False, False, True, True, False),
-        (False, False, True, False, True, False), (False, False, False, False, False, True), (False, False, True, False, False, True),
+        (False, False, False, False, False, False, 3.0), (True, True, False, False, False, False, 3.0), (False, False, True, False, False, False, 3.0),
+        (False, False, False, True, False, False, 3.0), (True, True, False, False, True, False, 3.0), (False, False, False, True, True, False, 3.0),
+        (False, False, True, False, True, False, 3.0), (False, False, False, False, False, True, 3.0), (False, False, True, False, False, True, 3.0),
+        (False, False, False, False, False, False, 150.0), (False, False, True, False, False, False, 150.0),
     ],
     ids=["diffuse-many-lights", "specular-one-white-light", "camera-inside-a-volume", "shadowed-sun",
          "orthographic-specular-one-white-light", "orthographic-shadowed-sun", "orthographic-near-plane-in-volumes",
-         "shaped-lights", "shaped-camera-inside"],
+         "shaped-lights", "shaped-camera-inside", "volumes-past-the-far-plane", "camera-inside-volumes-past-the-far-plane"],
 )
-def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside, shadows, orthographic, shaped):
-    stage = boxes_stage(tmp_path, specular=specular, white_light_only=white_light_only, camera_inside=camera_inside, shadows=shadows, orthographic=orthographic, shaped=shaped)
+def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside, shadows, orthographic, shaped, light_range):
+    """``light_range`` 150 m: every volume crosses the camera's far plane (100 m), which would clip its back faces."""
+    stage = boxes_stage(tmp_path, specular=specular, white_light_only=white_light_only, camera_inside=camera_inside, shadows=shadows,
+                        orthographic=orthographic, shaped=shaped, light_range=light_range)
     fwd, fspec = render_exr(tmp_path, stage, "forward", "fwd", aovs=["depth"])
     lpp, _ = render_exr(tmp_path, stage, "lpp", "lpp")
     assert fspec.channelnames[3] == "depth.Z"

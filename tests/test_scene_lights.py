@@ -125,7 +125,7 @@ def DomeLight "Hidden"
 
 
 def test_area_lights_colour_is_radiance_times_projected_area(tmp_path):
-    """colour = L * A_proj (m^2, world scale included); normalize divides by the surface area."""
+    """colour = L * A_proj / A_default (scene units, world scale included); normalize divides by the surface area."""
     body = """
 def RectLight "Rect"
 {
@@ -186,14 +186,15 @@ def SphereLight "ZeroRadius"
 }
 """
     lights = by_name(lights_of(tmp_path, body))
+    quarter = math.pi / 4  # the default disk's and sphere's projected area (radius 0.5)
     expect = {
-        "Rect": 3 * (2 * 1.5) * (0.5 * 2),  # w h, scaled by X and Y
+        "Rect": 3 * (2 * 1.5) * (0.5 * 2) / 1.0,  # w h, scaled by X and Y, over the default 1 x 1
         "RectNormalized": 3.0,
-        "Disk": 2 * math.pi * 0.25 * 2 * 3,  # pi r^2 (fallback radius 0.5), an ellipse under (2, 3) scale
-        "Cylinder": 5 * 2 * 0.25 * 2,  # 2 r length
-        "CylinderNormalized": 5 / math.pi,  # (2 r length) / (2 pi r length)
-        "Sphere": 4 * math.pi * 1.0**2,  # pi r^2 of the scaled radius 0.5 * 2
-        "SphereNormalized": 4 / 4,  # (pi r^2) / (4 pi r^2)
+        "Disk": 2 * math.pi * 0.25 * 2 * 3 / quarter,  # pi r^2 (fallback radius 0.5), an ellipse under (2, 3) scale
+        "Cylinder": 5 * 2 * 0.25 * 2 / 1.0,  # 2 r length, over the default 2 * 0.5 * 1
+        "CylinderNormalized": 5 / math.pi,  # (2 r length) / (2 pi r length), over 1
+        "Sphere": 4 * math.pi * 1.0**2 / quarter,  # pi r^2 of the scaled radius 0.5 * 2
+        "SphereNormalized": 4 / 4 / quarter,  # (pi r^2) / (4 pi r^2), over pi / 4
         "Point": 4.0,
         "ZeroRadius": 4.0,
     }
@@ -206,13 +207,14 @@ def SphereLight "ZeroRadius"
     assert lights["Rect"].shaped and lights["Cylinder"].shaped and not lights["Sphere"].shaped
 
 
-def test_area_light_size_in_metres_and_its_frame(tmp_path):
-    """A 100 x 100 cm rect light in a Z-up centimetre stage is 1 m^2; its frame is orthonormal, -Z its axis."""
+def test_area_light_size_in_scene_units_and_its_frame(tmp_path):
+    """A 2 x 0.5 rect light in a Z-up centimetre stage is its schema default's area (1 square unit, metersPerUnit
+    aside): colour L; its scale along its own Z changes no area; its frame is orthonormal, -Z its axis."""
     body = """
 def RectLight "Rect"
 {
-    float inputs:width = 100
-    float inputs:height = 100
+    float inputs:width = 2
+    float inputs:height = 0.5
     float inputs:intensity = 2
     float3 xformOp:rotateXYZ = (30, 0, 0)
     float3 xformOp:scale = (1, 1, 3)
@@ -293,54 +295,59 @@ def SphereLight "S" {}
 
 
 def test_the_worked_example_of_the_docs(tmp_path):
-    """docs/attributes.md 2.5: a 50 x 40 cm RectLight scaled (2, 1, 1) on a centimetre stage."""
+    """docs/attributes.md 2.5: a 0.5 x 0.4 RectLight scaled (2, 1, 1) on a metre stage, and its centimetre twin."""
     from passkit.core import lighting
 
     body = """
 def RectLight "Rect"
 {
-    float inputs:width = 50
-    float inputs:height = 40
+    float inputs:width = 0.5
+    float inputs:height = 0.4
     float inputs:intensity = 10
     color3f inputs:color = (1, 0.8, 0.6)
-    float passkit:range = 300
+    float passkit:range = 3
     float3 xformOp:rotateXYZ = (-90, 0, 0)
     float3 xformOp:scale = (2, 1, 1)
     uniform token[] xformOpOrder = ["xformOp:rotateXYZ", "xformOp:scale"]
 }
 def RectLight "Normalized"
 {
-    float inputs:width = 50
-    float inputs:height = 40
+    float inputs:width = 0.5
+    float inputs:height = 0.4
     float inputs:intensity = 10
     color3f inputs:color = (1, 0.8, 0.6)
     bool inputs:normalize = 1
 }
 def RectLight "Derived"
 {
-    float inputs:width = 100
-    float inputs:height = 40
+    float inputs:width = 1
+    float inputs:height = 0.4
     float inputs:intensity = 10
 }
 def SphereLight "Sphere"
 {
-    float inputs:radius = 10
+    float inputs:radius = 0.1
     float inputs:intensity = 100
 }
 def SphereLight "SphereNormalized"
 {
-    float inputs:radius = 10
+    float inputs:radius = 0.1
     float inputs:intensity = 100
     bool inputs:normalize = 1
 }
 """
-    lights = by_name(lights_of(tmp_path, body, up="Y", mpu=0.01))
+    lights = by_name(lights_of(tmp_path, body, up="Y", mpu=1.0))
     rect = lights["Rect"]
     np.testing.assert_allclose(rect.color, [4, 3.2, 2.4], rtol=1e-6)
     assert rect.range == pytest.approx(3.0)
     np.testing.assert_allclose(lights["Normalized"].color, [10, 8, 6], rtol=1e-6)
     assert lights["Derived"].range == pytest.approx(32.0)
-    assert lights["Sphere"].color[0] == pytest.approx(math.pi) and lights["SphereNormalized"].color[0] == pytest.approx(25.0)
+    assert lights["Sphere"].color[0] == pytest.approx(4.0) and lights["SphereNormalized"].color[0] == pytest.approx(100 / math.pi)
+    # sizes count in scene units against the schema default: the same light authored in centimetres
+    cm = body.replace("= 0.5\n", "= 50\n").replace("= 0.4\n", "= 40\n").replace("width = 1\n", "width = 100\n").replace("= 0.1\n", "= 10\n")
+    twin = by_name(lights_of(tmp_path, cm, up="Y", mpu=0.01))
+    np.testing.assert_allclose(twin["Rect"].color, rect.color * 1e4, rtol=1e-5)
+    np.testing.assert_allclose(twin["Normalized"].color, lights["Normalized"].color, rtol=1e-6)  # normalize: size-free
     shape = (rect.frame, lighting.shape_row(rect))
     below = lighting.shade_point([0, -1, 0], [0, 1, 0], [0, 5, 5, 1], 1.0, 0.0, 1.0, rect.position, rect.color, rect.range, shape=shape)
     np.testing.assert_allclose(below, [2.667, 2.133, 1.6], atol=1e-3)

@@ -135,17 +135,18 @@ def test_shaped_lights_take_four_vectors_and_smaller_batches():
 
 
 @pytest.mark.parametrize("pipeline", PIPELINES)
-@pytest.mark.parametrize("kind, size_body, scale, area", [
-    ("RectLight", "    float inputs:width = 0.5\n    float inputs:height = 0.4\n", None, 0.5 * 0.4),
-    ("DiskLight", "    float inputs:radius = 0.2\n", (1.5, 1.5, 1), math.pi * 0.2**2 * 1.5**2),
+@pytest.mark.parametrize("kind, size_body, scale, area, default_area", [
+    ("RectLight", "    float inputs:width = 0.5\n    float inputs:height = 0.4\n", None, 0.5 * 0.4, 1.0),
+    ("DiskLight", "    float inputs:radius = 0.2\n", (1.5, 1.5, 1), math.pi * 0.2**2 * 1.5**2, math.pi / 4),
 ])
-def test_rect_and_disk_lights_emit_a_one_sided_cosine_lobe(tmp_path, pipeline, kind, size_body, scale, area):
+def test_rect_and_disk_lights_emit_a_one_sided_cosine_lobe(tmp_path, pipeline, kind, size_body, scale, area, default_area):
     light = light_prim(kind, DOWN, "    float inputs:intensity = 10\n" + size_body, scale=scale)
     px, p, mask, extracted = render(tmp_path, pipeline, light, "down")
-    assert extracted.color[0] == pytest.approx(10 * area, rel=1e-6)
+    color = 10 * area / default_area  # L times the area, relative to the schema-default size's
+    assert extracted.color[0] == pytest.approx(color, rel=1e-6)
     d, cos_t, _ = geometry(p)
     # the lobe cos(theta) times N.L = cos(theta) times the linear falloff
-    want = ALBEDO * 10 * area * (cos_t**2 * np.clip(1 - d / RANGE, 0, 1))[..., None]
+    want = ALBEDO * color * (cos_t**2 * np.clip(1 - d / RANGE, 0, 1))[..., None]
     lit = assert_matches(px, want, mask)
     # inputs:normalize divides by the surface area: off / on = the area
     px_norm, *_ = render(tmp_path, pipeline, light.replace("{\n", "{\n    bool inputs:normalize = 1\n", 1), "normalized")
@@ -160,7 +161,7 @@ def test_cylinder_light_emits_the_sine_of_the_angle_to_its_axis(tmp_path, pipeli
     # turned 30 degrees about Y: its axis (local X) is (cos 30, 0, -sin 30); length 1.2 m, radius 0.1 m
     light = light_prim("CylinderLight", "(0, 30, 0)", "    float inputs:intensity = 8\n    float inputs:length = 1.2\n    float inputs:radius = 0.1\n")
     px, p, mask, extracted = render(tmp_path, pipeline, light)
-    color = 8 * 2 * 0.1 * 1.2  # L times the projected area 2 r length
+    color = 8 * 2 * 0.1 * 1.2 / 1.0  # L times the projected area 2 r length, over the default's 2 * 0.5 * 1
     assert extracted.color[0] == pytest.approx(color, rel=1e-6)
     d, cos_t, e = geometry(p)
     axis = np.array([math.cos(math.radians(30)), 0.0, -math.sin(math.radians(30))])

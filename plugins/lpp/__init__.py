@@ -59,6 +59,22 @@ def volumes_at_the_near_plane(camera, centres: np.ndarray, radii: np.ndarray) ->
     return np.linalg.norm(centres - camera.world_position, axis=1) < margin
 
 
+def volumes_past_the_far_plane(camera, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Which light volumes (world ``centres``, circumradii in metres) may reach the far plane.
+
+    The far plane would clip their back faces, and with them the light of every surface
+    in front of the clipped part (a 100 m range in a 1 m scene, or an authored far plane
+    cutting the scene). They are drawn with back faces alone, the depth test off and
+    the vertices pulled onto the far plane (``u_clamp_far``): every pixel of the volume's
+    footprint is shaded, the fragment shader's range test keeps the light exact.
+    """
+    if camera.orthographic:
+        depth = -(centres @ camera.view[2, :3] + camera.view[2, 3])
+    else:
+        depth = np.linalg.norm(centres - camera.world_position, axis=1)
+    return depth + radii > 0.999 * camera.far
+
+
 @dataclass(frozen=True)
 class Layout:
     """The resolved G-buffer layout for a profile and settings."""
@@ -259,6 +275,11 @@ class LightsPass(Pass):
         for prog in programs:
             prog["u_view"].write(gl_matrix(view))
             prog["u_proj"].write(gl_matrix(proj))
+        radii = data[:, 3] * VOLUME_CIRCUMRADIUS
+        unbounded = volumes_past_the_far_plane(ctx.scene.camera, data[:, :3], radii)
+        if unbounded.any():
+            self.unbounded(ctx, shape, point, data[unbounded])
+        data, radii = data[~unbounded], radii[~unbounded]
         gl.enable(moderngl.CULL_FACE)
         if self.mode == "off":
             # back faces behind the scene surface: the surface lies in front of the volume's far side
@@ -270,13 +291,25 @@ class LightsPass(Pass):
             return
         mark = programs[-1]  # the minimal shader (simple) or the lighting shader itself (full)
         fbo = ctx.framebuffer("lights")
-        inside = volumes_at_the_near_plane(ctx.scene.camera, data[:, :3], data[:, 3] * VOLUME_CIRCUMRADIUS)
+        inside = volumes_at_the_near_plane(ctx.scene.camera, data[:, :3], radii)
         if inside.any():
             self.inside(ctx, shape, point, data[inside])
         outside = data[~inside]
         with st.test():
             for start in range(0, len(outside), STENCIL_BITS):
                 self.outside(ctx, fbo, shape, mark, point, outside[start : start + STENCIL_BITS])
+
+    @staticmethod
+    def unbounded(ctx, shape, point, rows) -> None:
+        """Volumes reaching the far plane (:func:`volumes_past_the_far_plane`): back faces, no depth test, clamped to far."""
+        gl = ctx.gl
+        gl.enable(moderngl.CULL_FACE)
+        gl.disable(moderngl.DEPTH_TEST)
+        gl.cull_face = "front"
+        ctx.set(point, "u_clamp_far", 1.0)
+        with ctx.count("shaded_pixels"):
+            shape.draw(point, rows)
+        ctx.set(point, "u_clamp_far", 0.0)
 
     @staticmethod
     def inside(ctx, shape, point, rows) -> None:

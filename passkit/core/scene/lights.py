@@ -7,13 +7,14 @@ Rules (specified, with a worked example, in ``docs/attributes.md`` 2.5):
   ``inputs:enableColorTemperature`` is on.
 * DistantLight: colour ``L``; ``direction`` = the light's world +Z axis, normalised.
 * SphereLight, RectLight, DiskLight, CylinderLight: a point light (kind ``"point"``) at
-  the light's world origin, approximating the emitter. Colour = ``L * A``, ``A`` the
-  emitter's largest projected area in square metres (rect ``w h``, disk ``pi r^2``,
-  cylinder ``2 r length``, sphere ``pi r^2``; world-space sizes, the prim's scale and
-  ``metersPerUnit`` included), divided by its surface area (rect ``w h``, disk
-  ``pi r^2``, cylinder ``2 pi r length``, sphere ``4 pi r^2``) when ``inputs:normalize``
-  is on. A SphereLight with ``treatAsPoint`` (or a zero radius) is the classic point
-  light: colour ``L``. Rect and disk lights emit one-sided down their local -Z with a
+  the light's world origin, approximating the emitter. Colour = ``L * A / A_default``,
+  ``A`` the emitter's largest projected area (rect ``w h``, disk ``pi r^2``, cylinder
+  ``2 r length``, sphere ``pi r^2``; sizes in scene units, the prim's scale included),
+  divided by its surface area (rect ``w h``, disk ``pi r^2``, cylinder ``2 pi r length``,
+  sphere ``4 pi r^2``) when ``inputs:normalize`` is on, and ``A_default`` the projected
+  area of the same light at its schema-default size: a default-sized light has colour
+  ``L``, as in usdview. A SphereLight with ``treatAsPoint`` (or a zero radius) is the
+  classic point light: colour ``L``. Rect and disk lights emit one-sided down their local -Z with a
   cosine lobe, cylinders (axis local X, no caps) with the sine of the angle to their
   axis. ``UsdLux.ShapingAPI`` cone and focus shape any of them.
 * ``range`` = ``passkit:range`` (scene units, converted to metres with
@@ -97,30 +98,40 @@ def _get(attr, time, default: float) -> float:
 # -- area lights as point lights -----------------------------------------------------------------
 
 
+#: the largest projected area of each light at its UsdLux schema-default size (square scene
+#: units): rect 1 x 1, disk radius 0.5, cylinder radius 0.5 x length 1, sphere radius 0.5
+DEFAULT_PROJECTED_AREA = {"rect": 1.0, "disk": math.pi / 4, "cylinder": 1.0, "sphere": math.pi / 4}
+
+
 @dataclass(frozen=True)
 class Emitter:
-    """A UsdLux area light's shape in world space, for its point-light approximation.
+    """A UsdLux area light's shape, for its point-light approximation (sizes in scene units).
 
-    ``projected_area``: the largest area it shows from any direction, m^2; ``ratio``: that
-    over its surface area (what ``inputs:normalize`` leaves: rect and disk 1, cylinder 1/pi,
-    sphere 1/4; a constant of the shape, so zero-size emitters normalise too); ``lobe``: see
+    ``projected_area``: the largest area it shows from any direction; ``ratio``: that over
+    its surface area (rect and disk 1, cylinder 1/pi, sphere 1/4: a constant of the shape);
+    ``default_area``: ``projected_area`` at the schema-default size; ``lobe``: see
     :class:`~passkit.core.scene.model.Light`.
     """
 
     projected_area: float
     ratio: float
+    default_area: float
     lobe: str
 
     def color_scale(self, normalize: bool) -> float:
-        """``A_proj / A_surface`` with ``inputs:normalize``, else ``A_proj``."""
-        return self.ratio if normalize else self.projected_area
+        """The emitter's radiant intensity relative to the schema-default light's (docs/attributes.md 2.5).
+
+        ``A_proj / A_default``, or with ``inputs:normalize`` (luminance divided by the surface
+        area) ``(A_proj / A_surface) / A_default``: power grows with the area, or stays put.
+        """
+        return (self.ratio if normalize else self.projected_area) / self.default_area
 
 
 def emitter(prim: Usd.Prim, m3: np.ndarray, time) -> Emitter | None:
     """The :class:`Emitter` of a Rect/Disk/Cylinder/SphereLight; ``None`` for a point (``treatAsPoint`` or zero radius).
 
-    ``m3``: the upper 3x3 of the light's passkit world matrix (``metersPerUnit`` folded in), so
-    its columns are the world-space lengths of the local unit axes, in metres. Rect and disk
+    ``m3``: the upper 3x3 of the light's stage-space world matrix (``metersPerUnit`` not folded
+    in), so its columns are the lengths of the local unit axes in scene units. Rect and disk
     areas scale with ``|X x Y|`` (exact for any linear map); a cylinder's length with ``|X|`` and its
     radius with ``sqrt(|Y x Z|)``, a sphere's radius with ``cbrt(|det|)`` (exact for uniform scale).
     """
@@ -128,20 +139,20 @@ def emitter(prim: Usd.Prim, m3: np.ndarray, time) -> Emitter | None:
     if prim.IsA(UsdLux.RectLight):
         light = UsdLux.RectLight(prim)
         area = _get(light.GetWidthAttr(), time, 1.0) * _get(light.GetHeightAttr(), time, 1.0) * np.linalg.norm(np.cross(x, y))
-        return Emitter(float(abs(area)), 1.0, "cosine")
+        return Emitter(float(abs(area)), 1.0, DEFAULT_PROJECTED_AREA["rect"], "cosine")
     if prim.IsA(UsdLux.DiskLight):
         r = _get(UsdLux.DiskLight(prim).GetRadiusAttr(), time, 0.5)
-        return Emitter(float(math.pi * r * r * np.linalg.norm(np.cross(x, y))), 1.0, "cosine")
+        return Emitter(float(math.pi * r * r * np.linalg.norm(np.cross(x, y))), 1.0, DEFAULT_PROJECTED_AREA["disk"], "cosine")
     if prim.IsA(UsdLux.CylinderLight):
         light = UsdLux.CylinderLight(prim)
         length = abs(_get(light.GetLengthAttr(), time, 1.0)) * float(np.linalg.norm(x))
         r = abs(_get(light.GetRadiusAttr(), time, 0.5)) * math.sqrt(float(np.linalg.norm(np.cross(y, z))))
-        return Emitter(2.0 * r * length, 1.0 / math.pi, "sine")
+        return Emitter(2.0 * r * length, 1.0 / math.pi, DEFAULT_PROJECTED_AREA["cylinder"], "sine")
     light = UsdLux.SphereLight(prim)
     r = abs(_get(light.GetRadiusAttr(), time, 0.5)) * abs(float(np.linalg.det(m3))) ** (1.0 / 3.0)
     if bool(light.GetTreatAsPointAttr().Get(time)) or r == 0.0:
         return None
-    return Emitter(math.pi * r * r, 0.25, "none")
+    return Emitter(math.pi * r * r, 0.25, DEFAULT_PROJECTED_AREA["sphere"], "none")
 
 
 def light_frame(m3: np.ndarray) -> np.ndarray:
@@ -199,7 +210,7 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
         return Light(path, "distant", color, direction=d.astype(np.float32), falloff_exponent=falloff, casts_shadow=shadow, **terms)
     if any(prim.IsA(t) for t in POINT_LIKE):
         m3 = np.asarray(world[:3, :3], np.float64)
-        shape = emitter(prim, m3, time)
+        shape = emitter(prim, m3 / meters_per_unit, time)  # sizes in scene units
         lobe = "none"
         if shape is not None:
             normalize = bool(UsdLux.LightAPI(prim).GetNormalizeAttr().Get(time))

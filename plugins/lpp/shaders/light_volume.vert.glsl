@@ -9,6 +9,7 @@ INSTANCE_ATTRIBUTE vec4 i_light_d;  // (lobe, focus, cone angle, smooth start): 
 
 uniform mat4 u_view;
 uniform mat4 u_proj;
+uniform float u_clamp_far;  // 1: pull vertices beyond the far plane onto it (volumes the far plane would cut)
 
 VARYING vec4 v_light;  // view-space position, volume radius
 VARYING vec4 v_color;
@@ -26,4 +27,5 @@ void main() {
     v_shape = i_light_d;
 #endif
     gl_Position = u_proj * view;
+    if (u_clamp_far > 0.5) gl_Position.z = min(gl_Position.z, gl_Position.w);
 }
