@@ -345,7 +345,8 @@ def SphereLight "SphereNormalized"
     assert lights["Sphere"].color[0] == pytest.approx(4.0) and lights["SphereNormalized"].color[0] == pytest.approx(100 / math.pi)
     # sizes count in scene units against the schema default: the same light authored in centimetres
     cm = body.replace("= 0.5\n", "= 50\n").replace("= 0.4\n", "= 40\n").replace("width = 1\n", "width = 100\n").replace("= 0.1\n", "= 10\n")
-    twin = by_name(lights_of(tmp_path, cm, up="Y", mpu=0.01))
+    (tmp_path / "cm").mkdir()
+    twin = by_name(lights_of(tmp_path / "cm", cm, up="Y", mpu=0.01))
     np.testing.assert_allclose(twin["Rect"].color, rect.color * 1e4, rtol=1e-5)
     np.testing.assert_allclose(twin["Normalized"].color, lights["Normalized"].color, rtol=1e-6)  # normalize: size-free
     shape = (rect.frame, lighting.shape_row(rect))
