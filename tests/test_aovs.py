@@ -26,7 +26,7 @@ from passkit.core.image import read_image
 from passkit.core.profile import ProfileRegistry
 from passkit.core.renderer import Session
 from passkit.core.settings import resolve_settings
-from passkit_csm import packing
+from passkit.core import packing
 from passkit_lpp.encoding import decode_normal
 from scenes import tiny_profile
 

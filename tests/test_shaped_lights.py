@@ -207,8 +207,8 @@ def rect_row(count: int) -> str:
 def test_more_shaped_lights_than_one_batch_add_up(tmp_path):
     """Forward's shaped batches (four vec4 a light) split and add up like the classic ones."""
     stage = y_up_stage(tmp_path, rect_row(6))
-    small = tiny_profile(tmp_path, extra="[caps]\nmax_fragment_uniform_vectors = 33").rename(tmp_path / "small.toml")
-    assert lights_per_batch(33, VECTORS_PER_SHAPED_LIGHT) == 4  # 6 lights: two draws
+    small = tiny_profile(tmp_path, extra="[caps]\nmax_fragment_uniform_vectors = 34").rename(tmp_path / "small.toml")
+    assert lights_per_batch(34, VECTORS_PER_SHAPED_LIGHT) == 4  # 6 lights: two draws
     images = []
     for profile in (tiny_profile(tmp_path), small):
         out = tmp_path / f"{profile.stem}.exr"

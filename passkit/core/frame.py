@@ -143,8 +143,9 @@ class GraphResources:
 class PassContext:
     """What ``Pass.execute`` receives: its allocated GL objects, settings, camera and geometry."""
 
-    def __init__(self, node: PassNode, resources: GraphResources, geometry: SceneGeometry, scene: Scene, counters: dict | None = None):
+    def __init__(self, node: PassNode, resources: GraphResources, geometry: SceneGeometry, scene: Scene, counters: dict | None = None, frame_data: dict | None = None):
         self.node = node
+        self._frame_data = frame_data if frame_data is not None else {}
         self._counters = counters
         self._compare_units: set[int] = set()
         self._res = resources
@@ -175,6 +176,18 @@ class PassContext:
             yield
         bucket = self._counters.setdefault(self.node.name, {})
         bucket[name] = bucket.get(name, 0) + query.samples
+
+    def publish(self, name: str, value) -> None:
+        """Set this frame's value of ``name`` (declared with ``builder.publish`` in ``setup``)."""
+        if name not in self.node.publishes:
+            raise PasskitError(f"pass '{self.node.name}' publishes frame data '{name}' without declaring it in setup")
+        self._frame_data[name] = value
+
+    def consume(self, name: str):
+        """This frame's value of ``name`` (declared with ``builder.consume``); ``None`` when an optional one is absent."""
+        if name not in self.node.consumes:
+            raise PasskitError(f"pass '{self.node.name}' consumes frame data '{name}' without declaring it in setup")
+        return self._frame_data.get(name)
 
     def texture(self, name: str):
         if name not in self.node.touches():
@@ -256,11 +269,12 @@ def execute(graph: CompiledGraph, resources: GraphResources, geometry: SceneGeom
     report = FrameReport(timing)
     counters = report.counters if count else None
     queries: list[tuple[str, moderngl.Query]] = []
+    frame_data: dict = {}  # the per-frame blackboard: ctx.publish / ctx.consume, empty each frame
     gl.finish()
     start = time.perf_counter()
     cpu_start = time.thread_time()
     for node in graph.passes:
-        ctx = PassContext(node, resources, geometry, scene, counters)
+        ctx = PassContext(node, resources, geometry, scene, counters, frame_data)
         if timing == "finish":
             gl.finish()
             t0 = time.perf_counter()

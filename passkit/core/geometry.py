@@ -428,8 +428,8 @@ class SceneGeometry:
         meshes = self.by_material(scene) if view_proj is None else self.visible(scene, view_proj)
         return self._draw(program, [(gpu, None) for gpu in meshes], "surface" if materials else "clip", False, view_proj)
 
-    def draw_blended(self, program: moderngl.Program, scene: Scene, eye: np.ndarray, view_proj: np.ndarray, before=None) -> int:
-        """Draw the blended parts, every copy back to front by the distance of its box centre from ``eye``.
+    def draw_blended(self, program: moderngl.Program, scene: Scene, view: np.ndarray, view_proj: np.ndarray, before=None) -> int:
+        """Draw the blended parts, every copy back to front by the view depth of its box centre (``view``: world -> view).
 
         ``before(mesh, copy)`` runs ahead of each copy's draws (per-object uniforms
         such as the nearest lights); each copy is its own draw, whatever the
@@ -441,9 +441,9 @@ class SceneGeometry:
                 continue
             boxes = gpu.mesh.instance_bounds
             keep = ~outside_frustum(box_corners(boxes), view_proj)
-            centres = boxes.mean(axis=1)
+            depths = -(boxes.mean(axis=1) @ np.asarray(view)[2, :3] + view[2, 3])
             for copy in np.flatnonzero(keep):
-                items.append((float(np.linalg.norm(centres[copy] - eye)), gpu, int(copy)))
+                items.append((float(depths[copy]), gpu, int(copy)))
         items.sort(key=lambda item: -item[0])
         calls = 0
         for _, gpu, copy in items:

@@ -103,6 +103,8 @@ class PassNode:
     programs: dict[str, ProgramDecl] = field(default_factory=dict)
     requires: list[tuple[str, str]] = field(default_factory=list)
     side_effect: bool = False
+    publishes: list[str] = field(default_factory=list)  # frame data this pass provides
+    consumes: dict[str, bool] = field(default_factory=dict)  # frame data it reads -> optional?
 
     def touches(self) -> list[str]:
         return [*self.creates, *self.writes, *self.reads, *self.depth_tests]
@@ -179,6 +181,24 @@ class PassBuilder:
         """Keep this pass even if nothing reads what it produces."""
         self._node.side_effect = True
 
+    def publish(self, name: str) -> str:
+        """Provide the per-frame value ``name`` (``ctx.publish(name, value)`` in ``execute``).
+
+        Frame data are ordered like resources: every consumer runs after the one publisher.
+        """
+        if name not in self._node.publishes:
+            self._node.publishes.append(name)
+        return name
+
+    def consume(self, name: str, *, optional: bool = False) -> str:
+        """Read the per-frame value ``name`` another pass publishes (``ctx.consume(name)``).
+
+        ``optional``: no publisher is fine (the value is then ``None``); otherwise a missing
+        publisher is an error naming both.
+        """
+        self._node.consumes[name] = self._node.consumes.get(name, True) and optional
+        return name
+
 
 @dataclass
 class Resource:
@@ -225,6 +245,8 @@ class CompiledGraph:
                     "name": p.name,
                     "creates": p.creates,
                     "reads": list(p.reads),
+                    "publishes": p.publishes,
+                    "consumes": list(p.consumes),
                     "depth_tests": p.depth_tests,
                     "writes": p.writes,
                     "framebuffers": {k: {"color": c, "depth": d} for k, (c, d) in p.framebuffers.items()},
@@ -268,6 +290,7 @@ def compile_graph(
     resources: dict[str, ResourceDecl] = {BACKBUFFER: ResourceDecl(BACKBUFFER, "rgba8", Size.backbuffer(), "")}
     nodes = _setup_nodes(pipeline, passes, profile, settings, resources)
     _check_producers(pipeline, nodes, resources, outputs)
+    _check_frame_data(pipeline, nodes)
     needed = {BACKBUFFER, *outputs}
     kept, culled = _cull(nodes, resources, needed)
     order = _order(kept, resources)
@@ -311,11 +334,27 @@ def _check_producers(pipeline, nodes, resources, outputs) -> None:
             raise PasskitError(f"unknown output '{res}': pipeline '{pipeline.name}' has no such resource (it has: {known})")
 
 
+def _check_frame_data(pipeline, nodes) -> None:
+    """One publisher per frame-data name; a required name needs one."""
+    publishers: dict[str, str] = {}
+    for node in nodes:
+        for name in node.publishes:
+            if name in publishers:
+                raise PasskitError(f"passes '{publishers[name]}' and '{node.name}' both publish frame data '{name}'")
+            publishers[name] = node.name
+    for node in nodes:
+        for name, optional in node.consumes.items():
+            if name not in publishers and not optional:
+                raise PasskitError(f"pass '{node.name}' consumes frame data '{name}', which no pass of pipeline '{pipeline.name}' publishes")
+
+
 def _cull(nodes, resources, needed) -> tuple[list[PassNode], list[str]]:
     producers: dict[str, list[PassNode]] = {}
     for node in nodes:
         for res in [*node.creates, *node.writes]:
             producers.setdefault(res, []).append(node)
+        for name in node.publishes:
+            producers.setdefault(("frame data", name), []).append(node)
     kept: set[str] = set()
     want = list(needed)
     work = [n for n in nodes if n.side_effect]
@@ -335,12 +374,17 @@ def _cull(nodes, resources, needed) -> tuple[list[PassNode], list[str]]:
             want.extend(node.reads)
             want.extend(node.depth_tests)
             want.extend(node.writes)
+            want.extend(("frame data", name) for name in node.consumes)
     return [n for n in nodes if n.name in kept], [n.name for n in nodes if n.name not in kept]
 
 
 def _order(nodes: list[PassNode], resources) -> list[PassNode]:
     by_name = {n.name: n for n in nodes}
     edges: dict[str, set[str]] = {n.name: set() for n in nodes}
+    for node in nodes:  # frame data: publisher before consumers
+        for other in nodes:
+            if other is not node and any(name in other.consumes for name in node.publishes):
+                edges[node.name].add(other.name)
     for res, decl in resources.items():
         writers = sorted((n for n in nodes if res in n.writes), key=lambda n: n.index)
         readers = [n for n in nodes if n.uses_as_input(res)]

@@ -157,6 +157,8 @@ def material_variant(material: Material, mesh: Mesh, usage: str, units: int) -> 
         defines["MAT_AO"] = 1
     if material.masked:
         defines["MAT_MASKED"] = 1
+    if material.blended and not clip:
+        defines["MAT_BLENDED"] = 1  # opacity per pixel (u_mat_params.z, a texture or v_color.a) for the over blend
     if not defines:
         return BASE
     defines["MAT_PARAMS"] = 1

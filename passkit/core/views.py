@@ -33,7 +33,7 @@ values, never the view. A view is
   a :class:`ViewInfo`; the result ``(H, W, 3)`` display-encoded values
   (clipped to [0, 1] and quantised to 8 bits by the writer). Plugins supply
   numpy twins of their encodings this way (``passkit_lpp.views``,
-  ``passkit_csm.packing``); :class:`StoredRadiance` is the ``radiance`` view
+  ``passkit_csm.views``); :class:`StoredRadiance` is the ``radiance`` view
   of a target with a storage scale only its pass knows.
 """
 

@@ -31,14 +31,15 @@ from passkit import Pass, Setting, hookimpl
 from passkit.core.depth import projection_uniforms
 from passkit.core.geometry import gl_matrix
 from passkit.core.graph import Size
-from passkit.core.shadows import MASK, shadow_light, shadows_enabled
-from passkit.errors import CapabilityError
+from passkit.core.shadows import ATLAS, LOOKUP, MASK, ShadowLookup, compare_mode, lookup_defines, shadow_light, shadows_enabled, storage
 
 from .cascades import Cascade, aabb_corners, casters_visible, fit_cascades
-from .packing import atlas_view
+from .views import atlas_view
 
 SHADERS = Path(__file__).parent / "shaders"
-ATLAS, ATLAS_DEPTH, RAW_MASK, BLUR_TMP, CASCADES_AOV = "shadow_atlas", "shadow_atlas_depth", "shadow_mask_raw", "shadow_mask_tmp", "shadow_cascades"
+ATLAS_DEPTH, RAW_MASK, BLUR_TMP, CASCADES_AOV = "shadow_atlas_depth", "shadow_mask_raw", "shadow_mask_tmp", "shadow_cascades"
+#: frame data: this frame's list of :class:`~passkit_csm.cascades.Cascade` (fitted once, by csm.shadowmap)
+CASCADES = "csm.cascades"
 MAX_CASCADES = 4
 IDENTITY = gl_matrix(np.eye(4))
 
@@ -56,23 +57,6 @@ SETTINGS = (
     Setting("csm.blur.radius", 2, "Blur taps each side of the centre (sigma = radius / 2).", kind=int, minimum=1, maximum=8),
     Setting("csm.blur.depth_tolerance", 0.05, "Blur taps whose view depth differs by more than this fraction are ignored.", kind=float, minimum=0.0),
 )
-
-
-def storage(profile) -> str:
-    """``depth`` (a depth-texture atlas) with ``depth_texture``, else ``packed`` (depth in RGBA8)."""
-    return "depth" if profile.caps["depth_texture"] else "packed"
-
-
-def compare_mode(settings, profile) -> str:
-    mode = settings["csm.compare"]
-    if mode == "auto":
-        mode = "hardware" if profile.caps["shadow_samplers"] and storage(profile) == "depth" else "shader"
-    if mode == "hardware" and storage(profile) == "packed":
-        raise CapabilityError.refuse(
-            profile=profile.name, pass_name="csm.mask", resource=ATLAS, capability="depth_texture",
-            detail="hardware shadow compare needs a depth-texture atlas",
-        )
-    return mode
 
 
 def scene_depth_source(profile) -> tuple[str, int]:
@@ -96,19 +80,12 @@ def bind_cascade_lookup(ctx, prog, depth_res: str, cascades: list[Cascade]) -> N
     ctx.bind(prog, "u_scene_depth", depth_res, 0, filter="nearest")
 
 
-_last_fit: list = [None, None, None]  # scene, settings key, cascades: every pass of a frame asks
-
-
 def frame_cascades(ctx, scene) -> list[Cascade]:
-    """This frame's cascades for the shadow light (fitted once per frame, shared by every pass that asks)."""
-    key = tuple(ctx.settings[k] for k in ("csm.distance", "csm.cascades", "csm.lambda", "csm.size")) + (ctx.profile.backbuffer,)
-    if _last_fit[0] is scene and _last_fit[1] == key:
-        return _last_fit[2]
-    _last_fit[:] = [scene, key, _fit(ctx, scene)]
-    return _last_fit[2]
+    """The cascades of ``scene``'s shadow light for this frame's camera and settings.
 
-
-def _fit(ctx, scene) -> list[Cascade]:
+    ``csm.shadowmap`` fits them once a frame and publishes them (frame data ``csm.cascades``);
+    the mask and the cascade AOV consume them.
+    """
     light = shadow_light(scene)
     w, h = ctx.profile.backbuffer
     view, proj = ctx.view_projection(w / h)
@@ -140,6 +117,8 @@ class ShadowMapPass(Pass):
             builder.create(ATLAS_DEPTH, "depth24", atlas, view=atlas_view)
             builder.framebuffer("atlas", color=[ATLAS], depth=ATLAS_DEPTH)
         builder.program("depth", "mesh", "shadow_depth", {"SHADOW_PACKED": int(self.storage == "packed")})
+        builder.publish(CASCADES)
+        builder.publish(LOOKUP)
         self._casters: tuple = (None, [], None)
 
     def casters(self, scene) -> tuple[list, np.ndarray]:
@@ -160,30 +139,52 @@ class ShadowMapPass(Pass):
         fbo.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)
         if shadow_light(scene) is None:
             return
+        cascades = frame_cascades(ctx, scene)
+        ctx.publish(CASCADES, cascades)
+        texels = ctx.settings["csm.bias.receiver"]
+        ctx.publish(LOOKUP, ShadowLookup(
+            world_to_atlas=np.array([c.world_to_atlas for c in cascades]), far=np.array([c.far for c in cascades]),
+            receiver_bias=np.array([texels * c.texel / c.depth_range for c in cascades]), view=scene.camera.view, atlas_size=ctx.size(ATLAS),
+        ))
         prog = ctx.program("depth")
         size = ctx.settings["csm.size"]
         casters, corners = self.casters(scene)
         gl.enable(moderngl.DEPTH_TEST)
         gl.polygon_offset = ctx.settings["csm.bias.slope"], ctx.settings["csm.bias.constant"]  # moderngl enables the offset when non-zero
-        for cascade in frame_cascades(ctx, scene):
+        for cascade in cascades:
             visible = [m for m, seen in zip(casters, casters_visible(cascade, corners)) if seen]
             if not visible:
                 continue
             fbo.viewport = (cascade.index * size, 0, size, size)
             prog["u_view_proj"].write(gl_matrix(cascade.light_proj @ cascade.light_view))
-            static = [m for m in visible if m.skin is None and not m.double_sided]
-            others = [m for m in visible if m.skin is not None or m.double_sided]
+            static = [m for m in visible if mergeable(m)]
+            others = [m for m in visible if not mergeable(m)]
             with ctx.count(f"casters_{cascade.index}"):
                 if static:  # one draw for every static caster the cascade sees
                     prog["u_model"].write(IDENTITY)
                     gl.enable(moderngl.CULL_FACE)
                     ctx.geometry.merged(static).draw(prog)
                     gl.disable(moderngl.CULL_FACE)
-                if others:  # skinned (the SKINNED variant of the same program) and double-sided casters
+                if others:  # skinned, instanced, double-sided, cut-out or partly blended casters, through their variants
                     ctx.geometry.draw(prog, replace(scene, meshes=others), materials=False)
         gl.disable(moderngl.DEPTH_TEST)
         gl.polygon_offset = 0.0, 0.0
         fbo.viewport = (0, 0, size * ctx.settings["csm.cascades"], size)
+
+
+def mergeable(mesh) -> bool:
+    """Casters the merged world-space batch can hold: static, single copy, single-sided, every part opaque.
+
+    The others are drawn through ``SceneGeometry.draw``: skinned and instanced meshes
+    by their variants, cut-outs with their masks; its opaque pass leaves blended
+    parts out, so blended surfaces cast no shadow.
+    """
+    return (
+        mesh.skin is None
+        and mesh.instances is None
+        and not mesh.double_sided
+        and not any(p.material.masked or p.material.blended for p in mesh.parts)
+    )
 
 
 class MaskPass(Pass):
@@ -199,26 +200,22 @@ class MaskPass(Pass):
         depth_res, packed_scene = scene_depth_source(profile)
         builder.read(depth_res)
         builder.read(ATLAS, compare=self.compare == "hardware")
+        builder.consume(CASCADES)
         out = RAW_MASK if settings["csm.blur"] else MASK
         builder.create(out, "rgba8", Size.internal(), view="mask")
         builder.framebuffer("mask", color=[out])
         self.depth_res = depth_res
-        defines = {
-            "MAX_CASCADES": MAX_CASCADES,
-            "COMPARE_HARDWARE": int(self.compare == "hardware"),
-            "SHADOW_PACKED": int(storage(profile) == "packed"),
-            "SCENE_DEPTH_PACKED": packed_scene,
-        }
+        defines = {"MAX_CASCADES": MAX_CASCADES, "SCENE_DEPTH_PACKED": packed_scene, **lookup_defines(settings, profile, self.name)}
         builder.program("mask", "fullscreen", "shadow_mask", defines)
 
     def execute(self, ctx, scene):
         fbo = ctx.framebuffer("mask")
         fbo.use()
         fbo.clear(1.0, 1.0, 1.0, 1.0)
-        if shadow_light(scene) is None:
+        cascades = ctx.consume(CASCADES)
+        if cascades is None:  # no shadow light this frame: the mask stays lit
             return
         prog = ctx.program("mask")
-        cascades = frame_cascades(ctx, scene)
         bind_cascade_lookup(ctx, prog, self.depth_res, cascades)
         inv_view = np.linalg.inv(scene.camera.view)
         mats = _padded([c.world_to_atlas @ inv_view for c in cascades], np.eye(4))
@@ -272,6 +269,7 @@ class CascadesAOV(Pass):
         depth_res, packed_scene = scene_depth_source(profile)
         self.depth_res = depth_res
         builder.read(depth_res)
+        builder.consume(CASCADES)
         builder.create(CASCADES_AOV, "rgba8", Size.internal(), view="color")
         builder.framebuffer("aov", color=[CASCADES_AOV])
         builder.program("debug", "fullscreen", "cascade_debug", {"SCENE_DEPTH_PACKED": packed_scene})
@@ -280,10 +278,11 @@ class CascadesAOV(Pass):
         fbo = ctx.framebuffer("aov")
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 1.0)
-        if shadow_light(scene) is None:
+        cascades = ctx.consume(CASCADES)
+        if cascades is None:
             return
         prog = ctx.program("debug")
-        bind_cascade_lookup(ctx, prog, self.depth_res, frame_cascades(ctx, scene))
+        bind_cascade_lookup(ctx, prog, self.depth_res, cascades)
         ctx.geometry.fullscreen(prog)
 
 

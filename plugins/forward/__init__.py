@@ -25,21 +25,36 @@ from passkit.core.graph import Size
 from passkit.core.hdr import SCENE, scene_format
 from passkit.core.lighting import encode_entry, light_entries, shape_entry
 from passkit.core.sh import scene_sh_uniform
+from passkit.core.shadows import ATLAS, LOOKUP, compare_mode, lookup_defines, shadow_light, shadows_enabled
 from passkit.core.shadows import MASK as SHADOW_MASK
-from passkit.core.shadows import shadow_light, shadows_enabled
 
 SHADERS = Path(__file__).parent / "shaders"
-#: fragment uniform vectors the forward shader uses besides the light arrays
-#: (5 material, u_eye, u_base, u_output_scale, u_light_count, u_sh[7] of sh.glsl, u_inv_size)
-RESERVED_FRAGMENT_VECTORS = 17
+#: fragment uniform vectors the forward shader uses besides the light arrays (4 material constants,
+#: 2 material-variant parameters, u_eye, u_base, u_output_scale, u_light_count, u_sh[7] of sh.glsl, u_inv_size)
+RESERVED_FRAGMENT_VECTORS = 18
+#: the transparent variant's extra: the atlas lookup (u_shadow_world_to_atlas 4, u_shadow_tile, u_atlas_size)
+#: instead of the mask's u_inv_size
+TRANSPARENT_EXTRA_VECTORS = 5
 MAX_LIGHTS_CAP = 32
+#: point lights a blended surface is lit by besides every distant light: the nearest to its box
+TRANSPARENT_POINT_LIGHTS = 8
 #: vec4 per light: classic (position/direction + range, colour + exponent) and shaped (+ frame quaternion, shape)
 VECTORS_PER_LIGHT, VECTORS_PER_SHAPED_LIGHT = 2, 4
 
 
-def lights_per_batch(max_fragment_uniform_vectors: int, vectors_per_light: int = VECTORS_PER_LIGHT) -> int:
-    """Lights one draw can take: ``vectors_per_light`` vec4 each, after the material and camera uniforms."""
-    return max(1, min(MAX_LIGHTS_CAP, (max_fragment_uniform_vectors - RESERVED_FRAGMENT_VECTORS) // vectors_per_light))
+def lights_per_batch(max_fragment_uniform_vectors: int, vectors_per_light: int = VECTORS_PER_LIGHT, reserved: int = RESERVED_FRAGMENT_VECTORS) -> int:
+    """Lights one draw can take: ``vectors_per_light`` vec4 each, after the ``reserved`` material and camera uniforms."""
+    return max(1, min(MAX_LIGHTS_CAP, (max_fragment_uniform_vectors - reserved) // vectors_per_light))
+
+
+def write_light_batch(prog, arrays, start: int, size: int) -> int:
+    """Write lights ``start .. start + size`` of ``arrays`` into the program's light arrays; returns the count."""
+    count = len(arrays[0][start : start + size])
+    for name, table in zip(("u_light_a", "u_light_b", "u_light_c", "u_light_d"), arrays):
+        batch = np.zeros((size, 4), np.float32)
+        batch[:count] = table[start : start + size]
+        prog[name].write(batch.tobytes())
+    return count
 
 
 def light_arrays(lights, shadowed=None, shaped: bool = False) -> tuple[np.ndarray, ...]:
@@ -122,15 +137,10 @@ class ForwardShade(Pass):
         ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
         ctx.set(prog, "u_output_scale", scene_format(ctx.profile)[1])
         arrays = light_arrays(lights, shadow_light(scene) if self.shadows else None, shaped)
-        names = ("u_light_a", "u_light_b", "u_light_c", "u_light_d")[: len(arrays)]
         size = self.max_lights[shaped]
         gl.enable(moderngl.DEPTH_TEST)
         for index, start in enumerate(range(0, max(len(arrays[0]), 1), size)):
-            count = len(arrays[0][start : start + size])
-            for name, table in zip(names, arrays):
-                batch = np.zeros((size, 4), np.float32)
-                batch[:count] = table[start : start + size]
-                prog[name].write(batch.tobytes())
+            count = write_light_batch(prog, arrays, start, size)
             ctx.set(prog, "u_light_count", count)
             ctx.set(prog, "u_base", 1.0 if index == 0 else 0.0)
             gl.depth_func = "<="
@@ -144,6 +154,102 @@ class ForwardShade(Pass):
         gl.disable(moderngl.BLEND)
         gl.disable(moderngl.DEPTH_TEST)
         gl.depth_func = "<"
+
+
+class ForwardTransparent(Pass):
+    """Blended surfaces (``opacity < 1`` without a threshold) over the scene target, back to front.
+
+    After the opaque passes of either pipeline: each blended copy (mesh, or instance of
+    one) is drawn in its own draw, sorted by the view depth of its box centre (farthest
+    first), depth-tested against the opaque depth without writing it, and composited with
+    the premultiplied "over" (``ONE, ONE_MINUS_SRC_ALPHA``): the surface's lit colour,
+    emission and ambient times its opacity, plus the scene behind times one minus it.
+    Lit per copy by every distant light (the shadow light through the atlas itself,
+    one cascade per copy, :class:`passkit.core.shadows.ShadowLookup`) and the
+    :data:`TRANSPARENT_POINT_LIGHTS` point lights nearest its box, within the program's
+    uniform budget. Triangles of one copy are not sorted.
+    """
+
+    name = "forward.transparent"
+    description = "Blended surfaces over the scene target, back to front, premultiplied over."
+    shader_dir = SHADERS
+
+    def setup(self, builder, settings, profile):
+        builder.write(SCENE)
+        builder.framebuffer("over", color=[SCENE], depth="depth", depth_writes=False)
+        self.shadows = shadows_enabled(settings)
+        defines = {"TRANSPARENT": 1, "SHADOWS": int(self.shadows)}
+        if self.shadows:
+            self.compare = compare_mode(settings, profile, self.name)
+            builder.read(ATLAS, compare=self.compare == "hardware")
+            builder.consume(LOOKUP, optional=True)
+            defines.update(SHADOW_WORLD_LOOKUP=1, **lookup_defines(settings, profile, self.name))
+        vectors = profile.caps["max_fragment_uniform_vectors"]
+        reserved = RESERVED_FRAGMENT_VECTORS + TRANSPARENT_EXTRA_VECTORS
+        self.max_lights = {False: lights_per_batch(vectors, VECTORS_PER_LIGHT, reserved), True: lights_per_batch(vectors, VECTORS_PER_SHAPED_LIGHT, reserved)}
+        for shaped, name in ((False, "transparent"), (True, "transparent_shaped")):
+            builder.program(name, "mesh", "forward", {**defines, "MAX_LIGHTS": self.max_lights[shaped], "SHAPED": int(shaped)})
+
+    def execute(self, ctx, scene):
+        if not any(p.material.blended for m in scene.meshes for p in m.parts):
+            return
+        gl = ctx.gl
+        fbo = ctx.framebuffer("over")
+        fbo.use()
+        fbo.depth_mask = False
+        lights = [light for light in scene.lights if light.kind in ("distant", "point")]
+        shaped = any(light.shaped for light in lights)
+        prog = ctx.program("transparent_shaped" if shaped else "transparent")
+        view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
+        prog["u_view_proj"].write(gl_matrix(proj @ view))
+        ctx.set(prog, "u_eye", scene.camera.eye)
+        ctx.set(prog, "u_sh", scene_sh_uniform(scene))
+        ctx.set(prog, "u_output_scale", scene_format(ctx.profile)[1])
+        ctx.set(prog, "u_base", 1.0)
+        lookup = ctx.consume(LOOKUP) if self.shadows else None
+        if lookup is not None:
+            if self.compare == "hardware":
+                ctx.bind_compare(prog, "u_atlas", ATLAS, 1)
+            else:
+                ctx.bind(prog, "u_atlas", ATLAS, 1, filter="nearest")
+            ctx.set(prog, "u_atlas_size", lookup.atlas_size)
+        shadowed = shadow_light(scene) if lookup is not None else None
+        size = self.max_lights[shaped]
+
+        def per_copy(mesh, copy):
+            lo, hi = mesh.instance_bounds[copy]
+            arrays = light_arrays(nearest_lights(lights, lo, hi, size), shadowed, shaped)
+            ctx.set(prog, "u_light_count", write_light_batch(prog, arrays, 0, size))
+            if self.shadows:
+                shadow = lookup.object_uniforms(lo, hi) if lookup is not None else {"u_shadow_tile": np.zeros(4)}
+                for name, value in shadow.items():
+                    if name == "u_shadow_world_to_atlas":
+                        ctx.set(prog, name, np.asarray(value).T)  # column-major for GL
+                    else:
+                        ctx.set(prog, name, value)
+
+        gl.enable(moderngl.DEPTH_TEST | moderngl.BLEND)
+        gl.depth_func = "<="
+        gl.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.geometry.draw_blended(prog, scene, view, proj @ view, per_copy)
+        gl.blend_func = moderngl.ONE, moderngl.ONE
+        gl.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
+        gl.depth_func = "<"
+        fbo.depth_mask = True
+
+
+def nearest_lights(lights, lo, hi, limit: int) -> list:
+    """Every distant light, then the point lights whose range reaches the box (lo, hi), nearest first, ``limit`` in all."""
+    distant = [light for light in lights if light.kind == "distant"]
+    centre = (np.asarray(lo) + np.asarray(hi)) / 2
+    reach = []
+    for light in lights:
+        if light.kind == "point":
+            gap = float(np.linalg.norm(np.maximum(np.maximum(lo - light.position, light.position - hi), 0.0)))
+            if gap < light.range:
+                reach.append((float(np.linalg.norm(light.position - centre)), light))
+    reach.sort(key=lambda item: item[0])
+    return (distant + [light for _, light in reach[:TRANSPARENT_POINT_LIGHTS]])[:limit]
 
 
 class ForwardNormals(Pass):
@@ -179,7 +285,7 @@ class ForwardNormals(Pass):
 
 @hookimpl
 def passkit_passes():
-    return [ForwardDepth, ForwardShade, ForwardNormals]
+    return [ForwardDepth, ForwardShade, ForwardTransparent, ForwardNormals]
 
 
 @hookimpl
@@ -188,9 +294,9 @@ def passkit_pipelines():
         Pipeline(
             "forward",
             (
-                "forward.depth", "csm.shadowmap", "csm.mask", "csm.blur", "csm.cascades", "forward.shade", "forward.normals",
+                "forward.depth", "csm.shadowmap", "csm.mask", "csm.blur", "csm.cascades", "forward.shade", "forward.transparent", "forward.normals",
                 "post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present",
             ),
-            description="Forward reference: depth pre-pass, shadows, every light per pixel, then HDR post.",
+            description="Forward reference: depth pre-pass, shadows, every light per pixel, blended surfaces back to front, then HDR post.",
         )
     ]

@@ -10,7 +10,8 @@
 //   INPUT in DIFFUSE EMISSIVE SPECULAR METALNESS ROUGHNESS OPACITY NORMAL OCCLUSION;
 //   MAT_VERTEX_COLOR / MAT_VERTEX_OPACITY  diffuseColor / opacity from v_color;
 //   MAT_PER_PIXEL_METALLIC  the metallic workflow evaluated per pixel (base or metallic varies);
-//   MAT_MASKED  discard below opacityThreshold; MAT_AO  occlusion scales the ambient term.
+//   MAT_MASKED  discard below opacityThreshold; MAT_BLENDED  drawn by the transparent pass (opacity read);
+//   MAT_AO  occlusion scales the ambient term.
 #include "common.glsl"
 #include "material_features.glsl"
 

@@ -1,8 +1,13 @@
 // forward.frag.glsl: every light per pixel (a batch of up to MAX_LIGHTS per draw), world space.
 // Batches after the first add with blending; only the first adds emissive and ambient (u_base = 1).
+// TRANSPARENT (forward.transparent): one batch per blended surface, the shadow light looked up in the atlas
+// (shadow_lookup.glsl), and the colour premultiplied by the surface's opacity for the "over" blend.
 #include "lighting.glsl"
 #include "sh.glsl"
 #include "material.glsl"
+#ifndef TRANSPARENT
+#define TRANSPARENT 0
+#endif
 
 uniform vec4 u_eye;  // the camera's eye, homogeneous world coordinates (Camera.eye)
 uniform float u_base;
@@ -10,7 +15,8 @@ uniform float u_output_scale;
 uniform float u_light_count;
 // xyz: position (w = range > 0, point light) or unit direction toward the light (w = 0).
 uniform vec4 u_light_a[MAX_LIGHTS];
-#if SHADOWS
+#include "shadow_lookup.glsl"
+#if SHADOWS && !TRANSPARENT
 uniform sampler2D u_shadow_mask;  // csm's deferred mask at the internal size: R = lit fraction
 uniform vec2 u_inv_size;
 #endif
@@ -31,7 +37,9 @@ void main() {
     vec3 v = toward_eye(u_eye, v_world_pos);
 
     float shadow = 1.0;  // for the shadow-casting light (a.w < 0)
-#if SHADOWS
+#if SHADOWS && TRANSPARENT
+    shadow = shadow_at(v_world_pos);
+#elif SHADOWS
     shadow = TEXTURE2D(u_shadow_mask, gl_FragCoord.xy * u_inv_size).r;
 #endif
     vec3 diffuse = vec3(0.0);
@@ -61,5 +69,9 @@ void main() {
         specular += ds.y * (1.0 - diff_only) * c;
     }
     vec3 color = s.diffuse * (diffuse + u_base * s.occlusion * sh_irradiance(n)) + s.specular * specular + u_base * s.emissive;
+#if TRANSPARENT
+    FRAG_COLOR = vec4(color * s.opacity * u_output_scale, s.opacity);  // premultiplied over
+#else
     FRAG_COLOR = vec4(color * u_output_scale, 1.0);
+#endif
 }

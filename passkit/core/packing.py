@@ -1,4 +1,4 @@
-"""numpy twins of ``shaders/depth_pack.glsl`` (depth in RGBA8 on profiles without depth textures) and the atlas view.
+"""numpy twins of ``shaders/depth_pack.glsl``: a depth in RGBA8 on profiles without depth textures.
 
 * ``pack_depth(d)``: ``e = fract(d * (1, 255, 255^2, 255^3)); e -= e.yzww * (1/255, 1/255, 1/255, 0)``;
   ``unpack_depth(e) = dot(e, (1, 1/255, 1/255^2, 1/255^3))``, for ``d`` in [0, 1).
@@ -12,9 +12,6 @@ channels) or 255^-3 (three); the GPU rounds each channel to the nearest k/255.
 from __future__ import annotations
 
 import numpy as np
-
-from passkit.core.device import format_info
-from passkit.core.views import grey
 
 _SCALE4 = np.array([1.0, 255.0, 255.0**2, 255.0**3])
 
@@ -36,13 +33,3 @@ def pack_unit3(x) -> np.ndarray:
 
 def unpack_unit3(e) -> np.ndarray:
     return np.asarray(e, np.float64)[..., :3] @ (1.0 / _SCALE4[:3])
-
-
-def atlas_view(pixels, info) -> np.ndarray:
-    """The shadow atlas as grey: light-space depth (orthographic, so already linear), 1 (white) = no caster.
-
-    A depth-texture atlas (or the packed storage's depth attachment) is shown as
-    stored; the packed ``rgba8`` atlas is unpacked first.
-    """
-    d = pixels[..., 0] if format_info(info.format).depth else unpack_depth(pixels)
-    return grey(d)
