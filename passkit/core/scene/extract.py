@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 from pxr import Usd, UsdGeom, UsdLux, UsdShade, UsdSkel
@@ -38,8 +39,9 @@ from passkit.errors import PasskitError
 from .camera import authored_camera, default_camera
 from .default_light import apply_default_light
 from .lights import extract_light
-from .material import MaterialReader
 from .gprims import TESSELLATORS, Tessellator, tessellator_for
+from .instancing import instance_transforms
+from .material import MaterialReader
 from .mesh import Geometry, material_subsets, mesh_geometry, vertex_tangents
 from .model import Light, Material, Mesh, MeshPart, Scene
 from .skinning import SkinningReader
@@ -91,6 +93,7 @@ class _Extractor:
         self.glossiness_override: float | None = None
         self._deferred: list = []  # dome-texture warnings, emitted only without an SH environment
         self._geometry_cache: dict[str, Geometry] = {}
+        self._native: dict[tuple, list[Mesh]] = {}  # native-instance gprims by prototype prim and materials
         self.skinning = SkinningReader(time, self.world, self.warn)
 
     def world(self, prim: Usd.Prim) -> np.ndarray:
@@ -123,17 +126,73 @@ class _Extractor:
             tessellate = tessellator_for(prim, _GEOMETRY)
             if tessellate is not None:
                 self.add_mesh(prim, tessellate)
+            elif prim.IsA(UsdGeom.PointInstancer):
+                self.add_instancer(prim, self.world(prim)[None])
+                it.PruneChildren()  # prototypes beneath it are drawn only as its instances
             elif prim.HasAPI(UsdLux.LightAPI):
                 light = extract_light(prim, self.world(prim), self.mpu, t, self._light_warn)
                 if light is not None:
                     self.lights.append(light)
             elif prim.IsA(UsdGeom.Scope) or prim.IsA(UsdGeom.Xform):
                 self.read_environment(prim)
-            elif prim.IsA(UsdGeom.Gprim) or prim.IsA(UsdGeom.PointInstancer) or prim.IsA(UsdGeom.Boundable) and not _silently_skipped(prim):
+            elif prim.IsA(UsdGeom.Gprim) or prim.IsA(UsdGeom.Boundable) and not _silently_skipped(prim):
                 type_name = str(prim.GetTypeName()) or "typeless prim"
                 self.warn(("type", type_name), "%s: prim type %s is not supported; skipping prims of this type", prim.GetPath(), type_name)
-                if prim.IsA(UsdGeom.PointInstancer):
+        self.group_native_instances()
+
+    # -- instancing (docs/attributes.md 2.3b) ----------------------------------
+
+    def add_instancer(self, prim: Usd.Prim, outers: np.ndarray) -> None:
+        """A PointInstancer's prototypes, each gprim one :class:`Mesh` drawn once per instance.
+
+        ``outers`` (K, 4, 4) map the instancer's local space to world: one matrix at the
+        top level, one per enclosing instance for an instancer inside a prototype.
+        """
+        found = instance_transforms(UsdGeom.PointInstancer(prim), self.time, self.warn)
+        if found is None:
+            return
+        roots, indices, matrices = found
+        for j, root in enumerate(roots):
+            picked = matrices[indices == j]
+            if root is not None and len(picked):
+                self.add_prototype(root, (outers[:, None] @ picked[None]).reshape(-1, 4, 4))
+
+    def add_prototype(self, root: Usd.Prim, placed: np.ndarray) -> None:
+        """The gprims (and nested instancers) under a prototype root, ``placed`` (M, 4, 4) root-local -> world."""
+        it = iter(Usd.PrimRange(root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
+        for prim in it:
+            if prim.IsA(UsdShade.Material) or not prim.IsA(UsdGeom.Imageable):
+                if prim.IsA(UsdShade.Material):
                     it.PruneChildren()
+                continue
+            img = UsdGeom.Imageable(prim)
+            if img.GetVisibilityAttr().Get(self.time) == UsdGeom.Tokens.invisible:
+                it.PruneChildren()
+                continue
+            local = np.eye(4) if prim == root else _gf_to_np(self.xforms.ComputeRelativeTransform(prim, root)[0])
+            if prim.IsA(UsdGeom.PointInstancer):
+                self.add_instancer(prim, placed @ local)
+                it.PruneChildren()
+                continue
+            tessellate = tessellator_for(prim, _GEOMETRY)
+            if tessellate is None or img.ComputePurpose() in _SKIP_PURPOSES:
+                continue
+            mesh = self.build_mesh(prim, tessellate)
+            if mesh is None:
+                continue
+            if mesh.skin is not None:
+                self.warn(("proto-skin", str(prim.GetPath())), "%s: skinned prototypes of a PointInstancer are drawn in their bind pose", prim.GetPath())
+            self.meshes.append(replace(mesh, world=np.eye(4), skin=None, instances=placed @ local))
+
+    def group_native_instances(self) -> None:
+        """Gprims of native instances (instance proxies of one prototype prim, with the same materials): one Mesh each
+        with every instance's world matrix, so they share one GPU upload and draw instanced."""
+        for group in self._native.values():
+            if len(group) == 1:
+                self.meshes.append(group[0])
+            else:
+                self.meshes.append(replace(group[0], world=np.eye(4), instances=np.array([m.world for m in group])))
+        self._native.clear()
 
     # -- SH environment (docs/attributes.md 1.4, docs/sh.md) -------------------
 
@@ -165,8 +224,6 @@ class _Extractor:
                 self.warn(key, msg, *args)
         g = self.glossiness_override
         if g is not None:
-            from dataclasses import replace
-
             swapped: dict[int, object] = {}
             for mesh in self.meshes:
                 for part in mesh.parts:
@@ -194,8 +251,13 @@ class _Extractor:
 
     def add_mesh(self, prim: Usd.Prim, tessellate: Tessellator) -> None:
         built = self.build_mesh(prim, tessellate)
-        if built is not None:
-            built.shadow_proxy = self.shadow_proxy(prim)
+        if built is None:
+            return
+        built.shadow_proxy = self.shadow_proxy(prim)
+        if prim.IsInstanceProxy() and built.skin is None and built.shadow_proxy is None and not built.terrain:
+            key = (str(prim.GetPrimInPrototype().GetPath()), tuple(id(p.material) for p in built.parts), built.double_sided, built.casts_shadow)
+            self._native.setdefault(key, []).append(built)
+        else:
             self.meshes.append(built)
 
     def shadow_proxy(self, prim: Usd.Prim) -> Mesh | None:
