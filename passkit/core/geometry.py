@@ -578,8 +578,10 @@ class SceneGeometry:
             units = [MATERIAL_UNIT_BASE + i for i in range(len(variant.textures))]
             for unit, tex in zip(units, variant.textures):
                 self.texture(tex.texture, tex.wrap).use(unit)
-            if "u_mat_tex" in uniforms:
-                uniforms["u_mat_tex"].value = units if len(units) > 1 else units[0]
+            sampler = uniforms.get("u_mat_tex")
+            if sampler is not None:  # the compiler may trim the array to the slots this program samples
+                used = units[: sampler.array_length]
+                sampler.value = tuple(used) if sampler.array_length > 1 else used[0]
         if variant.st_rows and "u_mat_st" in uniforms:
             uniforms["u_mat_st"].write(variant.st_rows)
 

@@ -194,29 +194,39 @@ def st_transform(st: np.ndarray, affine: np.ndarray | None) -> np.ndarray:
     return st @ a[:, :2].T + a[:, 2]
 
 
-def sample(tex: TextureInput, st: np.ndarray) -> np.ndarray:
-    """(N, len(channels)) nearest-texel reads of ``tex`` at (N, 2) raw st, honouring transform and wrap.
+def _wrap_index(i: np.ndarray, size: int, mode: str) -> np.ndarray:
+    """Texel indices through a wrap mode, as GL applies it to each bilinear tap (``black``: clamp, zeroed by the shader)."""
+    if mode == "repeat":
+        return np.mod(i, size)
+    if mode == "mirror":
+        m = np.mod(i, 2 * size)
+        return np.where(m < size, m, 2 * size - 1 - m)
+    return np.clip(i, 0, size - 1)
 
-    The twin of ``mat_texel`` for tests (the GPU filters bilinearly with mipmaps:
-    compare away from texel edges or on flat regions).
+
+def sample(tex: TextureInput, st: np.ndarray) -> np.ndarray:
+    """(N, len(channels)) bilinear reads of ``tex`` at (N, 2) raw st, through its transform and wrap modes.
+
+    The twin of ``mat_texel`` for magnified textures (mip level 0, ``GL_LINEAR``):
+    taps at ``floor(uv * size - 0.5)`` and the next texel, each wrapped; ``black``
+    reads 0 where ``uv`` lies outside [0, 1] on its axis.
     """
     uv = st_transform(st, tex.st)
-    h, w = tex.texture.pixels.shape[:2]
-    out_of = np.zeros(len(uv), bool)
-    coords = []
+    pixels = tex.texture.pixels
+    h, w = pixels.shape[:2]
+    taps, weights, outside = [], [], np.zeros(len(uv), bool)
     for axis, (mode, size) in enumerate(zip(tex.wrap, (w, h))):
-        u = uv[:, axis]
+        x = uv[:, axis] * size - 0.5
+        i0 = np.floor(x)
+        taps.append((_wrap_index(i0.astype(np.int64), size, mode), _wrap_index(i0.astype(np.int64) + 1, size, mode)))
+        weights.append(x - i0)
         if mode == "black":
-            out_of |= (u < 0) | (u > 1)
-        if mode == "repeat":
-            u = u - np.floor(u)
-        elif mode == "mirror":
-            f = np.mod(u, 2.0)
-            u = np.where(f > 1, 2 - f, f)
-        coords.append(np.clip(np.floor(np.clip(u, 0, 1) * size), 0, size - 1).astype(np.int64))
-    texels = tex.texture.pixels[coords[1], coords[0]]
+            outside |= (uv[:, axis] < 0) | (uv[:, axis] > 1)
+    (u0, u1), (v0, v1) = taps
+    fu, fv = (f[:, None] for f in weights)
+    texels = (pixels[v0, u0] * (1 - fu) + pixels[v0, u1] * fu) * (1 - fv) + (pixels[v1, u0] * (1 - fu) + pixels[v1, u1] * fu) * fv
     picked = texels[:, ["rgba".index(c) for c in tex.channels]]
-    picked[out_of] = 0.0
+    picked[outside] = 0.0
     return picked
 
 
@@ -245,3 +255,21 @@ def surface(material: Material, *, base=None, metallic=None, specular=None, roug
         "opacity": np.asarray(material.opacity if opacity is None else opacity, np.float64).reshape(-1),
         "occlusion": np.asarray(material.occlusion if occlusion is None else occlusion, np.float64).reshape(-1),
     }
+
+
+def perturb_normal(normal: np.ndarray, tangent: np.ndarray, texel: np.ndarray) -> np.ndarray:
+    """(N, 3) shading normals from a tangent-space normal map (twin of ``material_normal`` in ``material.glsl``).
+
+    ``normal`` (N, 3) unit geometric normals, ``tangent`` (N, 4) tangents with the
+    bitangent sign in w (:func:`passkit.core.scene.mesh.vertex_tangents`), ``texel``
+    (N, 3) the map's values in [-1, 1]: ``t`` made orthogonal to ``n``,
+    ``b = cross(n, t) * w``, ``n' = normalize(t x + b y + n z)``.
+    """
+    n = np.asarray(normal, np.float64)
+    t4 = np.asarray(tangent, np.float64)
+    m = np.asarray(texel, np.float64)
+    t = t4[:, :3] - n * np.sum(n * t4[:, :3], axis=1, keepdims=True)
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-20)
+    b = np.cross(n, t) * t4[:, 3:4]
+    out = t * m[:, :1] + b * m[:, 1:2] + n * m[:, 2:3]
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-20)

@@ -17,7 +17,9 @@ diffuse, 0.18) facing the camera read mid-grey after post: radiance
 ``0.18 * (1.8 + 0.4) = 0.396`` shows as display luminance 0.50 under iphone4s
 (Hable tone map, the warming photo filter, gamma 2.0) and 0.54 under desktop
 (sRGB), measured with the numpy twin :func:`passkit.core.tonemap.post_display`
-(``tests/test_default_light.py`` holds it).
+and on the GPU (``tests/test_default_light.py`` holds both). A surface without a
+material also has UsdPreviewSurface's dielectric specular 0.04, which a flat card
+facing the headlight shows whole: 0.54 under iphone4s.
 """
 
 from __future__ import annotations

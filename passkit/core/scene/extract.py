@@ -273,6 +273,17 @@ class _Extractor:
             raise PasskitError(f"{prim.GetPath()}: passkit:shadowProxy target {targets[0]} is not a Mesh")
         return self.build_mesh(target, _mesh_geometry)
 
+    def warn_black_wrap(self, prim: Usd.Prim, parts: list[MeshPart], uvs: np.ndarray) -> None:
+        """One warning per texture that reads black outside [0, 1] (wrap ``black``, or ``useMetadata``
+        with no wrap metadata in the file) on a mesh whose coordinates go there: usually a tiling
+        texture whose author expected ``repeat``."""
+        for part in parts:
+            for name, tex in part.material.textures.items():
+                if "black" in tex.wrap and _outside_unit_square(uvs, tex.st):
+                    self.warn(("black-wrap", tex.texture.path, part.material.path), "%s: texture %s (material %s, %s) reads black outside st [0, 1], "
+                              "where this mesh's coordinates go: its wrap mode is black (UsdUVTexture wrapS/wrapT, or useMetadata without "
+                              "metadata in the file); author wrapS/wrapT = \"repeat\" for a tiling texture", prim.GetPath(), tex.texture.path, part.material.path, name)
+
     def part_materials(self, prim: Usd.Prim, face_count) -> tuple[Material, list[tuple[str, Material, np.ndarray]]]:
         """(the mesh's own material, [(subset path, material, face indices)] of subsets binding another)."""
         own = self.materials.for_prim(prim)
@@ -329,6 +340,8 @@ class _Extractor:
         skinned = self.skinning.skin(prim, geo.point_indices)
         if skinned is not None:
             skin, world = skinned
+        if geo.uvs is not None:
+            self.warn_black_wrap(prim, parts, geo.uvs)
         tangents = None
         if geo.uvs is not None and any("normal" in p.material.textures for p in parts):
             tangents = vertex_tangents(geo.positions, geo.normals, geo.uvs, geo.triangles)
@@ -347,6 +360,12 @@ class _Extractor:
                 colors=vertex_colors(geo, streams),
                 tangents=tangents,
             )
+
+
+def _outside_unit_square(uvs: np.ndarray, affine) -> bool:
+    """Whether texture coordinates (through a UsdTransform2d affine) leave [0, 1] by more than 1%."""
+    st = uvs if affine is None else uvs @ np.asarray(affine)[:, :2].T + np.asarray(affine)[:, 2]
+    return bool(len(st)) and (float(st.min()) < -0.01 or float(st.max()) > 1.01)
 
 
 def vertex_colors(geo: Geometry, streams: dict[str, str]) -> np.ndarray | None:
