@@ -160,11 +160,18 @@ def cmd_check(args) -> int:
     for finding in validate_stage(session.stage):  # OpenUSD's validators: warnings, never a failure
         logging.getLogger(PREFIX).warning("%s: %s", args.scene, finding)
     graph = session.compile()
-    count = validate_programs(graph)
+    logger = logging.getLogger(PREFIX)
+    level = logger.level
+    logger.setLevel(max(level, logging.WARNING))  # the scene is read for its material variants, not rendered: no render info lines
+    try:
+        scene = session.scene_at(session.default_time())
+    finally:
+        logger.setLevel(level)
+    count, variants = validate_programs(graph, scene)
     print(
         f"ok: pipeline '{graph.pipeline.name}' under profile '{graph.profile.name}' "
-        f"({graph.profile.caps['shading_language']}): {len(graph.passes)} passes, {count} programs, "
-        f"{graph.total_bytes / 1024:.0f} KiB of render targets"
+        f"({graph.profile.caps['shading_language']}): {len(graph.passes)} passes, {count} programs "
+        f"(+{variants} skinned and material variants), {graph.total_bytes / 1024:.0f} KiB of render targets"
     )
     return 0
 

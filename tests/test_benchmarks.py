@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -159,3 +161,14 @@ def test_cli_bench_trace(tmp_path, capsys):
     _check_trace(out, list(res["passes_ms"]))
     assert "trace of one frame" in capsys.readouterr().out
     assert main(["bench", str(ROOT / "stages" / "basic.usda"), "--frames", "2", "--trace", str(tmp_path / "missing" / "t.json")]) == 2
+
+
+def test_instancing_bench_quick(tmp_path):
+    run_quick("instancing_bench", tmp_path)
+    data = json.loads((tmp_path / "instancing_bench.json").read_text())
+    assert data["instances"] == 500
+    rows = data["profiles"]
+    assert set(rows) == {"desktop", "desktop, instancing off", "iphone4s"}
+    # every copy drawn: 200 triangles per instance plus the ground's 2
+    assert all(row["triangles"] == 500 * 200 + 2 for row in rows.values())
+    assert all(row["frame_ms"] > 0 and row["ms_per_instance"] == pytest.approx(row["frame_ms"] / 500) for row in rows.values())

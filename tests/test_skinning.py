@@ -478,7 +478,7 @@ def test_check_validates_skinned_variants(tmp_path, prof):
 
     for pipeline in ("forward", "lpp"):
         session = Session(str(CESIUM), prof, pipeline)
-        assert validate_programs(session.compile()) >= 1
+        assert validate_programs(session.compile())[0] >= 1
     # a palette that cannot fit: the SKINNED variant is refused naming the limit
     tight = tmp_path / "tight.toml"
     tight.write_text(f'inherits = "{prof}"\n[caps]\nmax_vertex_uniform_vectors = 12\n')

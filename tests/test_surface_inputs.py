@@ -411,3 +411,28 @@ def test_a_missing_or_corrupt_texture_is_one_warning_and_the_fallback(tmp_path, 
     material = session.scene_at(session.default_time()).meshes[0].parts[0].material
     assert "diffuseColor" not in material.textures and np.allclose(material.base_color, (0.2, 0.4, 0.6))
     assert np.isfinite(px).all() and px.max() > 0.05
+
+
+@pytest.mark.parametrize("pipeline", PIPELINES)
+def test_the_heaviest_material_variant_validates_as_glsl_es(tmp_path, pipeline):
+    """Every texture input through 3 UsdTransform2d sets, primvar colour and opacity, cut-out, skinned: each mesh
+    program's variant compiles as GLSL ES 1.00 within iphone4s's uniform, varying and sampler limits."""
+    from passkit.core.scene.model import Material, Mesh, MeshPart, Skin, Texture, TextureInput
+    from passkit.core.validate import validate_programs
+
+    tex = Texture("t.png", np.zeros((2, 2, 4), np.float32))
+    sts = [None, np.array([[2, 0, 0], [0, 2, 0]], np.float32), np.array([[0, -1, 0.5], [1, 0, 0.5]], np.float32)]
+    inputs = {name: TextureInput(tex, "rgb" if name in ("diffuseColor", "emissiveColor", "normal") else "r", ("repeat", "black"), sts[i % 3])
+              for i, name in enumerate(["diffuseColor", "emissiveColor", "metallic", "roughness", "opacity", "normal", "occlusion"])}
+    material = Material("/Heavy", np.ones(3), np.ones(3), np.zeros(3), 0.5, 30.0, opacity_threshold=0.5, textures=inputs,
+                        primvars={"diffuseColor": "displayColor", "opacity": "displayOpacity"})
+    n = 3
+    skin = Skin("/Skel", np.zeros((n, 4), np.int32), np.tile([1.0, 0, 0, 0], (n, 1)).astype(np.float32), np.eye(4), np.tile(np.eye(4), (2, 1, 1)))
+    mesh = Mesh("/M", np.zeros((n, 3), np.float32), np.tile([0, 0, 1.0], (n, 1)).astype(np.float32), np.arange(n, dtype=np.int32),
+                [MeshPart(np.array([[0, 1, 2]], np.uint32), material)], np.eye(4), uvs=np.zeros((n, 2), np.float32), skin=skin,
+                colors=np.ones((n, 4), np.float32), tangents=np.tile([1.0, 0, 0, 1], (n, 1)).astype(np.float32))
+    scene = Session(str(Path(__file__).parents[1] / "stages" / "basic.usda"), "iphone4s", pipeline).scene_at(Usd.TimeCode.Default())
+    scene.meshes = [mesh]
+    session = Session(str(Path(__file__).parents[1] / "stages" / "basic.usda"), "iphone4s", pipeline)
+    programs, variants = validate_programs(session.compile(), scene)
+    assert variants > programs // 2  # the mesh programs each compiled the heavy variants

@@ -40,7 +40,7 @@ import numpy as np
 from passkit.core.device import Device
 from passkit.core.glext import set_texture_wrap
 from passkit.core.scene.model import Material, Mesh, Scene, Texture
-from passkit.core.shading import BASE, MATERIAL_UNIT_BASE, Variant, constant_uniforms, material_variant
+from passkit.core.shading import BASE, MATERIAL_UNIT_BASE, Variant, constant_uniforms, material_variant, variant_defines
 from passkit.errors import CapabilityError
 
 _LAYOUT = (("a_position", 3), ("a_normal", 3), ("a_uv", 2))
@@ -203,13 +203,41 @@ class GpuMesh:
         #: copy has the same handedness (one winding per draw); else each copy is its own draw
         self.instance_vbo = None
         self.per_instance: list[tuple[list[tuple[str, bytes]], bool]] = []
+        self._device = device
+        self._scratch: moderngl.Buffer | None = None
+        self._scratch_key: bytes | None = None
         if mesh.instances is not None:
+            self.instance_corners = box_corners(mesh.instance_bounds)  # per-copy frustum culling
             flips = np.linalg.det(np.asarray(mesh.instances, np.float64)[:, :3, :3]) < 0
             if device.profile.caps["instancing"] and (flips.all() or not flips.any()):
-                self.instance_vbo = device.buffer(instance_rows(mesh.instances).tobytes())
+                self.instance_data = instance_rows(mesh.instances)
+                self.instance_vbo = device.buffer(self.instance_data.tobytes())
                 self.mirrored = bool(flips[0])
             else:
                 self.per_instance = [_copy_uniforms(m) for m in mesh.instances]
+
+    def visible_instances(self, view_proj: np.ndarray | None) -> tuple[moderngl.Buffer, int]:
+        """The instance buffer of the copies whose box is in ``view_proj``'s frustum, and their count.
+
+        Every copy visible (or no frustum): the static buffer; else the visible rows,
+        written into one scratch buffer (rewritten only when the frustum changes).
+        """
+        count = len(self.mesh.instances)
+        if view_proj is None:
+            return self.instance_vbo, count
+        key = np.ascontiguousarray(view_proj, np.float64).tobytes()
+        if key == self._scratch_key:
+            return self._scratch, self._scratch_count
+        keep = ~outside_frustum(self.instance_corners, view_proj)
+        if keep.all():
+            return self.instance_vbo, count
+        if self._scratch is None:
+            self._scratch = self._device.buffer(bytes(self.instance_data.nbytes))
+        visible = np.ascontiguousarray(self.instance_data[keep])
+        if len(visible):
+            self._scratch.write(visible.tobytes())
+        self._scratch_key, self._scratch_count = key, len(visible)
+        return self._scratch, len(visible)
 
     @property
     def instanced(self) -> bool:
@@ -474,8 +502,12 @@ class SceneGeometry:
             elif gpu.mesh.instances is not None and not instanced:  # the per-draw path: each visible copy
                 picked = range(len(gpu.per_instance))
                 if view_proj is not None:
-                    picked = np.flatnonzero(~outside_frustum(box_corners(gpu.mesh.instance_bounds), view_proj))
+                    picked = np.flatnonzero(~outside_frustum(gpu.instance_corners, view_proj))
                 copies = [gpu.per_instance[i] for i in picked]
+            if instanced:
+                instance_buffer, instance_count = gpu.visible_instances(view_proj)
+                if not instance_count:
+                    continue
             for batch in gpu.batches:
                 for part in batch.parts:
                     if part.material.blended is not blended:
@@ -497,7 +529,7 @@ class SceneGeometry:
                         if gpu.mirrored is not mirrored:
                             mirrored = gpu.mirrored
                             gl.front_face = "cw" if mirrored else "ccw"
-                        batch.vao(prog, part, gpu.instance_vbo).render(moderngl.TRIANGLES, vertices=part.count, instances=len(gpu.mesh.instances))
+                        batch.vao(prog, part, instance_buffer).render(moderngl.TRIANGLES, vertices=part.count, instances=instance_count)
                         calls += 1
                         continue
                     vao = batch.vao(prog, part)
@@ -535,12 +567,7 @@ class SceneGeometry:
     def _variant(self, program: moderngl.Program, base_uniforms: dict, key: tuple) -> tuple[moderngl.Program, dict]:
         """The program variant for (skinned, instanced, material defines), with the pass's uniform values copied in."""
         skinned, instanced, material_defines = key
-        defines = dict(material_defines)
-        if skinned:
-            defines["SKINNED"] = 1
-            defines["MAX_JOINTS"] = palette_joints(self.device.profile.caps["max_vertex_uniform_vectors"])
-        if instanced:
-            defines["INSTANCED"] = 1
+        defines = variant_defines(skinned, instanced, material_defines, self.device.profile.caps["max_vertex_uniform_vectors"])
         if not defines:
             return program, base_uniforms
         extra = program.extra if isinstance(program.extra, dict) else {}

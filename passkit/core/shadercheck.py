@@ -229,6 +229,16 @@ def check_program(program: ProgramSource, profile: Any, pass_name: str) -> list[
     return diags
 
 
+def fragment_samplers(program: ProgramSource, profile: Any, exclude: tuple[str, ...] = ("u_mat_tex",)) -> int:
+    """Texture units the program's fragment stage declares (after the preprocessor), ``exclude`` left out."""
+    tr = program.translation("fragment", profile.caps["shading_language"], profile.caps)
+    rc, pre = find_glslang().run(["-E", "--stdin", "-S", "frag"], _for_glslang(tr.text))
+    if rc != 0:
+        return 0
+    decls, _ = _declarations(pre)
+    return sum(d.samplers for d in decls if d.storage == "uniform" and d.name not in exclude)
+
+
 def raise_for(diagnostics: Iterable[Diagnostic]) -> None:
     """Raise one :class:`CapabilityError` for the first diagnostic (mentioning how many more); no-op if none."""
     diags = list(diagnostics)

@@ -170,6 +170,34 @@ def material_variant(material: Material, mesh: Mesh, usage: str, units: int) -> 
     return Variant(tuple(sorted(defines.items())), tuple(textures), st_rows, params, tuple(dropped))
 
 
+def variant_defines(skinned: bool, instanced: bool, material_defines, max_vertex_uniform_vectors: int) -> dict[str, object]:
+    """Every define of a mesh-program variant: ``SKINNED`` (with ``MAX_JOINTS``), ``INSTANCED`` and the material's."""
+    from passkit.core.geometry import palette_joints
+
+    defines = dict(material_defines)
+    if skinned:
+        defines["SKINNED"] = 1
+        defines["MAX_JOINTS"] = palette_joints(max_vertex_uniform_vectors)
+    if instanced:
+        defines["INSTANCED"] = 1
+    return defines
+
+
+def scene_variants(scene, units: int, caps) -> list[dict[str, object]]:
+    """The distinct variant defines a mesh program needs to draw ``scene`` with ``units`` free texture units
+    (both usages, every part), as ``SceneGeometry.draw`` would pick them; the base variant left out."""
+    found: dict[tuple, dict[str, object]] = {}
+    for mesh in scene.meshes:
+        instanced = mesh.instances is not None and bool(caps["instancing"])
+        for part in mesh.parts:
+            for usage in ("surface", "clip"):
+                variant = material_variant(part.material, mesh, usage, units)
+                defines = variant_defines(mesh.skin is not None, instanced, variant.defines, caps["max_vertex_uniform_vectors"])
+                if defines:
+                    found.setdefault(tuple(sorted(defines.items())), defines)
+    return list(found.values())
+
+
 def constant_uniforms(material: Material, variant: Variant) -> list[tuple[str, bytes]]:
     """The four constants every variant reads (``u_diffuse`` is the base colour under per-pixel metallic)."""
     per_pixel = any(k == "MAT_PER_PIXEL_METALLIC" for k, _ in variant.defines)

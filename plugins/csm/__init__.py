@@ -166,7 +166,7 @@ class ShadowMapPass(Pass):
                     ctx.geometry.merged(static).draw(prog)
                     gl.disable(moderngl.CULL_FACE)
                 if others:  # skinned, instanced, double-sided, cut-out or partly blended casters, through their variants
-                    ctx.geometry.draw(prog, replace(scene, meshes=others), materials=False)
+                    ctx.geometry.draw(prog, replace(scene, meshes=others), materials=False, view_proj=cascade.light_proj @ cascade.light_view)
         gl.disable(moderngl.DEPTH_TEST)
         gl.polygon_offset = 0.0, 0.0
         fbo.viewport = (0, 0, size * ctx.settings["csm.cascades"], size)
