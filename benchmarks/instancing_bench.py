@@ -4,7 +4,7 @@
     python benchmarks/instancing_bench.py --quick    # CI: 2 frames, 500 instances
 
 Writes ``<out>/instancing_bench.json`` and ``<out>/instancing_bench.md``. The stage (written to a
-temporary folder) is a 100 x 100 grid of a 200-triangle UV sphere (10 segments, 11 rings)
+temporary folder) is a 100 x 100 grid of a 200-triangle UV sphere (10 segments, 10 rings between the poles)
 on a PointInstancer, each instance turned and scaled, lit by one shadowing sun and seen by
 the default framing camera. Under ``desktop`` (``instancing``: one instanced draw per pass
 and part), under ``desktop`` with ``instancing = false`` (the per-draw path, same GPU) and
@@ -27,7 +27,7 @@ from report import main  # noqa: E402
 
 from passkit.core.renderer import bench  # noqa: E402
 
-SEGMENTS, RINGS = 10, 11  # 2 * 10 * 9 + 2 * 10 = 200 triangles
+SEGMENTS, RINGS = 10, 12  # 10 interior rings: 2 * 10 * 9 quad triangles + 2 * 10 at the poles = 200
 
 
 def uv_sphere() -> tuple[np.ndarray, list[int], list[int]]:

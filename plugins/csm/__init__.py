@@ -119,18 +119,31 @@ class ShadowMapPass(Pass):
         builder.program("depth", "mesh", "shadow_depth", {"SHADOW_PACKED": int(self.storage == "packed")})
         builder.publish(CASCADES)
         builder.publish(LOOKUP)
-        self._casters: tuple = (None, [], None)
+        self._casters: tuple = (None, [], None, None)
+        self._fit: tuple = (None, [])
 
-    def casters(self, scene) -> tuple[list, np.ndarray]:
+    def fitted(self, ctx, scene) -> list[Cascade]:
+        """:func:`frame_cascades`, refitted only when its inputs change (camera, light, bounds, settings, size)."""
+        w, h = ctx.profile.backbuffer
+        view, proj = ctx.view_projection(w / h)
+        light = shadow_light(scene)
+        key = b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in (view, proj, light.direction, scene.bounds, [scene.camera.near, scene.camera.far]))
+        key += repr(tuple(ctx.settings[k] for k in ("csm.distance", "csm.cascades", "csm.lambda", "csm.size"))).encode()
+        if self._fit[0] != key:
+            self._fit = (key, frame_cascades(ctx, scene))
+        return self._fit[1]
+
+    def casters(self, scene) -> tuple[list, np.ndarray, np.ndarray]:
         """The scene's shadow casters (proxies substituted) and their world AABB corners, once per scene.
 
-        A skinned caster's box is taken from its skinned points at this time code.
+        A skinned caster's box is taken from its skinned points at this time code; the
+        third list says which casters the merged batch can hold (:func:`mergeable`).
         """
         if self._casters[0] is not scene:
             meshes = [m.shadow_proxy or m for m in scene.meshes if m.casts_shadow]
             boxes = np.array([m.world_bounds for m in meshes]).reshape(-1, 2, 3)
-            self._casters = (scene, meshes, aabb_corners(boxes[:, 0], boxes[:, 1]))
-        return self._casters[1], self._casters[2]
+            self._casters = (scene, meshes, aabb_corners(boxes[:, 0], boxes[:, 1]), np.array([mergeable(m) for m in meshes], bool))
+        return self._casters[1], self._casters[2], self._casters[3]
 
     def execute(self, ctx, scene):
         gl = ctx.gl
@@ -139,7 +152,7 @@ class ShadowMapPass(Pass):
         fbo.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)
         if shadow_light(scene) is None:
             return
-        cascades = frame_cascades(ctx, scene)
+        cascades = self.fitted(ctx, scene)
         ctx.publish(CASCADES, cascades)
         texels = ctx.settings["csm.bias.receiver"]
         ctx.publish(LOOKUP, ShadowLookup(
@@ -148,17 +161,17 @@ class ShadowMapPass(Pass):
         ))
         prog = ctx.program("depth")
         size = ctx.settings["csm.size"]
-        casters, corners = self.casters(scene)
+        casters, corners, merge = self.casters(scene)
         gl.enable(moderngl.DEPTH_TEST)
         gl.polygon_offset = ctx.settings["csm.bias.slope"], ctx.settings["csm.bias.constant"]  # moderngl enables the offset when non-zero
         for cascade in cascades:
-            visible = [m for m, seen in zip(casters, casters_visible(cascade, corners)) if seen]
-            if not visible:
+            seen = casters_visible(cascade, corners)
+            if not seen.any():
                 continue
             fbo.viewport = (cascade.index * size, 0, size, size)
             prog["u_view_proj"].write(gl_matrix(cascade.light_proj @ cascade.light_view))
-            static = [m for m in visible if mergeable(m)]
-            others = [m for m in visible if not mergeable(m)]
+            static = [m for m, keep in zip(casters, seen & merge) if keep]
+            others = [m for m, keep in zip(casters, seen & ~merge) if keep]
             with ctx.count(f"casters_{cascade.index}"):
                 if static:  # one draw for every static caster the cascade sees
                     prog["u_model"].write(IDENTITY)

@@ -105,13 +105,13 @@ class Material:
     primvars: dict[str, str] = field(default_factory=dict)
     st_primvar: str = "st"
 
-    @property
+    @cached_property
     def masked(self) -> bool:
         return self.opacity_threshold > 0.0
 
-    @property
+    @cached_property
     def blended(self) -> bool:
-        """Drawn by the transparent pass: opacity below 1 somewhere, and no threshold."""
+        """Drawn by the transparent pass: opacity below 1 somewhere, and no threshold (asked per part per draw: cached)."""
         if self.masked:
             return False
         return self.opacity < 1.0 or "opacity" in self.textures or "opacity" in self.primvars
