@@ -20,10 +20,14 @@ def main(name: str, doc: str, run: Callable[[int, int], dict], markdown: Callabl
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     args = ap.parse_args(argv)
     n, warmup = (2, 1) if args.quick else (args.frames, 5)
-    args.out.mkdir(parents=True, exist_ok=True)
-    results = run(n, warmup)
-    write_text_atomic(str(args.out / f"{name}.json"), json.dumps(results, indent=2, default=str))
-    table = markdown(results)
-    write_text_atomic(str(args.out / f"{name}.md"), table)
-    print(table)
+    write_results(args.out, name, run(n, warmup), markdown)
     return 0
+
+
+def write_results(out: Path, name: str, results: dict, markdown: Callable[[dict], str]) -> None:
+    """Write ``out/<name>.json`` and ``out/<name>.md`` (atomically) and print the table."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(str(out / f"{name}.json"), json.dumps(results, indent=2, default=str))
+    table = markdown(results)
+    write_text_atomic(str(out / f"{name}.md"), table)
+    print(table)

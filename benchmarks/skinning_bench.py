@@ -17,15 +17,16 @@ vertex work is visible above the per-pass fixed costs.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 from pathlib import Path
 
 from pxr import Usd, UsdSkel
 
-from passkit.core.image import write_text_atomic
 from passkit.core.renderer import bench
+
+sys.path.insert(0, str(Path(__file__).parent))
+from report import write_results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ASSET = ROOT / "tests" / "data" / "cesium_man" / "CesiumMan.usdz"
@@ -117,10 +118,7 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         results = run(frames, warmup, args.copies, Path(tmp))
-    write_text_atomic(str(args.out / "skinning_bench.json"), json.dumps(results, indent=2, default=str))
-    table = markdown(results)
-    write_text_atomic(str(args.out / "skinning_bench.md"), table)
-    print(table)
+    write_results(args.out, "skinning_bench", results, markdown)
     return 0
 
 

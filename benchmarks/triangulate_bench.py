@@ -18,7 +18,6 @@ Writes ``<out>/triangulate_bench.json`` and ``<out>/triangulate_bench.md``.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -27,10 +26,12 @@ from pathlib import Path
 import numpy as np
 
 import passkit.core.scene.mesh as mesh_module
-from passkit.core.image import write_text_atomic
 from passkit.core.scene.extract import extract_scene
 from passkit.core.scene.triangulate import triangulate
 from passkit.core.stage import open_stage
+
+sys.path.insert(0, str(Path(__file__).parent))
+from report import write_results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = ROOT / "stages" / "seed_scene.usda"
@@ -144,11 +145,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     rounds = 2 if args.quick else args.rounds
     results = {"rounds": rounds, "extraction": extraction(rounds), "per_face": per_face(rounds)}
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(str(args.out / "triangulate_bench.json"), json.dumps(results, indent=2))
-    table = markdown(results)
-    write_text_atomic(str(args.out / "triangulate_bench.md"), table)
-    print(table)
+    write_results(args.out, "triangulate_bench", results, markdown)
     return 0
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import time
 
 import numpy as np
 import pytest
@@ -318,7 +317,8 @@ def Xform "X"
     assert np.allclose(scene.bounds, [[10, 0, 0], [12, 2, 0]])
 
 
-def test_50k_triangle_mesh_is_fast():
+def test_50k_triangle_grid_dedupes_consistent_face_varying_st():
+    """Speed is benchmarks/triangulate_bench.py's to measure; this holds what the fast path must still get right."""
     stage = Usd.Stage.CreateInMemory()
     n = 159  # 158 x 158 quads x 2 = 49,928 triangles
     g = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2)
@@ -332,12 +332,10 @@ def test_50k_triangle_mesh_is_fast():
     mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(quads.astype(np.int32)))
     st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", __import__("pxr").Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
     st.Set(Vt.Vec2fArray.FromNumpy((pts[quads, :2] / n).astype(np.float32)))
-    t0 = time.perf_counter()
     scene = extract_scene(stage)
-    elapsed = time.perf_counter() - t0
     assert scene.triangle_count == 2 * (n - 1) ** 2
     assert len(scene.meshes[0].positions) == n * n  # face-varying but consistent st: deduped back
-    assert elapsed < 1.0, elapsed
+    np.testing.assert_allclose(scene.meshes[0].uvs * n, scene.meshes[0].positions[:, :2], atol=1e-3)
 
 
 def test_build_geometry_rejects_bad_indices():
