@@ -170,3 +170,15 @@ def test_missing_texture_shared_by_many_meshes_warns_once(tmp_path, caplog):
 def test_unbound_mesh_display_color_fallback():
     scene = extract_scene(open_stage(Path(__file__).parent / "data" / "openusd_skel_bake" / "lbs.usda"))
     assert all(np.allclose(m.parts[0].material.diffuse_color, 0.18) for m in scene.meshes)
+
+
+def test_texture_outputs_map_to_stored_channels():
+    from passkit.core.scene.material import _swizzle
+
+    assert _swizzle("rgb", 3, scalar=False) == "rgb" and _swizzle("rgb", 4, scalar=False) == "rgb"
+    assert _swizzle("rgb", 1, scalar=False) == "rrr"  # a grey image read as a colour
+    assert _swizzle("g", 1, scalar=True) == "r"  # every colour channel of a grey image is its one channel
+    assert _swizzle("a", 2, scalar=True) == "g"  # grey + alpha: alpha is stored second
+    assert _swizzle("a", 3, scalar=True) is None  # no alpha: the input takes UsdUVTexture's 1
+    assert _swizzle("b", 4, scalar=False) == "bbb"  # a float output driving a colour input
+    assert _swizzle("rgba", 4, scalar=True) == "r"

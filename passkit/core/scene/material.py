@@ -378,12 +378,11 @@ class MaterialReader:
     def _texture_input(self, tex: UsdShade.Shader, output: str, name: str, scalar: bool, default, material: str) -> _Input:
         t = self.time
         fb = _authored_value(tex, "fallback", t, None)
-        if fb is not None:
+        fallback = default
+        if fb is not None:  # the float4 fallback, through the connected output like a texel
             fb4 = np.asarray(fb, np.float32).reshape(-1)
-            channel = _OUTPUT_CHANNEL.get(output, 0)
-            fallback = float(fb4[min(channel, len(fb4) - 1)]) if scalar else _vec3(fb4[:3] if output in ("rgb", "rgba") else fb4[min(channel, len(fb4) - 1)])
-        else:
-            fallback = default
+            picked = fb4[["rgba".index(c) for c in _swizzle(output, len(fb4), scalar) or "r"]]
+            fallback = float(picked[0]) if scalar else _vec3(picked)
         file_src = _value_source(tex, "file", t)
         if file_src is None or file_src[0] != "value" or not isinstance(file_src[1], Sdf.AssetPath) or not file_src[1].path:
             return _Input(fallback, key=None)
@@ -453,18 +452,15 @@ def _swizzle(output: str, channels: int, scalar: bool) -> str | None:
 
     A grey image's rgb is its one channel three times; a grey + alpha image keeps alpha second.
     """
-    names = {1: "r", 2: "ra", 3: "rgb", 4: "rgba"}[channels]  # what each stored channel means
-    stored = "rgba"[:channels]
+    meaning = {1: "r", 2: "ra", 3: "rgb", 4: "rgba"}[channels]  # what each stored channel holds
     if output in ("rgb", "rgba"):
-        picked = "rgb"
-        if scalar:
-            picked = "r"
+        wanted = "r" if scalar else "rgb"
     else:
-        picked = output if output in _OUTPUT_CHANNEL else "r"
+        wanted = output if output in _OUTPUT_CHANNEL else "r"
     out = ""
-    for c in picked:
-        if c in names:
-            out += stored[names.index(c)]
+    for c in wanted:
+        if c in meaning:
+            out += "rgba"[meaning.index(c)]
         elif c in "gb" and channels <= 2:
             out += "r"  # a grey image: every colour channel is the grey one
         else:
