@@ -109,11 +109,39 @@ def _write(path: str, spec: oiio.ImageSpec, pixels: np.ndarray, meta: dict[str, 
             raise PasskitError(f"{path}: cannot write image: {err}")
 
 
+def to_8bit(rgb: np.ndarray) -> np.ndarray:
+    """Display-encoded floats in [0, 1] -> uint8, rounded: exactly what a display image file holds."""
+    if rgb.dtype == np.uint8:
+        return rgb
+    return np.round(np.clip(rgb, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
 def write_display(path: str, rgb: np.ndarray, meta: dict[str, str]) -> None:
-    """8-bit display image from display-encoded (H, W, 3) floats in [0, 1], top row first."""
+    """8-bit display image from display-encoded (H, W, 3) floats in [0, 1] (or uint8), top row first."""
     h, w, c = rgb.shape
-    data = np.round(np.clip(rgb, 0.0, 1.0) * 255.0).astype(np.uint8)
-    _write(path, oiio.ImageSpec(w, h, c, oiio.UINT8), data, meta)
+    _write(path, oiio.ImageSpec(w, h, c, oiio.UINT8), to_8bit(rgb), meta)
+
+
+def encode_display(rgb: np.ndarray, meta: dict[str, str], suffix: str = ".png") -> bytes:
+    """The bytes of the display image file :func:`write_display` would write (to send between processes)."""
+    with tempfile.TemporaryDirectory(prefix="passkit-") as folder:
+        path = os.path.join(folder, f"image{suffix}")
+        write_display(path, rgb, meta)
+        return Path(path).read_bytes()
+
+
+def decode_8bit(data: bytes, what: str, suffix: str = ".png") -> np.ndarray:
+    """(H, W, C) uint8 pixels of an encoded image; a file that does not decode is a PasskitError naming ``what``."""
+    with tempfile.TemporaryDirectory(prefix="passkit-") as folder:
+        path = os.path.join(folder, f"image{suffix}")
+        Path(path).write_bytes(data)
+        buf = oiio.ImageBuf(path)
+        pixels = buf.get_pixels(oiio.UINT8) if not buf.has_error else None
+        if buf.has_error or pixels is None:
+            reason = next((ln.strip() for ln in buf.geterror().splitlines() if ln.strip()), "not an image")
+            raise PasskitError(f"{what}: cannot read image: {reason}")
+        spec = buf.spec()
+        return pixels.reshape(spec.height, spec.width, spec.nchannels)
 
 
 def write_exr(path: str, layers: dict[str, np.ndarray], size: tuple[int, int], meta: dict[str, str], full_float: tuple[str, ...] = ()) -> None:

@@ -66,6 +66,15 @@ class Profile:
     settings: dict[str, Any] = field(default_factory=dict)
     path: str = ""  # the file it came from
     pipeline: str | None = None  # the pipeline this device renders with unless told otherwise
+    parent: "Profile | None" = field(default=None, compare=False, repr=False)  # the profile it inherits, resolved
+
+    def lineage(self) -> list["Profile"]:
+        """This profile, then each profile it inherits from, nearest first."""
+        chain, here = [], self
+        while here is not None:
+            chain.append(here)
+            here = here.parent
+        return chain
 
     def with_resolution(self, backbuffer: tuple[int, int], internal: tuple[int, int] | None = None) -> "Profile":
         """The same device rendering at another size (``internal`` defaults to ``backbuffer``)."""
@@ -83,6 +92,7 @@ class Profile:
             "resolution": {"backbuffer": list(self.backbuffer), "internal": list(self.internal)},
             "settings": dict(self.settings),
             "pipeline": self.pipeline,
+            "inherits": self.parent.name if self.parent else None,
         }
 
 
@@ -214,4 +224,5 @@ def _merge(path: Path, raw: dict[str, Any], parent: Profile | None) -> Profile:
         settings=settings,
         path=str(path),
         pipeline=raw.get("pipeline", parent.pipeline if parent else None),
+        parent=parent,
     )

@@ -57,18 +57,25 @@ class RenderResult:
 
 @dataclass
 class Session:
-    """A stage opened for rendering under one profile and pipeline."""
+    """A stage opened for rendering under one profile and pipeline.
+
+    ``profile_ref`` is a profile name, a TOML path or a resolved :class:`Profile`;
+    ``stage`` an already opened stage of ``scene_path`` to render (sessions that
+    share it share its session layer: the stage modifiers' edits).
+    """
 
     scene_path: str
-    profile_ref: str | None = None
+    profile_ref: str | Profile | None = None
     pipeline_name: str | None = None
     camera: str | None = None
     overrides: dict[str, Any] = field(default_factory=dict)
     registry: Registry | None = None
+    stage: Usd.Stage | None = None
 
     def __post_init__(self):
         self.registry = self.registry or build_registry()
-        self.stage = open_stage(self.scene_path)
+        if self.stage is None:
+            self.stage = open_stage(self.scene_path)
         self.info = read_render_settings(self.stage)
         self.profile = self._profile()
         self.pipeline = self.registry.pipeline(self.pipeline_name or self.info.pipeline or self.profile.pipeline or DEFAULT_PIPELINE)
@@ -81,7 +88,8 @@ class Session:
         self.textures = TextureCache(int(self.profile.caps["max_texture_size"]))  # each file read once per session
 
     def _profile(self) -> Profile:
-        profile = self.registry.profiles.resolve(self.profile_ref or self.info.profile or DEFAULT_PROFILE)
+        ref = self.profile_ref or self.info.profile or DEFAULT_PROFILE
+        profile = ref if isinstance(ref, Profile) else self.registry.profiles.resolve(ref)
         if self.info.resolution:
             bw, bh = profile.backbuffer
             iw, ih = profile.internal
