@@ -92,6 +92,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--frames", type=int, default=100, help="timed frames per loop (default 100)")
     b.add_argument("--json", dest="json_file", metavar="FILE", help="write results as JSON")
     b.add_argument("--trace", metavar="FILE", help="write a Chrome trace (trace-event JSON) of one frame's passes, finish timing")
+    from passkit.matrix.command import add_parser as add_matrix_parser
+
+    add_matrix_parser(sub)
     return p
 
 
@@ -285,7 +288,14 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_matrix(args) -> int:
+    from passkit.matrix.command import command
+
+    return command(args)
+
+
 COMMANDS = {
+    "matrix": cmd_matrix,
     "render": cmd_render,
     "check": cmd_check,
     "graph": cmd_graph,

@@ -29,7 +29,9 @@ class CellResult:
     percentile of the FLIP error map, ``abs_fraction`` the fraction of pixels
     whose largest channel difference exceeds the absolute threshold (all
     None without a comparison). ``ms`` is the render time: stage to image in
-    memory, wall-clock milliseconds in the worker.
+    memory, wall-clock milliseconds in the worker. ``index`` is the cell's
+    position in the whole matrix (shards of one matrix merge back in order);
+    ``warnings`` are the distinct passkit warnings its render logged.
     """
 
     id: str
@@ -55,6 +57,8 @@ class CellResult:
     diff: str | None = None
     size: list[int] | None = None
     settings: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    index: int = 0
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)

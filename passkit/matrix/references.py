@@ -1,0 +1,191 @@
+"""Reference images: a browsable folder per profile, looked up along the profiles' ``inherits`` chain.
+
+Layout: ``<references>/<profile>/<scene>/<pipeline>/<variant>/<frame>.png``.
+A cell's reference is its own profile's file, else the nearest ancestor's
+(along ``inherits``) whose back buffer for that scene has the same size as
+the cell's; the cell records which profile supplied it. So a user profile
+that inherits ``iphone4s`` and changes a setting that does not show is
+tested against ``iphone4s``'s images without a copy of them, and needs its
+own file only where it differs.
+
+:func:`accept` stores a run's images as references; :func:`promote` moves
+a reference up to the ancestor when every descendant's image agrees with it.
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+from passkit.core import image
+from passkit.core.profile import Profile
+from passkit.errors import PasskitError
+from passkit.matrix import compare
+from passkit.matrix.cells import Cell
+from passkit.matrix.spec import Tolerance
+
+log = logging.getLogger("passkit")
+
+SUFFIX = ".png"
+
+
+def reference_path(root: Path, profile: str, key: str) -> Path:
+    """Where profile ``profile`` keeps the reference of cell key ``scene/pipeline/variant/frame``."""
+    return root / profile / f"{key}{SUFFIX}"
+
+
+def chain(profile: Profile, size: tuple[int, int], sizes: dict[str, tuple[int, int]]) -> list[str]:
+    """The profiles whose reference may serve an image of ``size`` rendered under ``profile``, nearest
+    first: its own, then each ancestor whose back buffer (``sizes``, by profile name) is the same size."""
+    return [p.name for p in profile.lineage() if sizes[p.name] == size]
+
+
+def candidates(cell: Cell) -> list[str]:
+    return chain(cell.profile, cell.size, cell.sizes)
+
+
+def find(root: Path, key: str, profiles: list[str]) -> tuple[Path | None, str | None]:
+    """(the first of ``profiles`` that has a reference for ``key``, that profile), or (None, None)."""
+    for name in profiles:
+        path = reference_path(root, name, key)
+        if path.is_file():
+            return path, name
+    return None, None
+
+
+def lookup(root: Path, cell: Cell) -> tuple[Path | None, str | None]:
+    """(reference file, the profile that supplied it) of ``cell``, or (None, None) when there is none."""
+    return find(root, cell.key, candidates(cell))
+
+
+def unused(root: Path, cells: Iterable[Cell]) -> list[Path]:
+    """Reference files under ``root`` that no cell of ``cells`` looks up (safe to delete)."""
+    if not root.is_dir():
+        return []
+    used = {lookup(root, c)[0] for c in cells}
+    return sorted(p for p in root.rglob(f"*{SUFFIX}") if p not in used)
+
+
+def _agree(a: Path, b: Path, tol: Tolerance) -> bool:
+    pa, pb = image.decode_8bit(a.read_bytes(), str(a)), image.decode_8bit(b.read_bytes(), str(b))
+    if pa.shape != pb.shape:
+        return False
+    return not compare.compare(pa, pb, tol, what=str(a)).verdict(tol)
+
+
+def _copy(src: Path, dst: Path) -> None:
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    with image.atomic_path(str(dst)) as tmp:
+        shutil.copyfile(src, tmp)
+
+
+def _remove(path: Path, root: Path) -> None:
+    """Delete ``path`` and the folders it leaves empty, up to (not including) ``root``."""
+    path.unlink()
+    _remove_empty(path.parent, root)
+
+
+@dataclass
+class Candidate:
+    """A run's cell and its image file, as accept and promote see it."""
+
+    cell: Cell
+    image: Path
+
+
+def accept(root: Path, picked: list[Candidate]) -> list[str]:
+    """Store ``picked`` images as references; one line per cell saying what was done.
+
+    Ancestors first: an image that agrees (within the cell's tolerance) with
+    the reference its cell would inherit is not stored again; any other image
+    becomes the cell's own profile's reference (replacing a stale one).
+    """
+    lines = []
+    for cand in sorted(picked, key=lambda c: (len(c.cell.profile.lineage()), c.cell.id)):
+        cell = cand.cell
+        own = reference_path(root, cell.profile.name, cell.key)
+        if not own.is_file():
+            inherited, supplier = lookup(root, cell)
+            if inherited is not None and _agree(cand.image, inherited, cell.tolerance):
+                lines.append(f"{cell.id}: agrees with {supplier}'s reference {inherited}; nothing stored")
+                continue
+        _copy(cand.image, own)
+        lines.append(f"{cell.id}: stored {own}")
+    return lines
+
+
+def promote(root: Path, run: list[Candidate]) -> list[str]:
+    """Move references up the ``inherits`` chain where every descendant's image in ``run`` agrees.
+
+    For a profile's own reference R of a cell key, with P the nearest
+    same-size ancestor: when the run's image of every cell of that key whose
+    profile descends from P (through same-size profiles, P included) agrees
+    with R, R moves to P (or, when P already has a reference that agrees, R
+    is deleted as redundant), and the descendants' own references that agree
+    are deleted. Repeats until nothing moves, so a reference can climb
+    several levels. Profiles that are not in the run are not consulted.
+    """
+    lines: list[str] = []
+    by_key: dict[str, list[Candidate]] = {}
+    for cand in run:
+        by_key.setdefault(cand.cell.key, []).append(cand)
+    moved = True
+    while moved:
+        moved = False
+        for key, group in sorted(by_key.items()):
+            for line in _promote_key(root, key, group):
+                lines.append(line)
+                moved = True
+    return lines
+
+
+def _promote_key(root: Path, key: str, group: list[Candidate]) -> list[str]:
+    owners = {}
+    for cand in group:
+        for name in candidates(cand.cell):
+            if reference_path(root, name, key).is_file():
+                owners.setdefault(name, cand.cell)
+    for name, cell in owners.items():
+        chain = candidates(cell)
+        chain = chain[chain.index(name):]
+        if len(chain) < 2:
+            continue
+        parent = chain[1]
+        source = reference_path(root, name, key)
+        below = [c for c in group if parent in candidates(c.cell)]
+        tol = cell.tolerance
+        if not below or not all(_agree(c.image, source, tol) for c in below):
+            continue
+        target = reference_path(root, parent, key)
+        if target.is_file() and not _agree(target, source, tol):
+            continue
+        lines = []
+        if target.is_file():
+            lines.append(f"{key}: {name}'s reference agrees with {parent}'s; deleted {source}")
+            _remove(source, root)
+        else:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            source.replace(target)
+            _remove_empty(source.parent, root)
+            lines.append(f"{key}: moved {name}'s reference up to {parent}: {target}")
+        for c in below:
+            own = reference_path(root, c.cell.profile.name, key)
+            if c.cell.profile.name != parent and own.is_file() and _agree(own, target, tol):
+                _remove(own, root)
+                lines.append(f"{key}: {c.cell.profile.name}'s reference agrees with {parent}'s; deleted {own}")
+        return lines  # one move per pass: the owners changed
+    return []
+
+
+def _remove_empty(folder: Path, root: Path) -> None:
+    while folder != root and folder.is_dir() and not any(folder.iterdir()):
+        folder.rmdir()
+        folder = folder.parent
+
+
+def check_root(root: Path) -> None:
+    if root.exists() and not root.is_dir():
+        raise PasskitError(f"{root}: the references folder is a file")
