@@ -8,19 +8,13 @@ radiance (numpy twins of the shaders).
 
 from __future__ import annotations
 
-import os
 import textwrap
 from pathlib import Path
 
 import numpy as np
-import OpenImageIO as oiio
-import pytest
 
 from passkit.core import lighting
 from passkit.core.renderer import Session
-
-GOLDEN = Path(__file__).parent / "golden"
-REGEN = os.environ.get("PASSKIT_REGEN_GOLDEN") == "1"
 
 
 def tiny_profile(tmp_path: Path, w: int = 96, h: int = 64, inherits: str = "desktop", extra: str = "") -> Path:
@@ -147,22 +141,3 @@ def expected_radiance(session: Session, scene, size, albedo, specular, gloss, li
     return total, on_plane
 
 
-def compare_golden(name: str, rendered: Path, regen: bool = REGEN) -> None:
-    """Hold ``rendered`` against ``tests/golden/<name>``: mean/max error bounds and Yee's perceptual metric.
-
-    ``PASSKIT_REGEN_GOLDEN=1`` rewrites the golden files instead (a deliberate act: say why in the commit).
-    """
-    golden = GOLDEN / name
-    if regen or not golden.exists():
-        if not regen:
-            pytest.fail(f"missing golden image {golden}; run with PASSKIT_REGEN_GOLDEN=1 to create it deliberately")
-        golden.write_bytes(rendered.read_bytes())
-        return
-    a, b = oiio.ImageBuf(str(rendered)), oiio.ImageBuf(str(golden))
-    assert (a.spec().width, a.spec().height) == (b.spec().width, b.spec().height)
-    cmp = oiio.ImageBufAlgo.compare(a, b, 2.0 / 255, 8.0 / 255)
-    assert cmp.meanerror < 1.0 / 255, f"{name}: mean error {cmp.meanerror * 255:.2f}/255"
-    assert cmp.nfail <= 0.002 * a.spec().width * a.spec().height, f"{name}: {cmp.nfail} pixels off by more than 8/255"
-    yee = oiio.CompareResults()
-    failed = oiio.ImageBufAlgo.compare_Yee(a, b, yee, luminance=100, fov=45)
-    assert failed <= 0.002 * a.spec().width * a.spec().height, f"{name}: {failed} perceptually different pixels"

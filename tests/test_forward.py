@@ -6,12 +6,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scenes import PLANE_STAGE, compare_golden, expected_radiance, sphere_light, tiny_profile, y_up_stage
+from passkit_forward import lights_per_batch
+from scenes import (
+    PLANE_STAGE,
+    expected_radiance,
+    sphere_light,
+    tiny_profile,
+    y_up_stage,
+)
 
 import passkit
 from passkit.core.image import read_image
 from passkit.core.renderer import Session
-from passkit_forward import lights_per_batch
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -82,24 +88,33 @@ def test_z_up_centimetre_stage_renders_like_y_up_metres(tmp_path):
     np.testing.assert_allclose(a[..., :3], b[..., :3], atol=3e-3)
 
 
-@pytest.mark.parametrize("profile", ["iphone4s", "iphone4", "ipad2"])
-def test_basic_stage_golden(tmp_path, profile):
-    out = tmp_path / f"basic_{profile}.png"
-    result = passkit.render(str(ROOT / "stages" / "basic.usda"), str(out), pipeline="forward", profile=profile)
-    px, spec = read_image(str(out))
-    assert (spec.width, spec.height) == (480, 320)  # the stage's UsdRender resolution
-    assert spec.getattribute("passkit:profile") == profile
+@pytest.mark.passkit_profiles("iphone4s", "iphone4", "ipad2")
+def test_basic_stage_golden(passkit_render, passkit_assert_matches, passkit_profile):
+    """The basic stage against its reference images (tests/references/<profile>/basic/forward.png)."""
+    result = passkit_render(ROOT / "stages" / "basic.usda", pipeline="forward")
+    assert result.refused is None and result.profile.name == passkit_profile
+    assert result.image.shape == (320, 480, 3)  # the stage's UsdRender resolution
+    internal = (360, 300) if passkit_profile != "ipad2" else (360, 267)
+    if passkit_profile == "iphone4":  # rgba8 range-encoded scene target: no linear radiance to hand out
+        assert result.radiance is None
+    else:
+        assert result.radiance.shape == (internal[1], internal[0], 3)
+    passkit_assert_matches(result, "basic/forward")
+
+
+def test_golden_comparison_detects_a_change(passkit_render, passkit_assert_matches):
+    """The reference check is not vacuous: a one-stop exposure change fails it."""
+    result = passkit_render(ROOT / "stages" / "basic.usda", profile="iphone4s", pipeline="forward", settings={"post.exposure": "1"})
+    with pytest.raises(AssertionError, match="FLIP mean"):
+        passkit_assert_matches(result, "basic/forward")
+
+
+def test_rendered_file_names_profile_and_pipeline(tmp_path):
+    out = tmp_path / "basic.png"
+    passkit.render(str(ROOT / "stages" / "basic.usda"), str(out), pipeline="forward", profile="ipad2")
+    _, spec = read_image(str(out))
+    assert spec.getattribute("passkit:profile") == "ipad2"
     assert spec.getattribute("passkit:pipeline") == "forward"
-    assert result.graph.resources["scene_hdr"].size == ((360, 300) if profile != "ipad2" else (360, 267))
-    compare_golden(f"basic_{profile}.png", out)
-
-
-def test_golden_comparison_detects_a_change(tmp_path):
-    """The golden check is not vacuous: a one-stop exposure change fails it."""
-    out = tmp_path / "basic_iphone4s.png"
-    passkit.render(str(ROOT / "stages" / "basic.usda"), str(out), pipeline="forward", profile="iphone4s", overrides={"post.exposure": "1"})
-    with pytest.raises(AssertionError):
-        compare_golden("basic_iphone4s.png", out, regen=False)
 
 
 def test_iphone4_ldr_fallback_close_to_hdr(tmp_path):
