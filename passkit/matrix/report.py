@@ -56,6 +56,11 @@ _SUMMARY_KEYS = {"cells", "outcomes", "unexpected", "changes", "render_ms"}
 _XML_INVALID = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
 
 
+def _extras(summary: dict[str, Any]) -> dict[str, Any]:
+    """The summary's scalar entries beyond the counts (wall time, workers...): shown as they are."""
+    return {k: v for k, v in summary.items() if k not in _SUMMARY_KEYS and isinstance(v, (str, int, float, bool))}
+
+
 def _e(text: Any) -> str:
     return html.escape(str(text), quote=True)
 
@@ -157,7 +162,7 @@ def _summary_html(cells: list[CellResult], summary: dict[str, Any]) -> str:
     parts.append(f'<b class="{"bad" if unexpected else "good"}">{_e(unexpected)} unexpected</b>')
     if "render_ms" in summary:
         parts.append(f"render {summary['render_ms'] / 1000:.2f} s")
-    parts += [f"{_e(k)} {_e(v)}" for k, v in summary.items() if k not in _SUMMARY_KEYS and isinstance(v, (str, int, float, bool))]
+    parts += [f"{_e(k)} {_e(v)}" for k, v in _extras(summary).items()]
     line = '<p class="summary">' + " \u00b7 ".join(parts) + "</p>"
     changes = summary.get("changes", [])
     if not changes:
@@ -287,7 +292,7 @@ def write_junit(path: Path, cells: list[CellResult], summary: dict[str, Any], *,
     errors = sum(not c.expected and c.outcome == "error" for c in cells)
     suite = ET.Element("testsuite", name=_xml_text(name), tests=str(len(cells)), failures=str(failures), errors=str(errors),
                        skipped="0", time=_seconds(summary.get("render_ms", sum(c.ms or 0.0 for c in cells))))
-    extras = {k: v for k, v in summary.items() if k not in _SUMMARY_KEYS and isinstance(v, (str, int, float, bool))}
+    extras = _extras(summary)
     if extras:
         props = ET.SubElement(suite, "properties")
         for key, value in extras.items():
