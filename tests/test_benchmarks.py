@@ -172,3 +172,13 @@ def test_instancing_bench_quick(tmp_path):
     # every copy drawn: 200 triangles per instance plus the ground's 2
     assert all(row["triangles"] == 500 * 200 + 2 for row in rows.values())
     assert all(row["frame_ms"] > 0 and row["ms_per_instance"] == pytest.approx(row["frame_ms"] / 500) for row in rows.values())
+
+
+def test_matrix_bench_quick(tmp_path):
+    run_quick("matrix_bench", tmp_path)
+    data = json.loads((tmp_path / "matrix_bench.json").read_text())
+    assert data["cells"] == 8 and data["bare_ms"] > 0
+    assert data["new"]["outcomes"] == {"new": 8} and data["pass"]["outcomes"] == {"pass": 8}
+    for run in ("new", "pass"):
+        assert data[run]["overhead"] > 0 and data[run]["cells_per_minute"] > 0
+    assert "workers x wall / bare" in (tmp_path / "matrix_bench.md").read_text()

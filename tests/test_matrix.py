@@ -251,6 +251,29 @@ def test_sample_matrix_new_accept_pass_then_fail_on_exposure(sample, tmp_path, c
     assert summary["outcomes"]["fail"] == 32 and summary["unexpected"] == 32
 
 
+def test_agreement_record_spares_flip_on_the_same_pixels(tmp_path, monkeypatch, gl):
+    """ipad2 inherits iphone4s's reference (close, not identical): accept records the agreement,
+    and a later run with the same pixels passes on it without evaluating FLIP."""
+    stage = ROOT / "stages" / "basic.usda"  # 480x320: at that size ipad2's 360x267 internal image is within FLIP 0.005
+    path = tmp_path / "m.toml"
+    path.write_text(f'[matrix]\nscenes = ["{stage}"]\nprofiles = ["iphone4s", "ipad2"]\npipelines = ["forward"]\n')
+    assert run(path, tmp_path / "first") == 1
+    assert main(["matrix", "accept", str(tmp_path / "first")]) == 0
+    record_path = references.agreement_path(tmp_path / "references", "ipad2", "basic/forward/default/default")
+    record = json.loads(record_path.read_text())
+    assert record["reference_profile"] == "iphone4s" and 0 < record["flip_mean"] <= Tolerance().flip_mean
+    assert not references.reference_path(tmp_path / "references", "ipad2", "basic/forward/default/default").exists()
+    monkeypatch.setattr(compare, "flip_map", lambda *a: pytest.fail("FLIP evaluated although the pixels were recorded"))
+    assert run(path, tmp_path / "second") == 0
+    cell = cells_of(tmp_path / "second")["basic/ipad2/forward/default/default"]
+    assert (cell["reference_profile"], cell["flip_mean"]) == ("iphone4s", record["flip_mean"])
+    tighter = path.read_text() + f"[tolerance]\nflip_mean = {record['flip_mean'] / 2}\n"
+    path.write_text(tighter)  # a stricter bound than at accept time compares afresh
+    monkeypatch.undo()
+    assert run(path, tmp_path / "third") == 1
+    assert cells_of(tmp_path / "third")["basic/ipad2/forward/default/default"]["outcome"] == "fail"
+
+
 def test_refusal_that_appears_or_stops_is_a_change(tmp_path, with_testplugin):
     stage = small_stage(ROOT / "stages" / "basic.usda", tmp_path / "s")
     path = tmp_path / "m.toml"
@@ -450,3 +473,28 @@ def test_unused_references_are_listed(tmp_path, capsys):
     assert "1 reference image no cell uses" in capsys.readouterr().err
     summary = json.loads((tmp_path / "run" / "results.json").read_text())["summary"]
     assert summary["unused_references"] == [Path(os.path.relpath(stale, tmp_path / "run")).as_posix()]
+
+
+def test_sigterm_stops_the_run_keeping_finished_cells(tmp_path, cli_env):
+    """A farm's SIGTERM: exit 143 with one line, the finished cells recorded, --resume completes the run."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = write_matrix(tmp_path / "m", profiles=("iphone4s", "desktop"), pipelines=("lpp", "forward"), extra="")
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "passkit", "matrix", "run", str(path), "--out", str(out), "--workers", "2"]
+    proc = subprocess.Popen(cmd, env=cli_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list((out / "cells").rglob("*.json")):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines()[-1].startswith("passkit: error: matrix run terminated") and "--resume" in err
+    partial = json.loads((out / "results.json").read_text())
+    assert partial["summary"]["complete"] is False and 1 <= len(partial["cells"]) < 32
+    done = subprocess.run([*cmd[:-4], "--resume", str(out), "--workers", "2"], env=cli_env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 1, done.stderr  # finished: every cell new
+    assert len(outcomes(out)) == 32 and set(outcomes(out).values()) == {"new"}

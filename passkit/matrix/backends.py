@@ -12,7 +12,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Iterator
 
-from passkit.matrix.worker import CellOutput, CellRenderer, CellTask, run_group
+from passkit.matrix.worker import CellOutput, CellRenderer, CellTask, run_group, warm_up
 
 
 class InProcess:
@@ -23,6 +23,9 @@ class InProcess:
 
     def __init__(self, renderer: CellRenderer | None = None):
         self.renderer = renderer or CellRenderer()
+
+    def start(self) -> None:
+        pass
 
     def run(self, groups: list[list[CellTask]]) -> Iterator[list[CellOutput]]:
         for group in groups:
@@ -46,11 +49,18 @@ class LocalProcesses:
         self.workers = workers
         self._executor: ProcessPoolExecutor | None = None
 
+    def start(self) -> None:
+        """Start the workers now (each imports passkit and opens its GL context) while the caller prepares tasks."""
+        if self._executor is None:
+            self._executor = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+            for _ in range(self.workers):
+                self._executor.submit(warm_up)
+
     def run(self, groups: list[list[CellTask]]) -> Iterator[list[CellOutput]]:
         pending = list(range(len(groups)))
         tries = dict.fromkeys(pending, 0)
         while pending:
-            self._executor = ProcessPoolExecutor(min(self.workers, len(pending)), mp_context=multiprocessing.get_context("spawn"))
+            self.start()
             futures: dict[Future, int] = {self._executor.submit(run_group, groups[i]): i for i in pending}
             died = []
             while futures:

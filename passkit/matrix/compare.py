@@ -41,8 +41,8 @@ class Comparison:
     flip_p99: float
     abs_fraction: float
     identical: bool
-    flip_map: np.ndarray  # (H, W) FLIP error in [0, 1]
-    abs_diff: np.ndarray  # (H, W, 3) |result - reference| in [0, 1]
+    flip_map: np.ndarray | None  # (H, W) FLIP error in [0, 1]; None for numbers from an agreement record
+    abs_diff: np.ndarray | None  # (H, W, 3) |result - reference| in [0, 1]
 
     def verdict(self, tol: Tolerance) -> str:
         """Empty when within ``tol``; else which bounds it exceeds, one line."""

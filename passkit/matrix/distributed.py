@@ -104,6 +104,9 @@ class DaskCluster:
             self.close()
             raise PasskitError(f"--scheduler {address}: the cluster has no workers")
 
+    def start(self) -> None:
+        pass  # the cluster's workers are already running
+
     def run(self, groups: list[list[CellTask]]) -> Iterator[list[CellOutput]]:
         scattered: dict[str, object] = {}
         futures = {}

@@ -14,11 +14,14 @@ a reference up to the ancestor when every descendant's image agrees with it.
 
 from __future__ import annotations
 
-import logging
+import hashlib
+import json
 import shutil
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
+
+import numpy as np
 
 from passkit.core import image
 from passkit.core.profile import Profile
@@ -27,9 +30,8 @@ from passkit.matrix import compare
 from passkit.matrix.cells import Cell
 from passkit.matrix.spec import Tolerance
 
-log = logging.getLogger("passkit")
-
 SUFFIX = ".png"
+AGREES = ".agrees.json"
 
 
 def reference_path(root: Path, profile: str, key: str) -> Path:
@@ -61,19 +63,83 @@ def lookup(root: Path, cell: Cell) -> tuple[Path | None, str | None]:
     return find(root, cell.key, candidates(cell))
 
 
+def agreement_path(root: Path, profile: str, key: str) -> Path:
+    """Where ``accept`` records that ``profile``'s image of ``key`` agrees with an inherited reference."""
+    return root / profile / f"{key}{AGREES}"
+
+
 def unused(root: Path, cells: Iterable[Cell]) -> list[Path]:
-    """Reference files under ``root`` that no cell of ``cells`` looks up (safe to delete)."""
+    """Reference files and agreement records under ``root`` that no cell of ``cells`` uses (safe to delete)."""
     if not root.is_dir():
         return []
-    used = {lookup(root, c)[0] for c in cells}
-    return sorted(p for p in root.rglob(f"*{SUFFIX}") if p not in used)
+    cells = list(cells)
+    used = {lookup(root, c)[0] for c in cells} | {agreement_path(root, c.profile.name, c.key) for c in cells}
+    found = [*root.rglob(f"*{SUFFIX}"), *root.rglob(f"*{AGREES}")]
+    return sorted(p for p in found if p not in used)
+
+
+def pixel_digest(pixels: np.ndarray) -> str:
+    """SHA-256 of an 8-bit image's shape and pixels (file metadata and encoding play no part)."""
+    return hashlib.sha256(repr(pixels.shape).encode() + np.ascontiguousarray(pixels).tobytes()).hexdigest()
+
+
+def file_digest(path: Path) -> str:
+    """SHA-256 of a file's bytes: a reference rewritten in any way makes its agreement records stale."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _pixels(path: Path) -> np.ndarray:
+    return image.decode_8bit(path.read_bytes(), str(path))
+
+
+def _agreement(a: Path, b: Path, tol: Tolerance) -> compare.Comparison | None:
+    """The comparison of image ``a`` with reference ``b`` when it is within ``tol``, else None."""
+    pa, pb = _pixels(a), _pixels(b)
+    if pa.shape != pb.shape:
+        return None
+    cmp = compare.compare(pa, pb, tol, what=str(a))
+    return None if cmp.verdict(tol) else cmp
 
 
 def _agree(a: Path, b: Path, tol: Tolerance) -> bool:
-    pa, pb = image.decode_8bit(a.read_bytes(), str(a)), image.decode_8bit(b.read_bytes(), str(b))
-    if pa.shape != pb.shape:
-        return False
-    return not compare.compare(pa, pb, tol, what=str(a)).verdict(tol)
+    return _agreement(a, b, tol) is not None
+
+
+def record_agreement(root: Path, cell: Cell, image_path: Path, reference: Path, supplier: str, cmp: compare.Comparison) -> Path:
+    """Write the agreement record of ``cell``: which image agreed with which reference, and by how much.
+
+    A later run whose image has the same pixels, against the same reference
+    file, reuses these numbers instead of evaluating FLIP again
+    (the comparison of identical inputs is identical); any other image is
+    compared afresh.
+    """
+    path = agreement_path(root, cell.profile.name, cell.key)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    record = {
+        "reference_profile": supplier,
+        "reference_sha256": file_digest(reference),
+        "image_sha256": pixel_digest(_pixels(image_path)),
+        "flip_mean": cmp.flip_mean,
+        "flip_p99": cmp.flip_p99,
+        "abs_threshold": cell.tolerance.abs_threshold,
+        "abs_fraction": cmp.abs_fraction,
+    }
+    image.write_text_atomic(str(path), json.dumps(record, indent=1) + "\n")
+    return path
+
+
+def known_agreement(root: Path, cell: Cell, reference: Path | None) -> dict | None:
+    """The agreement record of ``cell`` if it was made against the file ``reference`` as it is now."""
+    path = agreement_path(root, cell.profile.name, cell.key)
+    if reference is None or not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+        if record["reference_sha256"] != file_digest(reference):
+            return None
+        return {k: record[k] for k in ("image_sha256", "flip_mean", "flip_p99", "abs_threshold", "abs_fraction")}
+    except (OSError, ValueError, KeyError, TypeError, PasskitError):
+        return None  # a stale or damaged record only costs a fresh comparison
 
 
 def _copy(src: Path, dst: Path) -> None:
@@ -109,10 +175,16 @@ def accept(root: Path, picked: list[Candidate]) -> list[str]:
         own = reference_path(root, cell.profile.name, cell.key)
         if not own.is_file():
             inherited, supplier = lookup(root, cell)
-            if inherited is not None and _agree(cand.image, inherited, cell.tolerance):
+            cmp = _agreement(cand.image, inherited, cell.tolerance) if inherited is not None else None
+            if cmp is not None:
+                if not cmp.identical:  # identical pixels cost no FLIP evaluation: nothing to remember
+                    record_agreement(root, cell, cand.image, inherited, supplier, cmp)
                 lines.append(f"{cell.id}: agrees with {supplier}'s reference {inherited}; nothing stored")
                 continue
         _copy(cand.image, own)
+        stale = agreement_path(root, cell.profile.name, cell.key)
+        if stale.is_file():
+            stale.unlink()
         lines.append(f"{cell.id}: stored {own}")
     return lines
 
@@ -176,6 +248,10 @@ def _promote_key(root: Path, key: str, group: list[Candidate]) -> list[str]:
             if c.cell.profile.name != parent and own.is_file() and _agree(own, target, tol):
                 _remove(own, root)
                 lines.append(f"{key}: {c.cell.profile.name}'s reference agrees with {parent}'s; deleted {own}")
+            if c.cell.profile.name != parent and not own.is_file():
+                cmp = _agreement(c.image, target, tol)
+                if cmp is not None and not cmp.identical:
+                    record_agreement(root, c.cell, c.image, target, parent, cmp)
         return lines  # one move per pass: the owners changed
     return []
 

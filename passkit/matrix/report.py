@@ -162,7 +162,7 @@ def _summary_html(cells: list[CellResult], summary: dict[str, Any]) -> str:
     parts.append(f'<b class="{"bad" if unexpected else "good"}">{_e(unexpected)} unexpected</b>')
     if "render_ms" in summary:
         parts.append(f"render {summary['render_ms'] / 1000:.2f} s")
-    parts += [f"{_e(k)} {_e(v)}" for k, v in _extras(summary).items()]
+    parts += [f"{_e(k)} {_e(f'{v:.3g}' if isinstance(v, float) else v)}" for k, v in _extras(summary).items()]
     line = '<p class="summary">' + " \u00b7 ".join(parts) + "</p>"
     changes = summary.get("changes", [])
     if not changes:

@@ -106,6 +106,7 @@ def task_for(cell: Cell, spec: MatrixSpec, rerun: int) -> tuple[CellTask, tuple[
         pipeline=cell.pipeline, settings=dict(cell.settings), time=cell.time, tolerance=cell.tolerance,
         session_key=cell.session_key, reference=ref_path.read_bytes() if ref_path else None,
         reference_label=str(ref_path) if ref_path else None, rerun=rerun,
+        known=references.known_agreement(spec.references, cell, ref_path) if ref_profile != cell.profile.name else None,
     )
     return task, (ref_path, ref_profile)
 
@@ -202,6 +203,8 @@ def run(matrix: str | Path, options: RunOptions, *, registry: Registry | None = 
     complete = False
     try:
         with _sigterm_interrupts():
+            if backend:
+                backend.start()  # workers start up while the tasks (references read) are prepared
             tasks, refs = [], {}
             for cell in todo:
                 task, refs[cell.id] = task_for(cell, spec, options.rerun)

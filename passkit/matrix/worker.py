@@ -29,7 +29,7 @@ from passkit.core import image
 from passkit.core.graph import BACKBUFFER
 from passkit.core.profile import Profile
 from passkit.errors import CapabilityError, PasskitError
-from passkit.matrix import compare
+from passkit.matrix import compare, references
 from passkit.matrix.spec import Tolerance
 
 #: Prepared sessions (graph + GL allocation) a worker keeps; stages it keeps open.
@@ -52,6 +52,7 @@ class CellTask:
     session_key: tuple
     reference: bytes | None = None
     reference_label: str | None = None  # the reference's path, for messages
+    known: dict | None = None  # an agreement record with this reference (references.record_agreement)
     rerun: int = 0
 
 
@@ -188,6 +189,8 @@ class CellRenderer:
         return ""
 
     def _judge(self, task: CellTask, pixels: np.ndarray, out: CellOutput) -> None:
+        if self._known(task, pixels, out):
+            return
         try:
             reference = image.decode_8bit(task.reference, task.reference_label or "reference")
             cmp = compare.compare(pixels, reference, task.tolerance, what=task.id)
@@ -204,6 +207,20 @@ class CellRenderer:
         out.diff = image.encode_display(compare.difference(cmp), {"passkit:cell": task.id, "passkit:image": f"|result - reference| x {compare.DIFF_GAIN:g}"})
 
 
+    @staticmethod
+    def _known(task: CellTask, pixels: np.ndarray, out: CellOutput) -> bool:
+        """Pass on an agreement record made with these very pixels against this very reference file: no FLIP."""
+        known = task.known
+        if not known or known["abs_threshold"] != task.tolerance.abs_threshold or known["image_sha256"] != references.pixel_digest(pixels):
+            return False
+        stats = compare.Comparison(known["flip_mean"], known["flip_p99"], known["abs_fraction"], False, None, None)
+        if stats.verdict(task.tolerance):
+            return False  # a tighter tolerance than at accept time: compare afresh, with heatmaps
+        out.outcome = "pass"
+        out.flip_mean, out.flip_p99, out.abs_fraction = stats.flip_mean, stats.flip_p99, stats.abs_fraction
+        return True
+
+
 def _ms(start: float) -> float:
     return (time.perf_counter() - start) * 1e3
 
@@ -212,6 +229,17 @@ def _ms(start: float) -> float:
 
 _renderer: CellRenderer | None = None
 _lock = threading.Lock()  # one GL context per process: a worker with several threads renders one cell at a time
+
+
+def warm_up() -> None:
+    """Create this process's renderer (plugins, GL context) before the first cell arrives."""
+    global _renderer
+    from passkit.core.device import gl_context
+
+    with _lock:
+        if _renderer is None:
+            _renderer = CellRenderer()
+        gl_context()
 
 
 def run_group(tasks: list[CellTask]) -> list[CellOutput]:
