@@ -11,9 +11,10 @@ inheriting iphone4s, with the lpp and forward pipelines. In one run:
    the way a script calling ``passkit.render`` for one image would (open the
    stage, compile the graph, allocate GL, extract, draw, write the PNG; the
    process and its GL context are already up): the sum of their wall times;
-2. ``passkit matrix run --workers 2`` as a fresh command, first with no
-   references (every cell ``new``), then after ``passkit matrix accept``
-   (every cell compared: ``pass``): wall time of the whole command.
+2. ``passkit matrix run --workers 2`` as a fresh command, with no
+   references (every cell ``new``) and after ``passkit matrix accept``
+   (every cell compared: ``pass``), alternating, three times each: wall time
+   of the whole command, the median reported.
 
 The matrix's overhead is ``workers x wall / sum(bare)``: the core-seconds the
 matrix spends per core-second of bare rendering (worker start-up, stage
@@ -25,6 +26,8 @@ from __future__ import annotations
 
 import json
 import logging
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -40,6 +43,7 @@ from passkit.matrix.cells import expand  # noqa: E402
 from passkit.matrix.spec import load_matrix  # noqa: E402
 
 WORKERS = 2
+REPEATS = 3  # each kind of run (1 with --quick); the median is reported, every ratio kept
 USER_PROFILE = 'name = "iphone4s_ios7"\ninherits = "iphone4s"\n[caps]\ninstancing = true\nmax_vertex_texture_units = 4\n'
 
 
@@ -81,14 +85,29 @@ def run(quick: bool) -> dict:
         folder = Path(tmp)
         matrix = write_matrix(folder, quick)
         bare_ms, per_cell = bare(matrix, folder)
-        first = matrix_run(matrix, folder / "run-new")
-        subprocess.run([sys.executable, "-m", "passkit", "matrix", "accept", str(folder / "run-new")], capture_output=True, check=True)
-        second = matrix_run(matrix, folder / "run-pass")
+        refs, aside = folder / "references", folder / "references-aside"
+        runs: dict[str, list[dict]] = {"new": [], "pass": []}
+        repeats = 1 if quick else REPEATS
+        for repeat in range(repeats):  # alternate, so drift over the run touches both kinds alike
+            if repeat:
+                refs.rename(aside)
+            runs["new"].append(matrix_run(matrix, folder / "run-new"))
+            if repeat:
+                shutil.rmtree(refs, ignore_errors=True)
+                aside.rename(refs)
+            else:
+                subprocess.run([sys.executable, "-m", "passkit", "matrix", "accept", str(folder / "run-new")], capture_output=True, check=True)
+            runs["pass"].append(matrix_run(matrix, folder / "run-pass"))
     cells = len(per_cell)
-    for r in (first, second):
-        r["overhead"] = WORKERS * r["wall_s"] * 1e3 / bare_ms
-        r["cells_per_minute"] = cells / r["wall_s"] * 60
-    return {"cells": cells, "workers": WORKERS, "bare_ms": bare_ms, "bare_cell_ms": {"mean": bare_ms / cells, "max": max(per_cell.values())}, "new": first, "pass": second, "renderer": passkit.core.renderer.session_renderer()}
+    out = {"cells": cells, "workers": WORKERS, "repeats": repeats, "bare_ms": bare_ms, "bare_cell_ms": {"mean": bare_ms / cells, "max": max(per_cell.values())}, "renderer": passkit.core.renderer.session_renderer()}
+    for name, results in runs.items():
+        walls = [r["wall_s"] for r in results]
+        best = results[walls.index(statistics.median_low(walls))]
+        best["overhead"] = WORKERS * best["wall_s"] * 1e3 / bare_ms
+        best["overhead_all"] = [WORKERS * w * 1e3 / bare_ms for w in walls]
+        best["cells_per_minute"] = cells / best["wall_s"] * 60
+        out[name] = best
+    return out
 
 
 def markdown(res: dict) -> str:
@@ -97,13 +116,16 @@ def markdown(res: dict) -> str:
         "",
         f"Bare: each cell rendered alone with `passkit.render`, one after another: {res['bare_ms'] / 1e3:.1f} s in all, {res['bare_cell_ms']['mean']:.0f} ms per cell on average (slowest {res['bare_cell_ms']['max']:.0f} ms).",
         "",
-        "| run | outcomes | wall s (command) | cells' own render s | workers x wall / bare | cells per minute |",
-        "|---|---|---:|---:|---:|---:|",
+        f"Each matrix run {res['repeats']} times, new and pass alternating; the median run is shown, every ratio in the last column.",
+        "",
+        "| run | outcomes | wall s (command) | cells' own render s | workers x wall / bare | cells per minute | all ratios |",
+        "|---|---|---:|---:|---:|---:|---|",
     ]
     for name in ("new", "pass"):
         r = res[name]
         outcomes = ", ".join(f"{n} {o}" for o, n in r["outcomes"].items())
-        lines.append(f"| {name} | {outcomes} | {r['wall_s']:.1f} | {r['cells_ms'] / 1e3:.1f} | {r['overhead']:.2f} | {r['cells_per_minute']:.0f} |")
+        ratios = ", ".join(f"{x:.2f}" for x in r["overhead_all"])
+        lines.append(f"| {name} | {outcomes} | {r['wall_s']:.1f} | {r['cells_ms'] / 1e3:.1f} | {r['overhead']:.2f} | {r['cells_per_minute']:.0f} | {ratios} |")
     lines.append("")
     return "\n".join(lines)
 

@@ -470,7 +470,7 @@ def test_unused_references_are_listed(tmp_path, capsys):
     path.write_text(f'[matrix]\nscenes = ["{stage}"]\nprofiles = ["iphone4s"]\npipelines = ["forward"]\n')
     stale = _png(tmp_path / "references" / "iphone4s" / "old_scene" / "forward" / "default" / "default.png", 3)
     run(path, tmp_path / "run")
-    assert "1 reference image no cell uses" in capsys.readouterr().err
+    assert "1 reference file no cell uses" in capsys.readouterr().err
     summary = json.loads((tmp_path / "run" / "results.json").read_text())["summary"]
     assert summary["unused_references"] == [Path(os.path.relpath(stale, tmp_path / "run")).as_posix()]
 

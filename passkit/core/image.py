@@ -116,17 +116,27 @@ def to_8bit(rgb: np.ndarray) -> np.ndarray:
     return np.round(np.clip(rgb, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-def write_display(path: str, rgb: np.ndarray, meta: dict[str, str]) -> None:
-    """8-bit display image from display-encoded (H, W, 3) floats in [0, 1] (or uint8), top row first."""
+#: zlib level of PNGs written for speed (matrix cells: about 7 ms instead of 18 ms at 480x320, files about 35% larger).
+FAST_PNG_LEVEL = 1
+
+
+def write_display(path: str, rgb: np.ndarray, meta: dict[str, str], *, fast: bool = False) -> None:
+    """8-bit display image from display-encoded (H, W, 3) floats in [0, 1] (or uint8), top row first.
+
+    ``fast``: PNG at zlib level :data:`FAST_PNG_LEVEL` (same pixels, bigger file) instead of the default 6.
+    """
     h, w, c = rgb.shape
-    _write(path, oiio.ImageSpec(w, h, c, oiio.UINT8), to_8bit(rgb), meta)
+    spec = oiio.ImageSpec(w, h, c, oiio.UINT8)
+    if fast:
+        spec.attribute("png:compressionLevel", FAST_PNG_LEVEL)
+    _write(path, spec, to_8bit(rgb), meta)
 
 
-def encode_display(rgb: np.ndarray, meta: dict[str, str], suffix: str = ".png") -> bytes:
+def encode_display(rgb: np.ndarray, meta: dict[str, str], suffix: str = ".png", *, fast: bool = False) -> bytes:
     """The bytes of the display image file :func:`write_display` would write (to send between processes)."""
     with tempfile.TemporaryDirectory(prefix="passkit-") as folder:
         path = os.path.join(folder, f"image{suffix}")
-        write_display(path, rgb, meta)
+        write_display(path, rgb, meta, fast=fast)
         return Path(path).read_bytes()
 
 

@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import shutil
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import OpenImageIO as oiio
 
 from passkit.core import image
 from passkit.core.profile import Profile
@@ -142,10 +142,13 @@ def known_agreement(root: Path, cell: Cell, reference: Path | None) -> dict | No
         return None  # a stale or damaged record only costs a fresh comparison
 
 
-def _copy(src: Path, dst: Path) -> None:
+def _store(src: Path, dst: Path) -> None:
+    """A run's image as a reference: the same pixels and metadata, PNG-compressed at the default level."""
     dst.parent.mkdir(parents=True, exist_ok=True)
-    with image.atomic_path(str(dst)) as tmp:
-        shutil.copyfile(src, tmp)
+    buf = oiio.ImageBuf(str(src))
+    spec = buf.spec()
+    meta = {a.name: str(a.value) for a in spec.extra_attribs if a.name.startswith("passkit:")}
+    image.write_display(str(dst), _pixels(src)[..., :3], meta)
 
 
 def _remove(path: Path, root: Path) -> None:
@@ -181,7 +184,7 @@ def accept(root: Path, picked: list[Candidate]) -> list[str]:
                     record_agreement(root, cell, cand.image, inherited, supplier, cmp)
                 lines.append(f"{cell.id}: agrees with {supplier}'s reference {inherited}; nothing stored")
                 continue
-        _copy(cand.image, own)
+        _store(cand.image, own)
         stale = agreement_path(root, cell.profile.name, cell.key)
         if stale.is_file():
             stale.unlink()

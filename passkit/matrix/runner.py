@@ -180,60 +180,78 @@ def _prepare_dir(out: Path, fingerprint: dict[str, Any], resume: bool) -> dict[s
     return {}
 
 
-def run(matrix: str | Path, options: RunOptions, *, registry: Registry | None = None, progress: Callable[[int, int], None] | None = None) -> RunResult:
-    """Run the matrix file ``matrix``; exit code 0 when every cell has its expected outcome, else 1."""
-    registry = registry or build_registry()
-    spec = load_matrix(matrix, registry)
+def plan(spec: MatrixSpec, registry: Registry, options: RunOptions) -> tuple[list[Cell], list[Cell]]:
+    """(every cell of the matrix, the cells this run renders: ``--only``, then ``--shard``)."""
     everything = expand(spec, registry, options.sets)
     cells = select(everything, options.only)
     if options.only and not cells:
         raise PasskitError(f"--only {' '.join(options.only)}: matches no cell of {spec.path}")
     if options.shard:
         cells = shard(cells, *options.shard)
+    return everything, cells
+
+
+def run(matrix: str | Path, options: RunOptions, *, registry: Registry | None = None, progress: Callable[[int, int], None] | None = None) -> RunResult:
+    """Run the matrix file ``matrix``; exit code 0 when every cell has its expected outcome, else 1."""
     if options.rerun < 0:
         raise PasskitError(f"--rerun: expected a count >= 0, got {options.rerun}")
-    references.check_root(spec.references)
-    out = Path(options.out)
-    done = _prepare_dir(out, options.fingerprint(spec), options.resume)
-    by_id = {c.id: c for c in cells}
-    todo = [c for c in cells if c.id not in done]
-    backend = make_backend(options) if todo else None
+    registry = registry or build_registry()
+    spec = load_matrix(matrix, registry)
+    backend = make_backend(options)
+    backend.start()  # the workers start up while the cells are planned and the references read
+    try:
+        everything, cells = plan(spec, registry, options)
+        references.check_root(spec.references)
+        out = Path(options.out)
+        done = _prepare_dir(out, options.fingerprint(spec), options.resume)
+    except BaseException:
+        backend.close()
+        raise
     start = time.perf_counter()
     finished = dict(done)
     complete = False
     try:
         with _sigterm_interrupts():
-            if backend:
-                backend.start()  # workers start up while the tasks (references read) are prepared
-            tasks, refs = [], {}
-            for cell in todo:
-                task, refs[cell.id] = task_for(cell, spec, options.rerun)
-                tasks.append(task)
-            if progress:
-                progress(len(finished), len(cells))
-            for outputs in backend.run(groups_of(tasks)) if backend else ():
-                for out_ in outputs:
-                    record = cell_result(by_id[out_.id], out_, out, refs[out_.id])
-                    path = out / "cells" / f"{record.id}.json"
-                    path.parent.mkdir(parents=True, exist_ok=True)
-                    image.write_text_atomic(str(path), json.dumps(record.as_dict(), indent=1))
-                    finished[record.id] = record
-                if progress:
-                    progress(len(finished), len(cells))
+            _render(spec, options, backend, [c for c in cells if c.id not in done], out, finished, progress, len(cells))
             complete = True
     finally:
-        if backend is not None:
-            backend.close()
+        backend.close()
         results = [finished[c.id] for c in cells if c.id in finished]
-        extra = {"complete": complete, "wall_s": time.perf_counter() - start, "backend": backend.name if backend else "none", "workers": backend.workers if backend else 0}
+        extra = {"complete": complete, "wall_s": time.perf_counter() - start, "backend": backend.name, "workers": backend.workers}
         if not (options.only or options.shard):
-            stale = references.unused(spec.references, everything)
-            extra["unused_references"] = [rel(p, out) for p in stale]
-            if stale and complete:
-                log.warning("%s: %d reference image%s no cell uses (delete them): %s", spec.references, len(stale), "s" * (len(stale) != 1), ", ".join(str(p.relative_to(spec.references)) for p in stale[:5]) + (" ..." if len(stale) > 5 else ""))
+            extra["unused_references"] = _unused(spec, everything, out, warn=complete)
         summary = write_outputs(out, spec, results, extra)
     code = 0 if complete and all(r.expected for r in results) else 1
     return RunResult(code, results, summary, out)
+
+
+def _render(spec, options, backend, todo: list[Cell], out: Path, finished: dict[str, CellResult], progress, total: int) -> None:
+    """Render ``todo`` on ``backend``, recording each cell (atomically) into ``finished`` and ``out/cells``."""
+    by_id = {c.id: c for c in todo}
+    tasks, refs = [], {}
+    for cell in todo:
+        task, refs[cell.id] = task_for(cell, spec, options.rerun)
+        tasks.append(task)
+    if progress:
+        progress(len(finished), total)
+    for outputs in backend.run(groups_of(tasks)) if tasks else ():
+        for output in outputs:
+            record = cell_result(by_id[output.id], output, out, refs[output.id])
+            path = out / "cells" / f"{record.id}.json"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            image.write_text_atomic(str(path), json.dumps(record.as_dict(), indent=1))
+            finished[record.id] = record
+        if progress:
+            progress(len(finished), total)
+
+
+def _unused(spec: MatrixSpec, everything: list[Cell], out: Path, *, warn: bool) -> list[str]:
+    """The reference files no cell of the whole matrix uses (one warning line naming a few), relative to ``out``."""
+    stale = references.unused(spec.references, everything)
+    if stale and warn:
+        shown = ", ".join(str(p.relative_to(spec.references)) for p in stale[:5]) + (" ..." if len(stale) > 5 else "")
+        log.warning("%s: %d reference file%s no cell uses (delete them): %s", spec.references, len(stale), "s" * (len(stale) != 1), shown)
+    return [rel(p, out) for p in stale]
 
 
 def write_outputs(out: Path, spec: MatrixSpec | None, results: list[CellResult], extra: dict[str, Any], *, title: str | None = None, meta: dict[str, Any] | None = None) -> dict[str, Any]:

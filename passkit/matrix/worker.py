@@ -167,7 +167,7 @@ class CellRenderer:
         ms = _ms(start)
         h, w = pixels.shape[:2]
         meta = {"passkit:profile": task.profile.name, "passkit:pipeline": task.pipeline, "passkit:scene": task.scene_label, "passkit:cell": task.id}
-        out = CellOutput(task.id, "new", ms=ms, size=[w, h], image=image.encode_display(pixels, meta))
+        out = CellOutput(task.id, "new", ms=ms, size=[w, h], image=image.encode_display(pixels, meta, fast=True))
         flaky = self._rerun(task, pixels)
         if task.reference is not None:
             self._judge(task, pixels, out)
@@ -203,8 +203,8 @@ class CellRenderer:
             out.outcome = "pass"
             return
         out.outcome, out.message = "fail", f"differs from {task.reference_label}: {verdict}"
-        out.heatmap = image.encode_display(compare.heatmap(cmp), {"passkit:cell": task.id, "passkit:image": "FLIP error, magma"})
-        out.diff = image.encode_display(compare.difference(cmp), {"passkit:cell": task.id, "passkit:image": f"|result - reference| x {compare.DIFF_GAIN:g}"})
+        out.heatmap = image.encode_display(compare.heatmap(cmp), {"passkit:cell": task.id, "passkit:image": "FLIP error, magma"}, fast=True)
+        out.diff = image.encode_display(compare.difference(cmp), {"passkit:cell": task.id, "passkit:image": f"|result - reference| x {compare.DIFF_GAIN:g}"}, fast=True)
 
 
     @staticmethod
