@@ -364,3 +364,29 @@ def test_two_cells_with_one_id_are_refused(tmp_path):
     with pytest.raises(PasskitError, match="two cells share the id 's/p/q/v/f'"):
         write_report(tmp_path, twice, summarize(twice), title="t")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_report_of_a_real_run(browser, tmp_path, with_testplugin):
+    """A rendered matrix (new, pass, refused and fail cells) as the report shows it: every cell, its outcome, a fail's images."""
+    from matrices import ROOT as REPO, write_matrix
+
+    from passkit.cli import main
+
+    matrix = write_matrix(tmp_path / "m", stages=[REPO / "stages" / "basic.usda", REPO / "stages" / "sh_demo.usda"], profiles=("iphone4s", "desktop"))
+    assert main(["matrix", "run", str(matrix), "--out", str(tmp_path / "first"), "--workers", "0", "--only", "basic/*"]) == 1
+    assert main(["matrix", "accept", str(tmp_path / "first")]) == 0
+    run_dir = tmp_path / "run"
+    assert main(["matrix", "run", str(matrix), "--out", str(run_dir), "--workers", "0", "--set", "post.exposure=1"]) == 1
+    results = {c["id"]: c["outcome"] for c in json.loads((run_dir / "results.json").read_text())["cells"]}
+    assert set(results.values()) == {"new", "pass", "refused", "fail"}
+    page = Page(browser, run_dir / "report.html")
+    try:
+        shown = page.page.eval_on_selector_all("[data-cell]", "els => els.map(e => [e.dataset.cell, e.dataset.outcome])")
+        assert dict(shown) == results and len(shown) == len(results)
+        failing = next(cid for cid, outcome in results.items() if outcome == "fail")
+        page.cell(failing).click()
+        images = page.stack_images()
+        assert {i["view"] for i in images} == {"reference", "image", "heatmap", "diff"}
+        assert all(i["width"] == 64 for i in images)
+    finally:
+        page.close()

@@ -6,11 +6,18 @@ import json
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 from matrices import ROOT, USER_PROFILE, small_stage, write_matrix
 
 TIMEOUT_S = 300
+
+
+def run_pytest(folder: Path, env: dict, *args) -> tuple[int, str]:
+    """(exit code, output) of ``python -m pytest ARGS`` in ``folder`` (no cache folder left behind)."""
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", *map(str, args)], cwd=folder, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+    return proc.returncode, proc.stdout + proc.stderr
 
 
 @pytest.fixture
@@ -40,11 +47,7 @@ def project(tmp_path, cli_env):
             passkit_assert_matches(result, "basic/forward")
         '''))
 
-    def pytest_(*args):
-        proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *map(str, args)], cwd=tmp_path, env=cli_env, capture_output=True, text=True, timeout=TIMEOUT_S)
-        return proc.returncode, proc.stdout + proc.stderr
-
-    return tmp_path, pytest_
+    return tmp_path, lambda *args: run_pytest(tmp_path, cli_env, "-q", *args)
 
 
 def test_fixtures_refusal_as_result_marker_and_references(project):
@@ -66,11 +69,7 @@ def matrix_project(tmp_path, cli_env):
     path = write_matrix(tmp_path, stages=[ROOT / "stages" / "basic.usda", ROOT / "stages" / "sh_demo.usda"], profiles=("iphone4s", "desktop"))
     (tmp_path / "pytest.ini").write_text("[pytest]\n")
 
-    def pytest_(*args):
-        proc = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "--passkit-matrix", str(path), *map(str, args)], cwd=tmp_path, env=cli_env, capture_output=True, text=True, timeout=TIMEOUT_S)
-        return proc.returncode, proc.stdout + proc.stderr
-
-    return tmp_path, pytest_
+    return tmp_path, lambda *args: run_pytest(tmp_path, cli_env, "--passkit-matrix", path, *args)
 
 
 def test_matrix_cells_are_items_accept_new_and_xdist(matrix_project):
