@@ -136,7 +136,7 @@ class Device:
     def __init__(self, profile: Profile, ctx: moderngl.Context | None = None):
         self.profile = profile
         self.gl = ctx or gl_context()
-        self._owned: list = []
+        self._owned: dict[int, object] = {}  # id -> object, in creation order
         self._depth_stencil: set[int] = set()
         self.stencil = Stencil(self.gl)
 
@@ -211,17 +211,28 @@ class Device:
     def buffer(self, data) -> moderngl.Buffer:
         return self._own(self.gl.buffer(data))
 
+    def vertex_array(self, program: moderngl.Program, content, **kwargs) -> moderngl.VertexArray:
+        return self._own(self.gl.vertex_array(program, content, **kwargs))
+
     def _own(self, obj):
-        self._owned.append(obj)
+        self._owned[id(obj)] = obj
         return obj
+
+    def live_objects(self) -> dict[str, int]:
+        """GL objects this device created and has not released, by kind (``Buffer``, ``Texture``, ``VertexArray``...)."""
+        counts: dict[str, int] = {}
+        for obj in self._owned.values():
+            kind = type(obj).__name__
+            counts[kind] = counts.get(kind, 0) + 1
+        return counts
 
     def release_object(self, obj) -> None:
         """Free one object this device created, before the device itself goes."""
-        self._owned.remove(obj)
-        obj.release()
+        if self._owned.pop(id(obj), None) is not None:
+            obj.release()
 
     def release(self) -> None:
         """Free every GL object this device created (the shared context stays)."""
-        for obj in reversed(self._owned):
+        for obj in reversed(list(self._owned.values())):
             obj.release()
         self._owned.clear()

@@ -273,6 +273,7 @@ def execute(graph: CompiledGraph, resources: GraphResources, geometry: SceneGeom
     gl.finish()
     start = time.perf_counter()
     cpu_start = time.thread_time()
+    geometry.frame(scene)
     for node in graph.passes:
         ctx = PassContext(node, resources, geometry, scene, counters, frame_data)
         if timing == "finish":

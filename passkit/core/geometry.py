@@ -138,8 +138,9 @@ class GpuBatch:
         self.stream_vbo = None if streams is None else device.buffer(np.ascontiguousarray(streams, np.float32).tobytes())
         self.parts = parts
         self.palette = palette  # u_palette bytes (3 * palette_joints vec4), skinned batches only
+        self.joint_list: np.ndarray | None = None  # the skeleton joints of the palette, in palette order (skinned)
         self.source_vertices: np.ndarray | None = None  # the mesh vertices this batch holds (None: all, in order)
-        self._gl = device.gl
+        self._device = device
         self._vaos: dict[tuple[int, int, int], moderngl.VertexArray] = {}
 
     def vao(self, program: moderngl.Program, part: GpuPart, instances: moderngl.Buffer | None = None) -> moderngl.VertexArray:
@@ -154,13 +155,22 @@ class GpuBatch:
             if instances is not None:
                 content.append(_content(instances, _INSTANCE_LAYOUT, program, "/i"))
             content = [c for c in content if len(c) > 2]
-            vao = self._vaos[key] = self._gl.vertex_array(program, content, index_buffer=part.ibo, index_element_size=4)
+            vao = self._vaos[key] = self._device.vertex_array(program, content, index_buffer=part.ibo, index_element_size=4)
         return vao
 
+    def forget_instances(self, instances: moderngl.Buffer) -> None:
+        """Release the vertex arrays bound to an instance buffer that is about to go."""
+        for key in [k for k in self._vaos if k[2] == instances.glo]:
+            self._device.release_object(self._vaos.pop(key))
+
     def release(self) -> None:
+        """Free its vertex arrays and buffers, its parts' index buffers included."""
         for vao in self._vaos.values():
-            vao.release()
+            self._device.release_object(vao)
         self._vaos.clear()
+        for buf in (self.vbo, self.skin_vbo, self.stream_vbo, *(p.ibo for p in self.parts)):
+            if buf is not None:
+                self._device.release_object(buf)
 
 
 def _content(buffer, layout, program, suffix: str = "") -> tuple:
@@ -189,7 +199,6 @@ class GpuMesh:
 
     def __init__(self, device: Device, mesh: Mesh):
         uvs = mesh.uvs if mesh.uvs is not None else np.zeros((len(mesh.positions), 2), np.float32)
-        self.mesh = mesh
         self.skinned = mesh.skin is not None
         streams = _streams(mesh)
         if self.skinned:
@@ -198,23 +207,70 @@ class GpuMesh:
             parts = [_gpu_part(device, p.indices, p.material) for p in mesh.parts if p.indices.size]
             self.batches = [GpuBatch(device, mesh.positions, mesh.normals, uvs, parts, streams=streams)]
         self.parts = [part for batch in self.batches for part in batch.parts]
-        self.transform_uniforms, self.mirrored = _copy_uniforms(mesh.world)
-        #: instanced draws: one buffer of instance_rows, when the profile has ``instancing`` and every
-        #: copy has the same handedness (one winding per draw); else each copy is its own draw
         self.instance_vbo = None
-        self.per_instance: list[tuple[list[tuple[str, bytes]], bool]] = []
         self._device = device
         self._scratch: moderngl.Buffer | None = None
+        self.uploads = 1  # vertex data uploaded: once, at creation
+        self._pose(mesh)
+
+    def _pose(self, mesh: Mesh) -> None:
+        """Take ``mesh``'s matrices (and, instanced, its copies'): the per-frame state of a resident mesh.
+
+        Instanced draws use one buffer of :func:`instance_rows` when the profile has
+        ``instancing`` and every copy has the same handedness (one winding per draw);
+        else each copy is its own draw.
+        """
+        self.mesh = mesh
+        self.transform_uniforms, self.mirrored = _copy_uniforms(mesh.world)
+        self.per_instance: list[tuple[list[tuple[str, bytes]], bool]] = []
         self._scratch_key: bytes | None = None
-        if mesh.instances is not None:
-            self.instance_corners = box_corners(mesh.instance_bounds)  # per-copy frustum culling
-            flips = np.linalg.det(np.asarray(mesh.instances, np.float64)[:, :3, :3]) < 0
-            if device.profile.caps["instancing"] and (flips.all() or not flips.any()):
-                self.instance_data = instance_rows(mesh.instances)
-                self.instance_vbo = device.buffer(self.instance_data.tobytes())
-                self.mirrored = bool(flips[0])
+        if mesh.instances is None:
+            self._drop_instances()
+            return
+        self.instance_corners = box_corners(mesh.instance_bounds)  # per-copy frustum culling
+        flips = np.linalg.det(np.asarray(mesh.instances, np.float64)[:, :3, :3]) < 0
+        if self._device.profile.caps["instancing"] and (flips.all() or not flips.any()):
+            self.instance_data = instance_rows(mesh.instances)
+            if self.instance_vbo is not None and self.instance_vbo.size == self.instance_data.nbytes:
+                self.instance_vbo.write(self.instance_data.tobytes())
             else:
-                self.per_instance = [_copy_uniforms(m) for m in mesh.instances]
+                self._drop_instances()
+                self.instance_vbo = self._device.buffer(self.instance_data.tobytes())
+            self.mirrored = bool(flips[0])
+        else:
+            self._drop_instances()
+            self.per_instance = [_copy_uniforms(m) for m in mesh.instances]
+
+    def _drop_instances(self) -> None:
+        for buf in (self.instance_vbo, self._scratch):
+            if buf is not None:
+                for batch in self.batches:
+                    batch.forget_instances(buf)
+                self._device.release_object(buf)
+        self.instance_vbo = self._scratch = None
+
+    def holds(self, mesh: Mesh) -> bool:
+        """Whether this copy's buffers hold ``mesh``'s vertex data (the same arrays, the same skin influences)."""
+        old = self.mesh
+        same = all(getattr(old, a) is getattr(mesh, a) for a in ("positions", "normals", "uvs", "colors", "tangents"))
+        same = same and len(old.parts) == len(mesh.parts) and all(a.indices is b.indices for a, b in zip(old.parts, mesh.parts))
+        if (old.skin is None) != (mesh.skin is None) or (old.instances is None) != (mesh.instances is None):
+            return False
+        if old.skin is not None:
+            same = same and old.skin.joint_indices is mesh.skin.joint_indices and old.skin.weights is mesh.skin.weights and np.array_equal(old.skin.geom_bind, mesh.skin.geom_bind)
+        return same
+
+    def follow(self, mesh: Mesh) -> None:
+        """Take a new version of the mesh whose vertex data this copy :meth:`holds`: matrices, palette, materials."""
+        if mesh.skin is not None and mesh.skin.palette is not self.mesh.skin.palette:
+            limit = palette_joints(self._device.profile.caps["max_vertex_uniform_vectors"])
+            for batch in self.batches:
+                batch.palette = palette_rows(mesh.skin.palette[batch.joint_list], limit)
+        materials = {id(a.material): b.material for a, b in zip(self.mesh.parts, mesh.parts)}
+        for batch in self.batches:
+            batch.parts = [p if materials.get(id(p.material), p.material) is p.material else GpuPart(p.ibo, p.count, materials[id(p.material)]) for p in batch.parts]
+        self.parts = [part for batch in self.batches for part in batch.parts]
+        self._pose(mesh)
 
     def visible_instances(self, view_proj: np.ndarray | None) -> tuple[moderngl.Buffer, int]:
         """The instance buffer of the copies whose box is in ``view_proj``'s frustum, and their count.
@@ -245,6 +301,8 @@ class GpuMesh:
         return self.instance_vbo is not None
 
     def release(self) -> None:
+        """Free every GL object of this copy."""
+        self._drop_instances()
         for batch in self.batches:
             batch.release()
 
@@ -332,16 +390,32 @@ def _skin_batches(device: Device, mesh: Mesh, uvs: np.ndarray, streams: np.ndarr
         parts = [_gpu_part(device, t, m) for t, m in remapped if t.size]
         batch = GpuBatch(device, take(positions), take(normals), take(uvs), parts, vj, take(weights), palette_rows(skin.palette[joint_list], limit), None if streams is None else take(streams))
         batch.source_vertices = verts
+        batch.joint_list = joint_list
         batches.append(batch)
     return batches
 
 
 class SceneGeometry:
-    """GPU copies of a scene's meshes and textures, cached by identity across frames."""
+    """GPU copies of a scene's meshes and textures, resident across frames.
+
+    A mesh's copy is kept under its prim path (and its rank among the meshes of
+    that path): the next frame's version of the mesh takes the same buffers when
+    it shares their vertex data (:meth:`GpuMesh.holds`: a moved rigid mesh gets
+    new matrices, a skinned one a new palette, new materials new bindings),
+    else it is uploaded again and the old copy released at once; a copy whose
+    mesh left the scene is released. :meth:`frame` does this once per frame;
+    ``uploads`` counts the meshes uploaded since.
+    """
 
     def __init__(self, device: Device):
         self.device = device
-        self._meshes: dict[int, GpuMesh] = {}
+        self._resident: dict[tuple[str, int], GpuMesh] = {}
+        self._by_id: dict[int, GpuMesh] = {}  # the frame's meshes (by object) -> their copies
+        self._transient: dict[int, GpuMesh] = {}  # meshes drawn this frame that are not in the frame's scene
+        self._frame_scene: Scene | None = None
+        self._meshes_scene: Scene | None = None
+        self._meshes_list: list[GpuMesh] = []
+        self.uploads = 0
         self._textures: dict[tuple, tuple[Texture, moderngl.Texture]] = {}
         self._triangle = device.buffer(np.array([-1, -1, 3, -1, -1, 3], np.float32).tobytes())
         self._fullscreen: dict[int, moderngl.VertexArray] = {}
@@ -365,16 +439,61 @@ class SceneGeometry:
         """Draw one triangle covering the viewport with ``program`` (``fullscreen.vert.glsl``)."""
         vao = self._fullscreen.get(program.glo)
         if vao is None:
-            vao = self._fullscreen[program.glo] = self.device.gl.vertex_array(program, [(self._triangle, "2f", "a_position")])
+            vao = self._fullscreen[program.glo] = self.device.vertex_array(program, [(self._triangle, "2f", "a_position")])
         vao.render(moderngl.TRIANGLES, vertices=3)
 
+    def frame(self, scene: Scene) -> None:
+        """Make ``scene`` (the frame's whole scene) resident: its meshes and their shadow proxies (see the class doc).
+
+        ``execute`` calls it once per frame, before the passes draw the scene or parts of it.
+        """
+        if scene is self._frame_scene and not self._transient:
+            return
+        live: dict[tuple[str, int], GpuMesh] = {}
+        by_id: dict[int, GpuMesh] = {}
+        rank: dict[str, int] = {}
+        self.uploads = 0
+        proxies = [m.shadow_proxy for m in scene.meshes if m.shadow_proxy is not None]
+        for mesh in [*scene.meshes, *proxies]:
+            n = rank[mesh.path] = rank.get(mesh.path, -1) + 1
+            key = (mesh.path, n)
+            gpu = self._resident.get(key)
+            if gpu is None or gpu.mesh is not mesh:
+                if gpu is not None and gpu.holds(mesh):
+                    gpu.follow(mesh)
+                else:
+                    if gpu is not None:
+                        gpu.release()
+                    gpu = GpuMesh(self.device, mesh)
+                    self.uploads += 1
+            live[key] = gpu
+            by_id[id(mesh)] = gpu
+        for key, gpu in self._resident.items():
+            if key not in live:
+                gpu.release()
+        for gpu in self._transient.values():
+            gpu.release()
+        self._resident, self._by_id, self._transient = live, by_id, {}
+        self._frame_scene = scene
+        self._meshes_scene = self._order_scene = self._corners_scene = None  # their lists hold the old copies
+
     def meshes(self, scene: Scene) -> list[GpuMesh]:
+        """The GPU copies of ``scene.meshes`` (the frame's, or a subset of them), in order.
+
+        A mesh that is not part of the frame's scene is uploaded for this frame only.
+        """
+        if scene is self._meshes_scene:
+            return self._meshes_list
         out = []
         for mesh in scene.meshes:
-            gpu = self._meshes.get(id(mesh))
+            gpu = self._by_id.get(id(mesh))
             if gpu is None or gpu.mesh is not mesh:
-                gpu = self._meshes[id(mesh)] = GpuMesh(self.device, mesh)
+                gpu = self._transient.get(id(mesh))
+                if gpu is None or gpu.mesh is not mesh:
+                    gpu = self._transient[id(mesh)] = GpuMesh(self.device, mesh)
+                    self.uploads += 1
             out.append(gpu)
+        self._meshes_scene, self._meshes_list = scene, out
         return out
 
     def by_material(self, scene: Scene) -> list[GpuMesh]:
@@ -651,13 +770,13 @@ class MergedBatch:
             return 0
         vao = self._vaos.get(program.glo)
         if vao is None:
-            vao = self._vaos[program.glo] = self._device.gl.vertex_array(program, [(self._vbo, "3f", "a_position")], index_buffer=self._ibo, index_element_size=4)
+            vao = self._vaos[program.glo] = self._device.vertex_array(program, [(self._vbo, "3f", "a_position")], index_buffer=self._ibo, index_element_size=4)
         vao.render(moderngl.TRIANGLES, vertices=self.count)
         return 1
 
     def release(self) -> None:
         for vao in self._vaos.values():
-            vao.release()
+            self._device.release_object(vao)
         self._vaos.clear()
         for buf in (self._vbo, self._ibo):
             if buf is not None:
@@ -728,8 +847,10 @@ class InstancedShape:
     def _upload(self, data: np.ndarray) -> None:
         if data.nbytes > self._capacity:
             for vao in self._vaos.values():
-                vao.release()
+                self.device.release_object(vao)
             self._vaos.clear()
+            if self._inst is not None:
+                self.device.release_object(self._inst)
             self._capacity = max(data.nbytes, 2 * self._capacity)
             self._inst = self.device.buffer(bytes(self._capacity))
         self._inst.write(data.tobytes())
@@ -743,7 +864,7 @@ class InstancedShape:
                     self._upload(np.zeros((1, 4 * len(self.names)), np.float32))
                 fmt = " ".join("4f" if name in program else "16x" for name in self.names)
                 content.append((self._inst, fmt + "/i", *(n for n in self.names if n in program)))
-            vao = self._vaos[program.glo] = self.device.gl.vertex_array(program, content, index_buffer=self._ibo, index_element_size=4)
+            vao = self._vaos[program.glo] = self.device.vertex_array(program, content, index_buffer=self._ibo, index_element_size=4)
         return vao
 
 

@@ -13,7 +13,7 @@ import logging
 import math
 import re
 import statistics
-import time
+import time as _time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,7 +32,7 @@ from passkit.core.modifiers import apply_modifiers
 from passkit.core.plugins import Registry, build_registry
 from passkit.core.profile import Profile
 from passkit.core.scene.camera import stage_cameras
-from passkit.core.scene.extract import extract_scene
+from passkit.core.scene.sync import SceneSync
 from passkit.core.scene.textures import TextureCache
 from passkit.core.settings import Settings, resolve_settings
 from passkit.core.stage import open_stage, read_render_settings
@@ -86,6 +86,8 @@ class Session:
         self._geometry: SceneGeometry | None = None
         self._device: Device | None = None
         self.textures = TextureCache(int(self.profile.caps["max_texture_size"]))  # each file read once per session
+        self.sync: SceneSync | None = None  # created at the first frame (it listens to the stage from then on)
+        self.modifiers_ms = 0.0  # the last frame's stage modifiers
 
     def _profile(self) -> Profile:
         ref = self.profile_ref or self.info.profile or DEFAULT_PROFILE
@@ -143,8 +145,13 @@ class Session:
         return None
 
     def scene_at(self, time: Usd.TimeCode):
+        """The scene at ``time``: the stage modifiers, then the scene sync (extracted once, updated after)."""
+        start = _time.perf_counter()
         apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings)
-        return extract_scene(self.stage, time, self.camera_path(time), self.textures, self.settings["scene.default_light"])
+        self.modifiers_ms = (_time.perf_counter() - start) * 1e3
+        if self.sync is None:
+            self.sync = SceneSync(self.stage, self.camera_path(time), self.textures, self.settings["scene.default_light"])
+        return self.sync.scene_at(time)
 
     def draw(self, graph: CompiledGraph, scene, timing: str = "off", count: bool = False) -> FrameReport:
         return execute(graph, self._resources, self._geometry, scene, timing, count)
@@ -153,6 +160,9 @@ class Session:
         return self._resources.read(name)
 
     def close(self) -> None:
+        if self.sync is not None:
+            self.sync.close()
+            self.sync = None
         if self._device is not None:
             self._device.release()
             self._device = None
@@ -343,7 +353,7 @@ def bench(
             python_ms = [session.draw(graph, scene).cpu_ms for _ in range(frames)]
         counters = session.draw(graph, scene, count=True).counters
         if trace:
-            start_us = time.perf_counter() * 1e6
+            start_us = _time.perf_counter() * 1e6
             image.write_text_atomic(str(trace), json.dumps(chrome_trace(session.draw(graph, scene, timing="finish"), start_us, session, scene_path), indent=1))
     finally:
         session.close()

@@ -186,7 +186,7 @@ class ShadowMapPass(Pass):
 
 
 def mergeable(mesh) -> bool:
-    """Casters the merged world-space batch can hold: static, single copy, single-sided, every part opaque.
+    """Casters the merged world-space batch can hold: static (not animated), single copy, single-sided, every part opaque.
 
     The others are drawn through ``SceneGeometry.draw``: skinned and instanced meshes
     by their variants, cut-outs with their masks; its opaque pass leaves blended
@@ -194,6 +194,7 @@ def mergeable(mesh) -> bool:
     """
     return (
         mesh.skin is None
+        and not mesh.animated
         and mesh.instances is None
         and not mesh.double_sided
         and not any(p.material.masked or p.material.blended for p in mesh.parts)

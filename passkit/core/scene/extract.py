@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pxr import Usd, UsdGeom, UsdLux, UsdShade, UsdSkel
@@ -78,23 +78,80 @@ def _gf_to_np(m) -> np.ndarray:
     return np.array(m, np.float64).T
 
 
+@dataclass(eq=False)
+class Source:
+    """Where a :class:`Mesh` of the extraction came from (what :mod:`passkit.core.scene.sync` updates).
+
+    ``kind``: ``"mesh"`` (a gprim drawn once), ``"native"`` (the gprims of native
+    instances of one prototype, ``members`` their instance-proxy prims) or
+    ``"proto"`` (a PointInstancer prototype's gprim, ``instancer`` the instancer).
+    """
+
+    prim: Usd.Prim
+    tessellate: Tessellator
+    kind: str = "mesh"
+    members: list[Usd.Prim] = field(default_factory=list)
+    instancer: Usd.Prim | None = None
+
+
+class GeometryMemo:
+    """Tessellated geometry and part triangles per prim, kept across extractions of one stage.
+
+    The sync drops a prim's entry when its geometry may have changed; an entry
+    is only reused for the same texture coordinates, primvars and GeomSubsets.
+    """
+
+    def __init__(self):
+        self._entries: dict[str, tuple[tuple, Geometry, list]] = {}
+
+    def get(self, path: str, key: tuple) -> tuple[Geometry, list] | None:
+        found = self._entries.get(path)
+        return (found[1], found[2]) if found is not None and found[0] == key else None
+
+    def put(self, path: str, key: tuple, geo: Geometry, parts: list) -> None:
+        self._entries[path] = (key, geo, parts)
+
+    def drop(self, path: str) -> None:
+        self._entries.pop(path, None)
+
+    def drop_under(self, roots) -> None:
+        """Drop every entry of a prim at or below one of ``roots`` (``Sdf.Path``)."""
+        if not roots:
+            return
+        prefixes = [str(r).rstrip("/") for r in roots]
+        for path in [p for p in self._entries if any(r == "" or p == r or p.startswith(r + "/") for r in prefixes)]:
+            del self._entries[path]
+
+
 class _Extractor:
-    def __init__(self, stage: Usd.Stage, time, textures: TextureCache | None = None):
+    def __init__(self, stage: Usd.Stage, time, textures: TextureCache | None = None, warn=None, memo: GeometryMemo | None = None):
         self.stage = stage
-        self.time = time
-        self.warn = _Warnings()
+        self.warn = warn or _Warnings()
+        self.memo = memo
         self.materials = MaterialReader(time, self.warn, textures)
-        self.xforms = UsdGeom.XformCache(time)
         self.to_world = stage_up_axis_matrix(stage)
         self.mpu = stage_meters_per_unit(stage)
         self.meshes: list[Mesh] = []
+        self.sources: list[Source] = []  # one per mesh, in the same order
         self.lights: list[Light] = []
+        self.light_prims: list[Usd.Prim] = []  # one per light, in the same order
+        self.environment: list[Usd.Prim] = []  # Scopes/Xforms with passkit:sh:ambient or passkit:glossinessOverride
+        self.hidden: list[Usd.Prim] = []  # the roots of the subtrees skipped as invisible
+        self.tessellated = 0  # meshes tessellated (not taken from the memo)
         self.sh: np.ndarray | None = None  # summed ``passkit:sh:ambient`` (9, 3)
         self.glossiness_override: float | None = None
         self._deferred: list = []  # dome-texture warnings, emitted only without an SH environment
         self._geometry_cache: dict[str, Geometry] = {}
-        self._native: dict[tuple, list[Mesh]] = {}  # native-instance gprims by prototype prim and materials
+        self._native: dict[tuple, list[tuple[Mesh, Usd.Prim]]] = {}  # native-instance gprims by prototype prim and materials
         self.skinning = SkinningReader(time, self.world, self.warn)
+        self.set_time(time)
+
+    def set_time(self, time) -> None:
+        """Read at ``time`` from now on (the sync moves one extractor through a sequence)."""
+        self.time = time
+        self.xforms = UsdGeom.XformCache(time)
+        self.materials.time = time
+        self.skinning.set_time(time)
 
     def world(self, prim: Usd.Prim) -> np.ndarray:
         return self.to_world @ _gf_to_np(self.xforms.GetLocalToWorldTransform(prim))
@@ -116,6 +173,7 @@ class _Extractor:
                 continue
             img = UsdGeom.Imageable(prim)
             if img.GetVisibilityAttr().Get(t) == UsdGeom.Tokens.invisible:
+                self.hidden.append(prim)
                 it.PruneChildren()
                 continue
             if prim.IsA(UsdGeom.Gprim) or prim.HasAPI(UsdLux.LightAPI):
@@ -130,9 +188,10 @@ class _Extractor:
                 self.add_instancer(prim, self.world(prim)[None])
                 it.PruneChildren()  # prototypes beneath it are drawn only as its instances
             elif prim.HasAPI(UsdLux.LightAPI):
-                light = extract_light(prim, self.world(prim), self.mpu, t, self._light_warn)
+                light = extract_light(prim, self.world(prim), self.mpu, t, self.light_warn)
                 if light is not None:
                     self.lights.append(light)
+                    self.light_prims.append(prim)
             elif prim.IsA(UsdGeom.Scope) or prim.IsA(UsdGeom.Xform):
                 self.read_environment(prim)
             elif prim.IsA(UsdGeom.Gprim) or prim.IsA(UsdGeom.Boundable) and not _silently_skipped(prim):
@@ -155,9 +214,9 @@ class _Extractor:
         for j, root in enumerate(roots):
             picked = matrices[indices == j]
             if root is not None and len(picked):
-                self.add_prototype(root, (outers[:, None] @ picked[None]).reshape(-1, 4, 4))
+                self.add_prototype(root, (outers[:, None] @ picked[None]).reshape(-1, 4, 4), prim)
 
-    def add_prototype(self, root: Usd.Prim, placed: np.ndarray) -> None:
+    def add_prototype(self, root: Usd.Prim, placed: np.ndarray, instancer: Usd.Prim) -> None:
         """The gprims (and nested instancers) under a prototype root, ``placed`` (M, 4, 4) root-local -> world."""
         it = iter(Usd.PrimRange(root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
         for prim in it:
@@ -182,21 +241,27 @@ class _Extractor:
                 continue
             if mesh.skin is not None:
                 self.warn(("proto-skin", str(prim.GetPath())), "%s: skinned prototypes of a PointInstancer are drawn in their bind pose", prim.GetPath())
-            self.meshes.append(replace(mesh, world=np.eye(4), skin=None, instances=placed @ local))
+            self.append(replace(mesh, world=np.eye(4), skin=None, instances=placed @ local), Source(prim, tessellate, "proto", instancer=instancer))
 
     def group_native_instances(self) -> None:
         """Gprims of native instances (instance proxies of one prototype prim, with the same materials): one Mesh each
         with every instance's world matrix, so they share one GPU upload and draw instanced."""
         for group in self._native.values():
+            meshes, prims = [m for m, _ in group], [p for _, p in group]
+            tessellate = tessellator_for(prims[0], _GEOMETRY)
             if len(group) == 1:
-                self.meshes.append(group[0])
+                self.append(meshes[0], Source(prims[0], tessellate))
             else:
-                self.meshes.append(replace(group[0], world=np.eye(4), instances=np.array([m.world for m in group])))
+                self.append(replace(meshes[0], world=np.eye(4), instances=np.array([m.world for m in meshes])), Source(prims[0], tessellate, "native", members=prims))
         self._native.clear()
+
+    def append(self, mesh: Mesh, source: Source) -> None:
+        self.meshes.append(mesh)
+        self.sources.append(source)
 
     # -- SH environment (docs/attributes.md 1.4, docs/sh.md) -------------------
 
-    def _light_warn(self, key, msg, *args):
+    def light_warn(self, key, msg, *args):
         if key == ("dome-texture",):
             self._deferred.append((key, msg, args))
         else:
@@ -204,7 +269,10 @@ class _Extractor:
 
     def read_environment(self, prim: Usd.Prim) -> None:
         """``passkit:sh:ambient`` (float3[9], world-space radiance SH) and ``passkit:glossinessOverride`` on a Scope/Xform."""
-        attr = prim.GetAttribute("passkit:sh:ambient")
+        sh_attr, gloss_attr = prim.GetAttribute("passkit:sh:ambient"), prim.GetAttribute("passkit:glossinessOverride")
+        if (sh_attr and sh_attr.HasValue()) or (gloss_attr and gloss_attr.HasValue()):
+            self.environment.append(prim)
+        attr = sh_attr
         if attr and attr.HasValue():
             value = np.asarray(attr.Get(self.time) or [], np.float64)
             if value.shape == (9, 3):
@@ -250,15 +318,21 @@ class _Extractor:
         return geo
 
     def add_mesh(self, prim: Usd.Prim, tessellate: Tessellator) -> None:
-        built = self.build_mesh(prim, tessellate)
+        built = self.drawn_mesh(prim, tessellate)
         if built is None:
             return
-        built.shadow_proxy = self.shadow_proxy(prim)
         if prim.IsInstanceProxy() and built.skin is None and built.shadow_proxy is None and not built.terrain:
             key = (str(prim.GetPrimInPrototype().GetPath()), tuple(id(p.material) for p in built.parts), built.double_sided, built.casts_shadow)
-            self._native.setdefault(key, []).append(built)
+            self._native.setdefault(key, []).append((built, prim))
         else:
-            self.meshes.append(built)
+            self.append(built, Source(prim, tessellate))
+
+    def drawn_mesh(self, prim: Usd.Prim, tessellate: Tessellator) -> Mesh | None:
+        """The :class:`Mesh` of a gprim drawn once, its shadow proxy attached (None: nothing to draw)."""
+        built = self.build_mesh(prim, tessellate)
+        if built is not None:
+            built.shadow_proxy = self.shadow_proxy(prim)
+        return built
 
     def shadow_proxy(self, prim: Usd.Prim) -> Mesh | None:
         """The low-poly caster a mesh names with ``passkit:shadowProxy`` (drawn into shadow maps instead)."""
@@ -315,23 +389,25 @@ class _Extractor:
         counts = UsdGeom.Mesh(prim).GetFaceVertexCountsAttr().Get(self.time) if prim.IsA(UsdGeom.Mesh) else None
         own, subset_defs = self.part_materials(prim, None if counts is None else len(counts))  # subsets: Meshes only
         st, streams = self.vertex_streams(prim, [own, *(m for _, m, _ in subset_defs)])
-        geo = self.geometry(prim, tessellate, st, tuple(sorted(set(streams.values()))))
+        primvars = tuple(sorted(set(streams.values())))
+        path = str(prim.GetPath())
+        memo_key = (st, primvars, tuple((sub_path, faces.tobytes()) for sub_path, _, faces in subset_defs))
+        found = self.memo.get(path, memo_key) if self.memo is not None and not prim.IsInstanceProxy() else None
+        if found is not None:
+            geo, triangles = found
+        else:
+            geo = self.geometry(prim, tessellate, st, primvars)
+            triangles = _part_triangles(geo, [faces for _, _, faces in subset_defs])
+            self.tessellated += 1
+            if self.memo is not None and not prim.IsInstanceProxy():
+                self.memo.put(path, memo_key, geo, triangles)
         if len(geo.triangles) == 0:
             return None
-        face_part = np.full(geo.face_count, -1, np.int64)
-        part_defs: list[tuple[str, Material]] = []
-        for sub_path, mat, faces in subset_defs:
-            faces = faces[faces < geo.face_count]
-            free = faces[face_part[faces] < 0]
-            face_part[free] = len(part_defs)
-            part_defs.append((sub_path, mat))
-        tri_part = face_part[geo.tri_face]
         parts = []
-        rest = geo.triangles[tri_part < 0]
+        rest, subsets = triangles[0], triangles[1:]
         if len(rest):
             parts.append(MeshPart(indices=rest, material=own))
-        for i, (sub_path, mat) in enumerate(part_defs):
-            tris = geo.triangles[tri_part == i]
+        for (sub_path, mat, _), tris in zip(subset_defs, subsets):
             if len(tris):
                 parts.append(MeshPart(indices=tris, material=mat, subset=sub_path))
         t = self.time
@@ -360,6 +436,18 @@ class _Extractor:
                 colors=vertex_colors(geo, streams),
                 tangents=tangents,
             )
+
+
+def _part_triangles(geo: Geometry, subsets: list[np.ndarray]) -> list[np.ndarray]:
+    """The triangles of the mesh's own material, then of each GeomSubset (face indices; the first subset
+    naming a face keeps it), as index arrays into the geometry's vertices."""
+    face_part = np.full(geo.face_count, -1, np.int64)
+    for i, faces in enumerate(subsets):
+        faces = faces[faces < geo.face_count]
+        free = faces[face_part[faces] < 0]
+        face_part[free] = i
+    tri_part = face_part[geo.tri_face]
+    return [geo.triangles[tri_part < 0], *(geo.triangles[tri_part == i] for i in range(len(subsets)))]
 
 
 def _outside_unit_square(uvs: np.ndarray, affine) -> bool:

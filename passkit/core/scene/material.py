@@ -278,7 +278,10 @@ class MaterialReader:
         t = self.time
         path = str(material.GetPath())
         inputs = {name: self._input(shader, name, geom_prim, path) for name in TEXTURE_INPUTS}
-        key = (path, *(inputs[n].key for n in TEXTURE_INPUTS))
+        use_specular = bool(int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
+        threshold = max(float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0), 0.0)
+        # every value the Material is made of: one object per distinct material, across time codes too
+        key = (path, use_specular, threshold, *(inputs[n].key for n in TEXTURE_INPUTS))
         if key in self._materials:
             return self._materials[key]
 
@@ -286,9 +289,6 @@ class MaterialReader:
             src = _value_source(shader, name, t)
             if src is not None and (src[0] == "output" or not np.isclose(_scalar(src[1]), PREVIEW_DEFAULTS[name])):
                 self._warn_once(("undrawn", path, name), "material %s: %s is not drawn (passkit's Blinn-Phong model has none)", path, name)
-
-        use_specular = bool(int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
-        threshold = max(float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0), 0.0)
         base = _vec3(inputs["diffuseColor"].value)
         metallic = float(np.clip(inputs["metallic"].value, 0.0, 1.0))
         roughness = float(inputs["roughness"].value)
@@ -355,7 +355,8 @@ class MaterialReader:
         if src is None:
             return _Input(default, key=None)
         if src[0] == "value":
-            return _Input(_scalar(src[1]) if scalar else _vec3(src[1]), key=None)
+            value = _scalar(src[1]) if scalar else _vec3(src[1])
+            return _Input(value, key=("value", value if scalar else tuple(value.tolist())))
         _kind, upstream, output = src
         up_id = upstream.GetShaderId() or ""
         if up_id == "UsdUVTexture":

@@ -209,6 +209,8 @@ class Mesh:
     # (N, 4, 4) float64: drawn once per matrix (PointInstancer or native instances of one prototype);
     # each replaces ``world`` (which is then the identity)
     instances: np.ndarray | None = None
+    # may change from frame to frame (set by the scene sync): left out of merged caster batches
+    animated: bool = False
 
     @property
     def triangle_count(self) -> int:

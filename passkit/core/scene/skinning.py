@@ -59,15 +59,35 @@ def resize_influences(indices: np.ndarray, weights: np.ndarray, k: int = MAX_INF
 
 
 class SkinningReader:
-    """Skins for the meshes of one extraction (one time code)."""
+    """Skins for the meshes of an extraction, at its time code (:meth:`set_time` moves it on)."""
 
     def __init__(self, time, world, warn):
-        self.time = time
         self.world = world  # prim -> passkit world matrix (the extractor's)
         self.warn = warn
         self.cache = UsdSkel.Cache()
         self.targets: dict[str, tuple[UsdSkel.SkeletonQuery, UsdSkel.SkinningQuery]] = {}
         self._palettes: dict[str, tuple[np.ndarray, dict[str, int]]] = {}
+        self._orders: dict[tuple[str, tuple[str, ...]], np.ndarray] = {}  # (skeleton, mesh joints) -> skeleton index or -1
+        self.set_time(time)
+
+    def set_time(self, time) -> None:
+        self.time = time
+        self._palettes.clear()
+
+    def repose(self, path: str, skin: Skin) -> tuple[np.ndarray, np.ndarray] | None:
+        """(palette at the current time in ``skin``'s joint order, skeleton world matrix) of the skinned prim
+        at ``path``; None when the skeleton has no transforms now. Influences are not read again."""
+        skel_query, _ = self.targets[path]
+        pal = self.palette(skel_query)
+        if pal is None:
+            return None
+        xforms, names = pal
+        key = (skin.skeleton, skin.joints)
+        order = self._orders.get(key)
+        if order is None:
+            order = self._orders[key] = np.array([names.get(j, -1) for j in skin.joints], np.int64)
+        palette = np.where((order >= 0)[:, None, None], xforms[np.maximum(order, 0)], np.eye(4))
+        return palette, self.world(skel_query.GetPrim())
 
     def add_root(self, prim: Usd.Prim) -> None:
         """Populate the cache for a SkelRoot and record its skinning targets."""

@@ -1,0 +1,199 @@
+"""Scene sync: a sequence renders every frame as a fresh render of its time code would, touching only what changed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
+
+from passkit.core.graph import BACKBUFFER
+from passkit.core.plugins import build_registry
+from passkit.core.renderer import Session
+from passkit.modifiers import StageModifier
+
+FRAMES = [1, 2, 3, 4, 5, 6]
+
+
+def _quad(stage, path, y=0.0, size=2.0, offset=(0.0, 0.0)):
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    x0, z0 = offset
+    pts = [(x0 - size, y, z0 + size), (x0 + size, y, z0 + size), (x0 + size, y, z0 - size), (x0 - size, y, z0 - size)]
+    mesh.CreatePointsAttr(pts)
+    mesh.CreateFaceVertexCountsAttr([4])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    mesh.CreateSubdivisionSchemeAttr("none")
+    return mesh
+
+
+def animated_stage(folder) -> str:
+    """A ground, a moving cube, a waving mesh, a blinking sphere, a growing mesh, an animated material,
+    an animated lamp, a sun and a camera: every kind of change the sync handles."""
+    path = str(folder / "animated.usda")
+    stage = Usd.Stage.CreateNew(path)
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(6)
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    UsdGeom.Xform.Define(stage, "/World")
+    _quad(stage, "/World/Ground", size=4.0)
+    cube = UsdGeom.Cube.Define(stage, "/World/Mover")
+    cube.CreateSizeAttr(0.6)
+    op = cube.AddTranslateOp()
+    op.Set(Gf.Vec3d(-1.5, 0.3, 0.5), 1)
+    op.Set(Gf.Vec3d(1.5, 0.3, 0.5), 6)
+    wave = _quad(stage, "/World/Wave", y=0.2, size=0.6, offset=(-1.5, -1.5))
+    for t, lift in ((1, 0.0), (3, 0.8), (6, 0.1)):
+        wave.GetPointsAttr().Set([(-2.1, 0.2, -0.9), (-0.9, 0.2 + lift, -0.9), (-0.9, 0.2, -2.1), (-2.1, 0.2 + lift / 2, -2.1)], t)
+    blinker = UsdGeom.Sphere.Define(stage, "/World/Blinker")
+    blinker.CreateRadiusAttr(0.4)
+    blinker.AddTranslateOp().Set(Gf.Vec3d(1.5, 0.4, -1.5))
+    vis = blinker.CreateVisibilityAttr()
+    vis.Set(UsdGeom.Tokens.inherited, 1)
+    vis.Set(UsdGeom.Tokens.invisible, 3)
+    vis.Set(UsdGeom.Tokens.inherited, 5)
+    grower = UsdGeom.Mesh.Define(stage, "/World/Grower")
+    grower.CreateSubdivisionSchemeAttr("none")
+    one = [(0.0, 0.05, 1.0), (0.8, 0.05, 1.0), (0.8, 0.05, 1.8), (0.0, 0.05, 1.8)]
+    two = one + [(-1.0, 0.05, 1.0), (-0.2, 0.05, 1.0), (-0.2, 0.05, 1.8), (-1.0, 0.05, 1.8)]
+    for t, pts in ((1, one), (4, two)):
+        grower.GetPointsAttr().Set(pts, t)
+        grower.CreateFaceVertexCountsAttr().Set([4] * (len(pts) // 4), t)
+        grower.CreateFaceVertexIndicesAttr().Set(list(range(len(pts)))[::-1], t)
+    material = UsdShade.Material.Define(stage, "/Looks/Pulse")
+    shader = UsdShade.Shader.Define(stage, "/Looks/Pulse/S")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    color = shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f)
+    color.Set(Gf.Vec3f(0.9, 0.2, 0.1), 1)
+    color.Set(Gf.Vec3f(0.1, 0.3, 0.9), 6)
+    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(grower.GetPrim()).Bind(material)
+    lamp = UsdLux.SphereLight.Define(stage, "/World/Lamp")
+    lamp.CreateTreatAsPointAttr(True)
+    lamp.CreateIntensityAttr(3.0)
+    lamp.CreateColorAttr().Set(Gf.Vec3f(1, 1, 1), 1)
+    lamp.GetColorAttr().Set(Gf.Vec3f(1, 0.3, 0.2), 6)
+    lamp.AddTranslateOp().Set(Gf.Vec3d(0, 1.5, 0))
+    sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
+    sun.CreateIntensityAttr(1.0)
+    sun.AddRotateXYZOp().Set(Gf.Vec3f(-50, 30, 0))
+    cam = UsdGeom.Camera.Define(stage, "/World/Cam")
+    cam.CreateFocalLengthAttr(20)
+    cam.AddTranslateOp().Set(Gf.Vec3d(0, 4, 5))
+    cam.AddRotateXYZOp().Set(Gf.Vec3f(-40, 0, 0))
+    stage.GetRootLayer().Save()
+    return path
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text('inherits = "desktop"\n[resolution]\nbackbuffer = [64, 48]\ninternal = [64, 48]\n')
+    return str(path)
+
+
+def _frames(scene: str, profile: str, pipeline: str, frames, registry=None):
+    """Each frame's back buffer and the sync's stats, rendered in one session."""
+    session = Session(scene, profile, pipeline, registry=registry)
+    graph = session.compile()
+    session.prepare(graph)
+    out = []
+    try:
+        for t in frames:
+            s = session.scene_at(Usd.TimeCode(t))
+            session.draw(graph, s)
+            out.append((session.read(BACKBUFFER).copy(), session.sync.stats, session._geometry.uploads, sum(session._device.live_objects().values())))
+    finally:
+        session.close()
+    return out
+
+
+def _fresh(scene: str, profile: str, pipeline: str, t, registry=None) -> np.ndarray:
+    return _frames(scene, profile, pipeline, [t], registry)[0][0]
+
+
+@pytest.mark.parametrize("pipeline", ["forward", "lpp"])
+def test_sequence_equals_fresh_renders_and_touches_only_what_changed(tmp_path, tiny, gl, pipeline):
+    scene = animated_stage(tmp_path)
+    frames = _frames(scene, tiny, pipeline, [*FRAMES, 2])
+    for t, (pixels, _, _, _) in zip([*FRAMES, 2], frames):
+        assert np.array_equal(pixels, _fresh(scene, tiny, pipeline, t)), f"frame {t} differs from a fresh render"
+    assert not np.array_equal(frames[0][0], frames[5][0])  # things did move
+    stats = {t: s for t, (_, s, _, _) in zip(FRAMES, frames)}
+    uploads = {t: u for t, (_, _, u, _) in zip(FRAMES, frames)}
+    assert stats[1].full and not stats[2].full  # extracted once
+    assert stats[3].full and stats[5].full  # the blinker disappears, then reappears: the scene changes shape
+    for t in (2, 4, 6):
+        s = stats[t]
+        assert not s.full and s.moved == 1 and s.lights == 1, (t, s)  # the cube; the lamp's colour
+        assert s.retessellated == 2 and s.reread == 2, (t, s)  # the wave and the grower (its material too)
+    assert uploads[2] == 1 and uploads[6] == 1  # the wave's new points; the grower's held points are kept
+    assert uploads[4] == 2  # and the grower's second quad
+
+
+def test_modifier_edits_show_in_their_frame_and_do_not_leak_backward(tmp_path, tiny, gl):
+    """A modifier colours the lamp red at frame 4 only (a time sample per frame): frames before, after and
+    a seek back to 2 show the white lamp, exactly as fresh renders do."""
+    scene = animated_stage(tmp_path)
+
+    class Flash(StageModifier):
+        name = "test.flash"
+        description = "lamp red at frame 4"
+        reads = ()
+        writes = ("lights",)
+
+        def modify(self, stage, time, settings):
+            attr = UsdLux.SphereLight(stage.GetPrimAtPath("/World/Lamp")).GetColorAttr()
+            attr.Set(Gf.Vec3f(1, 0, 0) if time.GetValue() == 4 else Gf.Vec3f(1, 1, 1), time)
+
+    registry = build_registry()
+    registry.modifiers[Flash.name] = Flash()
+    order = [1, 2, 3, 4, 5, 2]
+    frames = _frames(scene, tiny, "forward", order, registry)
+    for t, (pixels, _, _, _) in zip(order, frames):
+        assert np.array_equal(pixels, _fresh(scene, tiny, "forward", t, registry)), f"frame {t}"
+    def redness(pixels):
+        return float((pixels[..., 0] - pixels[..., 1]).mean())
+
+    assert redness(frames[3][0]) > redness(frames[2][0]) + 0.02  # frame 4's lamp is red
+    assert np.array_equal(frames[5][0], frames[1][0])  # back at frame 2: as the first time
+
+
+def test_live_gl_objects_stay_flat(tmp_path, tiny, gl):
+    scene = animated_stage(tmp_path)
+    frames = _frames(scene, tiny, "lpp", [1 + (i % 6) for i in range(50)])
+    assert frames[4][3] == frames[49][3]
+
+
+def test_prim_deactivated_mid_sequence_and_points_changing_length(tmp_path, tiny, gl):
+    """Structural edits in the session layer and arrays that change length are resynced, never stale."""
+    scene = animated_stage(tmp_path)
+
+    class Deactivate(StageModifier):
+        name = "test.deactivate"
+        description = "deactivates the mover from frame 3, reactivates it at 5"
+        reads = ()
+        writes = ("prims",)
+
+        def modify(self, stage, time, settings):
+            stage.GetPrimAtPath("/World/Mover").SetActive(not 3 <= time.GetValue() < 5)
+
+    registry = build_registry()
+    registry.modifiers[Deactivate.name] = Deactivate()
+    frames = _frames(scene, tiny, "forward", FRAMES, registry)
+    for t, (pixels, stats, _, _) in zip(FRAMES, frames):
+        assert np.array_equal(pixels, _fresh(scene, tiny, "forward", t, registry)), f"frame {t}"
+    assert frames[2][1].full and frames[4][1].full  # the resync: extracted again (triangles reused)
+    assert frames[2][1].retessellated == 2  # only the two meshes whose points are animated
+
+
+def test_skinned_walker_with_foot_ik_equals_fresh_renders(tmp_path, tiny, gl):
+    """The palette-only path: a UsdSkel walker re-posed each frame, foot IK editing its animation in the session layer."""
+    from matrices import ROOT, small_stage
+
+    scene = str(small_stage(ROOT / "stages" / "footik_demo.usda", tmp_path, (64, 48)))
+    order = [1, 2, 3, 9, 2]
+    frames = _frames(scene, tiny, "lpp", order)
+    for t, (pixels, stats, uploads, _) in zip(order, frames):
+        assert np.array_equal(pixels, _fresh(scene, tiny, "lpp", t)), f"frame {t}"
+    for _, stats, uploads, _ in frames[1:]:
+        assert not stats.full and stats.reposed >= 1 and stats.retessellated == 0 and uploads == 0
