@@ -329,3 +329,48 @@ def test_sh_demo_checks(pipeline, profile):
         capture_output=True, text=True,
     )
     assert proc.returncode == 0, proc.stderr
+
+
+def test_modifier_works_only_when_its_environment_changes(monkeypatch):
+    """A static DomeLight is projected and authored at the first frame only; an edit to the dome, a
+    change of settings or a cleared session layer make the next frame author again."""
+    from pxr import UsdLux
+
+    from passkit.core.modifiers import apply_modifiers
+    from passkit.core.renderer import Session
+
+    session = Session(str(ROOT / "stages" / "sh_demo.usda"), "desktop", "forward")
+    mod = session.registry.modifiers["shlight"]
+    runs = []
+    real = type(mod)._environment
+    monkeypatch.setattr(type(mod), "_environment", lambda self, *a: (runs.append(a[1]), real(self, *a))[1])
+    stage = session.stage
+    from passkit.core.settings import resolve_settings
+
+    def settings_with(**values):
+        return resolve_settings(session.registry.declared_settings(), [("test", {k.replace("_", ".", 1): v for k, v in values.items()})])
+
+    still = settings_with(shlight_turntable=0.0)
+
+    def frame(t, settings=still):
+        apply_modifiers(stage, [mod], Usd.TimeCode(t), settings)
+
+    frame(1)
+    frame(2)
+    frame(3)
+    assert len(runs) == 1
+    env = stage.GetPrimAtPath(shl.ENVIRONMENT).GetAttribute("passkit:sh:ambient").Get()
+    dome = next(p for p in stage.Traverse() if p.IsA(UsdLux.DomeLight) or p.IsA(getattr(UsdLux, "DomeLight_1", UsdLux.DomeLight)))
+    UsdLux.LightAPI(dome).GetIntensityAttr().Set(UsdLux.LightAPI(dome).GetIntensityAttr().Get() * 2)
+    frame(4)
+    assert len(runs) == 2
+    brighter = stage.GetPrimAtPath(shl.ENVIRONMENT).GetAttribute("passkit:sh:ambient").Get()
+    assert np.allclose(np.array(brighter)[0], 2 * np.array(env)[0], rtol=1e-5)
+    stage.GetSessionLayer().Clear()
+    frame(5)
+    assert len(runs) == 3 and stage.GetPrimAtPath(shl.ENVIRONMENT)
+    frame(6, settings_with(shlight_mode="diffuse"))
+    assert len(runs) == 4
+    frame(7, settings_with(shlight_mode="diffuse", shlight_turntable=15.0))  # the model turns, the environment stays
+    frame(8, settings_with(shlight_mode="diffuse", shlight_turntable=15.0))
+    assert len(runs) == 4

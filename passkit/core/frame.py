@@ -85,6 +85,7 @@ class GraphResources:
         self.programs: dict[tuple[str, str], moderngl.Program] = {}
         self._queries: dict[tuple, moderngl.Query] = {}
         self._samplers: dict[str, moderngl.Sampler] = {}
+        self._pbos: dict[str, list] = {}  # resource -> [pixel buffer, pixel buffer, next index]
         language_caps = dict(device.profile.caps)
         for node in graph.passes:
             for fb, (color, depth) in node.framebuffers.items():
@@ -118,6 +119,29 @@ class GraphResources:
             q = self._queries[key] = self.device.gl.query(**kind)
         return q
 
+    def read_later(self, name: str) -> "Readback":
+        """Start reading a colour resource into a pixel buffer object; :meth:`Readback.pixels` waits for it.
+
+        On a GPU the copy runs while the next frame is issued (two buffers per
+        resource, used in turn: collect a read-back before the next-but-one
+        frame's). Depth resources are read at once.
+        """
+        r = self.graph.resources.get(name)
+        if r is None:
+            raise PasskitError(f"unknown resource '{name}'")
+        f = format_info(r.decl.format)
+        if f.depth:
+            return Readback(pixels=self.read(name))
+        w, h = r.size
+        ring = self._pbos.get(name)
+        if ring is None:
+            size = w * h * f.components * {"f1": 1, "f2": 2, "f4": 4}[f.dtype]
+            ring = self._pbos[name] = [self.device.buffer(bytes(size)), self.device.buffer(bytes(size)), 0]
+        buf = ring[ring[2]]
+        ring[2] = 1 - ring[2]
+        self.objects[name].read_into(buf)
+        return Readback(buffer=buf, shape=(h, w, f.components), dtype=f.dtype)
+
     def read(self, name: str) -> np.ndarray:
         """A resource's pixels as (H, W, C) float32, top row first (image order)."""
         r = self.graph.resources.get(name)
@@ -135,9 +159,31 @@ class GraphResources:
                 fbo.release()
             pixels = np.frombuffer(raw, np.float32).reshape(h, w, 1)
         else:
-            pixels = np.frombuffer(obj.read(), {"f1": np.uint8, "f2": np.float16, "f4": np.float32}[f.dtype]).reshape(h, w, f.components)
-            pixels = pixels.astype(np.float32) / 255.0 if f.dtype == "f1" else pixels.astype(np.float32)
+            pixels = _unpack(obj.read(), (h, w, f.components), f.dtype)
         return np.ascontiguousarray(pixels[::-1])
+
+
+_DTYPES = {"f1": np.uint8, "f2": np.float16, "f4": np.float32}
+
+
+def _unpack(raw: bytes, shape: tuple[int, int, int], dtype: str) -> np.ndarray:
+    """GL texel bytes -> (H, W, C) float32, bottom row first (``rgba8``: divided by 255)."""
+    pixels = np.frombuffer(raw, _DTYPES[dtype]).reshape(shape)
+    return pixels.astype(np.float32) / 255.0 if dtype == "f1" else pixels.astype(np.float32)
+
+
+class Readback:
+    """A read-back in flight (:meth:`GraphResources.read_later`), or one already done."""
+
+    def __init__(self, buffer: moderngl.Buffer | None = None, shape=None, dtype: str = "f1", pixels: np.ndarray | None = None):
+        self._buffer, self._shape, self._dtype, self._pixels = buffer, shape, dtype, pixels
+
+    def pixels(self) -> np.ndarray:
+        """(H, W, C) float32, top row first; waits for the copy the first time."""
+        if self._pixels is None:
+            self._pixels = np.ascontiguousarray(_unpack(self._buffer.read(), self._shape, self._dtype)[::-1])
+            self._buffer = None
+        return self._pixels
 
 
 class PassContext:

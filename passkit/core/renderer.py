@@ -36,6 +36,7 @@ from passkit.core.scene.sync import SceneSync
 from passkit.core.scene.textures import TextureCache
 from passkit.core.settings import Settings, resolve_settings
 from passkit.core.stage import open_stage, read_render_settings
+from passkit.core.writer import FrameWriter
 from passkit.errors import CapabilityError, PasskitError
 
 log = logging.getLogger("passkit")
@@ -159,6 +160,10 @@ class Session:
     def read(self, name: str):
         return self._resources.read(name)
 
+    def read_later(self, name: str):
+        """A :class:`passkit.core.frame.Readback` of ``name`` (its pixels when asked; see ``GraphResources.read_later``)."""
+        return self._resources.read_later(name)
+
     def close(self) -> None:
         if self.sync is not None:
             self.sync.close()
@@ -234,18 +239,26 @@ def render(
     session.prepare(graph)
     reports = []
     try:
-        for index, (tc, path) in enumerate(zip(time_codes, paths)):
-            scene = session.scene_at(tc)
-            reports.append(session.draw(graph, scene))
-            meta = {
-                "passkit:profile": session.profile.name,
-                "passkit:pipeline": session.pipeline.name,
-                "passkit:scene": str(scene_path),
-                "passkit:time": "default" if tc.IsDefault() else f"{tc.GetValue():g}",
-            }
-            _write(session, graph, scene, path, kind, list(aovs), meta)
-            if progress:
-                progress(index + 1, len(time_codes))
+        with FrameWriter() as writer:
+            pending = None  # the previous frame: its back buffer still being read back
+            for index, (tc, path) in enumerate(zip(time_codes, paths)):
+                scene = session.scene_at(tc)
+                reports.append(session.draw(graph, scene))
+                meta = {
+                    "passkit:profile": session.profile.name,
+                    "passkit:pipeline": session.pipeline.name,
+                    "passkit:scene": str(scene_path),
+                    "passkit:time": "default" if tc.IsDefault() else f"{tc.GetValue():g}",
+                }
+                frame = _FrameFiles(session, graph, scene, path, kind, list(aovs), meta)
+                if pending is not None:  # frame N is written while frame N + 1 is on its way
+                    writer.put(pending.collect())
+                    if progress:
+                        progress(index, len(time_codes))
+                pending = frame
+            writer.put(pending.collect())
+        if progress:
+            progress(len(time_codes), len(time_codes))
         if save_modified:
             export_modified(session.stage, save_modified)
     finally:
@@ -275,21 +288,40 @@ def export_modified(stage: Usd.Stage, target: str) -> None:
             raise PasskitError(f"--save-modified {target}: USD could not export the stage")
 
 
-def _write(session: Session, graph: CompiledGraph, scene, path: str, kind: str, aovs: list[str], meta: dict[str, str]) -> None:
-    """The frame's files: an EXR with the raw AOV layers, or a display image and each AOV through its view."""
-    size = session.profile.backbuffer
-    if kind == "exr":
-        radiance = session.read(SCENE)[..., :3] / scene_format(session.profile)[1]
-        layers = {"": radiance, **{name: session.read(name) for name in aovs}}
-        full = tuple(name for name in aovs if format_info(graph.resources[name].decl.format).dtype == "f4")
-        image.write_exr(path, layers, size, meta, full_float=full)
-        return
-    image.write_display(path, session.read(BACKBUFFER)[..., :3], meta)
-    for name in aovs:
-        decl = graph.resources[name].decl
-        info = views.ViewInfo.of(decl.format, session.profile, scene)
-        rgb = views.apply(decl.view, session.read(name), info, pass_name=decl.creator or "graph", resource=name)
-        image.write_display(image.sibling(path, name), rgb, meta)
+class _FrameFiles:
+    """One frame's files: what the next frame would overwrite is read at once (on the render thread),
+    the back buffer through a pixel buffer; :meth:`collect` (render thread) returns the write job (writer thread).
+
+    An EXR gets the raw AOV layers; a display image gets the back buffer and each AOV through its view.
+    """
+
+    def __init__(self, session: Session, graph: CompiledGraph, scene, path: str, kind: str, aovs: list[str], meta: dict[str, str]):
+        self.path, self.kind, self.meta = path, kind, meta
+        self.size = session.profile.backbuffer
+        if kind == "exr":
+            radiance = session.read(SCENE)[..., :3] / scene_format(session.profile)[1]
+            self.layers = {"": radiance, **{name: session.read(name) for name in aovs}}
+            self.full = tuple(name for name in aovs if format_info(graph.resources[name].decl.format).dtype == "f4")
+            return
+        self.back = session.read_later(BACKBUFFER)
+        self.views = []
+        for name in aovs:
+            decl = graph.resources[name].decl
+            info = views.ViewInfo.of(decl.format, session.profile, scene)
+            self.views.append((image.sibling(path, name), views.apply(decl.view, session.read(name), info, pass_name=decl.creator or "graph", resource=name)))
+
+    def collect(self):
+        """Wait for the back buffer's pixels; the job that writes the files."""
+        if self.kind == "exr":
+            return lambda: image.write_exr(self.path, self.layers, self.size, self.meta, full_float=self.full)
+        rgb = self.back.pixels()[..., :3]
+
+        def write() -> None:
+            image.write_display(self.path, rgb, self.meta)
+            for target, pixels in self.views:
+                image.write_display(target, pixels, self.meta)
+
+        return write
 
 
 @contextmanager

@@ -29,7 +29,7 @@ import logging
 import os
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, Vt
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdLux, Vt
 
 from passkit import Setting, StageModifier, hookimpl
 from passkit.core.scene.lights import light_color
@@ -238,8 +238,7 @@ def turntable_targets(stage: Usd.Stage) -> list[Usd.Prim]:
 
 
 def _turntable(stage: Usd.Stage, time, degrees_per_frame: float) -> None:
-    if degrees_per_frame == 0.0 and not any(p.HasAttribute(TURNTABLE_OP) for p in stage.Traverse()):
-        return
+    """Turn the model ``degrees_per_frame`` per frame from the start time code (0: take the op out again)."""
     start = stage.GetStartTimeCode() if stage.HasAuthoredTimeCodeRange() else 0.0
     t = start if time.IsDefault() else float(time.GetValue())
     angle = degrees_per_frame * (t - start)
@@ -276,6 +275,59 @@ def _turntable(stage: Usd.Stage, time, degrees_per_frame: float) -> None:
             xf.GetXformOpOrderAttr().Set(Vt.TokenArray(new_order))
 
 
+class _Watch:
+    """What the modifier knows about one stage between frames, kept up to date by its ``ObjectsChanged`` notices.
+
+    ``stale`` goes up when an environment prim (a DomeLight, a prim with
+    coefficients, or an ancestor of one) is edited or the stage's structure
+    changes (passkit's own ``/passkit`` prims aside); ``varies`` when any of
+    their attributes or transforms is animated. A frame with neither, the
+    same settings and passkit's prims still in the session layer needs no work.
+    """
+
+    def __init__(self, stage: Usd.Stage):
+        self.stage = stage
+        self.stale = True
+        self.done: tuple | None = None  # the settings the session layer holds the result of
+        self.environments: list[Usd.Prim] = []
+        self.varies = False
+        self.turned = False  # a prim has the turntable op (from an earlier frame or file)
+        self._listener = Tf.Notice.Register(Usd.Notice.ObjectsChanged, self._changed, stage)
+
+    def _changed(self, notice, sender) -> None:
+        resynced = list(notice.GetResyncedPaths())
+        for path in [*resynced, *notice.GetChangedInfoOnlyPaths()]:
+            prim_path = path.GetPrimPath()
+            if prim_path.HasPrefix(Sdf.Path(ROOT)):
+                continue
+            structural = not path.IsPropertyPath() and path in resynced
+            if not structural and not path.IsPropertyPath():
+                continue  # prim metadata (an over spec created by an edit): no value changed
+            if structural or any(p.GetPath().HasPrefix(prim_path) for p in self.environments):
+                self.stale, self.done = True, None
+                return
+
+    def refresh(self) -> None:
+        """Find the environment prims again (after an edit or a structural change)."""
+        self.environments = [p for p in self.stage.Traverse() if (_is_dome(p) or p.HasAttribute(COEFFS_ATTR)) and not str(p.GetPath()).startswith(ROOT)]
+        self.varies = any(_varies(p) for p in self.environments)
+        self.turned = any(p.HasAttribute(TURNTABLE_OP) for p in self.stage.Traverse())
+        self.stale = False
+
+    def current(self, key: tuple) -> bool:
+        """Whether the session layer already holds this frame's result for settings ``key``."""
+        return not self.stale and not self.varies and self.done == key and bool(self.stage.GetSessionLayer().GetPrimAtPath(ENVIRONMENT))
+
+
+def _varies(prim: Usd.Prim) -> bool:
+    chain = prim
+    while chain and not chain.IsPseudoRoot():
+        if chain.IsA(UsdGeom.Xformable) and UsdGeom.Xformable(chain).TransformMightBeTimeVarying():
+            return True
+        chain = chain.GetParent()
+    return any(a.ValueMightBeTimeVarying() for a in prim.GetAttributes())
+
+
 class SHLightModifier(StageModifier):
     name = "shlight"
     description = "Dominant DistantLight and SH ambient from the DomeLight environment (docs/sh.md)."
@@ -290,12 +342,38 @@ class SHLightModifier(StageModifier):
         Setting("shlight.light_diffuse", False, "The dominant light also lights diffuse (inputs:diffuse = 1; mode both).", kind=bool),
     )
 
+    def __init__(self):
+        self._watches: dict[tuple, _Watch] = {}
+
+    def watch(self, stage: Usd.Stage) -> _Watch:
+        key = (stage.GetRootLayer().identifier, stage.GetSessionLayer().identifier)
+        found = self._watches.get(key)
+        if found is None or found.stage != stage:
+            if len(self._watches) >= 8:
+                self._watches.pop(next(iter(self._watches)))
+            found = self._watches[key] = _Watch(stage)
+        if found.stale:
+            found.refresh()
+        return found
+
     def applies(self, stage: Usd.Stage, settings) -> bool:
         if not settings["shlight.enable"]:
             return False
-        return any(_is_dome(p) or p.HasAttribute(COEFFS_ATTR) for p in stage.Traverse())
+        return bool(self.watch(stage).environments)
 
     def modify(self, stage: Usd.Stage, time, settings) -> None:
+        """Author the frame's environment and dominant light (only when they changed) and the turntable."""
+        watch = self.watch(stage)
+        key = tuple(settings[s.key] for s in self.settings if s.key != "shlight.turntable")
+        if not watch.current(key):
+            self._environment(stage, time, settings)
+            watch.done = key
+        degrees = float(settings["shlight.turntable"])
+        if degrees != 0.0 or watch.turned:
+            _turntable(stage, time, degrees)
+            watch.turned = degrees != 0.0
+
+    def _environment(self, stage: Usd.Stage, time, settings) -> None:
         mode = settings["shlight.mode"]
         env = environment_sh(stage, time)
         if env is None:
@@ -320,7 +398,6 @@ class SHLightModifier(StageModifier):
             self._author_light(stage, light, diffuse=1.0 if (mode == "both" and settings["shlight.light_diffuse"]) else 0.0)
         elif stage.GetPrimAtPath(LIGHT):
             stage.RemovePrim(LIGHT)
-        _turntable(stage, time, float(settings["shlight.turntable"]))
 
     @staticmethod
     def _author_light(stage: Usd.Stage, light: DominantLight, diffuse: float) -> None:
