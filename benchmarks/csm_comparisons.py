@@ -16,7 +16,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from passkit.core.renderer import bench
+from passkit.core.bench import bench
 
 sys.path.insert(0, str(Path(__file__).parent))
 import report  # noqa: E402

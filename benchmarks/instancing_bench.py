@@ -25,7 +25,7 @@ from pxr import Gf, Usd, UsdGeom, UsdLux
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import main  # noqa: E402
 
-from passkit.core.renderer import bench  # noqa: E402
+from passkit.core.bench import bench  # noqa: E402
 
 SEGMENTS, RINGS = 10, 12  # 10 interior rings: 2 * 10 * 9 quad triangles + 2 * 10 at the poles = 200
 

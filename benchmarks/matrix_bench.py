@@ -38,6 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import ROOT, write_results  # noqa: E402
 
 import passkit  # noqa: E402
+from passkit.core.bench import session_renderer  # noqa: E402
 from passkit.core.plugins import build_registry  # noqa: E402
 from passkit.matrix.cells import expand  # noqa: E402
 from passkit.matrix.spec import load_matrix  # noqa: E402
@@ -99,7 +100,7 @@ def run(quick: bool) -> dict:
                 subprocess.run([sys.executable, "-m", "passkit", "matrix", "accept", str(folder / "run-new")], capture_output=True, check=True)
             runs["pass"].append(matrix_run(matrix, folder / "run-pass"))
     cells = len(per_cell)
-    out = {"cells": cells, "workers": WORKERS, "repeats": repeats, "bare_ms": bare_ms, "bare_cell_ms": {"mean": bare_ms / cells, "max": max(per_cell.values())}, "renderer": passkit.core.renderer.session_renderer()}
+    out = {"cells": cells, "workers": WORKERS, "repeats": repeats, "bare_ms": bare_ms, "bare_cell_ms": {"mean": bare_ms / cells, "max": max(per_cell.values())}, "renderer": session_renderer()}
     for name, results in runs.items():
         walls = [r["wall_s"] for r in results]
         best = results[walls.index(statistics.median_low(walls))]

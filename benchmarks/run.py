@@ -57,7 +57,7 @@ import post_comparison  # noqa: E402
 
 from passkit import __version__  # noqa: E402
 from passkit.core.image import write_text_atomic  # noqa: E402
-from passkit.core.renderer import bench  # noqa: E402
+from passkit.core.bench import bench  # noqa: E402
 
 SEED = ROOT / "stages" / "seed_scene.usda"
 PROFILE = "iphone4s"

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from pxr import Usd, UsdSkel
 
-from passkit.core.renderer import bench
+from passkit.core.bench import bench
 
 sys.path.insert(0, str(Path(__file__).parent))
 from report import write_results  # noqa: E402

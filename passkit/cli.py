@@ -86,10 +86,12 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("plugins", help="list discovered plugins")
 
-    b = sub.add_parser("bench", help="time frames: per-pass ms, frame ms, fps, CPU ms")
+    b = sub.add_parser("bench", help="time frames: per-pass ms, frame ms, fps, CPU ms; --animated: the sequence loop")
     common(b)
     b.add_argument("--camera", metavar="PRIM")
-    b.add_argument("--frames", type=int, default=100, help="timed frames per loop (default 100)")
+    b.add_argument("--animated", action="store_true", help="time the whole per-frame loop over a frame range (modifiers, sync, draw, read-back)")
+    b.add_argument("--frames", metavar="N | A:B[:S]", help="timed frames per loop (default 100); with --animated, the time codes (default: the stage's range)")
+    b.add_argument("--write", action="store_true", help="with --animated: also write each frame as a PNG (to a temporary folder), as render does")
     b.add_argument("--json", dest="json_file", metavar="FILE", help="write results as JSON")
     b.add_argument("--trace", metavar="FILE", help="write a Chrome trace (trace-event JSON) of one frame's passes, finish timing")
     from passkit.matrix.command import add_parser as add_matrix_parser
@@ -112,13 +114,21 @@ def parse_frames(text: str) -> list[float]:
 
 
 def _progress():
+    """A progress bar on stderr (a terminal only), with the frame rate over the last frames."""
     if not sys.stderr.isatty():
         return None
+    import time
+    from collections import deque
+
+    stamps: deque = deque(maxlen=25)
 
     def show(done: int, total: int) -> None:
+        stamps.append((time.perf_counter(), done))
         width = 30
         fill = int(width * done / total)
-        sys.stderr.write(f"\r{PREFIX}: [{'#' * fill}{'.' * (width - fill)}] {done}/{total}")
+        (t0, d0), (t1, d1) = stamps[0], stamps[-1]
+        rate = f", {(d1 - d0) / (t1 - t0):.1f} fps" if t1 > t0 and d1 > d0 else ""
+        sys.stderr.write(f"\r{PREFIX}: [{'#' * fill}{'.' * (width - fill)}] {done}/{total}{rate}  ")
         if done == total:
             sys.stderr.write("\n")
         sys.stderr.flush()
@@ -258,18 +268,26 @@ def cmd_plugins(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from passkit.core.renderer import bench
-    from passkit.core.settings import parse_assignments
-
-    if args.frames < 1:
-        raise PasskitError("bench: --frames must be >= 1")
     from pathlib import Path
+
+    from passkit.core.bench import bench
+    from passkit.core.settings import parse_assignments
 
     for target in (args.json_file, args.trace):
         if target and not Path(target).parent.is_dir():
             raise PasskitError(f"{target}: output folder {Path(target).parent} does not exist")
+    if args.animated:
+        return _bench_animated(args)
+    if args.write:
+        raise PasskitError("bench: --write needs --animated")
+    try:
+        frames = 100 if args.frames is None else int(args.frames)
+    except ValueError:
+        raise PasskitError(f"bench: --frames must be a count (A:B ranges need --animated), got {args.frames!r}") from None
+    if frames < 1:
+        raise PasskitError("bench: --frames must be >= 1")
     res = bench(
-        args.scene, profile=args.profile, pipeline=args.pipeline, camera=args.camera, frames=args.frames,
+        args.scene, profile=args.profile, pipeline=args.pipeline, camera=args.camera, frames=frames,
         overrides=parse_assignments(args.sets), trace=args.trace,
     )
     print(f"{res['scene']}: pipeline {res['pipeline']}, profile {res['profile']}, {res['triangles']} triangles, {res['lights']} lights, {res['renderer']}")
@@ -292,6 +310,28 @@ def cmd_matrix(args) -> int:
     from passkit.matrix.command import command
 
     return command(args)
+
+
+def _bench_animated(args) -> int:
+    from passkit.core.bench import bench_animated
+    from passkit.core.settings import parse_assignments
+
+    if args.trace:
+        raise PasskitError("bench: --trace times one static frame; leave out --animated")
+    times = parse_frames(args.frames) if args.frames else None
+    res = bench_animated(
+        args.scene, times=times, profile=args.profile, pipeline=args.pipeline, camera=args.camera,
+        write=args.write, overrides=parse_assignments(args.sets),
+    )
+    print(f"{res['scene']}: pipeline {res['pipeline']}, profile {res['profile']}, time codes {res['time_codes'][0]:g}..{res['time_codes'][1]:g}, {res['renderer']}")
+    print(f"{res['frames']} frames after the first ({res['first_frame_ms']:.0f} ms): {res['frame_ms']:.2f} ms a frame, {res['fps']:.1f} fps" + (", writing PNGs" if res["write"] else ""))
+    print(f"per frame (median): modifiers {res['modifiers_ms']:.2f} ms, sync {res['sync_ms']:.2f} ms, draw {res['draw_ms']:.2f} ms, read-back {res['readback_ms']:.2f} ms")
+    print(f"full extractions {res['full_extractions']}, meshes uploaded per frame {res['uploads_per_frame']:.2f}, GL objects alive {res['gl_objects']['first']} after the first frame, {res['gl_objects']['last']} after the last")
+    if args.json_file:
+        from passkit.core.image import write_text_atomic
+
+        write_text_atomic(args.json_file, json.dumps(res, indent=2))
+    return 0
 
 
 COMMANDS = {

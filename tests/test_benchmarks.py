@@ -145,7 +145,7 @@ def _check_trace(path: Path, passes: list[str]) -> None:
 
 
 def test_bench_trace(tmp_path):
-    from passkit.core.renderer import bench
+    from passkit.core.bench import bench
 
     out = tmp_path / "frame.trace.json"
     res = bench(str(ROOT / "stages" / "basic.usda"), frames=2, warmup=1, trace=str(out))

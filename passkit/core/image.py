@@ -116,19 +116,21 @@ def to_8bit(rgb: np.ndarray) -> np.ndarray:
     return np.round(np.clip(rgb, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-#: zlib level of PNGs written for speed (matrix cells: about 7 ms instead of 18 ms at 480x320, files about 35% larger).
-FAST_PNG_LEVEL = 1
+#: PNG encoding for speed (frame sequences, matrix cells): zlib level 2 and the "sub" row filter encode a
+#: 480x320 frame in about 3.8 ms instead of 17.6 ms (level 6, adaptive filters), files about 37% larger.
+FAST_PNG = {"png:compressionLevel": 2, "png:filter": 16}
 
 
 def write_display(path: str, rgb: np.ndarray, meta: dict[str, str], *, fast: bool = False) -> None:
     """8-bit display image from display-encoded (H, W, 3) floats in [0, 1] (or uint8), top row first.
 
-    ``fast``: PNG at zlib level :data:`FAST_PNG_LEVEL` (same pixels, bigger file) instead of the default 6.
+    ``fast``: a PNG encoded as :data:`FAST_PNG` says (the same pixels, a bigger file) instead of zlib level 6.
     """
     h, w, c = rgb.shape
     spec = oiio.ImageSpec(w, h, c, oiio.UINT8)
     if fast:
-        spec.attribute("png:compressionLevel", FAST_PNG_LEVEL)
+        for key, value in FAST_PNG.items():
+            spec.attribute(key, value)
     _write(path, spec, to_8bit(rgb), meta)
 
 

@@ -250,7 +250,7 @@ def render(
                     "passkit:scene": str(scene_path),
                     "passkit:time": "default" if tc.IsDefault() else f"{tc.GetValue():g}",
                 }
-                frame = _FrameFiles(session, graph, scene, path, kind, list(aovs), meta)
+                frame = _FrameFiles(session, graph, scene, path, kind, list(aovs), meta, fast=len(time_codes) > 1)
                 if pending is not None:  # frame N is written while frame N + 1 is on its way
                     writer.put(pending.collect())
                     if progress:
@@ -292,11 +292,12 @@ class _FrameFiles:
     """One frame's files: what the next frame would overwrite is read at once (on the render thread),
     the back buffer through a pixel buffer; :meth:`collect` (render thread) returns the write job (writer thread).
 
-    An EXR gets the raw AOV layers; a display image gets the back buffer and each AOV through its view.
+    An EXR gets the raw AOV layers; a display image gets the back buffer and each AOV through its view
+    (``fast``: frame sequences' PNGs encoded for speed, :data:`passkit.core.image.FAST_PNG`).
     """
 
-    def __init__(self, session: Session, graph: CompiledGraph, scene, path: str, kind: str, aovs: list[str], meta: dict[str, str]):
-        self.path, self.kind, self.meta = path, kind, meta
+    def __init__(self, session: Session, graph: CompiledGraph, scene, path: str, kind: str, aovs: list[str], meta: dict[str, str], fast: bool = False):
+        self.path, self.kind, self.meta, self.fast = path, kind, meta, fast
         self.size = session.profile.backbuffer
         if kind == "exr":
             radiance = session.read(SCENE)[..., :3] / scene_format(session.profile)[1]
@@ -317,126 +318,8 @@ class _FrameFiles:
         rgb = self.back.pixels()[..., :3]
 
         def write() -> None:
-            image.write_display(self.path, rgb, self.meta)
+            image.write_display(self.path, rgb, self.meta, fast=self.fast)
             for target, pixels in self.views:
-                image.write_display(target, pixels, self.meta)
+                image.write_display(target, pixels, self.meta, fast=self.fast)
 
         return write
-
-
-@contextmanager
-def _draws_stubbed():
-    """Replace ``VertexArray.render`` with a no-op: what is left of a frame is Python and GL state calls."""
-    real = moderngl.VertexArray.render
-    moderngl.VertexArray.render = lambda self, *args, **kwargs: None
-    try:
-        yield
-    finally:
-        moderngl.VertexArray.render = real
-
-
-def bench(
-    scene_path: str,
-    *,
-    profile: str | None = None,
-    pipeline: str | None = None,
-    camera: str | None = None,
-    frames: int = 100,
-    warmup: int = 5,
-    overrides: dict[str, Any] | None = None,
-    registry: Registry | None = None,
-    trace: str | None = None,
-) -> dict[str, Any]:
-    """Time ``frames`` frames of one time code.
-
-    Four loops over the same prepared frame (extraction is not part of it):
-
-    * per-pass medians with per-pass ``finish`` timing (``auto``: timer queries on GPUs);
-    * unsynchronised frames: median frame ms, p5/p95, fps, and ``cpu_ms``, the
-      issuing thread's CPU time (Python plus the driver's front end);
-    * the same frames with every draw call stubbed out: ``python_ms``, what the
-      frame costs in Python and GL state calls alone;
-    * one counting frame: the passes' sample counters (``counters``).
-
-    ``trace``: also write a Chrome trace (trace-event JSON, ``chrome://tracing``
-    or Perfetto) of one more frame with ``finish`` timing, one complete
-    (``"ph": "X"``) event per executed pass, to that file (atomically).
-    """
-    session = Session(scene_path, profile, pipeline, camera, dict(overrides or {}), registry)
-    graph = session.compile()
-    session.prepare(graph)
-    try:
-        scene = session.scene_at(session.default_time())
-        for _ in range(warmup):
-            session.draw(graph, scene)
-        per_pass: dict[str, list[float]] = {}
-        timing = "finish"
-        for _ in range(frames):
-            rep = session.draw(graph, scene, timing="auto")
-            timing = rep.timing
-            for name, ms in rep.passes.items():
-                per_pass.setdefault(name, []).append(ms)
-        frame_ms, cpu_ms = [], []
-        for _ in range(frames):
-            rep = session.draw(graph, scene)
-            frame_ms.append(rep.frame_ms)
-            cpu_ms.append(rep.cpu_ms)
-        with _draws_stubbed():
-            python_ms = [session.draw(graph, scene).cpu_ms for _ in range(frames)]
-        counters = session.draw(graph, scene, count=True).counters
-        if trace:
-            start_us = _time.perf_counter() * 1e6
-            image.write_text_atomic(str(trace), json.dumps(chrome_trace(session.draw(graph, scene, timing="finish"), start_us, session, scene_path), indent=1))
-    finally:
-        session.close()
-    med = statistics.median(frame_ms)
-    q = statistics.quantiles(frame_ms, n=20) if len(frame_ms) >= 2 else [med, med]
-    return {
-        "scene": str(scene_path),
-        "profile": session.profile.name,
-        "pipeline": session.pipeline.name,
-        "settings": dict(overrides or {}),
-        "frames": frames,
-        "triangles": scene.triangle_count,
-        "lights": len(scene.lights),
-        "timing": timing,
-        "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
-        "frame_ms": med,
-        "frame_ms_p5": q[0],
-        "frame_ms_p95": q[-1],
-        "fps": 1000.0 / med if med > 0 else float("inf"),
-        "cpu_ms": statistics.median(cpu_ms),
-        "python_ms": statistics.median(python_ms),
-        "counters": counters,
-        "render_target_bytes": graph.total_bytes,
-        "renderer": session_renderer(),
-    }
-
-
-def chrome_trace(report: FrameReport, start_us: float, session: Session, scene_path: str) -> dict[str, Any]:
-    """One frame's passes as Chrome trace events (``ts``/``dur`` in microseconds).
-
-    ``execute`` reports each pass's duration, not its start: the passes are laid
-    out back to back in execution order from ``start_us`` (the gaps between them
-    are the ``glFinish`` of an idle queue, microseconds).
-    """
-    events: list[dict[str, Any]] = [
-        {"name": "process_name", "ph": "M", "pid": 1, "tid": 1, "args": {"name": f"passkit {session.pipeline.name} / {session.profile.name}"}},
-        {"name": "thread_name", "ph": "M", "pid": 1, "tid": 1, "args": {"name": f"{report.timing} timing, {session_renderer()}"}},
-    ]
-    ts = start_us
-    for index, (name, ms) in enumerate(report.passes.items()):
-        dur = ms * 1e3
-        events.append({"name": name, "cat": "pass", "ph": "X", "ts": ts, "dur": dur, "pid": 1, "tid": 1, "args": {"index": index, "ms": ms}})
-        ts += dur
-    return {
-        "traceEvents": events,
-        "displayTimeUnit": "ms",
-        "otherData": {"scene": str(scene_path), "pipeline": session.pipeline.name, "profile": session.profile.name, "timing": report.timing, "frame_ms": report.frame_ms},
-    }
-
-
-def session_renderer() -> str:
-    from passkit.core.device import gl_context
-
-    return gl_context().info.get("GL_RENDERER", "?")
