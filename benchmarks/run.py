@@ -57,7 +57,7 @@ import post_comparison  # noqa: E402
 
 from passkit import __version__  # noqa: E402
 from passkit.core.image import write_text_atomic  # noqa: E402
-from passkit.core.bench import bench  # noqa: E402
+from passkit.core.bench import bench, bench_animated  # noqa: E402
 
 SEED = ROOT / "stages" / "seed_scene.usda"
 PROFILE = "iphone4s"
@@ -223,9 +223,23 @@ def peer_markdown(peer: dict, seed: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def animated_markdown(res: dict) -> str:
+    return (
+        f"`passkit bench --animated` over time codes {res['time_codes'][0]:g}..{res['time_codes'][1]:g} ({res['frames']} frames after the first, "
+        f"{res['first_frame_ms']:.0f} ms): {res['frame_ms']:.2f} ms a frame, {res['fps']:.1f} fps.\n\n"
+        "| modifiers ms | sync ms | draw ms | read-back ms | full extractions | uploads / frame | GL objects first / last |\n|---|---|---|---|---|---|---|\n"
+        f"| {res['modifiers_ms']:.2f} | {res['sync_ms']:.2f} | {res['draw_ms']:.2f} | {res['readback_ms']:.2f} | {res['full_extractions']} | "
+        f"{res['uploads_per_frame']:.2f} | {res['gl_objects']['first']} / {res['gl_objects']['last']} |\n"
+    )
+
+
 def targets(summary: dict) -> list[dict]:
     seed, peer, fl = summary["seed_scene"], summary["peer"], summary["floor"]
-    rows = [{"target": "seed_scene fps under iphone4s", "measured": seed["fps"], "goal": f">= {TARGET_FPS:g}", "met": seed["fps"] >= TARGET_FPS}]
+    moving = summary["seed_scene_animated"]
+    rows = [
+        {"target": "seed_scene fps under iphone4s", "measured": seed["fps"], "goal": f">= {TARGET_FPS:g}", "met": seed["fps"] >= TARGET_FPS},
+        {"target": "seed_scene animated (bench --animated) fps under iphone4s", "measured": moving["fps"], "goal": f">= {TARGET_FPS:g}", "met": moving["fps"] >= TARGET_FPS},
+    ]
     pv = peer.get("variants", {}).get(PEER_VARIANT, {}) if peer.get("ok") else {}
     if "fps" in pv:
         ratio = seed["fps"] / pv["fps"]
@@ -283,6 +297,9 @@ def markdown(summary: dict) -> str:
         "## seed_scene under iphone4s",
         "",
         seed_markdown(s["seed_scene"]),
+        "## seed_scene animated (the sequence loop)",
+        "",
+        animated_markdown(s["seed_scene_animated"]),
         "## The post's comparisons, as ratios",
         "",
         "B / A < 1: B is cheaper. Stage `lights_30.usda` for the G-buffer, stencil and falloff rows, `seed_scene.usda` for shadows and resolution.",
@@ -324,6 +341,9 @@ def run(quick: bool, out: Path, frames: int | None = None, peer: bool = True, lo
         summary["machine"] = machine(seed["renderer"])
         log(f"  seed_scene {seed['frame_ms']:.2f} ms (p5 {seed['frame_ms_p5']:.2f}, p95 {seed['frame_ms_p95']:.2f}), {seed['fps']:.1f} fps")
         summary["seed_scene"] = seed
+        moving = bench_animated(str(SEED), profile=PROFILE, pipeline="lpp", times=list(range(1, 13)) if quick else None)
+        log(f"  seed_scene animated {moving['frame_ms']:.2f} ms a frame, {moving['fps']:.1f} fps (modifiers {moving['modifiers_ms']:.2f}, sync {moving['sync_ms']:.2f}, draw {moving['draw_ms']:.2f} ms)")
+        summary["seed_scene_animated"] = moving
         wide = bench(str(SEED), profile=str(internal_profile(tmp)), pipeline="lpp", frames=cmp_frames, warmup=warmup)
         log(f"  seed_scene internal 480x320 {wide['frame_ms']:.2f} ms")
         summary["internal_resolution"] = {"360x300": seed, "480x320": wide}

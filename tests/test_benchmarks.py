@@ -122,11 +122,14 @@ def test_run_quick(tmp_path):
     assert {("G-buffer layout", "packed"), ("normals", "16-bit"), ("stencil", "off"), ("stencil", "full"), ("falloff", "inverse-quadratic"),
             ("shadows, blur", "basic"), ("shadows, no blur", "basic"), ("shadow compare", "shader"),
             ("internal resolution (seed_scene)", "480x320"), ("post (basic)", "separate")} <= comparisons
-    assert [t["goal"] for t in data["targets"]] == [">= 30", ">= 10", "<= 2"]
+    assert [t["goal"] for t in data["targets"]] == [">= 30", ">= 30", ">= 10", "<= 2"]
+    moving = data["seed_scene_animated"]
+    assert moving["frames"] == 11 and moving["fps"] > 0 and moving["full_extractions"] == 1
+    assert moving["gl_objects"]["first"] == moving["gl_objects"]["last"]
     for t in data["targets"]:
         assert t["met"] in (True, False, None)
     md = (tmp_path / "summary.md").read_text()
-    for heading in ("## Targets", "## seed_scene under iphone4s", "## The post's comparisons, as ratios", "## Internal resolution",
+    for heading in ("## Targets", "## seed_scene under iphone4s", "## seed_scene animated (the sequence loop)", "## The post's comparisons, as ratios", "## Internal resolution",
                     "## Floor", "## Peer: pyrender", "## Light scaling", "## Shadows", "## HDR post"):
         assert heading in md
     assert "LP_NUM_THREADS" in md and "nproc" in md and md.count("|---|") >= 10
@@ -182,3 +185,13 @@ def test_matrix_bench_quick(tmp_path):
     for run in ("new", "pass"):
         assert data[run]["overhead"] > 0 and data[run]["cells_per_minute"] > 0
     assert "workers x wall / bare" in (tmp_path / "matrix_bench.md").read_text()
+
+
+def test_sequence_bench_quick(tmp_path):
+    run_quick("sequence_bench", tmp_path, timeout=600)
+    data = json.loads((tmp_path / "sequence_bench.json").read_text())
+    assert data["static"]["fps"] > 0 and data["animated"]["fps"] > 0 and data["steady_fps"] > 0
+    assert data["animated"]["gl_objects"]["first"] == data["animated"]["gl_objects"]["last"]  # residency: nothing leaks
+    assert data["animated"]["full_extractions"] == 1 and data["animated"]["uploads_per_frame"] == 0
+    assert set(data["targets"]) >= {"sequence_vs_static", "rss_long_minus_short_mb", "animated_fps"}
+    assert "PNG sequence fps / static fps" in (tmp_path / "sequence_bench.md").read_text()
