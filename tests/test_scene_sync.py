@@ -197,3 +197,41 @@ def test_skinned_walker_with_foot_ik_equals_fresh_renders(tmp_path, tiny, gl):
         assert np.array_equal(pixels, _fresh(scene, tiny, "lpp", t)), f"frame {t}"
     for _, stats, uploads, _ in frames[1:]:
         assert not stats.full and stats.reposed >= 1 and stats.retessellated == 0 and uploads == 0
+
+
+def test_animated_point_instancer_and_moving_native_instance(tmp_path, tiny, gl):
+    """Instances: an instancer whose positions are animated, and one native instance of two that moves."""
+    path = str(tmp_path / "instances.usda")
+    stage = Usd.Stage.CreateNew(path)
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(4)
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    _quad(stage, "/World/Ground", size=4.0)
+    proto = UsdGeom.Cube.Define(stage, "/World/Scatter/Protos/Box")
+    proto.CreateSizeAttr(0.4)
+    inst = UsdGeom.PointInstancer.Define(stage, "/World/Scatter")
+    inst.CreatePrototypesRel().SetTargets([proto.GetPath()])
+    inst.CreateProtoIndicesAttr([0, 0, 0])
+    for t, dx in ((1, 0.0), (4, 1.0)):
+        inst.CreatePositionsAttr().Set([Gf.Vec3f(-2 + dx, 0.2, 1), Gf.Vec3f(0, 0.2 + dx / 2, 1), Gf.Vec3f(2 - dx, 0.2, 1)], t)
+    UsdGeom.Sphere.Define(stage, "/Library/Ball").CreateRadiusAttr(0.3)
+    for name, x in (("A", -1.0), ("B", 1.0)):
+        ref = stage.DefinePrim(f"/World/{name}")
+        ref.GetReferences().AddInternalReference("/Library/Ball")
+        ref.SetInstanceable(True)
+        op = UsdGeom.Xformable(ref).AddTranslateOp()
+        op.Set(Gf.Vec3d(x, 0.3, -1), 1)
+        if name == "B":
+            op.Set(Gf.Vec3d(x, 1.3, -1), 4)
+    stage.SetDefaultPrim(stage.GetPrimAtPath("/World"))
+    stage.DefinePrim("/Library").SetSpecifier(Sdf.SpecifierClass)
+    sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
+    sun.CreateIntensityAttr(1.5)
+    sun.AddRotateXYZOp().Set(Gf.Vec3f(-60, 20, 0))
+    stage.GetRootLayer().Save()
+    order = [1, 2, 3, 4, 2]
+    frames = _frames(path, tiny, "forward", order)
+    for t, (pixels, _, _, _) in zip(order, frames):
+        assert np.array_equal(pixels, _fresh(path, tiny, "forward", t)), f"frame {t}"
+    assert not np.array_equal(frames[0][0], frames[3][0])

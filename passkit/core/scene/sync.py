@@ -91,6 +91,7 @@ class _Record:
     reshapes: bool = False  # its own attributes might change: read again, tessellated again
     restyles: bool = False  # its materials' (or shadow proxy's) attributes might: read again, triangles reused
     reposes: bool = False  # skinned, and its skeleton's animation might change: a new palette
+    rebuilds: bool = False  # a prototype of an animated PointInstancer: the stage is extracted again every frame
     flickers: bool = False  # its visibility might change: checked every frame
     materials: frozenset = frozenset()  # material prim paths its parts read
 
@@ -235,7 +236,8 @@ class SceneSync:
             record.moves = any(_xform_varies(m) for m in source.members)
             record.reshapes = any(_attributes_vary(m) for m in source.members)
         elif source.kind == "proto":  # an animated PointInstancer is extracted again (see the module doc)
-            record.moves = record.reshapes = _xform_varies(source.instancer) or _attributes_vary(source.instancer)
+            record.rebuilds = _xform_varies(source.instancer) or _attributes_vary(source.instancer)
+            record.reshapes = _attributes_vary(source.prim)
         else:
             record.moves = _xform_varies(source.prim)
             record.reshapes = _attributes_vary(source.prim)
@@ -253,7 +255,7 @@ class SceneSync:
     @staticmethod
     def _flag(record: _Record, mesh: Mesh) -> Mesh:
         """Mark a mesh that can change as animated (caster merging leaves it out)."""
-        if (record.moves or record.reshapes or record.reposes) and not mesh.animated:
+        if (record.moves or record.reshapes or record.reposes or record.rebuilds) and not mesh.animated:
             mesh = replace(mesh, animated=True)
         return mesh
 
@@ -321,7 +323,7 @@ class SceneSync:
         for i, record in enumerate(self._records):
             if record.source.kind != "mesh" and (record.reshapes or i in plan.reshaped or i in plan.restyled):
                 return False  # instancers and native-instance groups with new content
-            if record.source.kind == "proto" and (record.moves or i in plan.moved):
+            if record.source.kind == "proto" and (record.rebuilds or i in plan.moved):
                 return False
         ex = self._ex
         ex.set_time(time)
