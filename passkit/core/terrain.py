@@ -34,14 +34,51 @@ from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["Terrain", "terrain_from_stage"]
+__all__ = ["Terrain", "StageTerrain", "terrain_from_stage", "cross", "dot", "norm"]
 
 _EPS = 1e-12
+_DOWN = np.array([0.0, -1.0, 0.0])
+
+# Vector helpers for arrays of a few rows: per-frame ray queries and foot IK handle a handful
+# of rays and legs, so each numpy call costs far more than its arithmetic; these take one
+# call where numpy's own (np.cross, np.linalg.norm) take several, with the same numbers
+# (the Levi-Civita sum adds exact zeros to a1 b2 - a2 b1).
+
+#: the Levi-Civita symbol: (a x b)_i = eps_ijk a_j b_k
+LEVI_CIVITA = np.zeros((3, 3, 3))
+LEVI_CIVITA[0, 1, 2] = LEVI_CIVITA[1, 2, 0] = LEVI_CIVITA[2, 0, 1] = 1.0
+LEVI_CIVITA[0, 2, 1] = LEVI_CIVITA[2, 1, 0] = LEVI_CIVITA[1, 0, 2] = -1.0
+
+
+def _einsum_dot(a, b):
+    return np.einsum("...i,...i->...", a, b)
+
+
+#: dot product over the last axis (numpy >= 2's gufunc; one einsum before)
+dot = getattr(np, "vecdot", _einsum_dot)
+
+
+def norm(v):
+    """Euclidean length over the last axis."""
+    return np.sqrt(dot(v, v))
+
+
+def cross(a, b):
+    """Cross product over the last axis (one einsum call for a few rows; ``np.cross`` beyond, where it is faster)."""
+    if np.size(a) > 300:
+        return np.cross(a, b)
+    return np.einsum("ijk,...j,...k->...i", LEVI_CIVITA, a, b)
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.where(n > _EPS, n, 1.0), n[..., 0]
+    n = norm(v)
+    return v / np.where(n > _EPS, n, 1.0)[..., None], n
+
+
+def _ranges(start: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(owner, index)`` of every ``start[i] + k``, ``0 <= k < count[i]``, concatenated."""
+    owner = np.repeat(np.arange(len(count)), count)
+    return owner, np.arange(len(owner)) - np.repeat(np.cumsum(count) - count, count) + start[owner]
 
 
 class Terrain:
@@ -54,11 +91,12 @@ class Terrain:
         self.v0 = v[tri[:, 0]] if len(tri) else np.zeros((0, 3))
         self.e1 = (v[tri[:, 1]] - self.v0) if len(tri) else np.zeros((0, 3))
         self.e2 = (v[tri[:, 2]] - self.v0) if len(tri) else np.zeros((0, 3))
-        geometric, area2 = _unit(np.cross(self.e1, self.e2))
+        geometric, area2 = _unit(cross(self.e1, self.e2))
         keep = area2 > _EPS  # degenerate triangles can never be hit
         self.v0, self.e1, self.e2, geometric = self.v0[keep], self.e1[keep], self.e2[keep], geometric[keep]
         tri = tri[keep]
         self.geometric_normals = geometric
+        self.e1_length, self.e2_length = norm(self.e1), norm(self.e2)
         if normals is not None and len(tri):
             n = np.asarray(normals, np.float64).reshape(-1, 3)
             self.vertex_normals = np.stack([n[tri[:, 0]], n[tri[:, 1]], n[tri[:, 2]]], axis=1)  # (T, 3, 3)
@@ -69,6 +107,7 @@ class Terrain:
             self.lo = np.zeros(3)
             self.hi = np.zeros(3)
             self.shape = (0, 0)
+            self._last_cell = np.zeros(2, np.int64)
             self.cell_start = np.zeros(1, np.int64)
             self.cell_tris = np.zeros(0, np.int64)
             self.cell = 1.0
@@ -87,14 +126,12 @@ class Terrain:
         nx = max(1, int(np.ceil((self.hi[0] - self.lo[0]) / self.cell)))
         nz = max(1, int(np.ceil((self.hi[2] - self.lo[2]) / self.cell)))
         self.shape = (nx, nz)
-        ix0, iz0 = self._cell_xz(tlo[:, 0], tlo[:, 2])
-        ix1, iz1 = self._cell_xz(thi[:, 0], thi[:, 2])
-        cx = ix1 - ix0 + 1
-        cz = iz1 - iz0 + 1
-        count = cx * cz
-        owner = np.repeat(np.arange(self.triangle_count), count)
-        k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-        cell_ids = (ix0[owner] + k % cx[owner]) * nz + (iz0[owner] + k // cx[owner])
+        self._last_cell = np.array([nx - 1, nz - 1], np.int64)
+        lo_cell = self._cells(tlo[:, ::2])
+        span_cells = self._cells(thi[:, ::2]) - lo_cell + 1  # (T, 2): cells covered along x and z
+        cx = span_cells[:, 0]
+        owner, k = _ranges(np.zeros(self.triangle_count, np.int64), cx * span_cells[:, 1])
+        cell_ids = (lo_cell[owner, 0] + k % cx[owner]) * nz + (lo_cell[owner, 1] + k // cx[owner])
         order = np.argsort(cell_ids, kind="stable")
         self.cell_tris = owner[order]
         self.cell_start = np.concatenate([[0], np.cumsum(np.bincount(cell_ids, minlength=nx * nz))])
@@ -123,103 +160,108 @@ class Terrain:
 
     # -- queries -----------------------------------------------------------------------
 
-    def _cell_xz(self, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        nx, nz = self.shape
-        ix = np.clip(np.floor((x - self.lo[0]) / self.cell), 0, nx - 1).astype(np.int64)
-        iz = np.clip(np.floor((z - self.lo[2]) / self.cell), 0, nz - 1).astype(np.int64)
-        return ix, iz
+    def _cells(self, xz: np.ndarray) -> np.ndarray:
+        """Grid cells ``(ix, iz)`` (int, (N, 2)) holding the points ``xz`` ((N, 2): world x and z), clamped to the grid."""
+        return np.minimum(np.maximum(np.floor((xz - self.lo[::2]) / self.cell), 0), self._last_cell).astype(np.int64)
 
-    def raycast(self, origins, directions, max_distance: float = np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def raycast(self, origins, directions, max_distance=np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Nearest hit of each ray ``origins[i] + t * directions[i]`` with ``0 <= t <= max_distance``.
 
         ``directions`` need not be unit (``t`` is measured in its length) and
-        may be one (3,) vector for every ray. Returns ``(hit, point, normal)``.
+        may be one (3,) vector for every ray; ``max_distance`` is one number or
+        one per ray. Returns ``(hit, point, normal)``.
         """
         o = np.atleast_2d(np.asarray(origins, np.float64))
-        d = np.broadcast_to(np.asarray(directions, np.float64), o.shape)
         n_rays = len(o)
+        d = np.empty_like(o)
+        d[:] = directions
+        tmax = np.empty(n_rays)
+        tmax[:] = max_distance
         hit = np.zeros(n_rays, bool)
         point = np.full((n_rays, 3), np.nan)
         normal = np.full((n_rays, 3), np.nan)
         if self.triangle_count == 0 or n_rays == 0:
             return hit, point, normal
-        # 1. clip to the bounding box (slab method)
-        t0 = np.zeros(n_rays)
-        t1 = np.full(n_rays, float(max_distance))
+        # 1. clip to the bounding box (slab method, all three axes at once)
         with np.errstate(divide="ignore", invalid="ignore"):
-            for axis in range(3):
-                da = d[:, axis]
-                flat = np.abs(da) < 1e-300
-                inside = (o[:, axis] >= self.lo[axis]) & (o[:, axis] <= self.hi[axis])
-                ta = (self.lo[axis] - o[:, axis]) / da
-                tb = (self.hi[axis] - o[:, axis]) / da
-                near = np.where(flat, np.where(inside, -np.inf, np.inf), np.minimum(ta, tb))
-                far = np.where(flat, np.where(inside, np.inf, -np.inf), np.maximum(ta, tb))
-                t0 = np.maximum(t0, near)
-                t1 = np.minimum(t1, far)
+            ta = (self.lo - o) / d
+            tb = (self.hi - o) / d
+        flat = np.abs(d) < 1e-300
+        outside = np.where((o >= self.lo) & (o <= self.hi), -np.inf, np.inf)  # a flat axis: the slab is all or nothing
+        t0 = np.maximum(np.where(flat, outside, np.minimum(ta, tb)).max(axis=1), 0.0)
+        t1 = np.minimum(np.where(flat, -outside, np.maximum(ta, tb)).min(axis=1), tmax)
         live = np.flatnonzero(t0 <= t1)
         if len(live) == 0:
             return hit, point, normal
+        if len(live) < n_rays:
+            o_live, d_live, t0, t1 = o[live], d[live], t0[live], t1[live]
+        else:
+            o_live, d_live = o, d
         # 2. candidate cells: the XZ box of the clipped segment
-        a = o[live] + t0[live, None] * d[live]
-        b = o[live] + t1[live, None] * d[live]
-        ix0, iz0 = self._cell_xz(np.minimum(a[:, 0], b[:, 0]), np.minimum(a[:, 2], b[:, 2]))
-        ix1, iz1 = self._cell_xz(np.maximum(a[:, 0], b[:, 0]), np.maximum(a[:, 2], b[:, 2]))
-        cx, cz = ix1 - ix0 + 1, iz1 - iz0 + 1
-        count = cx * cz
-        ray_of_cell = np.repeat(np.arange(len(live)), count)
-        k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-        cells = (ix0[ray_of_cell] + k % cx[ray_of_cell]) * self.shape[1] + (iz0[ray_of_cell] + k // cx[ray_of_cell])
-        start, stop = self.cell_start[cells], self.cell_start[cells + 1]
-        per = stop - start
-        pair_ray = np.repeat(ray_of_cell, per)
-        j = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
-        pair_tri = self.cell_tris[np.repeat(start, per) + j]
-        if len(pair_tri) == 0:
+        a = (o_live + t0[:, None] * d_live)[:, ::2]
+        b = (o_live + t1[:, None] * d_live)[:, ::2]
+        first = self._cells(np.minimum(a, b))
+        span = self._cells(np.maximum(a, b)) - first + 1
+        count = span[:, 0] * span[:, 1]
+        if (count == 1).all():  # the usual case for foot rays: one cell per ray
+            ray_of_cell = np.arange(len(live))
+            cells = first[:, 0] * self.shape[1] + first[:, 1]
+        else:
+            ray_of_cell, k = _ranges(np.zeros(len(live), np.int64), count)
+            cx = span[ray_of_cell, 0]
+            cells = (first[ray_of_cell, 0] + k % cx) * self.shape[1] + (first[ray_of_cell, 1] + k // cx)
+        start = self.cell_start[cells]
+        cell_of_pair, slot = _ranges(start, self.cell_start[cells + 1] - start)
+        if len(slot) == 0:
             return hit, point, normal
+        pair_ray = ray_of_cell[cell_of_pair]
+        pair_tri = self.cell_tris[slot]
         # 3. Möller–Trumbore on every pair
-        ro = o[live][pair_ray]
-        rd = d[live][pair_ray]
+        rd = d_live[pair_ray]
         e1, e2 = self.e1[pair_tri], self.e2[pair_tri]
-        pvec = np.cross(rd, e2)
-        det = np.einsum("ij,ij->i", e1, pvec)
-        ok = np.abs(det) > 1e-15 * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1) * np.maximum(np.linalg.norm(rd, axis=1), _EPS)
+        pvec = cross(rd, e2)
+        det = dot(e1, pvec)
+        ok = np.abs(det) > 1e-15 * self.e1_length[pair_tri] * self.e2_length[pair_tri] * np.maximum(norm(rd), _EPS)
         inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        tvec = ro - self.v0[pair_tri]
-        u = np.einsum("ij,ij->i", tvec, pvec) * inv
-        qvec = np.cross(tvec, e1)
-        v = np.einsum("ij,ij->i", rd, qvec) * inv
-        t = np.einsum("ij,ij->i", e2, qvec) * inv
+        tvec = o_live[pair_ray] - self.v0[pair_tri]
+        u = dot(tvec, pvec) * inv
+        qvec = cross(tvec, e1)
+        v = dot(rd, qvec) * inv
+        t = dot(e2, qvec) * inv
         tol = 1e-12
-        ok &= (u >= -tol) & (v >= -tol) & (u + v <= 1 + tol) & (t >= 0) & (t <= float(max_distance))
+        ok &= (u >= -tol) & (v >= -tol) & (u + v <= 1 + tol) & (t >= 0) & (t <= tmax[live][pair_ray])
         if not ok.any():
             return hit, point, normal
         pair_ray, pair_tri, t, u, v = pair_ray[ok], pair_tri[ok], t[ok], u[ok], v[ok]
         # 4. nearest per ray
         order = np.lexsort((t, pair_ray))
-        first = np.ones(len(order), bool)
-        first[1:] = pair_ray[order][1:] != pair_ray[order][:-1]
-        sel = order[first]
+        ray_sorted = pair_ray[order]
+        first_of_ray = np.ones(len(order), bool)
+        first_of_ray[1:] = ray_sorted[1:] != ray_sorted[:-1]
+        sel = order[first_of_ray]
         rays = live[pair_ray[sel]]
         tri = pair_tri[sel]
         hit[rays] = True
         point[rays] = o[rays] + t[sel, None] * d[rays]
         geo = self.geometric_normals[tri]
         if self.vertex_normals is not None:
-            w = np.stack([1 - u[sel] - v[sel], u[sel], v[sel]], axis=1)
+            w = np.empty((len(sel), 3))  # barycentric weights of the three corners
+            w[:, 1] = u[sel]
+            w[:, 2] = v[sel]
+            w[:, 0] = 1 - w[:, 1] - w[:, 2]
             n, length = _unit(np.einsum("ij,ijk->ik", w, self.vertex_normals[tri]))
             # interpolated normal on the geometric normal's side; the geometric one where it degenerates
-            bad = (length < 1e-6) | (np.einsum("ij,ij->i", n, geo) <= 0)
+            bad = (length < 1e-6) | (dot(n, geo) <= 0)
             n = np.where(bad[:, None], geo, n)
         else:
             n = geo
-        facing = np.einsum("ij,ij->i", geo, d[rays]) > 0
+        facing = dot(geo, d[rays]) > 0
         normal[rays] = np.where(facing[:, None], -n, n)
         return hit, point, normal
 
-    def raycast_down(self, origins, max_distance: float = np.inf):
-        """Rays straight down passkit world's -Y (the stage's up axis, negated)."""
-        return self.raycast(origins, np.array([0.0, -1.0, 0.0]), max_distance)
+    def raycast_down(self, origins, max_distance=np.inf):
+        """Rays straight down passkit world's -Y (the stage's up axis, negated); ``max_distance`` one number or one per ray."""
+        return self.raycast(origins, _DOWN, max_distance)
 
     @property
     def digest(self) -> str:
@@ -285,3 +327,115 @@ def terrain_from_stage(stage, time=None, cell_size: float | None = None, _cache:
         _cache["key"] = digest
         _cache["terrain"] = terrain
     return terrain
+
+
+class StageTerrain:
+    """:func:`terrain_from_stage` across the frames of one stage, rebuilt only when the terrain can have changed.
+
+    A scan of the stage lists its ``UsdGeom.Mesh`` prims and decides whether the terrain can
+    vary with time: it can when a mesh's ``passkit:terrain`` might be time-varying, or, for a
+    terrain mesh, any of its attributes (``Usd.Attribute.ValueMightBeTimeVarying``: points,
+    topology, normals, visibility, ...) or the transform or visibility of an ancestor
+    (``UsdGeom.Xformable.TransformMightBeTimeVarying``). A static terrain is built once (one
+    for the default time code, one for numeric ones: an attribute's default and its single
+    time sample may differ) and returned for every frame; a time-varying one is rebuilt by
+    :func:`terrain_from_stage` each call, which reuses the grid while the meshes are unchanged.
+
+    Edits to the stage between frames are followed through ``Usd.Notice.ObjectsChanged``: an
+    edit of a mesh, of an ancestor of one, of a prototype, of the stage's metadata, or a
+    resync that adds a mesh, marks the scan stale; anything else (another modifier's lights,
+    the foot IK's own SkelAnimation overrides) leaves the cached terrain alone.
+    """
+
+    def __init__(self, stage, cell_size: float | None = None):
+        import weakref
+
+        from pxr import Tf, Usd
+
+        self.cell_size = cell_size
+        self._scanned = False
+        self._varying = False
+        self._watched: set = set()  # every mesh prim path and its ancestors
+        self._ignored: set = set()  # changed paths already found not to matter
+        self._static: dict = {}  # time.IsDefault() -> Terrain
+        self._digest_cache: dict = {}
+        me = weakref.ref(self)
+
+        def changed(notice, sender):
+            cache = me()
+            if cache is not None:
+                cache._changed(notice, sender)
+
+        self._callback = changed  # Tf holds the callback weakly
+        self._listener = Tf.Notice.Register(Usd.Notice.ObjectsChanged, changed, stage)
+
+    def at(self, stage, time) -> Terrain:
+        """The terrain of ``stage`` (the stage this cache was made for) at ``time`` (a ``Usd.TimeCode``)."""
+        if not self._scanned:
+            self._scan(stage)
+        if self._varying:
+            return terrain_from_stage(stage, time, self.cell_size, _cache=self._digest_cache)
+        key = time.IsDefault()
+        terrain = self._static.get(key)
+        if terrain is None:
+            terrain = self._static[key] = terrain_from_stage(stage, time, self.cell_size)
+        return terrain
+
+    def _scan(self, stage) -> None:
+        from pxr import Sdf, Usd, UsdGeom
+
+        watched, varying, ancestors = set(), False, {}
+
+        def ancestors_vary(prim) -> bool:
+            p = prim.GetParent()
+            path = p.GetPath()
+            if path in ancestors:
+                return ancestors[path]
+            if path == Sdf.Path.absoluteRootPath:
+                result = False
+            else:
+                xf = UsdGeom.Xformable(p)
+                vis = p.GetAttribute("visibility")
+                result = bool((xf and xf.TransformMightBeTimeVarying()) or (vis and vis.ValueMightBeTimeVarying()) or ancestors_vary(p))
+            ancestors[path] = result
+            return result
+
+        for prim in Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+            if not prim.IsA(UsdGeom.Mesh):
+                continue
+            path = prim.GetPath()
+            while path not in watched and path != Sdf.Path.absoluteRootPath:
+                watched.add(path)
+                path = path.GetParentPath()
+            flag = prim.GetAttribute("passkit:terrain")
+            if not (flag and flag.HasValue()):
+                continue
+            if flag.ValueMightBeTimeVarying():
+                varying = True
+            elif flag.Get(Usd.TimeCode.Default()) or flag.Get(Usd.TimeCode.EarliestTime()):
+                varying = varying or any(a.ValueMightBeTimeVarying() for a in prim.GetAttributes()) or ancestors_vary(prim)
+        self._watched, self._varying, self._scanned = watched, varying, True
+        self._ignored = set()
+        self._static = {}
+
+    def _changed(self, notice, stage) -> None:
+        if not self._scanned:
+            return
+        from pxr import Sdf, Usd, UsdGeom
+
+        resynced = notice.GetResyncedPaths()
+        info = notice.GetChangedInfoOnlyPaths()
+        if not resynced and self._ignored.issuperset(info):
+            return
+        for path, resync in [(p, True) for p in resynced] + [(p, False) for p in info]:
+            prim_path = path.GetPrimPath()
+            stale = (prim_path == Sdf.Path.absoluteRootPath or prim_path in self._watched
+                     or prim_path.pathString.startswith("/__Prototype"))
+            if not stale and resync:
+                prim = stage.GetPrimAtPath(prim_path)
+                stale = bool(prim) and any(p.IsA(UsdGeom.Mesh) for p in Usd.PrimRange(prim, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
+            if stale:
+                self._scanned = False
+                return
+            if not resync:
+                self._ignored.add(path)

@@ -50,89 +50,118 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["solve_two_joint", "solve_two_joint_detail", "cos_delta_coefficients"]
+__all__ = ["solve_two_joint", "solve_two_joint_detail", "cos_delta_coefficients", "cross", "dot", "norm", "LEVI_CIVITA"]
 
 _TINY = 1e-12
+_DOWN = np.array([0.0, -1.0, 0.0])
+_EYE3 = np.eye(3)
+#: the Levi-Civita symbol: (a x b)_i = eps_ijk a_j b_k
+LEVI_CIVITA = np.zeros((3, 3, 3))
+LEVI_CIVITA[0, 1, 2] = LEVI_CIVITA[1, 2, 0] = LEVI_CIVITA[2, 0, 1] = 1.0
+LEVI_CIVITA[0, 2, 1] = LEVI_CIVITA[2, 1, 0] = LEVI_CIVITA[1, 0, 2] = -1.0
+
+# The legs of one frame are a handful, so every numpy call costs far more than its arithmetic:
+# the helpers below do each step in one call where numpy's own (np.cross, np.linalg.norm) take
+# several. They give the same numbers (the Levi-Civita sum adds exact zeros to a1 b2 - a2 b1).
 
 
-def _dot(a, b):
+def _einsum_dot(a, b):
     return np.einsum("...i,...i->...", a, b)
 
 
+#: dot product over the last axis (numpy >= 2's gufunc; one einsum before)
+dot = getattr(np, "vecdot", _einsum_dot)
+
+
+def norm(v):
+    """Euclidean length over the last axis."""
+    return np.sqrt(dot(v, v))
+
+
+def cross(a, b):
+    """Cross product over the last axis (``np.cross`` in one einsum call)."""
+    return np.einsum("ijk,...j,...k->...i", LEVI_CIVITA, a, b)
+
+
 def _unit(v, fallback=None):
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    out = v / np.where(n > _TINY, n, 1.0)
+    n = norm(v)
+    ok = n > _TINY
+    out = v / np.where(ok, n, 1.0)[..., None]
     if fallback is not None:
-        out = np.where(n > _TINY, out, fallback)
-    return out, n[..., 0]
+        out = np.where(ok[..., None], out, fallback)
+    return out, n
 
 
 def _perpendicular(a):
     """A unit vector perpendicular to each unit ``a``: the world axis least aligned with it, orthogonalised."""
-    axis = np.argmin(np.abs(a), axis=-1)
-    e = np.zeros_like(a)
-    np.put_along_axis(e, axis[..., None], 1.0, axis=-1)
-    return _unit(e - _dot(e, a)[..., None] * a)[0]
+    e = _EYE3[np.argmin(np.abs(a), axis=-1)]
+    return _unit(e - dot(e, a)[..., None] * a)[0]
 
 
 def cos_delta_coefficients(a, v, k):
     """``(A, B, C)`` of ``cos(delta)(theta) = A cos(theta) + B sin(theta) + C`` (see the module docstring)."""
-    av = _dot(a, v)
-    ak = _dot(a, k)
-    return _dot(v, k) - av * ak, _dot(np.cross(a, v), k), av * ak
+    av = dot(a, v)
+    ak = dot(a, k)
+    return dot(v, k) - av * ak, dot(cross(a, v), k), av * ak
 
 
 def rotate_about(v, a, theta):
     """Rodrigues: ``v`` rotated by ``theta`` about the unit axis ``a``."""
     c = np.cos(theta)[..., None]
     s = np.sin(theta)[..., None]
-    return v * c + np.cross(a, v) * s + a * _dot(a, v)[..., None] * (1 - c)
+    return v * c + cross(a, v) * s + a * dot(a, v)[..., None] * (1 - c)
 
 
 def best_theta(A, B):
     """The zero of the first derivative that the second-derivative test says maximises ``cos(delta)``."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        theta0 = np.where(np.abs(A) > 0, np.arctan(B / np.where(A != 0, A, 1.0)), np.sign(B) * np.pi / 2)
+    nonzero = A != 0
+    theta0 = np.where(nonzero, np.arctan(B / np.where(nonzero, A, 1.0)), np.sign(B) * (np.pi / 2))
     second = -A * np.cos(theta0) - B * np.sin(theta0)  # d2/dtheta2 of cos(delta) at theta0
     theta = np.where(second > 0, theta0 + np.pi, theta0)  # > 0: theta0 minimises; the other zero maximises
     return np.where(np.hypot(A, B) < _TINY, 0.0, theta)
 
 
+def _points(*xs):
+    arrays = [np.asarray(x, np.float64) for x in xs]
+    if any(a.shape != arrays[0].shape for a in arrays):
+        arrays = np.broadcast_arrays(*arrays)
+    return arrays
+
+
 def solve_two_joint_detail(hip, knee, foot, target) -> dict:
     """:func:`solve_two_joint` with the intermediate values (``axis``, ``v``, ``theta``, ``reachable``, ...)."""
-    hip, knee, foot, target = np.broadcast_arrays(*(np.asarray(x, np.float64) for x in (hip, knee, foot, target)))
+    hip, knee, foot, target = _points(hip, knee, foot, target)
     thigh = knee - hip
-    shin = foot - knee
-    l1 = np.linalg.norm(thigh, axis=-1)
-    l2 = np.linalg.norm(shin, axis=-1)
-    down = np.zeros_like(hip)
-    down[..., 1] = -1.0
-    k_unit, _ = _unit(thigh, down)
+    l1 = norm(thigh)
+    l2 = norm(foot - knee)
+    k_unit, _ = _unit(thigh, _DOWN)
     artist_axis, _ = _unit(foot - hip, k_unit)
     a, d = _unit(target - hip, artist_axis)
     lo = np.abs(l1 - l2)
     hi = l1 + l2
     reachable = (d <= hi * (1 + 1e-12) + _TINY) & (d >= lo * (1 - 1e-12) - _TINY)
-    dc = np.clip(d, lo, hi)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cos_alpha = np.where(l1 * dc > _TINY, (l1 * l1 + dc * dc - l2 * l2) / (2 * l1 * dc), 1.0)
-    cos_alpha = np.clip(cos_alpha, -1.0, 1.0)
+    dc = np.minimum(np.maximum(d, lo), hi)  # np.clip(d, lo, hi)
+    l1dc = l1 * dc
+    well = l1dc > _TINY
+    safe = np.where(well, l1dc, 1.0)
+    cos_alpha = np.where(well, (l1 * l1 + dc * dc - l2 * l2) / (2 * safe), 1.0)
+    cos_alpha = np.minimum(np.maximum(cos_alpha, -1.0), 1.0)
     # sin(alpha) = 2 area / (l1 d_c), the area by Kahan's stable Heron formula (sqrt(1 - cos^2)
     # loses half the digits near a straight leg); exactly 0 where d_c was clamped to a bound
-    sides = np.sort(np.stack([l1, dc, l2], axis=-1), axis=-1)
-    c_, b_, a_ = sides[..., 0], sides[..., 1], sides[..., 2]
+    low, high = np.minimum(l1, dc), np.maximum(l1, dc)  # the three sides sorted: c_ <= b_ <= a_
+    c_, b_, a_ = np.minimum(low, l2), np.maximum(low, np.minimum(high, l2)), np.maximum(high, l2)
     heron = (a_ + (b_ + c_)) * (c_ - (a_ - b_)) * (c_ + (a_ - b_)) * (a_ + (b_ - c_))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sin_alpha = np.where(l1 * dc > _TINY, 0.5 * np.sqrt(np.maximum(heron, 0.0)) / (l1 * dc), 0.0)
-    sin_alpha = np.where((dc >= hi) | (dc <= lo), 0.0, np.clip(sin_alpha, 0.0, 1.0))  # clamped: exactly straight / folded
+    sin_alpha = np.where(well, 0.5 * np.sqrt(np.maximum(heron, 0.0)) / safe, 0.0)
+    clamped = (dc >= hi) | (dc <= lo)
+    sin_alpha = np.where(clamped, 0.0, np.minimum(np.maximum(sin_alpha, 0.0), 1.0))  # clamped: exactly straight / folded
     cos_alpha = np.where(sin_alpha == 0.0, np.sign(cos_alpha) + (cos_alpha == 0), cos_alpha)
     u = _perpendicular(a)
     v = cos_alpha[..., None] * a + sin_alpha[..., None] * u
     A, B, C = cos_delta_coefficients(a, v, k_unit)
     # degenerate: artist's knee on the hip-target line -> use the artist's bend direction
     flat = np.hypot(A, B) < _TINY
-    if np.any(flat):
-        bend = thigh - _dot(thigh, artist_axis)[..., None] * artist_axis
+    if flat.any():
+        bend = thigh - dot(thigh, artist_axis)[..., None] * artist_axis
         bend_unit, _ = _unit(bend, np.zeros_like(bend))
         A2, B2, _ = cos_delta_coefficients(a, v, bend_unit)
         A = np.where(flat, A2, A)
@@ -143,7 +172,8 @@ def solve_two_joint_detail(hip, knee, foot, target) -> dict:
     new_foot = hip + dc[..., None] * a
     # l1 == l2 and the foot at the hip: the thigh keeps the artist's direction
     folded = (dc < _TINY) & (l1 > _TINY)
-    new_knee = np.where(folded[..., None], hip + l1[..., None] * k_unit, new_knee)
+    if folded.any():
+        new_knee = np.where(folded[..., None], hip + l1[..., None] * k_unit, new_knee)
     return {
         "knee": new_knee, "foot": new_foot, "axis": a, "v": v, "v_new": v_new, "theta": theta,
         "A": A, "B": B, "C": C, "l1": l1, "l2": l2, "distance": d, "reachable": reachable,
