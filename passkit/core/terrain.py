@@ -78,7 +78,7 @@ def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _ranges(start: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(owner, index)`` of every ``start[i] + k``, ``0 <= k < count[i]``, concatenated."""
     owner = np.repeat(np.arange(len(count)), count)
-    return owner, np.arange(len(owner)) - np.repeat(np.cumsum(count) - count, count) + start[owner]
+    return owner, np.arange(len(owner)) + (start - np.cumsum(count) + count)[owner]
 
 
 class Terrain:
@@ -97,6 +97,7 @@ class Terrain:
         tri = tri[keep]
         self.geometric_normals = geometric
         self.e1_length, self.e2_length = norm(self.e1), norm(self.e2)
+        self._down = None  # raycast_down's padded cell table and per-triangle data, made on first use
         if normals is not None and len(tri):
             n = np.asarray(normals, np.float64).reshape(-1, 3)
             self.vertex_normals = np.stack([n[tri[:, 0]], n[tri[:, 1]], n[tri[:, 2]]], axis=1)  # (T, 3, 3)
@@ -108,6 +109,7 @@ class Terrain:
             self.hi = np.zeros(3)
             self.shape = (0, 0)
             self._last_cell = np.zeros(2, np.int64)
+            self._cell_stride = np.zeros(2, np.int64)
             self.cell_start = np.zeros(1, np.int64)
             self.cell_tris = np.zeros(0, np.int64)
             self.cell = 1.0
@@ -127,6 +129,7 @@ class Terrain:
         nz = max(1, int(np.ceil((self.hi[2] - self.lo[2]) / self.cell)))
         self.shape = (nx, nz)
         self._last_cell = np.array([nx - 1, nz - 1], np.int64)
+        self._cell_stride = np.array([nz, 1], np.int64)  # (ix, iz) -> cell id
         lo_cell = self._cells(tlo[:, ::2])
         span_cells = self._cells(thi[:, ::2]) - lo_cell + 1  # (T, 2): cells covered along x and z
         cx = span_cells[:, 0]
@@ -164,6 +167,12 @@ class Terrain:
         """Grid cells ``(ix, iz)`` (int, (N, 2)) holding the points ``xz`` ((N, 2): world x and z), clamped to the grid."""
         return np.minimum(np.maximum(np.floor((xz - self.lo[::2]) / self.cell), 0), self._last_cell).astype(np.int64)
 
+    def _rays(self, origins, max_distance):
+        o = np.atleast_2d(np.asarray(origins, np.float64))
+        tmax = np.empty(len(o))
+        tmax[:] = max_distance
+        return o, tmax, (np.zeros(len(o), bool), np.full(o.shape, np.nan), np.full(o.shape, np.nan))
+
     def raycast(self, origins, directions, max_distance=np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Nearest hit of each ray ``origins[i] + t * directions[i]`` with ``0 <= t <= max_distance``.
 
@@ -171,17 +180,11 @@ class Terrain:
         may be one (3,) vector for every ray; ``max_distance`` is one number or
         one per ray. Returns ``(hit, point, normal)``.
         """
-        o = np.atleast_2d(np.asarray(origins, np.float64))
-        n_rays = len(o)
+        o, tmax, out = self._rays(origins, max_distance)
         d = np.empty_like(o)
         d[:] = directions
-        tmax = np.empty(n_rays)
-        tmax[:] = max_distance
-        hit = np.zeros(n_rays, bool)
-        point = np.full((n_rays, 3), np.nan)
-        normal = np.full((n_rays, 3), np.nan)
-        if self.triangle_count == 0 or n_rays == 0:
-            return hit, point, normal
+        if self.triangle_count == 0 or len(o) == 0:
+            return out
         # 1. clip to the bounding box (slab method, all three axes at once)
         with np.errstate(divide="ignore", invalid="ignore"):
             ta = (self.lo - o) / d
@@ -191,63 +194,130 @@ class Terrain:
         t0 = np.maximum(np.where(flat, outside, np.minimum(ta, tb)).max(axis=1), 0.0)
         t1 = np.minimum(np.where(flat, -outside, np.maximum(ta, tb)).min(axis=1), tmax)
         live = np.flatnonzero(t0 <= t1)
-        if len(live) == 0:
-            return hit, point, normal
-        if len(live) < n_rays:
-            o_live, d_live, t0, t1 = o[live], d[live], t0[live], t1[live]
-        else:
-            o_live, d_live = o, d
         # 2. candidate cells: the XZ box of the clipped segment
-        a = (o_live + t0[:, None] * d_live)[:, ::2]
-        b = (o_live + t1[:, None] * d_live)[:, ::2]
+        a = (o[live] + t0[live, None] * d[live])[:, ::2]
+        b = (o[live] + t1[live, None] * d[live])[:, ::2]
         first = self._cells(np.minimum(a, b))
         span = self._cells(np.maximum(a, b)) - first + 1
-        count = span[:, 0] * span[:, 1]
-        if (count == 1).all():  # the usual case for foot rays: one cell per ray
-            ray_of_cell = np.arange(len(live))
-            cells = first[:, 0] * self.shape[1] + first[:, 1]
-        else:
-            ray_of_cell, k = _ranges(np.zeros(len(live), np.int64), count)
-            cx = span[ray_of_cell, 0]
-            cells = (first[ray_of_cell, 0] + k % cx) * self.shape[1] + (first[ray_of_cell, 1] + k // cx)
-        start = self.cell_start[cells]
-        cell_of_pair, slot = _ranges(start, self.cell_start[cells + 1] - start)
-        if len(slot) == 0:
-            return hit, point, normal
-        pair_ray = ray_of_cell[cell_of_pair]
-        pair_tri = self.cell_tris[slot]
+        ray_of_cell, k = _ranges(np.zeros(len(live), np.int64), span[:, 0] * span[:, 1])
+        cx = span[ray_of_cell, 0]
+        cells = (first[ray_of_cell, 0] + k % cx) * self.shape[1] + (first[ray_of_cell, 1] + k // cx)
+        pair_ray, pair_tri = self._pairs(live[ray_of_cell], cells)
         # 3. Möller–Trumbore on every pair
-        rd = d_live[pair_ray]
-        e1, e2 = self.e1[pair_tri], self.e2[pair_tri]
-        pvec = cross(rd, e2)
-        det = dot(e1, pvec)
+        rd = d[pair_ray]
+        pvec = cross(rd, self.e2[pair_tri])
+        det = dot(self.e1[pair_tri], pvec)
         ok = np.abs(det) > 1e-15 * self.e1_length[pair_tri] * self.e2_length[pair_tri] * np.maximum(norm(rd), _EPS)
         inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        tvec = o_live[pair_ray] - self.v0[pair_tri]
-        u = dot(tvec, pvec) * inv
-        qvec = cross(tvec, e1)
-        v = dot(rd, qvec) * inv
-        t = dot(e2, qvec) * inv
+        return self._nearest(o, d, tmax, pair_ray, pair_tri, pvec, inv, ok, out)
+
+    def raycast_down(self, origins, max_distance=np.inf):
+        """Rays straight down passkit world's -Y (the stage's up axis, negated); ``max_distance`` one number or one per ray.
+
+        The same hits as :meth:`raycast` with direction ``(0, -1, 0)``, with fewer numpy
+        calls (foot IK casts a handful of these every frame): the slab test reduces to the
+        origin lying over the grid; the candidates are the triangles of the one cell under
+        the origin, read from a per-cell table padded to the fullest cell (made on first
+        use; a never-hit triangle fills the gaps), so every (ray, candidate) pair is one
+        (rays, width) array; Möller–Trumbore's ``d x e2`` and ``1 / det`` are the
+        triangle's own; the nearest hit is an ``argmin`` over the candidates (the first
+        in cell order on ties, as :meth:`raycast`'s sort). A grid too uneven for the table
+        (more than four times the padding of its cell lists) goes through :meth:`raycast`.
+        """
+        if self._down is None:
+            self._down = self._down_table()
+        if self._down is False:
+            return self.raycast(origins, _DOWN, max_distance)
+        o, tmax, out = self._rays(origins, max_distance)
+        if self.triangle_count == 0 or len(o) == 0:
+            return out
+        table, data = self._down
+        xz = o[:, ::2]
+        y = o[:, 1]
+        over = (xz >= self.lo[::2]).all(axis=1) & (xz <= self.hi[::2]).all(axis=1)
+        live = np.flatnonzero(over & (np.maximum(y - self.hi[1], 0.0) <= np.minimum(y - self.lo[1], tmax)))  # the slab test
+        candidates = table[self._cells(xz[live]) @ self._cell_stride]  # (L, width) triangle indices
+        tri = data[candidates]  # (L, width, 13): v0, e1, e2, d x e2, 1 / det (NaN: parallel or padding)
+        inv = tri[..., 12]
+        tvec = o[live, None, :] - tri[..., 0:3]
+        u = dot(tvec, tri[..., 9:12]) * inv
+        qvec = cross(tvec, tri[..., 3:6])
+        v = -qvec[..., 1] * inv  # d . qvec with d = (0, -1, 0)
+        t = dot(tri[..., 6:9], qvec) * inv
         tol = 1e-12
-        ok &= (u >= -tol) & (v >= -tol) & (u + v <= 1 + tol) & (t >= 0) & (t <= tmax[live][pair_ray])
+        ok = (np.minimum(u, v) >= -tol) & (u + v <= 1 + tol) & (t >= 0) & (t <= tmax[live, None])
+        t = np.where(ok, t, np.inf)
+        best = np.argmin(t, axis=1)
+        rows = np.arange(len(live))
+        t_best = t[rows, best]
+        found = np.flatnonzero(t_best < np.inf)
+        if len(found) == 0:
+            return out
+        pick = rows[found], best[found]
+        self._shade(o, _DOWN, live[found], candidates[pick], t_best[found], u[pick], v[pick], out)
+        return out
+
+    def _down_table(self):
+        """``(table, data)`` for :meth:`raycast_down`, or False where the padded table would be too large."""
+        counts = np.diff(self.cell_start)
+        width = int(counts.max()) if len(counts) else 0
+        if self.triangle_count == 0 or len(counts) * width > 4 * len(self.cell_tris) + 1024:
+            return False
+        cell_of_entry = np.repeat(np.arange(len(counts)), counts)
+        table = np.full((len(counts), width), self.triangle_count, np.int64)  # the padding triangle
+        table[cell_of_entry, np.arange(len(self.cell_tris)) - self.cell_start[cell_of_entry]] = self.cell_tris
+        pvec = cross(_DOWN, self.e2)
+        det = dot(self.e1, pvec)
+        ok = np.abs(det) > 1e-15 * self.e1_length * self.e2_length
+        inv = np.full(self.triangle_count + 1, np.nan)
+        inv[:-1][ok] = 1.0 / det[ok]
+        data = np.zeros((self.triangle_count + 1, 13))
+        data[:-1, 0:3], data[:-1, 3:6], data[:-1, 6:9], data[:-1, 9:12] = self.v0, self.e1, self.e2, pvec
+        data[:, 12] = inv
+        return table, data
+
+    def _pairs(self, ray_of_cell: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every (ray, triangle) pair of the given (ray, cell) pairs."""
+        start = self.cell_start[cells]
+        cell_of_pair, slot = _ranges(start, self.cell_start[cells + 1] - start)
+        return ray_of_cell[cell_of_pair], self.cell_tris[slot]
+
+    def _nearest(self, o, d, tmax, pair_ray, pair_tri, pvec, inv, ok, out):
+        """Möller–Trumbore's ``u, v, t`` per (ray, triangle) pair given ``pvec = d x e2`` and ``1 / det`` (0 where
+        ``ok`` is false: parallel), then the nearest hit per ray into ``out``. ``d`` is (N, 3) or one (3,) direction."""
+        hit, point, normal = out
+        if len(pair_tri) == 0:
+            return out
+        tvec = o[pair_ray] - self.v0[pair_tri]
+        u = dot(tvec, pvec) * inv
+        qvec = cross(tvec, self.e1[pair_tri])
+        v = dot(d if d.ndim == 1 else d[pair_ray], qvec) * inv
+        t = dot(self.e2[pair_tri], qvec) * inv
+        tol = 1e-12
+        ok = ok & (np.minimum(u, v) >= -tol) & (u + v <= 1 + tol) & (t >= 0) & (t <= tmax[pair_ray])
         if not ok.any():
-            return hit, point, normal
+            return out
         pair_ray, pair_tri, t, u, v = pair_ray[ok], pair_tri[ok], t[ok], u[ok], v[ok]
-        # 4. nearest per ray
+        # the nearest per ray
         order = np.lexsort((t, pair_ray))
         ray_sorted = pair_ray[order]
-        first_of_ray = np.ones(len(order), bool)
-        first_of_ray[1:] = ray_sorted[1:] != ray_sorted[:-1]
-        sel = order[first_of_ray]
-        rays = live[pair_ray[sel]]
-        tri = pair_tri[sel]
+        first = np.ones(len(order), bool)
+        first[1:] = ray_sorted[1:] != ray_sorted[:-1]
+        sel = order[first]
+        self._shade(o, d, pair_ray[sel], pair_tri[sel], t[sel], u[sel], v[sel], out)
+        return out
+
+    def _shade(self, o, d, rays, tri, t, u, v, out) -> None:
+        """Record the hits of ``rays`` on triangles ``tri`` at ``t`` (barycentric ``u, v``) in ``out``: points and normals facing the ray."""
+        hit, point, normal = out
+        d_rays = d if d.ndim == 1 else d[rays]
         hit[rays] = True
-        point[rays] = o[rays] + t[sel, None] * d[rays]
+        point[rays] = o[rays] + t[:, None] * d_rays
         geo = self.geometric_normals[tri]
         if self.vertex_normals is not None:
-            w = np.empty((len(sel), 3))  # barycentric weights of the three corners
-            w[:, 1] = u[sel]
-            w[:, 2] = v[sel]
+            w = np.empty((len(tri), 3))  # barycentric weights of the three corners
+            w[:, 1] = u
+            w[:, 2] = v
             w[:, 0] = 1 - w[:, 1] - w[:, 2]
             n, length = _unit(np.einsum("ij,ijk->ik", w, self.vertex_normals[tri]))
             # interpolated normal on the geometric normal's side; the geometric one where it degenerates
@@ -255,13 +325,7 @@ class Terrain:
             n = np.where(bad[:, None], geo, n)
         else:
             n = geo
-        facing = dot(geo, d[rays]) > 0
-        normal[rays] = np.where(facing[:, None], -n, n)
-        return hit, point, normal
-
-    def raycast_down(self, origins, max_distance=np.inf):
-        """Rays straight down passkit world's -Y (the stage's up axis, negated); ``max_distance`` one number or one per ray."""
-        return self.raycast(origins, _DOWN, max_distance)
+        normal[rays] = np.where((dot(geo, d_rays) > 0)[:, None], -n, n)  # facing the ray
 
     @property
     def digest(self) -> str:

@@ -30,31 +30,31 @@ def shortest_arc(a, b) -> np.ndarray:
     ``b``: the half turn ``2 p p^T - I`` about the world axis least aligned with ``a``,
     orthogonalised to ``p``.
     """
-    a, b = np.broadcast_arrays(np.asarray(a, np.float64), np.asarray(b, np.float64))
-    a = np.atleast_2d(a)
-    b = np.atleast_2d(b)
+    a = np.asarray(a, np.float64)
+    b = np.asarray(b, np.float64)
+    if a.shape != b.shape:
+        a, b = np.broadcast_arrays(a, b)
+    a = a.reshape(-1, 3)
+    b = b.reshape(-1, 3)
     na, nb = norm(a), norm(b)
-    zero = (na < _TINY) | (nb < _TINY)
-    a = a / np.where(zero, 1.0, na)[:, None]
-    b = b / np.where(zero, 1.0, nb)[:, None]
-    axis = cross(a, b)
-    s = norm(axis)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = a / na[:, None]
+        b = b / nb[:, None]
+        axis = cross(a, b)
+        s = norm(axis)
+        skew = np.einsum("ijk,nj->nik", LEVI_CIVITA, axis / s[:, None])  # K (column form): K v = k x v, k the unit axis
     c = np.minimum(np.maximum(dot(a, b), -1.0), 1.0)
-    parallel = s < _TINY
-    k = axis / np.where(parallel, 1.0, s)[:, None]
-    # K^2 = k k^T - |k|^2 I, so I + s K + (1 - c) K^2 = c I + s K + (1 - c) k k^T for unit k;
-    # written with K^2 itself, as the per-leg formula always was
-    skew = np.einsum("ijk,nj->nik", LEVI_CIVITA, k)  # K (column form): K v = k x v
     rot = _EYE3 + s[:, None, None] * skew + (1.0 - c)[:, None, None] * (skew @ skew)
-    keep = zero | (parallel & (c > 0))
-    flip = parallel & ~keep
-    if flip.any():
-        e = _EYE3[np.argmin(np.abs(a[flip]), axis=1)]
-        p = e - dot(e, a[flip])[:, None] * a[flip]
-        p = p / norm(p)[:, None]
-        rot[flip] = 2.0 * p[:, :, None] * p[:, None, :] + _MINUS_EYE3
-    if keep.any():
-        rot[keep] = _EYE3
+    degenerate = (na < _TINY) | (nb < _TINY) | (s < _TINY)
+    if degenerate.any():
+        keep = (na < _TINY) | (nb < _TINY) | (c > 0)
+        rot[degenerate & keep] = _EYE3
+        flip = degenerate & ~keep
+        if flip.any():
+            e = _EYE3[np.argmin(np.abs(a[flip]), axis=1)]
+            p = e - dot(e, a[flip])[:, None] * a[flip]
+            p = p / norm(p)[:, None]
+            rot[flip] = 2.0 * p[:, :, None] * p[:, None, :] + _MINUS_EYE3
     return rot.transpose(0, 2, 1)
 
 
