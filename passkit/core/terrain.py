@@ -34,15 +34,15 @@ from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["Terrain", "StageTerrain", "terrain_from_stage", "cross", "dot", "norm"]
+__all__ = ["Terrain", "StageTerrain", "terrain_from_stage", "cross", "dot", "norm", "LEVI_CIVITA"]
 
 _EPS = 1e-12
 _DOWN = np.array([0.0, -1.0, 0.0])
 
-# Vector helpers for arrays of a few rows: per-frame ray queries and foot IK handle a handful
-# of rays and legs, so each numpy call costs far more than its arithmetic; these take one
-# call where numpy's own (np.cross, np.linalg.norm) take several, with the same numbers
-# (the Levi-Civita sum adds exact zeros to a1 b2 - a2 b1).
+# Vector helpers for arrays of a few rows (shared with the foot IK solver): per-frame ray
+# queries and foot IK handle a handful of rays and legs, so each numpy call costs far more
+# than its arithmetic; these take one call where numpy's own (np.cross, np.linalg.norm)
+# take several, with the same numbers (the Levi-Civita sum adds exact zeros to a1 b2 - a2 b1).
 
 #: the Levi-Civita symbol: (a x b)_i = eps_ijk a_j b_k
 LEVI_CIVITA = np.zeros((3, 3, 3))
@@ -232,10 +232,11 @@ class Terrain:
         if self.triangle_count == 0 or len(o) == 0:
             return out
         table, data = self._down
+        x, y, z = o.T
+        lo, hi = self.lo, self.hi
+        over = (x >= lo[0]) & (x <= hi[0]) & (z >= lo[2]) & (z <= hi[2])
+        live = (over & (np.maximum(y - hi[1], 0.0) <= np.minimum(y - lo[1], tmax))).nonzero()[0]  # the slab test
         xz = o[:, ::2]
-        y = o[:, 1]
-        over = (xz >= self.lo[::2]).all(axis=1) & (xz <= self.hi[::2]).all(axis=1)
-        live = np.flatnonzero(over & (np.maximum(y - self.hi[1], 0.0) <= np.minimum(y - self.lo[1], tmax)))  # the slab test
         candidates = table[self._cells(xz[live]) @ self._cell_stride]  # (L, width) triangle indices
         tri = data[candidates]  # (L, width, 13): v0, e1, e2, d x e2, 1 / det (NaN: parallel or padding)
         inv = tri[..., 12]
@@ -250,7 +251,7 @@ class Terrain:
         best = np.argmin(t, axis=1)
         rows = np.arange(len(live))
         t_best = t[rows, best]
-        found = np.flatnonzero(t_best < np.inf)
+        found = (t_best < np.inf).nonzero()[0]
         if len(found) == 0:
             return out
         pick = rows[found], best[found]

@@ -134,7 +134,7 @@ class FootIK(StageModifier):
         world = np.empty_like(local)
         xforms = UsdGeom.XformCache(time)
         skels = [xforms.GetLocalToWorldTransform(stage.GetPrimAtPath(rig.skeleton)) for rig in rigs]
-        world[:R] = np.asarray(Vt.Matrix4dArray(skels)) @ self._to_world(st, stage)
+        world[:R] = np.array(skels) @ self._to_world(st, stage)
         crowd.levels.concat(local, world)
         artist = world.copy()
 
@@ -146,9 +146,10 @@ class FootIK(StageModifier):
         longest = np.maximum.reduceat(3 * above + 1e-6, crowd.leg_start)  # per rig, as one query per rig would cast
         hit, point, normal = terrain.raycast_down(ankles + above[:, None] * UP, max_distance=longest[crowd.leg_rig])
         any_hit = np.logical_or.reduceat(hit, crowd.leg_start)
-        for r in np.flatnonzero(posed & ~any_hit):
-            log.warning("%s: foot IK: no terrain below the ankles at time %s; feet left as animated", rigs[r].root, time)
         active = posed & any_hit
+        if not any_hit.all():
+            for r in (posed & ~any_hit).nonzero()[0]:
+                log.warning("%s: foot IK: no terrain below the ankles at time %s; feet left as animated", rigs[r].root, time)
         hit_legs = hit & active[crowd.leg_rig]
         targets = point + crowd.heights[:, None] * normal
 
@@ -161,26 +162,26 @@ class FootIK(StageModifier):
             need = np.where(disc >= 0, wy - np.sqrt(np.maximum(disc, 0.0)), np.maximum(wy, 0.0))
         need = np.where(hit_legs & crowd.has_pelvis[crowd.leg_rig], need, 0.0)
         drop = np.maximum(np.maximum.reduceat(need, crowd.leg_start), 0.0)
-        dropped = np.flatnonzero(drop > 0)
+        dropped = (drop > 0).nonzero()[0]
         changed = [crowd.pelvis_slot[dropped]]
         if len(dropped):
             ps = crowd.pelvis_slot[dropped]
             moved = world[ps]
             moved[:, 3, :3] -= drop[dropped, None] * UP
             local[ps] = local_from_world(moved, world[crowd.parent[ps]])
-            crowd.levels.concat(local, world)
+            crowd.levels.concat(local, world, crowd.first_level["pelvis"])
 
         # 4. solve every leg that hit, then hips, knees and ankles
-        legs = np.flatnonzero(hit_legs)
+        legs = hit_legs.nonzero()[0]
         if len(legs):
             hs, ks, as_ = crowd.hip[legs], crowd.knee[legs], crowd.ankle[legs]
             hip_p, knee_p, ankle_p = world[hs, 3, :3], world[ks, 3, :3], world[as_, 3, :3]
             new_knees, new_ankles = solve_two_joint(hip_p, knee_p, ankle_p, targets[legs])
             self._aim(crowd, local, world, hs, shortest_arc(knee_p - hip_p, new_knees - hip_p))
-            crowd.levels.concat(local, world)
+            crowd.levels.concat(local, world, crowd.first_level["hip"])
             knee_p = world[ks, 3, :3]
             self._aim(crowd, local, world, ks, shortest_arc(world[as_, 3, :3] - knee_p, new_ankles - knee_p))
-            crowd.levels.concat(local, world)
+            crowd.levels.concat(local, world, crowd.first_level["knee"])
             ankle_world = world[as_]
             ankle_world[:, :3, :3] = artist[as_, :3, :3]
             align = crowd.align[legs]
@@ -188,13 +189,14 @@ class FootIK(StageModifier):
                 ankle_world[align, :3, :3] = ankle_world[align, :3, :3] @ shortest_arc(UP, normal[legs[align]])
             local[as_] = local_from_world(ankle_world, world[crowd.parent[as_]])
             changed += [hs, ks, as_]
-        for r in np.flatnonzero(active):
+        written = active.nonzero()[0]
+        for r in written:
             a, b = crowd.leg_start[r], crowd.leg_start[r] + len(rigs[r].legs)
             st.last[rigs[r].root] = {"targets": targets[a:b], "hit": hit[a:b], "pelvis_drop": float(drop[r]), "normals": normal[a:b]}
 
         # 5. write
-        if active.any():
-            self._write(stage, crowd, np.flatnonzero(active), local, np.concatenate(changed), trans, rots, time)
+        if len(written):
+            self._write(stage, crowd, written, local, np.concatenate(changed), trans, rots, time)
 
     @staticmethod
     def _aim(crowd: Crowd, local: np.ndarray, world: np.ndarray, joints: np.ndarray, arcs: np.ndarray) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .solver import LEVI_CIVITA, cross, dot, norm
+from passkit.core.terrain import LEVI_CIVITA, cross, dot, norm
 
 __all__ = ["JointLevels", "shortest_arc", "local_from_world"]
 
@@ -82,10 +82,14 @@ class JointLevels:
         starts = np.concatenate([[roots], bounds]) if len(depth) > roots else np.zeros(0, np.int64)
         stops = np.concatenate([bounds, [len(depth)]]) if len(depth) > roots else np.zeros(0, np.int64)
         self.levels = [(int(a), int(b), self.parent[a:b]) for a, b in zip(starts, stops)]
+        self.level_of = np.full(len(depth), -1, np.int64)  # slot -> index in levels (-1: a root)
+        for n, (a, b, _) in enumerate(self.levels):
+            self.level_of[a:b] = n
 
-    def concat(self, local: np.ndarray, world: np.ndarray) -> np.ndarray:
-        """Fill ``world[roots:]`` with ``local @ world[parent]``, level by level (``world[:roots]`` given); returns ``world``."""
-        for start, stop, parents in self.levels:
+    def concat(self, local: np.ndarray, world: np.ndarray, first: int = 0) -> np.ndarray:
+        """Fill ``world[roots:]`` with ``local @ world[parent]``, level by level from level ``first`` (the
+        levels before it, and ``world[:roots]``, are taken as given); returns ``world``."""
+        for start, stop, parents in self.levels[first:]:
             np.matmul(local[start:stop], world[parents], out=world[start:stop])
         return world
 

@@ -210,4 +210,8 @@ class Crowd:
         self.leg_start = np.cumsum([0] + [len(r.legs) for r in rigs])[:-1].astype(np.int64)
         self.has_pelvis = self.pelvis_slot >= 0
         self.align = np.asarray([rigs[r].align_foot for r in leg_rig], bool)
+        # the first level a stage's new locals can change (every later one is recomposed)
+        level_of = self.levels.level_of
+        self.first_level = {name: int(level_of[slots].min()) if len(slots) else 0
+                            for name, slots in (("pelvis", self.pelvis_slot[self.has_pelvis]), ("hip", self.hip), ("knee", self.knee))}
         self.write_paths = [rig.write_paths() for rig in rigs]

@@ -50,37 +50,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["solve_two_joint", "solve_two_joint_detail", "cos_delta_coefficients", "cross", "dot", "norm", "LEVI_CIVITA"]
+from passkit.core.terrain import cross, dot, norm  # one numpy call each: the legs of a frame are a handful
+
+__all__ = ["solve_two_joint", "solve_two_joint_detail", "cos_delta_coefficients"]
 
 _TINY = 1e-12
 _DOWN = np.array([0.0, -1.0, 0.0])
 _EYE3 = np.eye(3)
-#: the Levi-Civita symbol: (a x b)_i = eps_ijk a_j b_k
-LEVI_CIVITA = np.zeros((3, 3, 3))
-LEVI_CIVITA[0, 1, 2] = LEVI_CIVITA[1, 2, 0] = LEVI_CIVITA[2, 0, 1] = 1.0
-LEVI_CIVITA[0, 2, 1] = LEVI_CIVITA[2, 1, 0] = LEVI_CIVITA[1, 0, 2] = -1.0
-
-# The legs of one frame are a handful, so every numpy call costs far more than its arithmetic:
-# the helpers below do each step in one call where numpy's own (np.cross, np.linalg.norm) take
-# several. They give the same numbers (the Levi-Civita sum adds exact zeros to a1 b2 - a2 b1).
-
-
-def _einsum_dot(a, b):
-    return np.einsum("...i,...i->...", a, b)
-
-
-#: dot product over the last axis (numpy >= 2's gufunc; one einsum before)
-dot = getattr(np, "vecdot", _einsum_dot)
-
-
-def norm(v):
-    """Euclidean length over the last axis."""
-    return np.sqrt(dot(v, v))
-
-
-def cross(a, b):
-    """Cross product over the last axis (``np.cross`` in one einsum call)."""
-    return np.einsum("ijk,...j,...k->...i", LEVI_CIVITA, a, b)
 
 
 def _unit(v, fallback):
