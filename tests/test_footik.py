@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 import passkit_footik
 from passkit.core.modifiers import apply_modifiers
@@ -133,6 +133,77 @@ def test_degenerate_cases_are_finite_and_documented():
     # straight artist leg on the line: theta = 0, the arbitrary law-of-cosines solution
     k, f = solve_two_joint(H, [0, -1, 0], [0, -2, 0], [0, -1.5, 0])
     assert np.isfinite(k).all() and np.isclose(np.linalg.norm(k), 1) and np.allclose(f, [0, -1.5, 0])
+
+
+# --------------------------------------------------------------------------- batched pose maths
+
+
+def test_shortest_arc_hand_derived_cases():
+    from passkit_footik.pose import shortest_arc
+
+    # a quarter turn about +Z takes +X to +Y (row vectors: x @ R = y)
+    R = shortest_arc([1.0, 0, 0], [0, 2.0, 0])[0]
+    np.testing.assert_allclose(R, [[0, 1, 0], [-1, 0, 0], [0, 0, 1]], atol=1e-15)
+    # 60 degrees in the XZ plane, about -Y: the Rodrigues matrix for that angle
+    a, b = np.array([1.0, 0, 0]), np.array([0.5, 0, -np.sqrt(3) / 2])
+    c, s = 0.5, np.sqrt(3) / 2
+    rot_y = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])  # column form, +60 degrees about +Y
+    np.testing.assert_allclose(shortest_arc(a, b)[0], rot_y.T, atol=1e-15)
+    # degenerate: zero vectors and parallel ones give the identity; opposite ones a half turn
+    np.testing.assert_array_equal(shortest_arc(np.zeros((2, 3)), [[1.0, 0, 0], [0, 0, 1]]), np.broadcast_to(np.eye(3), (2, 3, 3)))
+    np.testing.assert_array_equal(shortest_arc([0, 0, 1.0], [0, 0, 3.0])[0], np.eye(3))
+    half = shortest_arc([0, 1.0, 0], [0, -1.0, 0])[0]
+    np.testing.assert_allclose(np.array([0, 1.0, 0]) @ half, [0, -1, 0], atol=1e-15)
+    np.testing.assert_allclose(half @ half.T, np.eye(3), atol=1e-15)
+    assert np.isclose(np.linalg.det(half), 1.0)
+
+
+def test_shortest_arc_properties_on_random_pairs():
+    from passkit_footik.pose import shortest_arc
+
+    rng = np.random.default_rng(4)
+    a, b = rng.standard_normal((500, 3)), rng.standard_normal((500, 3)) * rng.uniform(0.1, 3, (500, 1))
+    R = shortest_arc(a, b)
+    ua, ub = a / np.linalg.norm(a, axis=1, keepdims=True), b / np.linalg.norm(b, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.einsum("ni,nij->nj", ua, R), ub, atol=1e-12)  # a onto b
+    np.testing.assert_allclose(R @ R.transpose(0, 2, 1), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+    axis = np.cross(a, b)
+    np.testing.assert_allclose(np.einsum("ni,nij->nj", axis, R), axis, atol=1e-12)  # no turn about anything but a x b
+    angle = np.arccos(np.clip(np.einsum("ij,ij->i", ua, ub), -1, 1))
+    np.testing.assert_allclose(np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1, 1)), angle, atol=1e-7)
+
+
+def test_joint_levels_match_a_recursive_composition():
+    from passkit_footik.pose import JointLevels
+
+    rng = np.random.default_rng(6)
+    roots, depth_of = 2, [-1, -1]
+    parent = [0, 0]
+    for level in range(4):  # joints sorted by depth, each under a root or a joint of the level above
+        above = [s for s, d in enumerate(depth_of) if d == level - 1] if level else [0, 1]
+        for _ in range(3):
+            parent.append(int(rng.choice(above)))
+            depth_of.append(level)
+    S = len(parent)
+    local = np.tile(np.eye(4), (S, 1, 1))
+    local[:, :3, :3] = rng.standard_normal((S, 3, 3))
+    local[:, 3, :3] = rng.standard_normal((S, 3))
+    world = np.empty_like(local)
+    world[:roots] = local[:roots]
+
+    def composed(s):  # row vectors: local @ parent's world
+        return world[s] if s < roots else local[s] @ composed(parent[s])
+
+    levels = JointLevels(roots, np.array(parent), np.array(depth_of))
+    levels.concat(local, world)
+    for s in range(roots, S):
+        np.testing.assert_allclose(world[s], composed(s), rtol=1e-12, atol=1e-12)
+    changed = world.copy()
+    local[roots + 3] = np.eye(4)  # a depth-1 joint: recomposing from level 1 must match a full pass
+    levels.concat(local, changed, first=1)
+    levels.concat(local, world)
+    np.testing.assert_array_equal(changed, world)
 
 
 # --------------------------------------------------------------------------- modifier on the demo
@@ -312,3 +383,197 @@ def test_align_foot_turns_the_foot_to_the_terrain_normal(tmp_path):
         turned = new @ old.T @ np.array([0.0, 1.0, 0.0])
         np.testing.assert_allclose(turned, n, atol=1e-5)
         assert n[1] < 0.9999  # the terrain is not flat there
+
+
+# --------------------------------------------------------------------------- vectorised modifier vs a per-leg reference
+
+SEED = ROOT / "stages" / "seed_scene.usda"
+
+
+def _arc_reference(a, b):
+    """Shortest-arc rotation (3x3, column vectors) taking direction a onto b, one pair at a time."""
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if na < 1e-12 or nb < 1e-12:
+        return np.eye(3)
+    a, b = a / na, b / nb
+    axis = np.cross(a, b)
+    s = np.linalg.norm(axis)
+    c = float(np.clip(a @ b, -1.0, 1.0))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        e = np.eye(3)[int(np.argmin(np.abs(a)))]
+        p = e - (e @ a) * a
+        p /= np.linalg.norm(p)
+        return 2.0 * np.outer(p, p) - np.eye(3)
+    k = axis / s
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * kx + (1 - c) * kx @ kx
+
+
+def _reference_frame(stage: Usd.Stage, terrain, time: Usd.TimeCode) -> dict:
+    """Foot IK computed the straightforward way (docs/footik.md section 2): per SkelRoot, per leg, one
+    ray, one solve and one joint at a time, world matrices from UsdSkel.ConcatJointTransforms after
+    every stage. Returns {SkelAnimation path: (translations, rotations)} of what the modifier must
+    write at ``time`` (rigs whose rays all miss are left out)."""
+    from passkit.core.stage import stage_up_axis_matrix
+    from passkit_footik.modifier import MAX_REACH
+
+    artist_stage = Usd.Stage.Open(stage.GetRootLayer())  # the input files only
+    to_world = stage_up_axis_matrix(stage)
+    xforms = UsdGeom.XformCache(time)
+    mpu = UsdGeom.GetStageMetersPerUnit(stage)
+    up = np.array([0.0, 1.0, 0.0])
+    out = {}
+    for prim in artist_stage.Traverse():
+        if not prim.IsA(UsdSkel.Root) or not prim.GetAttribute("passkit:footik:legs").HasAuthoredValue():
+            continue
+        names = [str(n) for n in prim.GetAttribute("passkit:footik:legs").Get()]
+        height = float(prim.GetAttribute("passkit:footik:ankleHeight").Get() or 0.0) * mpu
+        pelvis_name = str(prim.GetAttribute("passkit:footik:pelvis").Get() or "")
+        align = bool(prim.GetAttribute("passkit:footik:alignFoot").Get())
+        cache = UsdSkel.Cache()
+        cache.Populate(UsdSkel.Root(prim), Usd.PrimDefaultPredicate)
+        skel = next(UsdSkel.Skeleton(p) for p in Usd.PrimRange(prim) if p.IsA(UsdSkel.Skeleton))
+        query = cache.GetSkelQuery(skel)
+        order = [str(j) for j in query.GetJointOrder()]
+        anim = UsdSkel.Animation(query.GetAnimQuery().GetPrim())
+        anim_order = [str(j) for j in anim.GetJointsAttr().Get()]
+        topology = query.GetTopology()
+        parents = list(topology.GetParentIndices())
+        root = to_world @ np.array(xforms.GetLocalToWorldTransform(stage.GetPrimAtPath(skel.GetPath())), np.float64).T
+        local = [np.array(m, np.float64).T for m in query.ComputeJointLocalTransforms(time)]  # column vectors
+
+        def world():
+            skel_space = UsdSkel.ConcatJointTransforms(topology, Vt.Matrix4dArray([Gf.Matrix4d(*m.T.flatten()) for m in local]))
+            return [root @ np.array(m, np.float64).T for m in skel_space]
+
+        def parent_world(w, j):
+            return root if parents[j] < 0 else w[parents[j]]
+
+        legs = [tuple(order.index(n) for n in names[i:i + 3]) for i in range(0, len(names), 3)]
+        artist = world()
+        reach = [np.linalg.norm(artist[k][:3, 3] - artist[h][:3, 3]) + np.linalg.norm(artist[a][:3, 3] - artist[k][:3, 3]) for h, k, a in legs]
+        longest = max(3 * (r + height) + 1e-6 for r in reach)
+        rays = [terrain.raycast_down([artist[a][:3, 3] + (r + height) * up], max_distance=longest) for (h, k, a), r in zip(legs, reach)]
+        hits = [(bool(hit[0]), point[0] + height * normal[0], normal[0]) for hit, point, normal in rays]
+        if not any(hit for hit, _, _ in hits):
+            continue
+        changed = set()
+        if pelvis_name:
+            p = order.index(pelvis_name)
+            drop = 0.0
+            for (h, k, a), r, (hit, target, _) in zip(legs, reach, hits):
+                if hit:
+                    w = artist[h][:3, 3] - target
+                    disc = w[1] ** 2 - w @ w + (MAX_REACH * r) ** 2
+                    drop = max(drop, w[1] - np.sqrt(disc) if disc >= 0 else max(w[1], 0.0))
+            if drop > 0:
+                moved = artist[p].copy()
+                moved[1, 3] -= drop
+                local[p] = np.linalg.inv(parent_world(artist, p)) @ moved
+                changed.add(p)
+        current = world()
+        solved = {}
+        for n, ((h, k, a), (hit, target, _)) in enumerate(zip(legs, hits)):
+            if hit:
+                solved[n] = solve_two_joint(current[h][:3, 3], current[k][:3, 3], current[a][:3, 3], target)
+        for stage_joints in ((0, 1, 0), (1, 2, 1)):  # hips aim knees, then knees aim ankles
+            joint, child, which = stage_joints
+            for n, leg in enumerate(legs):
+                if n in solved:
+                    j, c = leg[joint], leg[child]
+                    turned = current[j].copy()
+                    origin = turned[:3, 3]
+                    turned[:3, :3] = _arc_reference(current[c][:3, 3] - origin, solved[n][which] - origin) @ turned[:3, :3]
+                    local[j] = np.linalg.inv(parent_world(current, j)) @ turned
+                    changed.add(j)
+            current = world()
+        for n, (h, k, a) in enumerate(legs):
+            if n in solved:
+                foot = current[a].copy()
+                foot[:3, :3] = (_arc_reference(up, hits[n][2]) if align else np.eye(3)) @ artist[a][:3, :3]
+                local[a] = np.linalg.inv(parent_world(current, a)) @ foot
+                changed.add(a)
+        translations = np.array(anim.GetTranslationsAttr().Get(time), np.float64)
+        rotations = [Gf.Quatf(q) for q in anim.GetRotationsAttr().Get(time)]
+        for j in changed:
+            i = anim_order.index(order[j])
+            t, r, _ = UsdSkel.DecomposeTransform(Gf.Matrix4d(*local[j].T.flatten()))
+            if pelvis_name and j == order.index(pelvis_name):
+                translations[i] = t
+            q = Gf.Quatf(r)
+            if q.GetReal() * rotations[i].GetReal() + Gf.Dot(q.GetImaginary(), rotations[i].GetImaginary()) < 0:
+                q = -q
+            rotations[i] = q
+        out[str(anim.GetPrim().GetPath())] = (translations, np.array([[q.GetReal(), *q.GetImaginary()] for q in rotations]))
+    return out
+
+
+def _variant(tmp_path, base: Path, name: str) -> Usd.Stage:
+    """``base`` under a sublayer that changes every SkelRoot: alignFoot on; no pelvis (legs that cannot
+    reach stay fully extended); or the first walker moved onto the terrain's +X edge (one foot off it)."""
+    layer = Sdf.Layer.CreateNew(str(tmp_path / f"{base.stem}_{name}.usda"))
+    layer.subLayerPaths.append(str(base))
+    stage = Usd.Stage.Open(layer)
+    source = Usd.Stage.Open(str(base))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.GetStageUpAxis(source))
+    UsdGeom.SetStageMetersPerUnit(stage, UsdGeom.GetStageMetersPerUnit(source))
+    roots = [p for p in stage.Traverse() if p.IsA(UsdSkel.Root)]
+    for prim in roots:
+        if name == "align":
+            prim.GetAttribute("passkit:footik:alignFoot").Set(True)
+        elif name == "no_pelvis":
+            prim.GetAttribute("passkit:footik:pelvis").Set("")
+    if name == "edge":
+        hi = terrain_from_stage(stage, Usd.TimeCode(1)).hi
+        op = UsdGeom.Xformable(roots[0]).GetOrderedXformOps()[0]
+        op.Set(Gf.Vec3d(float(hi[0]), 0.0, op.Get()[2]))
+    return stage
+
+
+@pytest.mark.skipif(not (DEMO.exists() and SEED.exists()), reason="stages not generated")
+@pytest.mark.parametrize("variant", ["as_authored", "align", "no_pelvis", "edge"])
+@pytest.mark.parametrize("base", [DEMO, SEED], ids=["footik_demo", "seed_scene"])
+def test_vectorised_modifier_matches_a_per_leg_reference(tmp_path, base, variant):
+    stage = Usd.Stage.Open(str(base)) if variant == "as_authored" else _variant(tmp_path, base, variant)
+    terrain = terrain_from_stage(stage, Usd.TimeCode(1))  # static terrain: one for every time code
+    modifier = FootIK()
+    drops, misses, unreachable, tilted = [], 0, 0, 0
+    for time in (1, 6.5, 12, 30, 45):
+        t = Usd.TimeCode(time)
+        apply_modifiers(stage, [modifier], t, {})
+        expected = _reference_frame(stage, terrain, t)
+        assert expected, (variant, time)
+        for anim, (translations, rotations) in expected.items():
+            got_t = np.array(stage.GetAttributeAtPath(anim + ".translations").Get(t), np.float64)
+            got_r = np.array([[q.GetReal(), *q.GetImaginary()] for q in stage.GetAttributeAtPath(anim + ".rotations").Get(t)])
+            np.testing.assert_allclose(got_t, translations, atol=1e-6, err_msg=f"{anim} {time}")
+            np.testing.assert_allclose(got_r, rotations, atol=1e-6, err_msg=f"{anim} {time}")
+        for rig in modifier.state(stage).rigs:
+            last = modifier.state(stage).last[rig.root]
+            drops.append(last["pelvis_drop"])
+            misses += int((~last["hit"]).sum())
+            tilted += int((last["normals"][last["hit"], 1] < 0.9999).sum())
+            if variant == "no_pelvis":
+                pose = _pose_of(stage, rig, t)
+                for leg, target, hit in zip(rig.legs, last["targets"], last["hit"]):
+                    reach = np.linalg.norm(pose[leg.knee] - pose[leg.hip]) + np.linalg.norm(pose[leg.ankle] - pose[leg.knee])
+                    unreachable += int(hit and np.linalg.norm(target - pose[leg.hip]) > reach - 1e-9)
+    # the cases the variants are for were exercised
+    if variant in ("as_authored", "align"):
+        assert max(drops) > 0.03
+    if variant == "align":
+        assert tilted > 0
+    if variant == "no_pelvis":
+        assert max(drops) == 0.0 and unreachable > 0
+    if variant == "edge":
+        assert misses > 0
+
+
+def _pose_of(stage, rig, time):
+    """World joint positions (passkit world, Y-up metres stages only) after the modifier, by skeleton joint index."""
+    cache = UsdSkel.Cache()
+    cache.Populate(UsdSkel.Root(stage.GetPrimAtPath(rig.root)), Usd.PrimDefaultPredicate)
+    query = cache.GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath(rig.skeleton)))
+    return np.array(query.ComputeJointWorldTransforms(UsdGeom.XformCache(time)))[:, 3, :3]

@@ -159,3 +159,95 @@ def test_demo_terrain_from_stage_matches_extracted_meshes():
     assert ha.all() and hb.all()
     np.testing.assert_allclose(pa, pb, atol=1e-6)
     np.testing.assert_allclose(na, nb, atol=1e-5)
+
+
+def _cluster_terrain(seed=5):
+    """The heightfield plus 600 tiny triangles in one corner: one grid cell far fuller than the rest."""
+    verts, tris = _heightfield()
+    rng = np.random.default_rng(seed)
+    centres = np.column_stack([rng.uniform(2.6, 2.9, 600), rng.uniform(0.3, 0.4, 600), rng.uniform(2.6, 2.9, 600)])
+    small = np.concatenate([centres, centres + [0.01, 0, 0], centres + [0, 0, 0.01]])
+    n = len(verts)
+    extra = np.column_stack([np.arange(600), np.arange(600) + 1200, np.arange(600) + 600]) + n
+    return np.concatenate([verts, small]), np.concatenate([tris, extra])
+
+
+@pytest.mark.parametrize("make", [_heightfield, _cluster_terrain], ids=["even grid", "one crowded cell"])
+def test_raycast_down_is_raycast_straight_down(make):
+    verts, tris = make()
+    rng = np.random.default_rng(2)
+    normals = rng.standard_normal(verts.shape) * 0.2 + [0, 1, 0]
+    terrain = Terrain(verts, tris, normals / np.linalg.norm(normals, axis=1, keepdims=True))
+    n = 400
+    o = np.column_stack([rng.uniform(-3.5, 3.5, n), rng.uniform(-0.5, 2.0, n), rng.uniform(-3.5, 3.5, n)])
+    o[:40, ::2] = verts[rng.integers(0, len(verts), 40)][:, ::2]  # over vertices and edges: ties between triangles
+    o[40:60, ::2] = rng.uniform(2.6, 2.9, (20, 2))  # over the crowded cell
+    o[60:65, 0] = 7.0  # off the grid
+    for max_distance in (np.inf, 0.8, rng.uniform(0.0, 2.5, n)):
+        down = terrain.raycast_down(o, max_distance)
+        ref = terrain.raycast(o, [0.0, -1.0, 0.0], max_distance)
+        for a, b in zip(down, ref):
+            np.testing.assert_array_equal(a, b)
+        assert 0 < down[0].sum() < n
+    t = o[down[0], 1] - down[1][down[0], 1]
+    np.testing.assert_allclose(t, _brute(verts, tris, o[down[0]], np.tile([0.0, -1.0, 0.0], (int(down[0].sum()), 1)))[np.arange(int(down[0].sum()))], atol=1e-9)
+
+
+def _ground_stage(path: Path) -> Usd.Stage:
+    """A Y-up metre stage: a 4 m square terrain mesh at height 0 under /World/Ground (an Xform) under /World."""
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    UsdGeom.Xform.Define(stage, "/World")
+    ground = UsdGeom.Mesh.Define(stage, "/World/Ground/Mesh")
+    ground.CreatePointsAttr([Gf.Vec3f(-2, 0, -2), Gf.Vec3f(2, 0, -2), Gf.Vec3f(2, 0, 2), Gf.Vec3f(-2, 0, 2)])
+    ground.CreateFaceVertexCountsAttr([4])
+    ground.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    ground.GetPrim().CreateAttribute("passkit:terrain", Sdf.ValueTypeNames.Bool).Set(True)
+    UsdGeom.Xform.Define(stage, "/World/Ground")
+    stage.GetRootLayer().Save()
+    return stage
+
+
+def _height_under(terrain, x=0.3, z=0.1):
+    hit, point, _ = terrain.raycast_down([[x, 10.0, z]])
+    return float(point[0, 1]) if hit[0] else None
+
+
+def test_stage_terrain_is_kept_while_static_and_follows_edits(tmp_path):
+    from pxr import UsdLux
+
+    from passkit.core.terrain import StageTerrain
+
+    stage = _ground_stage(tmp_path / "ground.usda")
+    cache = StageTerrain(stage)
+    first = cache.at(stage, Usd.TimeCode(1))
+    assert cache.at(stage, Usd.TimeCode(7)) is first  # static: one terrain for every frame
+    assert _height_under(first) == 0.0
+    stage.SetEditTarget(stage.GetSessionLayer())
+    UsdLux.DistantLight.Define(stage, "/World/Sun").CreateIntensityAttr(2.0)  # not terrain: kept
+    stage.GetPrimAtPath("/World/Sun").GetAttribute("inputs:intensity").Set(3.0)
+    assert cache.at(stage, Usd.TimeCode(2)) is first
+    UsdGeom.Xformable(stage.GetPrimAtPath("/World/Ground")).AddTranslateOp().Set(Gf.Vec3d(0, 0.5, 0))  # an ancestor moves
+    moved = cache.at(stage, Usd.TimeCode(2))
+    assert moved is not first and _height_under(moved) == 0.5
+    raised = UsdGeom.Mesh.Define(stage, "/World/Sun/Shelf")  # a new terrain mesh under a prim that was not watched
+    raised.CreatePointsAttr([Gf.Vec3f(0, 1, 0), Gf.Vec3f(1, 1, 0), Gf.Vec3f(1, 1, 1), Gf.Vec3f(0, 1, 1)])
+    raised.CreateFaceVertexCountsAttr([4])
+    raised.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    raised.GetPrim().CreateAttribute("passkit:terrain", Sdf.ValueTypeNames.Bool).Set(True)
+    assert _height_under(cache.at(stage, Usd.TimeCode(2))) == 1.0
+
+
+def test_stage_terrain_rebuilds_time_varying_terrain_every_frame(tmp_path):
+    from passkit.core.terrain import StageTerrain
+
+    stage = _ground_stage(tmp_path / "ground.usda")
+    op = UsdGeom.Xformable(stage.GetPrimAtPath("/World")).AddTranslateOp()
+    op.Set(Gf.Vec3d(0, 0, 0), Usd.TimeCode(1))
+    op.Set(Gf.Vec3d(0, 1, 0), Usd.TimeCode(11))
+    cache = StageTerrain(stage)
+    for frame in (1, 6, 11, 6):
+        t = Usd.TimeCode(frame)
+        assert _height_under(cache.at(stage, t)) == pytest.approx(_height_under(terrain_from_stage(stage, t)))
+        assert _height_under(cache.at(stage, t)) == pytest.approx((frame - 1) / 10)

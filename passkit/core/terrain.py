@@ -409,7 +409,8 @@ class StageTerrain:
     Edits to the stage between frames are followed through ``Usd.Notice.ObjectsChanged``: an
     edit of a mesh, of an ancestor of one, of a prototype, of the stage's metadata, or a
     resync that adds a mesh, marks the scan stale; anything else (another modifier's lights,
-    the foot IK's own SkelAnimation overrides) leaves the cached terrain alone.
+    the foot IK's own SkelAnimation overrides, an empty ``over`` appearing for them) leaves
+    the cached terrain alone.
     """
 
     def __init__(self, stage, cell_size: float | None = None):
@@ -493,6 +494,8 @@ class StageTerrain:
         if not resynced and self._ignored.issuperset(info):
             return
         for path, resync in [(p, True) for p in resynced] + [(p, False) for p in info]:
+            if not resync and not notice.HasChangedFields(path):
+                continue  # an empty (over) spec came or went: nothing composed changed
             prim_path = path.GetPrimPath()
             stale = (prim_path == Sdf.Path.absoluteRootPath or prim_path in self._watched
                      or prim_path.pathString.startswith("/__Prototype"))
