@@ -506,4 +506,6 @@ class StageTerrain:
                 self._scanned = False
                 return
             if not resync:
+                if len(self._ignored) > 10000:  # paths that change once each: keep the memo small
+                    self._ignored.clear()
                 self._ignored.add(path)
