@@ -19,12 +19,17 @@ coordinates (authored or computed normals, as extraction reads them; the
 geometric normal where that is degenerate), unit length, turned to face
 the ray (``dot(normal, d) <= 0``). Misses have ``point`` and ``normal`` NaN.
 
+:meth:`Terrain.raycast_down` gives the same answers for rays straight down
+with fewer numpy calls (a per-cell candidate table, per-triangle constants).
+
 Terrain comes from extracted :class:`~passkit.core.scene.model.Mesh` objects
 (:meth:`Terrain.from_meshes`, those with ``terrain`` set) or straight from a
 stage (:func:`terrain_from_stage`: every active ``UsdGeom.Mesh`` with
 ``passkit:terrain = true`` that is visible at the time code, triangulated
 by :func:`passkit.core.scene.mesh.mesh_geometry`, placed by its world
 matrix followed by :func:`passkit.core.stage.stage_up_axis_matrix`).
+:class:`StageTerrain` keeps a stage's terrain across frames, rebuilt only
+when it is time-varying or an edit touches it.
 """
 
 from __future__ import annotations

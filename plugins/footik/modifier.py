@@ -163,9 +163,9 @@ class FootIK(StageModifier):
         need = np.where(hit_legs & crowd.has_pelvis[crowd.leg_rig], need, 0.0)
         drop = np.maximum(np.maximum.reduceat(need, crowd.leg_start), 0.0)
         dropped = (drop > 0).nonzero()[0]
-        changed = [crowd.pelvis_slot[dropped]]
+        ps = crowd.pelvis_slot[dropped]
+        changed = [ps]  # slots whose locals change this frame
         if len(dropped):
-            ps = crowd.pelvis_slot[dropped]
             moved = world[ps]
             moved[:, 3, :3] -= drop[dropped, None] * UP
             local[ps] = local_from_world(moved, world[crowd.parent[ps]])
