@@ -198,6 +198,10 @@ def test_bench_json(cli, stage, tmp_path):
     assert {"forward.shade", "post.present"} <= set(data["passes_ms"])
     assert all(ms >= 0 for ms in data["passes_ms"].values())
     assert data["frame_ms"] > 0 and data["fps"] > 0 and data["cpu_ms"] >= 0
+    # issuing CPU per pass: the same passes, each part of the frame's CPU
+    assert set(data["passes_cpu_ms"]) == set(data["passes_ms"])
+    assert 0 <= sum(data["passes_cpu_ms"].values()) <= data["cpu_ms"] * 1.05 + 0.1
+    assert "(CPU" in stdout
     assert data["frames"] == 2 and data["profile"] == TINY_PROFILE
 
 

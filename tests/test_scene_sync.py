@@ -235,3 +235,18 @@ def test_animated_point_instancer_and_moving_native_instance(tmp_path, tiny, gl)
     for t, (pixels, _, _, _) in zip(order, frames):
         assert np.array_equal(pixels, _fresh(path, tiny, "forward", t)), f"frame {t}"
     assert not np.array_equal(frames[0][0], frames[3][0])
+
+
+def test_png_sequence_holds_the_back_buffer_bytes(tmp_path, tiny, gl):
+    """The frame loop's files (pixel-buffer read-back as bytes, written on the writer thread) hold exactly
+    the 8-bit back buffer of a fresh render of each time code."""
+    from passkit.core.image import read_image, to_8bit
+    from passkit.core.renderer import render
+
+    scene = animated_stage(tmp_path)
+    render(scene, str(tmp_path / "f_####.png"), profile=tiny, pipeline="lpp", times=[1, 2, 3])
+    for t in (1, 2, 3):
+        pixels, _ = read_image(str(tmp_path / f"f_{t:04d}.png"))
+        assert pixels.dtype == np.uint8 or pixels.max() <= 1.0
+        got = pixels if pixels.dtype == np.uint8 else to_8bit(pixels)
+        assert np.array_equal(got[..., :3], to_8bit(_fresh(scene, tiny, "lpp", t)[..., :3])), f"frame {t}"

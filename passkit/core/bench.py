@@ -55,7 +55,8 @@ def bench(
 
     * per-pass medians with per-pass ``finish`` timing (``auto``: timer queries on GPUs);
     * unsynchronised frames: median frame ms, p5/p95, fps, and ``cpu_ms``, the
-      issuing thread's CPU time (Python plus the driver's front end);
+      issuing thread's CPU time (Python plus the driver's front end), also per
+      pass (``passes_cpu_ms``);
     * the same frames with every draw call stubbed out: ``python_ms``, what the
       frame costs in Python and GL state calls alone;
     * one counting frame: the passes' sample counters (``counters``).
@@ -78,11 +79,13 @@ def bench(
             timing = rep.timing
             for name, ms in rep.passes.items():
                 per_pass.setdefault(name, []).append(ms)
-        frame_ms, cpu_ms = [], []
+        frame_ms, cpu_ms, per_pass_cpu = [], [], {}
         for _ in range(frames):
             rep = session.draw(graph, scene)
             frame_ms.append(rep.frame_ms)
             cpu_ms.append(rep.cpu_ms)
+            for name, ms in rep.passes_cpu.items():
+                per_pass_cpu.setdefault(name, []).append(ms)
         with _draws_stubbed():
             python_ms = [session.draw(graph, scene).cpu_ms for _ in range(frames)]
         counters = session.draw(graph, scene, count=True).counters
@@ -103,6 +106,7 @@ def bench(
         "lights": len(scene.lights),
         "timing": timing,
         "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
+        "passes_cpu_ms": {name: statistics.median(v) for name, v in per_pass_cpu.items()},
         "frame_ms": med,
         "frame_ms_p5": q[0],
         "frame_ms_p95": q[-1],

@@ -131,7 +131,7 @@ class GraphResources:
             raise PasskitError(f"unknown resource '{name}'")
         f = format_info(r.decl.format)
         if f.depth:
-            return Readback(pixels=self.read(name))
+            return Readback(pixels=self.read(name), dtype="f4")
         w, h = r.size
         ring = self._pbos.get(name)
         if ring is None:
@@ -177,13 +177,30 @@ class Readback:
 
     def __init__(self, buffer: moderngl.Buffer | None = None, shape=None, dtype: str = "f1", pixels: np.ndarray | None = None):
         self._buffer, self._shape, self._dtype, self._pixels = buffer, shape, dtype, pixels
+        self._bytes = b""
 
     def pixels(self) -> np.ndarray:
         """(H, W, C) float32, top row first; waits for the copy the first time."""
         if self._pixels is None:
-            self._pixels = np.ascontiguousarray(_unpack(self._buffer.read(), self._shape, self._dtype)[::-1])
-            self._buffer = None
+            self._pixels = np.ascontiguousarray(_unpack(self._raw(), self._shape, self._dtype)[::-1])
         return self._pixels
+
+    def pixels8(self) -> np.ndarray:
+        """(H, W, C) uint8 of an ``rgba8`` target, top row first: the stored bytes, without the float round trip.
+
+        ``to_8bit(pixels())`` gives the same values; a display file written from these skips two conversions.
+        """
+        if self._dtype != "f1":
+            raise ValueError("pixels8: the read-back is not an 8-bit unorm target")
+        if self._buffer is None and not self._bytes:  # read at once (Readback(pixels=...))
+            return np.round(self.pixels() * 255.0).astype(np.uint8)
+        return np.frombuffer(self._raw(), np.uint8).reshape(self._shape)[::-1]
+
+    def _raw(self) -> bytes:
+        """The texel bytes, bottom row first (the copy waited for, and kept, once)."""
+        if self._buffer is not None:
+            self._bytes, self._buffer = self._buffer.read(), None
+        return self._bytes
 
 
 class PassContext:
@@ -285,16 +302,23 @@ class PassContext:
 
 @dataclass
 class FrameReport:
-    """Per-pass milliseconds, frame milliseconds and CPU milliseconds of one frame."""
+    """Per-pass milliseconds, frame milliseconds and CPU milliseconds of one frame.
+
+    ``passes``: each pass's wall time under ``finish`` or ``query`` timing.
+    ``passes_cpu``: with timing ``off``, each pass's CPU time on the issuing thread
+    (Python plus the driver's front end: on llvmpipe vertex shading and binning
+    too), the part of the frame the rasteriser threads may wait for.
+    """
 
     timing: str
     passes: dict[str, float] = field(default_factory=dict)
+    passes_cpu: dict[str, float] = field(default_factory=dict)
     frame_ms: float = 0.0
     cpu_ms: float = 0.0
     counters: dict[str, dict[str, int]] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"timing": self.timing, "passes_ms": self.passes, "frame_ms": self.frame_ms, "cpu_ms": self.cpu_ms, "counters": self.counters}
+        return {"timing": self.timing, "passes_ms": self.passes, "passes_cpu_ms": self.passes_cpu, "frame_ms": self.frame_ms, "cpu_ms": self.cpu_ms, "counters": self.counters}
 
 
 def resolve_timing(mode: str, gl: moderngl.Context) -> str:
@@ -334,7 +358,9 @@ def execute(graph: CompiledGraph, resources: GraphResources, geometry: SceneGeom
                 _run(node, ctx)
             queries.append((node.name, query))
         else:
+            t0 = time.thread_time()
             _run(node, ctx)
+            report.passes_cpu[node.name] = (time.thread_time() - t0) * 1e3
     cpu = time.thread_time() - cpu_start
     gl.finish()
     end = time.perf_counter()

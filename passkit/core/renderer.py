@@ -315,7 +315,7 @@ class _FrameFiles:
         """Wait for the back buffer's pixels; the job that writes the files."""
         if self.kind == "exr":
             return lambda: image.write_exr(self.path, self.layers, self.size, self.meta, full_float=self.full)
-        rgb = self.back.pixels()[..., :3]
+        rgb = self.back.pixels8()[..., :3]
 
         def write() -> None:
             image.write_display(self.path, rgb, self.meta, fast=self.fast)

@@ -1,0 +1,163 @@
+"""Compare variants of one static frame in one run: revisions and settings, interleaved.
+
+    python benchmarks/frame_ab.py stages/seed_scene.usda --variant before@HEAD~3 --variant after
+    python benchmarks/frame_ab.py stages/seed_scene.usda --variant a --variant b:post.bloom=off
+
+A variant is ``LABEL[@REVISION][:KEY=VALUE,...]``: the code of ``REVISION`` (``git
+archive`` of it into a temporary folder; the working tree without one) with those
+settings. Each variant runs in its own child process, a persistent one, and the
+parent asks them in turn for a block of frames, ``--rounds`` times, so slow drift
+of the machine (the 20-40% between runs on this one) falls on every variant alike.
+
+Per block: per-pass milliseconds with ``finish`` timing, then unsynchronised frames
+(median frame ms). The table gives per-variant medians over all blocks and every
+figure's ratio to the first variant. Nothing is asserted; the result goes to
+``benchmarks/results/frame_ab.{json,md}`` with ``--save``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import ROOT, write_results  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results"
+
+# module name -> folder in a source tree (pyproject's package-dir)
+PACKAGES = {"passkit": "passkit", **{f"passkit_{p}": f"plugins/{p}" for p in ("csm", "forward", "lpp", "post", "shlight", "footik")}}
+
+_CHILD = r"""
+import json, sys, statistics, logging
+logging.getLogger("passkit").setLevel(logging.ERROR)
+from passkit.core.renderer import Session
+scene, profile, overrides = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+session = Session(scene, profile, None, None, overrides, None)
+graph = session.compile()
+session.prepare(graph)
+frame = session.scene_at(session.default_time())
+for _ in range(5):
+    session.draw(graph, frame)
+print("ready", flush=True)
+for line in sys.stdin:
+    n = int(line)
+    passes = {}
+    for _ in range(n):
+        for name, ms in session.draw(graph, frame, timing="finish").passes.items():
+            passes.setdefault(name, []).append(ms)
+    frames, cpu = [], {}
+    for _ in range(n):
+        rep = session.draw(graph, frame)
+        frames.append(rep.frame_ms)
+        for name, ms in getattr(rep, "passes_cpu", {}).items():
+            cpu.setdefault(name, []).append(ms)
+    print(json.dumps({"passes": {k: statistics.median(v) for k, v in passes.items()}, "cpu": {k: statistics.median(v) for k, v in cpu.items()}, "frame_ms": statistics.median(frames)}), flush=True)
+"""
+
+
+def parse_variant(text: str) -> tuple[str, str | None, dict[str, str]]:
+    head, _, sets = text.partition(":")
+    label, _, rev = head.partition("@")
+    overrides = dict(item.split("=", 1) for item in sets.split(",") if item)
+    return label, rev or None, overrides
+
+
+def source_tree(rev: str | None, scratch: Path) -> Path:
+    """A folder whose children are the importable packages of ``rev`` (symlinks)."""
+    root = ROOT
+    if rev is not None:
+        root = scratch / f"src-{rev.replace('/', '_').replace('~', '_')}"
+        root.mkdir()
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "passkit", "plugins"], check=True, capture_output=True).stdout
+        tar = scratch / "rev.tar"
+        tar.write_bytes(archive)
+        with tarfile.open(tar) as t:
+            t.extractall(root, filter="data")
+    links = scratch / f"path-{len(list(scratch.iterdir()))}"
+    links.mkdir()
+    for module, folder in PACKAGES.items():
+        (links / module).symlink_to(root / folder)
+    return links
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scene")
+    parser.add_argument("--profile", default="iphone4s")
+    parser.add_argument("--variant", action="append", required=True, help="LABEL[@REVISION][:KEY=VALUE,...]")
+    parser.add_argument("--rounds", type=int, default=8)
+    parser.add_argument("--frames", type=int, default=10, help="frames per block")
+    parser.add_argument("--save", action="store_true")
+    args = parser.parse_args()
+    variants = [parse_variant(v) for v in args.variant]
+    results: dict[str, list[dict]] = {label: [] for label, _, _ in variants}
+    with tempfile.TemporaryDirectory() as tmp:
+        children = []
+        for label, rev, overrides in variants:
+            path = source_tree(rev, Path(tmp))
+            env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(path), os.environ.get("PYTHONPATH", "")])}
+            child = subprocess.Popen([sys.executable, "-c", _CHILD, args.scene, args.profile, json.dumps(overrides)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+            if child.stdout.readline().strip() != "ready":
+                raise SystemExit(f"variant {label}: the child did not start")
+            children.append((label, child))
+        for _ in range(args.rounds):
+            for label, child in children:
+                child.stdin.write(f"{args.frames}\n")
+                child.stdin.flush()
+                results[label].append(json.loads(child.stdout.readline()))
+        for _, child in children:
+            child.stdin.close()
+            child.wait()
+    summary = {}
+    for label, blocks in results.items():
+        names = list(blocks[0]["passes"])
+        summary[label] = {
+            "frame_ms": statistics.median(b["frame_ms"] for b in blocks),
+            "passes_ms": {n: statistics.median(b["passes"].get(n, 0.0) for b in blocks) for n in names},
+            "passes_cpu_ms": {n: statistics.median(b["cpu"].get(n, 0.0) for b in blocks) for n in names},
+        }
+    base = summary[variants[0][0]]
+    names = list(base["passes_ms"])
+    for s in summary.values():
+        names += [n for n in s["passes_ms"] if n not in names]
+    head = "| | " + " | ".join(f"{label} ms | ratio" for label in summary) + " | " + " | ".join(f"{label} CPU ms" for label in summary) + " |"
+    lines = [
+        f"# Static frame variants: {Path(args.scene).name}, {args.profile}",
+        "",
+        f"{args.rounds} interleaved rounds of {args.frames} frames per variant; medians over rounds; ratio to {variants[0][0]}.",
+        "Per pass: wall ms with finish timing; CPU: the issuing thread's time in unsynchronised frames (Python, driver front end, llvmpipe's vertex shading and binning).",
+        "",
+        head,
+        "|---|" + "---|---|" * len(summary) + "---|" * len(summary),
+    ]
+
+    def row(title, get, cpu=None):
+        cells = []
+        for s in summary.values():
+            value, ref = get(s), get(base)
+            cells.append(f"{value:.2f} | {value / ref:.2f}" if ref else f"{value:.2f} | -")
+        cpus = [f"{cpu(s):.2f}" if cpu else "" for s in summary.values()]
+        lines.append(f"| {title} | " + " | ".join(cells) + " | " + " | ".join(cpus) + " |")
+
+    row("frame (unsynchronised)", lambda s: s["frame_ms"], lambda s: sum(s["passes_cpu_ms"].values()))
+    row("sum of passes (finish)", lambda s: sum(s["passes_ms"].values()))
+    for name in names:
+        row(name, lambda s, name=name: s["passes_ms"].get(name, 0.0), lambda s, name=name: s["passes_cpu_ms"].get(name, 0.0))
+    text = "\n".join(lines) + "\n"
+    if args.save:
+        write_results(RESULTS, "frame_ab", {"scene": args.scene, "profile": args.profile, "variants": args.variant, "summary": summary, "blocks": results}, lambda _: text)
+    else:
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
