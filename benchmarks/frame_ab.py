@@ -6,8 +6,10 @@
 A variant is ``LABEL[@REVISION][:KEY=VALUE,...]``: the code of ``REVISION`` (``git
 archive`` of it into a temporary folder; the working tree without one) with those
 settings. Each variant runs in its own child process, a persistent one, and the
-parent asks them in turn for a block of frames, ``--rounds`` times, so slow drift
-of the machine (the 20-40% between runs on this one) falls on every variant alike.
+parent asks them in turn for a block of frames, ``--rounds`` times (the order
+reversed every other round), so slow drift of the machine (the 20-40% between
+runs on this one) falls on every variant alike. Run a variant against itself
+(``--variant a --variant b``) to see the noise floor of the comparison.
 
 Per block: per-pass milliseconds with ``finish`` timing, then unsynchronised frames
 (median frame ms). The table gives per-variant medians over all blocks and every
@@ -108,8 +110,8 @@ def main() -> int:
             if child.stdout.readline().strip() != "ready":
                 raise SystemExit(f"variant {label}: the child did not start")
             children.append((label, child))
-        for _ in range(args.rounds):
-            for label, child in children:
+        for round_ in range(args.rounds):
+            for label, child in children if round_ % 2 == 0 else children[::-1]:  # ABBA: no variant always runs first
                 child.stdin.write(f"{args.frames}\n")
                 child.stdin.flush()
                 results[label].append(json.loads(child.stdout.readline()))

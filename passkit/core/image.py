@@ -116,9 +116,10 @@ def to_8bit(rgb: np.ndarray) -> np.ndarray:
     return np.round(np.clip(rgb, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-#: PNG encoding for speed (frame sequences, matrix cells): zlib level 2 and the "sub" row filter encode a
-#: 480x320 frame in about 3.8 ms instead of 17.6 ms (level 6, adaptive filters), files about 37% larger.
-FAST_PNG = {"png:compressionLevel": 2, "png:filter": 16}
+#: PNG encoding for speed (frame sequences, matrix cells): zlib level 1 and the "sub" row filter encode a
+#: 480x320 seed_scene frame in 3.4 ms (level 2: 4.9 ms; level 6 with adaptive filters: 19.8 ms, in one run), files about
+#: 45% larger than level 6's (6% larger than level 2's).
+FAST_PNG = {"png:compressionLevel": 1, "png:filter": 16}
 
 
 def write_display(path: str, rgb: np.ndarray, meta: dict[str, str], *, fast: bool = False) -> None:
