@@ -97,6 +97,9 @@ class GraphResources:
                 self.programs[node.name, name] = device.program(node.name, name, vs, fs)
                 if has_variants(node, name):  # each variant compiled on first use by SceneGeometry.draw
                     attach_variants(self.programs[node.name, name], lambda defines, node=node, name=name: self.variant_program(node, name, defines), f"pass '{node.name}'")
+        from passkit.core.loadstore import Invalidator  # load/store actions applied around each pass (docs/loadstore.md)
+
+        self.invalidator = Invalidator(graph, self)
 
     def compare_sampler(self, pass_name: str, resource: str) -> moderngl.Sampler:
         """The depth-compare sampler of ``resource`` (created once; the device checks shadow_samplers)."""
@@ -373,9 +376,11 @@ def execute(graph: CompiledGraph, resources: GraphResources, geometry: SceneGeom
 
 def _run(node: PassNode, ctx: PassContext) -> None:
     try:
+        ctx._res.invalidator.begin(node.name)
         node.instance.execute(ctx, ctx.scene)
         for unit in ctx._compare_units:  # a sampler object left bound would turn later plain reads into compares
             ctx.gl.clear_samplers(unit, unit + 1)
+        ctx._res.invalidator.end(node.name)
     except PasskitError:
         raise
     except moderngl.Error as err:

@@ -3,7 +3,8 @@
 Function pointers come from ``eglGetProcAddress`` (the context is current on
 this thread). :mod:`passkit.core.stencil` uses them for depth-stencil storage
 and state; :func:`set_texture_wrap` for the wrap modes moderngl's ``repeat_x``
-cannot express (``GL_MIRRORED_REPEAT``, core in GL ES 2.0 and GL 3.3).
+cannot express (``GL_MIRRORED_REPEAT``, core in GL ES 2.0 and GL 3.3);
+:mod:`passkit.core.loadstore` for ``glInvalidateFramebuffer``.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ _SIGNATURES = {
     "glRenderbufferStorage": (_u, _u, _i, _i),
     "glGetIntegerv": (_u, ctypes.POINTER(_i)),
     "glTexParameteri": (_u, _u, _i),
+    "glInvalidateFramebuffer": (_u, _i, ctypes.POINTER(_u)),
 }
 
 

@@ -19,7 +19,10 @@ Compiling (no GL involved, so ``passkit check`` can stop here):
 6. alias: transient resources with the same format, size and kind whose
    lifetimes (first to last use, in pass order) are disjoint share one GL
    object; outputs and imports are never aliased;
-7. total render-target bytes over the physical objects.
+7. total render-target bytes over the physical objects;
+8. on demand, each framebuffer attachment's load and store action and each
+   pass's tile memory traffic (:meth:`CompiledGraph.load_store`,
+   :mod:`passkit.core.loadstore`).
 """
 
 from __future__ import annotations
@@ -105,6 +108,7 @@ class PassNode:
     side_effect: bool = False
     publishes: list[str] = field(default_factory=list)  # frame data this pass provides
     consumes: dict[str, bool] = field(default_factory=dict)  # frame data it reads -> optional?
+    starts: dict[str, dict[str, str]] = field(default_factory=dict)  # framebuffer -> {attachment: "clear" | "overwrite"}
 
     def touches(self) -> list[str]:
         return [*self.creates, *self.writes, *self.reads, *self.depth_tests]
@@ -151,14 +155,25 @@ class PassBuilder:
             self._node.writes.append(name)
         return name
 
-    def framebuffer(self, name: str, color: list[str] | tuple[str, ...] = (), depth: str | None = None, *, depth_writes: bool = True) -> str:
+    def framebuffer(
+        self, name: str, color: list[str] | tuple[str, ...] = (), depth: str | None = None, *, depth_writes: bool = True,
+        clear: bool | str | list[str] | tuple[str, ...] = False, overwrite: bool | str | list[str] | tuple[str, ...] = False,
+    ) -> str:
         """A framebuffer of this pass's created or written resources.
 
         ``depth_writes=False`` attaches ``depth`` for depth testing only (a pass
         re-rendering geometry against depth another pass wrote, or one that uses
         the stencil as scratch and restores it): the graph orders it as a reader
         of ``depth``, after every writer.
+
+        ``clear``: the attachments ``execute`` clears before drawing (``True``: all);
+        ``overwrite``: those it covers entirely without reading them (a full-screen
+        draw without blending). The graph turns them into load actions, the others
+        load what an earlier pass wrote (:mod:`passkit.core.loadstore`).
         """
+        from passkit.core.loadstore import declare_starts  # the rules live there
+
+        self._node.starts[name] = declare_starts(self._node.name, name, color, depth, depth_writes, clear, overwrite)
         for res in color:
             self.write(res)
         if depth and depth_writes:
@@ -236,7 +251,14 @@ class CompiledGraph:
     def total_bytes(self) -> int:
         return sum(self.resources[names[0]].bytes for names in self.slots)
 
+    def load_store(self):
+        """A :class:`passkit.core.loadstore.LoadStorePlan`: every attachment's load/store action, each pass's tile memory traffic."""
+        from passkit.core.loadstore import plan_load_store  # the rules live there
+
+        return plan_load_store(self)
+
     def as_dict(self) -> dict[str, Any]:
+        plan = self.load_store()
         return {
             "pipeline": self.pipeline.name,
             "profile": self.profile.name,
@@ -251,6 +273,7 @@ class CompiledGraph:
                     "writes": p.writes,
                     "framebuffers": {k: {"color": c, "depth": d} for k, (c, d) in p.framebuffers.items()},
                     "programs": list(p.programs),
+                    **plan.of(p.name).as_dict(),
                 }
                 for p in self.passes
             ],
@@ -270,6 +293,7 @@ class CompiledGraph:
                 for r in self.resources.values()
             },
             "total_bytes": self.total_bytes,
+            "bytes_per_frame": plan.bytes_per_frame,
         }
 
 

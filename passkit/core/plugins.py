@@ -16,6 +16,7 @@ from typing import Any
 import pluggy
 
 from passkit import hookspecs
+from passkit.core.loadstore import SETTINGS as LOADSTORE_SETTINGS
 from passkit.core.profile import ProfileRegistry
 from passkit.core.scene.default_light import SETTINGS as DEFAULT_LIGHT_SETTINGS
 from passkit.errors import PasskitError
@@ -26,11 +27,11 @@ GROUP = "passkit"
 
 
 class CoreSettings:
-    """The settings passkit itself declares (scene extraction), listed beside the passes' own."""
+    """The settings passkit itself declares (scene extraction, graph execution), listed beside the passes' own."""
 
     name = "scene"
-    description = "Scene extraction (passkit core)."
-    settings = DEFAULT_LIGHT_SETTINGS
+    description = "Scene extraction and graph execution (passkit core)."
+    settings = (*DEFAULT_LIGHT_SETTINGS, *LOADSTORE_SETTINGS)
 
 
 @dataclass

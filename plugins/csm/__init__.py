@@ -111,11 +111,11 @@ class ShadowMapPass(Pass):
         atlas = Size.fixed(size * n, size)
         if self.storage == "depth":
             builder.create(ATLAS, "depth24", atlas, view=atlas_view)
-            builder.framebuffer("atlas", depth=ATLAS)
+            builder.framebuffer("atlas", depth=ATLAS, clear=True)
         else:
             builder.create(ATLAS, "rgba8", atlas, view=atlas_view)
             builder.create(ATLAS_DEPTH, "depth24", atlas, view=atlas_view)
-            builder.framebuffer("atlas", color=[ATLAS], depth=ATLAS_DEPTH)
+            builder.framebuffer("atlas", color=[ATLAS], depth=ATLAS_DEPTH, clear=True)
         builder.program("depth", "mesh", "shadow_depth", {"SHADOW_PACKED": int(self.storage == "packed")})
         builder.publish(CASCADES)
         builder.publish(LOOKUP)
@@ -217,7 +217,7 @@ class MaskPass(Pass):
         builder.consume(CASCADES)
         out = RAW_MASK if settings["csm.blur"] else MASK
         builder.create(out, "rgba8", Size.internal(), view="mask")
-        builder.framebuffer("mask", color=[out])
+        builder.framebuffer("mask", color=[out], clear=True)
         self.depth_res = depth_res
         defines = {"MAX_CASCADES": MAX_CASCADES, "SCENE_DEPTH_PACKED": packed_scene, **lookup_defines(settings, profile, self.name)}
         builder.program("mask", "fullscreen", "shadow_mask", defines)
@@ -257,8 +257,9 @@ class BlurPass(Pass):
         builder.read(RAW_MASK)
         builder.create(BLUR_TMP, "rgba8", Size.internal(), view="mask")
         builder.create(MASK, "rgba8", Size.internal(), view="mask")
-        builder.framebuffer("h", color=[BLUR_TMP])
-        builder.framebuffer("v", color=[MASK])
+        builder.read(BLUR_TMP)  # the vertical pass samples what the horizontal one drew
+        builder.framebuffer("h", color=[BLUR_TMP], overwrite=True)
+        builder.framebuffer("v", color=[MASK], overwrite=True)
         builder.program("blur", "fullscreen", "shadow_blur", {"BLUR_RADIUS": settings["csm.blur.radius"]})
 
     def execute(self, ctx, scene):
@@ -285,7 +286,7 @@ class CascadesAOV(Pass):
         builder.read(depth_res)
         builder.consume(CASCADES)
         builder.create(CASCADES_AOV, "rgba8", Size.internal(), view="color")
-        builder.framebuffer("aov", color=[CASCADES_AOV])
+        builder.framebuffer("aov", color=[CASCADES_AOV], clear=True)
         builder.program("debug", "fullscreen", "cascade_debug", {"SCENE_DEPTH_PACKED": packed_scene})
 
     def execute(self, ctx, scene):

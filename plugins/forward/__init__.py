@@ -86,7 +86,7 @@ class ForwardDepth(Pass):
 
     def setup(self, builder, settings, profile):
         builder.create("depth", "depth24", Size.internal(), view="depth")
-        builder.framebuffer("depth", depth="depth")
+        builder.framebuffer("depth", depth="depth", clear=True)
         builder.program("depth", "mesh", "depth")
 
     def execute(self, ctx, scene):
@@ -109,7 +109,7 @@ class ForwardShade(Pass):
     def setup(self, builder, settings, profile):
         fmt, _ = scene_format(profile)
         builder.create(SCENE, fmt, Size.internal(), view="radiance")
-        builder.framebuffer("main", color=[SCENE], depth="depth", depth_writes=False)
+        builder.framebuffer("main", color=[SCENE], depth="depth", depth_writes=False, clear=[SCENE])
         self.shadows = shadows_enabled(settings)
         if self.shadows:
             builder.read(SHADOW_MASK)
@@ -266,7 +266,7 @@ class ForwardNormals(Pass):
         self.encode = not profile.caps["color_half_float"]
         builder.create("normals", "rgba8" if self.encode else "rgba16f", Size.internal(), view="normal")
         builder.create("normals_depth", "depth24", Size.internal(), view="depth")
-        builder.framebuffer("aov", color=["normals"], depth="normals_depth")
+        builder.framebuffer("aov", color=["normals"], depth="normals_depth", clear=True)
         builder.program("normals", "mesh", "normals")
 
     def execute(self, ctx, scene):

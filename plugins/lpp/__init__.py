@@ -135,7 +135,7 @@ class GBufferPass(Pass):
         self.layout = gbuffer_layout(settings, profile)
         builder.create(GBUFFER, self.layout.format, Size.internal(), view=packed_gbuffer_view if self.layout.packed else "normal")
         builder.create(DEPTH, self.layout.depth_format, Size.internal(), view="depth")
-        builder.framebuffer("gbuffer", color=[GBUFFER], depth=DEPTH)
+        builder.framebuffer("gbuffer", color=[GBUFFER], depth=DEPTH, clear=True)
         builder.program("gbuffer", "mesh", "gbuffer", self.layout.defines())
 
     def execute(self, ctx, scene):
@@ -178,7 +178,7 @@ class LightsPass(Pass):
             builder.read(DEPTH)
         # the stencil is scratch, back to 0 after every light group, and depth is only tested:
         # to the graph the pass leaves `depth` as it found it, so it orders as a reader
-        builder.framebuffer("lights", color=[LIGHT_BUFFER], depth=DEPTH, depth_writes=False)
+        builder.framebuffer("lights", color=[LIGHT_BUFFER], depth=DEPTH, depth_writes=False, clear=[LIGHT_BUFFER])
         self.shadows = shadows_enabled(settings)
         if self.shadows:
             builder.read(SHADOW_MASK)
@@ -367,7 +367,7 @@ class MaterialPass(Pass):
         self.light_decode = 1.0 if profile.caps["color_half_float"] else LIGHT_RANGE
         builder.read(LIGHT_BUFFER)
         builder.create(SCENE, fmt, Size.internal(), view="radiance")
-        builder.framebuffer("scene", color=[SCENE], depth=DEPTH, depth_writes=False)
+        builder.framebuffer("scene", color=[SCENE], depth=DEPTH, depth_writes=False, clear=[SCENE])
         builder.program("material", "mesh", "material")
 
     def execute(self, ctx, scene):

@@ -166,7 +166,8 @@ class Bloom(Pass):
         for level in range(cfg.levels):
             for name in (bloom_name(level) + "_down", bloom_name(level)):
                 builder.create(name, cfg.hdr_format, Size.scale(source, 0.5), view=StoredRadiance(cfg.store))
-                builder.framebuffer(name, color=[name])
+                builder.framebuffer(name, color=[name], overwrite=True)
+                builder.read(name)  # sampled again within this pass: the downsample chain, the ping-pong blur
             source = bloom_name(level) + "_down"
         builder.program("bright", "fullscreen", "bloom_bright")
         builder.program("down", "fullscreen", "bloom_down")
@@ -238,7 +239,7 @@ class Present(Pass):
 
     def setup(self, builder, settings, profile):
         self.cfg = cfg = post_config(settings, profile)
-        builder.framebuffer("out", color=[BACKBUFFER])
+        builder.framebuffer("out", color=[BACKBUFFER], overwrite=True)
         defines = {"COMBINED": int(cfg.combined), "BLOOM": int(cfg.bloom), "LDR_SQRT": int(cfg.ldr_sqrt)}
         if cfg.combined:
             builder.read(SCENE)
@@ -282,7 +283,7 @@ class BloomAdd(Pass):
         if cfg.bloom:
             builder.read(bloom_name(0))
         builder.create(HDR, cfg.hdr_format, Size.internal(), view=StoredRadiance(_hdr_store(cfg, 2.0 ** settings["post.exposure"])))  # the camera's exposure is not known at setup
-        builder.framebuffer("out", color=[HDR])
+        builder.framebuffer("out", color=[HDR], overwrite=True)
         builder.program("add", "fullscreen", "bloom_add", {"BLOOM": int(cfg.bloom)})
 
     def execute(self, ctx, scene):
@@ -309,7 +310,7 @@ class ToneMap(Pass):
             return
         builder.read(HDR)
         builder.create(LDR, cfg.ldr_format, Size.internal(), view=ldr_view)
-        builder.framebuffer("out", color=[LDR])
+        builder.framebuffer("out", color=[LDR], overwrite=True)
         builder.program("tonemap", "fullscreen", "tonemap", {"LDR_SQRT": int(cfg.ldr_sqrt)})
 
     def execute(self, ctx, scene):
@@ -332,7 +333,7 @@ class PhotoFilter(Pass):
             return
         builder.read(LDR)
         builder.create(GRADED, cfg.ldr_format, Size.internal(), view=ldr_view)
-        builder.framebuffer("out", color=[GRADED])
+        builder.framebuffer("out", color=[GRADED], overwrite=True)
         builder.program("photofilter", "fullscreen", "photofilter", {"LDR_SQRT": int(cfg.ldr_sqrt)})
 
     def execute(self, ctx, scene):

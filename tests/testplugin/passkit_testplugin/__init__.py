@@ -53,7 +53,7 @@ class MrtPass(Pass):
     def setup(self, builder, settings, profile):
         builder.create(MRT_A, "rgba8", Size.internal(), view="color")
         builder.create(MRT_B, "rgba8", Size.internal(), view=blue_mask_view)
-        builder.framebuffer("mrt", color=[MRT_A, MRT_B])
+        builder.framebuffer("mrt", color=[MRT_A, MRT_B], clear=True)
         builder.program("mrt", "fullscreen", "mrt")
 
     def execute(self, ctx, scene):

@@ -1,0 +1,321 @@
+"""Load and store actions of every framebuffer attachment, and a tile-based GPU's memory traffic.
+
+A tile-based GPU (the PowerVR SGX of the iOS profiles; Apple, Mali and Adreno GPUs)
+renders a framebuffer one screen tile at a time in on-chip memory. When a framebuffer
+is bound, each attachment is *loaded* from memory into the tile (``load``), set to
+its clear value (``clear``) or left undefined (``dont_care``); when rendering moves on,
+each is *stored* back to memory (``store``) or thrown away (``discard``). Vulkan
+(``VkAttachmentLoadOp``/``StoreOp``) and Metal (``MTLLoadAction``/``MTLStoreAction``)
+take them as arguments; OpenGL ES infers them: a clear first is ``clear``,
+``glInvalidateFramebuffer`` (``glDiscardFramebufferEXT`` on ES 2.0) before drawing
+is ``dont_care``, after drawing ``discard``. Everything else is ``load``/``store``.
+
+A pass declares what it does with an attachment, the graph decides the actions
+(``builder.framebuffer(..., clear=..., overwrite=...)``; ``docs/loadstore.md``):
+
+load
+    ``clear`` when the pass declares it clears the attachment first; ``dont_care``
+    when it declares it overwrites every pixel without reading (a full-screen draw
+    without blending), or when no earlier pass of the frame wrote the resource;
+    ``load`` otherwise (the pass blends, tests depth against it, draws a part of it).
+store
+    ``store`` when the next pass touching the resource uses its contents (samples
+    it, tests against it, draws over it without clearing), when it is an output
+    (the back buffer, a requested AOV) and no later pass replaces it, or when the
+    pass samples what it drew itself (``csm.blur``, ``post.bloom``); ``discard``
+    otherwise (depth after its last test, targets nothing reads again).
+
+The tile model of the figures (``bytes_loaded``/``bytes_stored`` per pass): an
+attachment costs ``width * height * bytes per texel`` of memory traffic when loaded
+and when stored; ``clear``, ``dont_care`` and ``discard`` cost nothing. A resource a
+pass samples costs its full size once per pass (each texel read once). Each declared
+framebuffer is one render pass. No passkit target is multisampled, so there is no
+resolve traffic.
+
+:class:`Invalidator` applies a plan on the GL context (setting ``graph.loadstore``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Sequence
+
+from passkit.core.device import format_info
+from passkit.core.glext import gl
+from passkit.core.stencil import GL_DEPTH_STENCIL_ATTACHMENT, GL_FRAMEBUFFER, GL_FRAMEBUFFER_BINDING
+from passkit.errors import PasskitError
+from passkit.passes import Setting
+
+if TYPE_CHECKING:  # pragma: no cover
+    from passkit.core.frame import GraphResources
+    from passkit.core.graph import CompiledGraph, PassNode
+
+log = logging.getLogger("passkit")
+
+CLEAR, LOAD, DONT_CARE = "clear", "load", "dont_care"
+STORE, DISCARD = "store", "discard"
+GL_COLOR_ATTACHMENT0 = 0x8CE0
+GL_DEPTH_ATTACHMENT = 0x8D00
+
+SETTINGS = (
+    Setting(
+        "graph.loadstore",
+        "invalidate",
+        "How the executor applies the load/store actions (docs/loadstore.md): invalidate (glInvalidateFramebuffer, GL 4.3 / ES 3.0, "
+        "for dont_care loads before a pass and discards after it, where the context has it), off (no calls), or poison (fill those "
+        "attachments with garbage instead, as a tile-based GPU may leave them: a pass whose declarations are wrong then renders wrongly).",
+        choices=("invalidate", "off", "poison"),
+    ),
+)
+
+# what `poison` fills attachments with: far from any clear value a pass uses
+POISON_COLOR = (8.0, -1.0, 8.0, 0.5)
+POISON_DEPTH = 0.0
+POISON_STENCIL = 0xA5
+
+
+def declare_starts(
+    pass_name: str, framebuffer: str, color: Sequence[str], depth: str | None, depth_writes: bool,
+    clear: bool | str | Sequence[str], overwrite: bool | str | Sequence[str],
+) -> dict[str, str]:
+    """``builder.framebuffer``'s ``clear`` and ``overwrite``: attachment -> ``"clear"`` or ``"overwrite"``.
+
+    Each is ``True`` (every attachment), ``False`` (none) or attachment names. A
+    depth attached with ``depth_writes=False`` keeps its contents, so it is neither.
+    """
+    attached = [*color, *([depth] if depth else [])]
+    starts: dict[str, str] = {}
+    for start, given in (("clear", clear), ("overwrite", overwrite)):
+        names = attached if given is True else [] if given is False else [given] if isinstance(given, str) else list(given)
+        for name in names:
+            where = f"pass '{pass_name}': framebuffer '{framebuffer}'"
+            if name not in attached:
+                raise PasskitError(f"{where} {start}s '{name}', which it does not attach (it attaches: {', '.join(attached) or 'nothing'})")
+            if name in starts:
+                raise PasskitError(f"{where} declares '{name}' both cleared and overwritten")
+            if name == depth and not depth_writes:
+                raise PasskitError(f"{where} {start}s '{name}', which it attaches with depth_writes=False (for testing only: its contents are kept)")
+            starts[name] = start
+    return starts
+
+
+@dataclass(frozen=True)
+class AttachmentActions:
+    """One attachment of one framebuffer of one pass.
+
+    ``point``: ``color<i>``, ``depth`` or ``depth_stencil``. ``bytes``: width x height x
+    bytes per texel. ``undefined_before``: nothing it holds when the pass starts is used
+    (``clear`` or ``dont_care``, and the pass samples no earlier version of it).
+    ``needed_after``: what it holds after the pass is used (by a later pass, or as an output).
+    """
+
+    resource: str
+    point: str
+    load: str
+    store: str
+    bytes: int
+    undefined_before: bool
+    needed_after: bool
+
+
+@dataclass(frozen=True)
+class FramebufferActions:
+    name: str
+    attachments: tuple[AttachmentActions, ...]
+
+
+@dataclass(frozen=True)
+class PassTraffic:
+    """A pass's framebuffers with their actions, the resources it samples ``(name, bytes)``, and its traffic in bytes."""
+
+    name: str
+    framebuffers: tuple[FramebufferActions, ...]
+    sampled: tuple[tuple[str, int], ...]
+
+    @property
+    def bytes_loaded(self) -> int:
+        """Attachments loaded into tile memory plus every sampled resource once, in bytes."""
+        return sum(a.bytes for fb in self.framebuffers for a in fb.attachments if a.load == LOAD) + sum(b for _, b in self.sampled)
+
+    @property
+    def bytes_stored(self) -> int:
+        """Attachments stored from tile memory, in bytes."""
+        return sum(a.bytes for fb in self.framebuffers for a in fb.attachments if a.store == STORE)
+
+    def as_dict(self) -> dict:
+        return {
+            "load_store": {fb.name: {a.resource: {"point": a.point, "load": a.load, "store": a.store} for a in fb.attachments} for fb in self.framebuffers},
+            "bytes_loaded": self.bytes_loaded,
+            "bytes_stored": self.bytes_stored,
+        }
+
+
+@dataclass(frozen=True)
+class LoadStorePlan:
+    """Every pass's :class:`PassTraffic`, in execution order."""
+
+    passes: tuple[PassTraffic, ...]
+
+    def of(self, pass_name: str) -> PassTraffic:
+        return next(t for t in self.passes if t.name == pass_name)
+
+    @property
+    def bytes_per_frame(self) -> int:
+        """Bytes loaded plus bytes stored, summed over the passes."""
+        return sum(t.bytes_loaded + t.bytes_stored for t in self.passes)
+
+
+def plan_load_store(graph: "CompiledGraph") -> LoadStorePlan:
+    """The actions of every framebuffer attachment of ``graph`` (module docstring: the rules)."""
+    order = graph.passes
+    written: set[str] = set()  # resources some earlier pass of the frame wrote
+    out = []
+    for i, node in enumerate(order):
+        shared = _attached_more_than_once(node)
+        fbs = []
+        for fb, (color, depth) in node.framebuffers.items():
+            starts = node.starts.get(fb, {})
+            actions = []
+            for point, res in _points(graph, color, depth):
+                had = res in written
+                start = starts.get(res)
+                if start == "clear":
+                    load = CLEAR
+                elif start == "overwrite":
+                    load = DONT_CARE
+                else:
+                    load = LOAD if had or res in shared else DONT_CARE
+                drawn = res in node.creates or res in node.writes  # not a depth attached for testing only
+                after = _needed_after(order, i, res, graph.resources[res].output)
+                store = STORE if after or res in shared or (drawn and res in node.reads) else DISCARD
+                undefined = load != LOAD and not (had and res in node.reads)
+                actions.append(AttachmentActions(res, point, load, store, graph.resources[res].bytes, undefined, after))
+            fbs.append(FramebufferActions(fb, tuple(actions)))
+        out.append(PassTraffic(node.name, tuple(fbs), tuple((r, graph.resources[r].bytes) for r in node.reads)))
+        written.update([*node.creates, *node.writes])
+    return LoadStorePlan(tuple(out))
+
+
+def _points(graph, color, depth) -> list[tuple[str, str]]:
+    points = [(f"color{k}", res) for k, res in enumerate(color)]
+    if depth:
+        points.append(("depth_stencil" if format_info(graph.resources[depth].decl.format).stencil else "depth", depth))
+    return points
+
+
+def _attached_more_than_once(node: "PassNode") -> set[str]:
+    """Resources in more than one framebuffer of ``node``: the pass may bind them in any order, so each keeps its contents."""
+    seen: set[str] = set()
+    twice: set[str] = set()
+    for color, depth in node.framebuffers.values():
+        for res in {*color, *([depth] if depth else [])}:
+            (twice if res in seen else seen).add(res)
+    return twice
+
+
+def _needed_after(order, i: int, res: str, output: bool) -> bool:
+    """Whether what ``res`` holds after pass ``i`` is used: by the next pass touching it, else as an output."""
+    for node in order[i + 1 :]:
+        if res in node.touches():
+            return _uses_contents(node, res)
+    return output
+
+
+def _uses_contents(node: "PassNode", res: str) -> bool:
+    """Whether ``node`` uses what ``res`` holds when it starts: samples it, tests against it, or draws over it without a declared clear/overwrite."""
+    if res in node.reads or res in node.depth_tests:
+        return True
+    uses = [fb for fb, (color, depth) in node.framebuffers.items() if res in color or res == depth]
+    if not uses:
+        return True  # written some other way (a texture upload, a copy): assume it keeps what is there
+    return any(res not in node.starts.get(fb, {}) for fb in uses)
+
+
+# --------------------------------------------------------------------------- on the GL context
+
+
+def has_invalidate(ctx) -> bool:
+    """Whether the moderngl context has ``glInvalidateFramebuffer`` (GL 4.3, or ARB_invalidate_subdata)."""
+    return ctx.version_code >= 430 or "GL_ARB_invalidate_subdata" in ctx.extensions
+
+
+class Invalidator:
+    """Applies a compiled graph's plan around each pass (:func:`passkit.core.frame.execute` calls it).
+
+    Mode ``graph.loadstore``: ``invalidate`` calls ``glInvalidateFramebuffer`` on each
+    ``dont_care`` attachment before its pass and on each one nothing needs after its
+    pass (off where the context lacks it); ``poison`` fills every attachment whose
+    contents are undefined before the pass (``clear`` and ``dont_care``) and every one
+    nothing needs after it with :data:`POISON_COLOR` / depth :data:`POISON_DEPTH` /
+    stencil :data:`POISON_STENCIL`, so rendering changes if a pass's declaration or
+    a rule is wrong; ``off`` does nothing.
+    """
+
+    def __init__(self, graph: "CompiledGraph", resources: "GraphResources"):
+        self._res = resources
+        mode = graph.settings.get("graph.loadstore", "invalidate")
+        if mode == "invalidate" and not has_invalidate(resources.device.gl):
+            log.debug("graph.loadstore: the context has no glInvalidateFramebuffer (GL 4.3 / ARB_invalidate_subdata); no invalidation")
+            mode = "off"
+        self.mode = mode
+        self._before: dict[str, list] = {}
+        self._after: dict[str, list] = {}
+        self._poison_fbos: dict[int, object] = {}
+        if mode == "off":
+            return
+        for traffic in graph.load_store().passes:
+            before, after = self._before.setdefault(traffic.name, []), self._after.setdefault(traffic.name, [])
+            for fb in traffic.framebuffers:
+                starting = [a for a in fb.attachments if a.undefined_before and (mode == "poison" or a.load == DONT_CARE)]
+                ending = [a for a in fb.attachments if not a.needed_after]
+                for chosen, calls in ((starting, before), (ending, after)):
+                    if not chosen:
+                        continue
+                    if mode == "poison":
+                        calls.extend(a.resource for a in chosen)
+                    else:
+                        enums = (ctypes.c_uint * len(chosen))(*(_attachment_enum(a.point) for a in chosen))
+                        calls.append((resources.framebuffers[traffic.name, fb.name].glo, enums))
+
+    def begin(self, pass_name: str) -> None:
+        """Before ``pass_name`` runs."""
+        self._apply(self._before.get(pass_name, ()))
+
+    def end(self, pass_name: str) -> None:
+        """After ``pass_name`` ran."""
+        self._apply(self._after.get(pass_name, ()))
+
+    def _apply(self, calls) -> None:
+        if not calls:
+            return
+        if self.mode == "poison":
+            for res in calls:
+                self._poison(res)
+            return
+        g = gl()
+        prev = g.get_int(GL_FRAMEBUFFER_BINDING)
+        for glo, enums in calls:
+            g.glBindFramebuffer(GL_FRAMEBUFFER, glo)
+            g.glInvalidateFramebuffer(GL_FRAMEBUFFER, len(enums), enums)
+        g.glBindFramebuffer(GL_FRAMEBUFFER, prev)
+
+    def _poison(self, res: str) -> None:
+        obj = self._res.objects[res]
+        f = format_info(self._res.graph.resources[res].decl.format)
+        fbo = self._poison_fbos.get(id(obj))
+        if fbo is None:
+            device = self._res.device
+            fbo = self._poison_fbos[id(obj)] = device.framebuffer("graph.loadstore", f"poison {res}", [] if f.depth else [obj], obj if f.depth else None)
+        fbo.clear(*POISON_COLOR, depth=POISON_DEPTH)
+        if f.stencil:
+            self._res.device.stencil.clear(fbo, POISON_STENCIL)
+
+
+def _attachment_enum(point: str) -> int:
+    if point == "depth_stencil":
+        return GL_DEPTH_STENCIL_ATTACHMENT
+    if point == "depth":
+        return GL_DEPTH_ATTACHMENT
+    return GL_COLOR_ATTACHMENT0 + int(point[len("color"):])
