@@ -186,6 +186,9 @@ def cmd_check(args) -> int:
         f"({graph.profile.caps['shading_language']}): {len(graph.passes)} passes, {count} programs "
         f"(+{variants} skinned and material variants), {graph.total_bytes / 1024:.0f} KiB of render targets"
     )
+    from passkit.core.loadstore import api_note
+
+    print(api_note(graph))
     return 0
 
 

@@ -13,13 +13,18 @@ def _res(graph: CompiledGraph, name: str) -> str:
 
 def to_text(graph: CompiledGraph) -> str:
     lines = [f"pipeline {graph.pipeline.name} under profile {graph.profile.name} ({graph.profile.caps['shading_language']})", "passes, in execution order:"]
+    plan = graph.load_store()
     for i, node in enumerate(graph.passes):
         lines.append(f"  {i}. {node.name}")
         for label, names in (("creates", node.creates), ("writes", node.writes), ("reads", list(node.reads)), ("tests", node.depth_tests)):
             if names:
                 lines.append(f"       {label:8} {', '.join(_res(graph, n) for n in names)}")
-        for fb, (color, depth) in node.framebuffers.items():
+        traffic = plan.of(node.name)
+        for (fb, (color, depth)), actions in zip(node.framebuffers.items(), traffic.framebuffers):
             lines.append(f"       framebuffer {fb}: {len(color)} colour attachment(s) [{', '.join(color)}]" + (f", depth {depth}" if depth else ""))
+            lines.append(f"         load/store {', '.join(f'{a.resource} {a.load}/{a.store}' for a in actions.attachments)}")
+        if traffic.bytes_loaded or traffic.bytes_stored:
+            lines.append(f"       traffic  {_kib(traffic.bytes_loaded)} loaded, {_kib(traffic.bytes_stored)} stored (tile model)")
     if graph.culled:
         lines.append(f"culled (outputs unused): {', '.join(graph.culled)}")
     lines.append("resources:")
@@ -31,7 +36,13 @@ def to_text(graph: CompiledGraph) -> str:
             f"passes {r.first}-{r.last}  slot {r.slot}{'  aliases ' + ', '.join(alias) if alias else ''}  {r.bytes / 1024:.0f} KiB  view {describe(r.decl.view)}"
         )
     lines.append(f"total render-target memory: {graph.total_bytes} bytes ({graph.total_bytes / 1024:.0f} KiB) in {len(graph.slots)} objects")
+    loaded = sum(t.bytes_loaded for t in plan.passes)
+    lines.append(f"memory traffic per frame (tile model, docs/loadstore.md): {plan.bytes_per_frame} bytes ({_kib(loaded)} loaded, {_kib(plan.bytes_per_frame - loaded)} stored)")
     return "\n".join(lines)
+
+
+def _kib(n: int) -> str:
+    return f"{n / 1024:.0f} KiB"
 
 
 def to_dot(graph: CompiledGraph) -> str:

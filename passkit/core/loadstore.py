@@ -233,6 +233,24 @@ def _uses_contents(node: "PassNode", res: str) -> bool:
     return any(res not in node.starts.get(fb, {}) for fb in uses)
 
 
+def api_note(graph: "CompiledGraph") -> str:
+    """One line for ``passkit check``: the frame's clears, ``dont_care`` loads and discards, and the GL call each is on the profile's API."""
+    plan = graph.load_store()
+    actions = [a for t in plan.passes for fb in t.framebuffers for a in fb.attachments]
+    clears = sum(a.load == CLEAR for a in actions)
+    dont_care = sum(a.load == DONT_CARE for a in actions)
+    discards = sum(a.store == DISCARD for a in actions)
+    if graph.profile.caps["shading_language"] == "glsl_es_100":
+        call = "on OpenGL ES 2.0 each dont_care and discard is glDiscardFramebufferEXT (GL_EXT_discard_framebuffer), on ES 3.0 glInvalidateFramebuffer"
+    else:
+        call = "each dont_care and discard is glInvalidateFramebuffer (GL 4.3 / ES 3.0)"
+    plural = lambda n, word: f"{n} {word}" + ("" if n == 1 else "s")  # noqa: E731
+    return (
+        f"load/store per frame: {plural(clears, 'clear')}, {plural(dont_care, 'dont_care load')}, {plural(discards, 'discard')}; {call}; "
+        f"{plan.bytes_per_frame / 2**20:.1f} MiB of tile memory traffic (docs/loadstore.md)"
+    )
+
+
 # --------------------------------------------------------------------------- on the GL context
 
 
