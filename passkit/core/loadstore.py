@@ -292,7 +292,7 @@ class Invalidator:
                     if not chosen:
                         continue
                     if mode == "poison":
-                        calls.extend(a.resource for a in chosen)
+                        calls.extend(self._poison_target(a.resource) for a in chosen)
                     else:
                         enums = (ctypes.c_uint * len(chosen))(*(_attachment_enum(a.point) for a in chosen))
                         calls.append((resources.framebuffers[traffic.name, fb.name].glo, enums))
@@ -309,8 +309,11 @@ class Invalidator:
         if not calls:
             return
         if self.mode == "poison":
-            for res in calls:
-                self._poison(res)
+            for fbo, stencil in calls:
+                fbo.use()  # moderngl's clear rebinds the framebuffer bound before, which may be a released one
+                fbo.clear(*POISON_COLOR, depth=POISON_DEPTH)
+                if stencil:
+                    self._res.device.stencil.clear(fbo, POISON_STENCIL)
             return
         g = gl()
         prev = g.get_int(GL_FRAMEBUFFER_BINDING)
@@ -319,16 +322,14 @@ class Invalidator:
             g.glInvalidateFramebuffer(GL_FRAMEBUFFER, len(enums), enums)
         g.glBindFramebuffer(GL_FRAMEBUFFER, prev)
 
-    def _poison(self, res: str) -> None:
+    def _poison_target(self, res: str) -> tuple:
+        """(a framebuffer of ``res`` alone, whether it has stencil), made once per GL object at allocation."""
         obj = self._res.objects[res]
         f = format_info(self._res.graph.resources[res].decl.format)
         fbo = self._poison_fbos.get(id(obj))
         if fbo is None:
-            device = self._res.device
-            fbo = self._poison_fbos[id(obj)] = device.framebuffer("graph.loadstore", f"poison {res}", [] if f.depth else [obj], obj if f.depth else None)
-        fbo.clear(*POISON_COLOR, depth=POISON_DEPTH)
-        if f.stencil:
-            self._res.device.stencil.clear(fbo, POISON_STENCIL)
+            fbo = self._poison_fbos[id(obj)] = self._res.device.framebuffer("graph.loadstore", f"poison {res}", [] if f.depth else [obj], obj if f.depth else None)
+        return fbo, f.stencil
 
 
 def _attachment_enum(point: str) -> int:
