@@ -51,7 +51,8 @@ import moderngl
 
 from passkit.core.device import Device
 from passkit.core.frame import CORE_SHADERS, GraphResources, PassContext
-from passkit.core.geometry import SceneGeometry, attach_variants, gl_matrix
+from passkit.core.geometry import SceneGeometry, attach_variants
+from passkit.model import gl_matrix
 from passkit.core.graph import CompiledGraph, PassNode
 from passkit.core.renderer import Session
 from passkit.core.shader import load_program

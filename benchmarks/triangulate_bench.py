@@ -28,7 +28,7 @@ import numpy as np
 import passkit.core.scene.mesh as mesh_module
 from passkit.core.scene.extract import extract_scene
 from passkit.core.scene.triangulate import triangulate
-from passkit.core.stage import open_stage
+from passkit.stage import open_stage
 
 sys.path.insert(0, str(Path(__file__).parent))
 from report import write_results  # noqa: E402

@@ -6,19 +6,29 @@ Public API::
     result = passkit.render("stages/basic.usda", "out.png", profile="iphone4s")
     print(result.report.frame_ms, result.report.passes)
 
-Plugin authors use :class:`passkit.Pass`, :class:`passkit.Pipeline`,
-:class:`passkit.Setting`, :class:`passkit.StageModifier` and the
-``@passkit.hookimpl`` marker; the hooks are documented in
-:mod:`passkit.hookspecs`.
+Plugin authors import from ``passkit`` alone (``docs/plugins.md``): the
+classes they subclass or return (:class:`Pass`, :class:`Pipeline`,
+:class:`Setting`, :class:`StageModifier`), the ``@passkit.hookimpl`` marker
+for the hooks of :mod:`passkit.hookspecs`, resource declarations
+(:class:`Size`, :data:`FORMATS`, :data:`BACKBUFFER`, :data:`SCENE` and its
+encoding :func:`scene_format`), the errors, and the protocols of what a pass
+is handed (:class:`Builder`, :class:`Context`, :class:`SettingsView`,
+:class:`ProfileView`; :mod:`passkit.contract`). Shared numeric helpers live
+in public modules beside this one (:mod:`passkit.lighting`, :mod:`passkit.sh`,
+:mod:`passkit.depth`, :mod:`passkit.shadows`, :mod:`passkit.views`, ...).
+None of these import ``passkit.core``; the core implements them.
 """
 
 from importlib.metadata import PackageNotFoundError, version
 
 import pluggy
 
+from passkit.contract import Builder, Context, Geometry, ProfileView, SettingsView, Shape, Stencil
 from passkit.errors import CapabilityError, PasskitError
+from passkit.hdr import LDR_RANGE, SCENE, scene_format
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
+from passkit.resources import BACKBUFFER, FORMATS, Format, Size, format_info
 
 try:
     __version__ = version("passkit")
@@ -36,13 +46,28 @@ def render(*args, **kwargs):
 
 
 __all__ = [
+    "BACKBUFFER",
+    "FORMATS",
+    "LDR_RANGE",
+    "SCENE",
+    "Builder",
     "CapabilityError",
+    "Context",
+    "Format",
+    "Geometry",
     "Pass",
     "PasskitError",
     "Pipeline",
+    "ProfileView",
     "Setting",
+    "SettingsView",
+    "Shape",
+    "Size",
     "StageModifier",
+    "Stencil",
     "__version__",
+    "format_info",
     "hookimpl",
     "render",
+    "scene_format",
 ]

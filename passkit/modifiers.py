@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 if TYPE_CHECKING:  # pragma: no cover
     from pxr import Usd
 
-    from passkit.core.settings import Settings
+    from passkit.contract import SettingsView as Settings
     from passkit.passes import Setting
 
 

@@ -8,13 +8,13 @@ A pass is a class with
   typo is an error, not a silently ignored option;
 * ``setup(builder, settings, profile)``: declares the resources it creates,
   reads and writes, its framebuffers, its programs and any capability it
-  needs, through the :class:`~passkit.core.graph.PassBuilder`. No GL here:
+  needs, through the :class:`~passkit.contract.Builder`. No GL here:
   ``passkit check`` runs ``setup`` only. Each created resource declares how
   ``--aov`` shows it in a PNG/JPG/TIF: ``builder.create(name, format, size,
   view=...)`` with a built-in view (``"color"``, the default: as stored;
   ``"radiance"``; ``"normal"``; ``"depth"``; ``"mask"``) or a numpy callable
   ``(pixels, info) -> rgb``, the twin of the pass's own encoding
-  (:mod:`passkit.core.views`, ``docs/aovs.md``). An EXR gets the raw values;
+  (:mod:`passkit.views`, ``docs/aovs.md``). An EXR gets the raw values;
 * ``execute(ctx, scene)``: draws, with the GL objects the graph allocated
   for it (``ctx.texture(name)``, ``ctx.framebuffer(name)``, ``ctx.program(name)``).
   A pass never creates GL objects itself.
@@ -31,11 +31,8 @@ from typing import TYPE_CHECKING, Any, Callable, ClassVar
 from passkit.errors import PasskitError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from passkit.core.frame import PassContext
-    from passkit.core.graph import PassBuilder
-    from passkit.core.profile import Profile
-    from passkit.core.scene import Scene
-    from passkit.core.settings import Settings
+    from passkit.contract import Builder, Context, ProfileView, SettingsView
+    from passkit.model import Scene
 
 
 def _parse_bool(value: Any) -> bool:
@@ -106,10 +103,10 @@ class Pass:
     #: Folder of this pass's ``*.vert.glsl``/``*.frag.glsl``; searched before the shared includes.
     shader_dir: ClassVar[Path | None] = None
 
-    def setup(self, builder: "PassBuilder", settings: "Settings", profile: "Profile") -> None:
+    def setup(self, builder: "Builder", settings: "SettingsView", profile: "ProfileView") -> None:
         raise NotImplementedError
 
-    def execute(self, ctx: "PassContext", scene: "Scene") -> None:
+    def execute(self, ctx: "Context", scene: "Scene") -> None:
         raise NotImplementedError
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from passkit.core import lighting
+from passkit import lighting
 from passkit.core.renderer import Session
 
 

@@ -18,15 +18,16 @@ from pxr import Gf, Usd, UsdGeom, UsdLux
 
 import passkit
 from passkit import Pass, PasskitError, Pipeline
-from passkit.core import views
-from passkit.core.color import srgb_encode
-from passkit.core.depth import linear_depth
-from passkit.core.graph import BACKBUFFER, Size, compile_graph
+from passkit import views
+from passkit.color import srgb_encode
+from passkit.depth import linear_depth
+from passkit.core.graph import compile_graph
+from passkit.resources import BACKBUFFER, Size
 from passkit.core.image import read_image
 from passkit.core.profile import ProfileRegistry
 from passkit.core.renderer import Session
 from passkit.core.settings import resolve_settings
-from passkit.core import packing
+from passkit import packing
 from passkit_lpp.encoding import decode_normal
 from scenes import tiny_profile
 
@@ -274,7 +275,7 @@ def test_builtin_views_hand_values():
     np.testing.assert_allclose(views.apply("mask", px([0.25, 0.9, 0.1, 0.7]), info("rgba8"), pass_name="p", resource="r"), [[[0.25] * 3]])
     np.testing.assert_allclose(views.apply("color", px([0.2, 0.4]), info(), pass_name="p", resource="r"), [[[0.2, 0.4, 0.0]]], atol=1e-7)
     # glFrustum n = 1, f = 3: view depth 2 is clip z = -2 * -2 - 3 = 1 over w = 2, ndc 0.5, depth-buffer value 0.75
-    from passkit.core.scene.model import frustum_matrix
+    from passkit.model import frustum_matrix
 
     proj = frustum_matrix(-1, 1, -1, 1, 1.0, 3.0)
     out = views.apply("depth", px([0.75], [1.0], [0.0]), info("depth24", proj), pass_name="p", resource="r")

@@ -10,7 +10,7 @@ import pytest
 from pxr import Gf, Usd, UsdGeom, UsdLux
 
 import passkit
-from passkit.core import depth as depth_twin
+from passkit import depth as depth_twin
 from passkit.core.frame import PassContext
 from passkit.core.image import read_image
 from passkit.core.renderer import Session

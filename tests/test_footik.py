@@ -11,7 +11,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 import passkit_footik
 from passkit.core.modifiers import apply_modifiers
-from passkit.core.terrain import terrain_from_stage
+from passkit.terrain import terrain_from_stage
 from passkit.errors import PasskitError
 from passkit_footik import FootIK, solve_two_joint, solve_two_joint_detail
 from passkit_footik.solver import best_theta, rotate_about
@@ -416,7 +416,7 @@ def _reference_frame(stage: Usd.Stage, terrain, time: Usd.TimeCode) -> dict:
     ray, one solve and one joint at a time, world matrices from UsdSkel.ConcatJointTransforms after
     every stage. Returns {SkelAnimation path: (translations, rotations)} of what the modifier must
     write at ``time`` (rigs whose rays all miss are left out)."""
-    from passkit.core.stage import stage_up_axis_matrix
+    from passkit.stage import stage_up_axis_matrix
     from passkit_footik.modifier import MAX_REACH
 
     artist_stage = Usd.Stage.Open(stage.GetRootLayer())  # the input files only

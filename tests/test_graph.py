@@ -9,7 +9,8 @@ from __future__ import annotations
 import pytest
 
 from passkit import CapabilityError, Pass, PasskitError, Pipeline
-from passkit.core.graph import BACKBUFFER, Size, compile_graph
+from passkit.core.graph import compile_graph
+from passkit.resources import BACKBUFFER, Size
 from passkit.core.profile import ProfileRegistry
 from passkit.core.settings import resolve_settings
 

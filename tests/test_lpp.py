@@ -12,8 +12,8 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 from scenes import make_orthographic, plane_points, sphere_light, tiny_profile, y_up_stage
 
 import passkit
-from passkit.core import depth as depth_twin
-from passkit.core import lighting
+from passkit import depth as depth_twin
+from passkit import lighting
 from passkit.core.image import read_image
 from passkit.core.renderer import Session
 from passkit.errors import CapabilityError
@@ -77,7 +77,7 @@ def test_light_volume_encloses_the_unit_sphere():
 
 @pytest.mark.parametrize("kind", ["perspective", "orthographic"])
 def test_position_from_depth_twin(kind):
-    from passkit.core.scene.model import frustum_matrix, ortho_matrix
+    from passkit.model import frustum_matrix, ortho_matrix
 
     make = frustum_matrix if kind == "perspective" else ortho_matrix
     proj = make(-0.12, 0.1, -0.07, 0.08, 0.1, 50.0)  # off-centre on purpose
@@ -99,7 +99,7 @@ def test_position_from_depth_twin(kind):
 
 def test_orthographic_position_hand_case():
     """glOrtho over x in [-1, 3], y in [-1, 1], depth [1, 5]: a point at ndc (0.5, -0.5), d = 0.75."""
-    from passkit.core.scene.model import ortho_matrix
+    from passkit.model import ortho_matrix
 
     proj = ortho_matrix(-1.0, 3.0, -1.0, 1.0, 1.0, 5.0)
     # z_ndc = 0.5 -> depth 1 + (0.5 + 1) / 2 * 4 = 4; x = 1 + 0.5 * 2 = 2; y = -0.5
@@ -111,7 +111,7 @@ def test_orthographic_position_hand_case():
 
 
 def test_projection_uniforms_refuse_other_matrices():
-    from passkit.core.scene.model import frustum_matrix
+    from passkit.model import frustum_matrix
 
     skewed = frustum_matrix(-1.0, 1.0, -1.0, 1.0, 0.1, 10.0)
     skewed[0, 3] = 0.2  # a perspective matrix with a translation: neither kind
@@ -312,7 +312,7 @@ def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside
 def test_volumes_at_the_near_plane():
     """Perspective: near the eye. Orthographic: reaching the near plane anywhere across the image."""
     from passkit.core.scene.camera import look_at
-    from passkit.core.scene.model import Camera
+    from passkit.model import Camera
     from passkit_lpp import volumes_at_the_near_plane
 
     view = look_at(np.zeros(3), np.array([0.0, 0.0, -1.0]))

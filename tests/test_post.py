@@ -11,9 +11,9 @@ from scenes import tiny_profile, y_up_stage
 import passkit
 from passkit import Pass, Pipeline
 from passkit.core import tonemap
-from passkit.core.color import display_encode
-from passkit.core.graph import BACKBUFFER, Size
-from passkit.core.hdr import LDR_RANGE, SCENE, scene_format
+from passkit.color import display_encode
+from passkit.resources import BACKBUFFER, Size
+from passkit.hdr import LDR_RANGE, SCENE, scene_format
 from passkit.core.image import read_image
 from passkit.core.plugins import build_registry
 from passkit.core.renderer import Session

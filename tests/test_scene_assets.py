@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from passkit.core.scene.extract import extract_scene
-from passkit.core.stage import open_stage
+from passkit.stage import open_stage
 
 DATA = Path(__file__).parent / "data"
 

@@ -23,7 +23,7 @@ from passkit.core.renderer import Session
 from passkit.core.scene import gprims
 from passkit.core.scene.camera import look_at
 from passkit.core.scene.extract import extract_scene
-from passkit.core.scene.model import Camera
+from passkit.model import Camera
 
 SIZE = (480, 320)
 

@@ -10,7 +10,7 @@ import pytest
 from pxr import UsdLux
 
 from passkit.core.scene.extract import extract_scene
-from passkit.core.stage import open_stage
+from passkit.stage import open_stage
 
 
 def lights_of(tmp_path, body, up="Y", mpu=1.0):
@@ -296,7 +296,7 @@ def SphereLight "S" {}
 
 def test_the_worked_example_of_the_docs(tmp_path):
     """docs/attributes.md 2.5: a 0.5 x 0.4 RectLight scaled (2, 1, 1) on a metre stage, and its centimetre twin."""
-    from passkit.core import lighting
+    from passkit import lighting
 
     body = """
 def RectLight "Rect"

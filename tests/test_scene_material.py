@@ -11,7 +11,7 @@ import pytest
 
 from passkit.core.scene.extract import extract_scene
 from passkit.core.scene.material import glossiness_from_roughness, srgb_to_linear
-from passkit.core.stage import open_stage
+from passkit.stage import open_stage
 
 PS = Path(__file__).parent / "data" / "openusd_previewsurface"
 

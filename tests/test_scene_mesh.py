@@ -10,7 +10,7 @@ from pxr import Usd, UsdGeom, Vt
 
 from passkit.core.scene.extract import extract_scene
 from passkit.core.scene.mesh import area_weighted_normals, build_geometry
-from passkit.core.stage import open_stage
+from passkit.stage import open_stage
 
 HEADER = '#usda 1.0\n(\n    upAxis = "Y"\n    metersPerUnit = 1\n)\n'
 

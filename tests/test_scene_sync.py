@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
 
-from passkit.core.graph import BACKBUFFER
+from passkit.resources import BACKBUFFER
 from passkit.core.plugins import build_registry
 from passkit.core.renderer import Session
 from passkit.modifiers import StageModifier

@@ -16,7 +16,7 @@ import pytest
 from scenes import plane_points, tiny_profile, y_up_stage
 
 import passkit
-from passkit.core import lighting
+from passkit import lighting
 from passkit.core.image import read_image
 from passkit.core.renderer import Session
 from passkit_forward import VECTORS_PER_SHAPED_LIGHT, light_arrays, lights_per_batch
@@ -119,7 +119,7 @@ def test_quaternion_of_the_light_frame_rotates_world_into_light_space():
 
 def test_shaped_lights_take_four_vectors_and_smaller_batches():
     assert lights_per_batch(64) == 23 and lights_per_batch(64, VECTORS_PER_SHAPED_LIGHT) == 11  # iphone4s: 64 - 17 reserved
-    from passkit.core.scene.model import Light
+    from passkit.model import Light
 
     spot = Light("/S", "point", np.ones(3, np.float32), position=np.zeros(3, np.float32), range=2.0, cone_angle=0.5, cone_softness=0.2)
     plain = Light("/P", "point", np.ones(3, np.float32), position=np.zeros(3, np.float32), range=2.0)

@@ -14,8 +14,8 @@ from scenes import sphere_light, tiny_profile, y_up_stage
 
 import passkit
 import passkit_shlight as shl
-from passkit.core import lighting
-from passkit.core import sh as core_sh
+from passkit import lighting
+from passkit import sh as core_sh
 from passkit.core.image import read_image
 from passkit.core.scene.extract import extract_scene
 from passkit_lpp import encoding

@@ -22,7 +22,7 @@ from passkit.core.scene.extract import extract_scene
 from passkit.core.scene.mesh import mesh_geometry
 from passkit.core.scene.skinning import resize_influences
 from passkit.core.shader import load_program
-from passkit.core.stage import open_stage
+from passkit.stage import open_stage
 
 DATA = Path(__file__).parent / "data"
 LBS = DATA / "openusd_skel_bake" / "lbs.usda"
@@ -258,7 +258,7 @@ def test_extracted_skin_matches_usdskel_points(asset):
 
 
 def extract_scene_world(stage, path, t):
-    from passkit.core.stage import stage_up_axis_matrix
+    from passkit.stage import stage_up_axis_matrix
 
     return stage_up_axis_matrix(stage) @ np.array(UsdGeom.XformCache(t).GetLocalToWorldTransform(stage.GetPrimAtPath(path))).T
 

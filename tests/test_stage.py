@@ -1,4 +1,4 @@
-"""passkit.core.stage: opening stages, render settings, up axis and units."""
+"""passkit.stage: opening stages, render settings, up axis and units."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from passkit.core.stage import open_stage, read_render_settings, stage_up_axis_matrix
+from passkit.stage import open_stage, read_render_settings, stage_up_axis_matrix
 from passkit.errors import PasskitError
 
 DATA = Path(__file__).parent / "data"

@@ -17,7 +17,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
 from scenes import tiny_profile
 
 import passkit
-from passkit.core import lighting
+from passkit import lighting
 from passkit.core.image import read_image
 from passkit.core.renderer import Session
 from passkit.core.scene.mesh import vertex_tangents
@@ -417,7 +417,7 @@ def test_a_missing_or_corrupt_texture_is_one_warning_and_the_fallback(tmp_path, 
 def test_the_heaviest_material_variant_validates_as_glsl_es(tmp_path, pipeline):
     """Every texture input through 3 UsdTransform2d sets, primvar colour and opacity, cut-out, skinned: each mesh
     program's variant compiles as GLSL ES 1.00 within iphone4s's uniform, varying and sampler limits."""
-    from passkit.core.scene.model import Material, Mesh, MeshPart, Skin, Texture, TextureInput
+    from passkit.model import Material, Mesh, MeshPart, Skin, Texture, TextureInput
     from passkit.core.validate import validate_programs
 
     tex = Texture("t.png", np.zeros((2, 2, 4), np.float32))

@@ -1,4 +1,4 @@
-"""passkit.core.terrain: the uniform-grid, vectorised ray-terrain query against a brute-force reference."""
+"""passkit.terrain: the uniform-grid, vectorised ray-terrain query against a brute-force reference."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom
 
-from passkit.core.terrain import Terrain, terrain_from_stage
+from passkit.terrain import Terrain, terrain_from_stage
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "stages" / "footik_demo.usda"
@@ -217,7 +217,7 @@ def _height_under(terrain, x=0.3, z=0.1):
 def test_stage_terrain_is_kept_while_static_and_follows_edits(tmp_path):
     from pxr import UsdLux
 
-    from passkit.core.terrain import StageTerrain
+    from passkit.terrain import StageTerrain
 
     stage = _ground_stage(tmp_path / "ground.usda")
     cache = StageTerrain(stage)
@@ -240,7 +240,7 @@ def test_stage_terrain_is_kept_while_static_and_follows_edits(tmp_path):
 
 
 def test_stage_terrain_rebuilds_time_varying_terrain_every_frame(tmp_path):
-    from passkit.core.terrain import StageTerrain
+    from passkit.terrain import StageTerrain
 
     stage = _ground_stage(tmp_path / "ground.usda")
     op = UsdGeom.Xformable(stage.GetPrimAtPath("/World")).AddTranslateOp()

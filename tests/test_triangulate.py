@@ -19,7 +19,7 @@ from passkit.core.renderer import Session
 from passkit.core.scene.extract import extract_scene
 from passkit.core.scene.mesh import build_geometry
 from passkit.core.scene.triangulate import triangulate
-from passkit.core.stage import open_stage
+from passkit.stage import open_stage
 from scenes import tiny_profile
 
 # An L whose first corner is on the long arm: its fan (0, k, k + 1) covers the notch.

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
-from passkit.core.stage import open_stage
+from passkit.stage import open_stage
 from passkit.core.usdcheck import EXCLUDED, Finding, validate_stage, validator_names
 
 STAGES = Path(__file__).resolve().parents[1] / "stages"

@@ -19,7 +19,7 @@ from pxr import Usd
 
 from passkit.core import image
 from passkit.core.frame import FrameReport
-from passkit.core.graph import BACKBUFFER
+from passkit.resources import BACKBUFFER
 from passkit.core.plugins import Registry
 from passkit.core.renderer import Session
 from passkit.core.writer import FrameWriter

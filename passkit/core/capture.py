@@ -16,8 +16,8 @@ import numpy as np
 from pxr import Usd
 
 from passkit.core.frame import FrameReport
-from passkit.core.graph import BACKBUFFER
-from passkit.core.hdr import SCENE, has_linear_hdr, scene_format
+from passkit.resources import BACKBUFFER
+from passkit.hdr import SCENE, has_linear_hdr, scene_format
 from passkit.core.plugins import Registry
 from passkit.core.profile import Profile
 from passkit.errors import CapabilityError

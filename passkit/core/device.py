@@ -28,45 +28,13 @@ that creates resources some other way.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
 
 import moderngl
 
 from passkit.core.profile import Profile
 from passkit.core.stencil import Stencil, attach_depth_stencil, make_depth_stencil
 from passkit.errors import CapabilityError, PasskitError
-
-
-@dataclass(frozen=True)
-class Format:
-    """A render-target format: channel count, moderngl dtype, bytes per pixel, capability."""
-
-    name: str
-    components: int
-    dtype: str
-    bytes_per_pixel: int
-    capability: str | None  # None: always available
-    depth: bool = False
-    stencil: bool = False
-
-
-FORMATS: dict[str, Format] = {
-    f.name: f
-    for f in (
-        Format("rgba8", 4, "f1", 4, None),
-        Format("rgba16f", 4, "f2", 8, "color_half_float"),
-        Format("rgba32f", 4, "f4", 16, "color_float"),
-        Format("depth24", 1, "f4", 4, None, depth=True),
-        Format("depth24_stencil8", 1, "f4", 4, "stencil_bits", depth=True, stencil=True),
-    )
-}
-
-
-def format_info(name: str) -> Format:
-    try:
-        return FORMATS[name]
-    except KeyError:
-        raise PasskitError(f"unknown render-target format '{name}' (known: {', '.join(FORMATS)})") from None
+from passkit.resources import FORMATS, format_info
 
 
 def check_resource(profile: Profile, pass_name: str, resource: str, fmt: str, size: tuple[int, int], *, sampled: bool, compare: bool = False) -> None:

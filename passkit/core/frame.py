@@ -32,10 +32,12 @@ from typing import Any
 import moderngl
 import numpy as np
 
-from passkit.core.device import Device, format_info, is_software_renderer
+from passkit.core.device import Device, is_software_renderer
+
+from passkit.resources import format_info
 from passkit.core.geometry import SceneGeometry, attach_variants, palette_joints
 from passkit.core.graph import CompiledGraph, PassNode
-from passkit.core.scene.model import Scene
+from passkit.model import Scene
 from passkit.core.shader import load_program
 from passkit.errors import PasskitError
 

@@ -39,7 +39,7 @@ import numpy as np
 
 from passkit.core.device import Device
 from passkit.core.glext import set_texture_wrap
-from passkit.core.scene.model import Material, Mesh, Scene, Texture
+from passkit.model import Material, Mesh, Scene, Texture, gl_matrix
 from passkit.core.shading import BASE, MATERIAL_UNIT_BASE, Variant, constant_uniforms, material_variant, variant_defines
 from passkit.errors import CapabilityError
 
@@ -75,11 +75,6 @@ def attach_variants(program: moderngl.Program, factory: Callable[[dict[str, Any]
     extra = program.extra if isinstance(program.extra, dict) else {}
     extra[VARIANTS] = (factory, {}, label)
     program.extra = extra
-
-
-def gl_matrix(m: np.ndarray) -> bytes:
-    """A column-vector numpy matrix as the column-major float32 bytes GL uniforms expect."""
-    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
 
 
 def normal_matrix(model: np.ndarray) -> np.ndarray:

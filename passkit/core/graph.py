@@ -28,47 +28,13 @@ import heapq
 from dataclasses import dataclass, field
 from typing import Any
 
-from passkit.core.device import check_framebuffer, check_resource, format_info
+from passkit.core.device import check_framebuffer, check_resource
 from passkit.core.profile import Profile
-from passkit.core.views import View, check_view, describe
 from passkit.errors import CapabilityError, PasskitError
 from passkit.passes import Pass, Pipeline
+from passkit.resources import BACKBUFFER, Size, format_info
+from passkit.views import View, check_view, describe
 
-BACKBUFFER = "backbuffer"
-
-
-@dataclass(frozen=True)
-class Size:
-    """A size class: ``backbuffer``, ``internal``, ``fixed`` (w, h) or ``scale`` of another resource."""
-
-    kind: str
-    width: int = 0
-    height: int = 0
-    of: str = ""
-    factor: float = 1.0
-
-    @classmethod
-    def backbuffer(cls) -> "Size":
-        return cls("backbuffer")
-
-    @classmethod
-    def internal(cls) -> "Size":
-        return cls("internal")
-
-    @classmethod
-    def fixed(cls, width: int, height: int) -> "Size":
-        return cls("fixed", int(width), int(height))
-
-    @classmethod
-    def scale(cls, of: str, factor: float) -> "Size":
-        return cls("scale", of=of, factor=float(factor))
-
-    def __str__(self) -> str:
-        if self.kind == "fixed":
-            return f"fixed {self.width}x{self.height}"
-        if self.kind == "scale":
-            return f"{self.factor:g} x {self.of}"
-        return self.kind
 
 
 @dataclass
@@ -77,7 +43,7 @@ class ResourceDecl:
     format: str
     size: Size
     creator: str  # pass name, or "" for imports
-    view: View = "color"  # how a display file shows it (passkit.core.views)
+    view: View = "color"  # how a display file shows it (passkit.views)
 
 
 @dataclass
@@ -128,7 +94,7 @@ class PassBuilder:
         """Create a render target; depth formats become textures only if some pass reads them.
 
         ``view``: how ``--aov name`` shows it in a PNG/JPG/TIF, a built-in view
-        name or a callable ``(pixels, info) -> rgb`` (:mod:`passkit.core.views`);
+        name or a callable ``(pixels, info) -> rgb`` (:mod:`passkit.views`);
         an EXR gets the raw values.
         """
         format_info(format)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from passkit.core.graph import CompiledGraph
-from passkit.core.views import describe
+from passkit.views import describe
 
 
 def _res(graph: CompiledGraph, name: str) -> str:

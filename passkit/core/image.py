@@ -2,7 +2,7 @@
 
 * ``.png`` / ``.jpg`` / ``.tif``: the back buffer, 8-bit, display encoded.
   AOVs go to sibling files ``<stem>.<aov><suffix>``: each resource through
-  the display view its pass declared (:mod:`passkit.core.views`; the
+  the display view its pass declared (:mod:`passkit.views`; the
   renderer applies it), clamped to [0, 1].
 * ``.exr``: the linear scene radiance (before exposure, both ``post.exposure``
   and the camera's UsdGeom exposure, and gamma) as ``R, G, B`` at the

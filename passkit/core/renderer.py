@@ -22,20 +22,24 @@ from typing import Any, Sequence
 import moderngl
 from pxr import Usd
 
-from passkit.core import image, views
-from passkit.core.device import Device, format_info
+from passkit.core import image
+
+from passkit import views
+from passkit.core.device import Device
+from passkit.resources import format_info
 from passkit.core.frame import FrameReport, GraphResources, execute
 from passkit.core.geometry import SceneGeometry
-from passkit.core.graph import BACKBUFFER, CompiledGraph, compile_graph
-from passkit.core.hdr import LDR_RANGE, SCENE, has_linear_hdr, scene_format
+from passkit.core.graph import CompiledGraph, compile_graph
+from passkit.resources import BACKBUFFER
+from passkit.hdr import LDR_RANGE, SCENE, has_linear_hdr, scene_format
 from passkit.core.modifiers import apply_modifiers
 from passkit.core.plugins import Registry, build_registry
 from passkit.core.profile import Profile
 from passkit.core.scene.camera import stage_cameras
 from passkit.core.scene.sync import SceneSync
-from passkit.core.scene.textures import TextureCache
+from passkit.textures import TextureCache
 from passkit.core.settings import Settings, resolve_settings
-from passkit.core.stage import open_stage, read_render_settings
+from passkit.stage import open_stage, read_render_settings
 from passkit.core.writer import FrameWriter
 from passkit.errors import CapabilityError, PasskitError
 

@@ -19,7 +19,7 @@ Usages (what a pass draws the material for):
 Texture units: a variant samples at most the profile's ``max_texture_units``
 minus the samplers its pass uses itself. Inputs that read the same image with
 the same wrap modes and coordinates share one unit; when a material still
-needs more, inputs are dropped in :data:`~passkit.core.scene.model.TEXTURE_INPUTS`
+needs more, inputs are dropped in :data:`~passkit.model.TEXTURE_INPUTS`
 order (occlusion first, diffuse colour last) and drawn as their constant (the
 texture's mean), with one warning naming material, pass and profile. Material
 textures sit on GL units :data:`MATERIAL_UNIT_BASE` and up, above any unit a
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from passkit.core.scene.model import TEXTURE_INPUTS, Material, Mesh, TextureInput
+from passkit.model import TEXTURE_INPUTS, Material, Mesh, TextureInput
 
 log = logging.getLogger("passkit")
 

@@ -1,6 +1,6 @@
 """numpy twins of ``shaders/tonemap.glsl``: Hable's filmic curve, the photo filter, the post grade.
 
-The display encode (gamma or sRGB) is :func:`passkit.core.color.display_encode`.
+The display encode (gamma or sRGB) is :func:`passkit.color.display_encode`.
 
 * Filmic (John Hable): ``f(x) = (x (A x + C B) + D E) / (x (A x + B) + D F) - E / F`` and
   ``ldr = f(bias * hdr) / f(W)`` with A = 0.15, B = 0.50, C = 0.10, D = 0.20, E = 0.02,
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from passkit.core.color import display_encode
+from passkit.color import display_encode
 
 A, B, C, D, E, F = 0.15, 0.50, 0.10, 0.20, 0.02, 0.30
 WHITE = 11.2

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 from pxr import Tf, Usd, UsdValidation
 
-from passkit.core.stage import tf_message
+from passkit.stage import tf_message
 
 #: Registered validators passkit does not run, and why.
 EXCLUDED = {

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from passkit.core.frame import has_variants, program_source, skinned_defines, variant_program_source
 from passkit.core.graph import CompiledGraph
-from passkit.core.scene.model import Scene
+from passkit.model import Scene
 from passkit.core.shadercheck import check_program, fragment_samplers, raise_for
 from passkit.core.shading import scene_variants
 

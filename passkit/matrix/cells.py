@@ -17,7 +17,7 @@ from typing import Any, Iterable, Sequence
 
 from passkit.core.plugins import Registry
 from passkit.core.profile import Profile
-from passkit.core.stage import RenderSettingsInfo, open_stage, read_render_settings
+from passkit.stage import RenderSettingsInfo, open_stage, read_render_settings
 from passkit.errors import PasskitError
 from passkit.matrix.spec import (
     Expectation,

@@ -26,7 +26,7 @@ import numpy as np
 from pxr import Usd
 
 from passkit.core import image
-from passkit.core.graph import BACKBUFFER
+from passkit.resources import BACKBUFFER
 from passkit.core.profile import Profile
 from passkit.errors import CapabilityError, PasskitError
 from passkit.matrix import compare, references
@@ -100,7 +100,7 @@ class CellRenderer:
 
     # -- caches ------------------------------------------------------------------------
     def _stage(self, path: str) -> Usd.Stage:
-        from passkit.core.stage import open_stage
+        from passkit.stage import open_stage
 
         stage = self._stages.pop(path, None) or open_stage(path)
         self._stages[path] = stage

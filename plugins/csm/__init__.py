@@ -14,7 +14,7 @@ Passes, in dependency order (used by ``lpp`` and ``forward``):
     the cascade-index AOV (culled unless ``--aov shadow_cascades``).
 
 Which light: the first DistantLight, in stage traversal order, with UsdLux's
-ShadowAPI ``inputs:shadow:enable = true`` (:func:`passkit.core.shadows.shadow_light`).
+ShadowAPI ``inputs:shadow:enable = true`` (:func:`passkit.shadows.shadow_light`).
 Only its direct light is multiplied by the mask; other lights are unshadowed.
 Cascade math: :mod:`passkit_csm.cascades`.
 """
@@ -28,10 +28,10 @@ import moderngl
 import numpy as np
 
 from passkit import Pass, Setting, hookimpl
-from passkit.core.depth import projection_uniforms
-from passkit.core.geometry import gl_matrix
-from passkit.core.graph import Size
-from passkit.core.shadows import ATLAS, LOOKUP, MASK, ShadowLookup, compare_mode, lookup_defines, shadow_light, shadows_enabled, storage
+from passkit.depth import projection_uniforms
+from passkit.model import gl_matrix
+from passkit.resources import Size
+from passkit.shadows import ATLAS, LOOKUP, MASK, ShadowLookup, compare_mode, lookup_defines, shadow_light, shadows_enabled, storage
 
 from .cascades import Cascade, aabb_corners, casters_visible, fit_cascades
 from .views import atlas_view

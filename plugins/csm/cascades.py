@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from passkit.core.depth import view_position
-from passkit.core.scene.model import ortho_matrix
+from passkit.depth import view_position
+from passkit.model import ortho_matrix
 
 RADIUS_QUANTUM = 1.0 / 16.0  # metres
 

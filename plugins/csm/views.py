@@ -1,12 +1,12 @@
-"""The shadow atlas's display view (the packing itself is :mod:`passkit.core.packing`)."""
+"""The shadow atlas's display view (the packing itself is :mod:`passkit.packing`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from passkit.core.device import format_info
-from passkit.core.packing import unpack_depth
-from passkit.core.views import grey
+from passkit.resources import format_info
+from passkit.packing import unpack_depth
+from passkit.views import grey
 
 
 def atlas_view(pixels, info) -> np.ndarray:

@@ -10,10 +10,10 @@ are found once per stage).
    the input files only: previous frames' overrides never feed back), then the joints the IK
    touches and their ancestors composed level by level
    (:class:`~passkit_footik.pose.JointLevels`) under the Skeleton prim's world matrix followed
-   by :func:`~passkit.core.stage.stage_up_axis_matrix`. **All IK work is in passkit world**
+   by :func:`~passkit.stage.stage_up_axis_matrix`. **All IK work is in passkit world**
    (right-handed, +Y up, metres), where the stage's up axis is +Y.
 2. One ray per leg from ``ankle + up * (l1 + l2 + ankleHeight)`` down -Y onto the terrain
-   (:class:`~passkit.core.terrain.StageTerrain`, rebuilt only when it can have changed), all
+   (:class:`~passkit.terrain.StageTerrain`, rebuilt only when it can have changed), all
    legs in one query; target = hit + ankle height along the hit normal. A leg whose ray
    misses keeps its animation.
 3. With ``passkit:footik:pelvis``: the pelvis is lowered along -Y by the least amount that
@@ -39,8 +39,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 
-from passkit.core.stage import stage_meters_per_unit, stage_up_axis_matrix
-from passkit.core.terrain import StageTerrain, dot, norm
+from passkit.stage import stage_meters_per_unit, stage_up_axis_matrix
+from passkit.terrain import StageTerrain, dot, norm
 from passkit.modifiers import StageModifier
 from passkit.passes import Setting
 

@@ -1,13 +1,13 @@
 """The forward reference pipeline (``forward``): every light per pixel, in one shading pass.
 
 It is the correctness reference of every deferred pipeline and the
-benchmark baseline: the same BRDF (:mod:`passkit.core.lighting`), light
+benchmark baseline: the same BRDF (:mod:`passkit.lighting`), light
 convention and falloff as the light pre-pass. Lights go to the shader in
 uniform arrays of ``MAX_LIGHTS`` (two vec4 each), sized from the profile's
 ``max_fragment_uniform_vectors``; more lights than fit are drawn in further
 batches added with blending (the multi-pass forward of ES 2.0 devices).
 A frame with a shaped light (an area light's lobe, a ShapingAPI cone or focus:
-:attr:`passkit.core.scene.model.Light.shaped`) uses the ``SHAPED`` variant
+:attr:`passkit.model.Light.shaped`) uses the ``SHAPED`` variant
 instead: four vec4 per light, so fewer lights per batch; other frames keep the
 two-vec4 program and its batch size.
 """
@@ -20,13 +20,13 @@ import moderngl
 import numpy as np
 
 from passkit import Pass, Pipeline, hookimpl
-from passkit.core.geometry import gl_matrix
-from passkit.core.graph import Size
-from passkit.core.hdr import SCENE, scene_format
-from passkit.core.lighting import encode_entry, light_entries, shape_entry
-from passkit.core.sh import scene_sh_uniform
-from passkit.core.shadows import ATLAS, LOOKUP, compare_mode, lookup_defines, shadow_light, shadows_enabled
-from passkit.core.shadows import MASK as SHADOW_MASK
+from passkit.model import gl_matrix
+from passkit.resources import Size
+from passkit.hdr import SCENE, scene_format
+from passkit.lighting import encode_entry, light_entries, shape_entry
+from passkit.sh import scene_sh_uniform
+from passkit.shadows import ATLAS, LOOKUP, compare_mode, lookup_defines, shadow_light, shadows_enabled
+from passkit.shadows import MASK as SHADOW_MASK
 
 SHADERS = Path(__file__).parent / "shaders"
 #: fragment uniform vectors the forward shader uses besides the light arrays (4 material constants,
@@ -58,11 +58,11 @@ def write_light_batch(prog, arrays, start: int, size: int) -> int:
 
 
 def light_arrays(lights, shadowed=None, shaped: bool = False) -> tuple[np.ndarray, ...]:
-    """(a, b) uniform arrays, one row per entry (:func:`passkit.core.lighting.light_entries`):
+    """(a, b) uniform arrays, one row per entry (:func:`passkit.lighting.light_entries`):
     a = position+range, or direction+0 (direction+-1 for the shadow-casting light ``shadowed``),
     b = colour+falloff exponent, the UsdLux diffuse/specular multipliers carried as signs
-    (:func:`passkit.core.lighting.encode_entry`). ``shaped``: also (c, d), the light's world
-    frame as a quaternion and its shape row (:func:`passkit.core.lighting.shape_entry`;
+    (:func:`passkit.lighting.encode_entry`). ``shaped``: also (c, d), the light's world
+    frame as a quaternion and its shape row (:func:`passkit.lighting.shape_entry`;
     distant and unshaped lights get the identity and a shape that changes nothing)."""
     rows = []
     for light in lights:
@@ -165,7 +165,7 @@ class ForwardTransparent(Pass):
     the premultiplied "over" (``ONE, ONE_MINUS_SRC_ALPHA``): the surface's lit colour,
     emission and ambient times its opacity, plus the scene behind times one minus it.
     Lit per copy by every distant light (the shadow light through the atlas itself,
-    one cascade per copy, :class:`passkit.core.shadows.ShadowLookup`) and the
+    one cascade per copy, :class:`passkit.shadows.ShadowLookup`) and the
     :data:`TRANSPARENT_POINT_LIGHTS` point lights nearest its box, within the program's
     uniform budget. Triangles of one copy are not sorted.
     """

@@ -22,18 +22,18 @@ import moderngl
 import numpy as np
 
 from passkit import Pass, Pipeline, Setting, hookimpl
-from passkit.core.depth import projection_uniforms
-from passkit.core.geometry import gl_matrix
-from passkit.core.graph import Size
-from passkit.core.hdr import SCENE, scene_format
-from passkit.core.lighting import inverse_quadratic_radius
-from passkit.core.shadows import MASK as SHADOW_MASK
-from passkit.core.shadows import shadow_light, shadows_enabled
+from passkit.depth import projection_uniforms
+from passkit.model import gl_matrix
+from passkit.resources import Size
+from passkit.hdr import SCENE, scene_format
+from passkit.lighting import inverse_quadratic_radius
+from passkit.shadows import MASK as SHADOW_MASK
+from passkit.shadows import shadow_light, shadows_enabled
 from passkit.errors import CapabilityError
 
-from passkit.core.lighting import encode_entry, light_entries, shape_entry
-from passkit.core.sh import scene_sh_uniform
-from passkit.core.views import StoredRadiance
+from passkit.lighting import encode_entry, light_entries, shape_entry
+from passkit.sh import scene_sh_uniform
+from passkit.views import StoredRadiance
 
 from .encoding import LIGHT_RANGE, specular_chroma
 from .views import packed_gbuffer_view
@@ -193,11 +193,11 @@ class LightsPass(Pass):
 
     def point_data(self, scene, view: np.ndarray, shaped: bool) -> np.ndarray:
         """Instance rows: (position, volume radius, colour, exponent or k) per point light entry,
-        and with ``shaped`` (:func:`passkit.core.lighting.shape_entry`) the light's frame as a
+        and with ``shaped`` (:func:`passkit.lighting.shape_entry`) the light's frame as a
         view-space quaternion and its shape row.
 
         A light whose UsdLux diffuse and specular multipliers differ gives a diffuse-only and a
-        specular-only row, flagged by signs (:func:`passkit.core.lighting.encode_entry`).
+        specular-only row, flagged by signs (:func:`passkit.lighting.encode_entry`).
         """
         rows = []
         radius = inverse_quadratic_radius(self.k, self.threshold) if self.inverse else None

@@ -20,7 +20,7 @@ Glossiness (the Blinn-Phong exponent, 1 to 2048) is stored as
 
 Light buffer: RGB = sum ``N.L * att * colour * diffuse``, A = sum ``(N.H)^gloss * N.L * att
 * luminance(colour) * specular`` (Rec.709 luminance; ``diffuse`` / ``specular`` the light's UsdLux
-multipliers, carried in point-light rows as signs: :func:`passkit.core.lighting.encode_entry`). In an rgba8 light buffer (no half-float
+multipliers, carried in point-light rows as signs: :func:`passkit.lighting.encode_entry`). In an rgba8 light buffer (no half-float
 targets) every value is stored divided by ``LIGHT_RANGE``: linear, so additive
 blending still sums, clipping above ``LIGHT_RANGE`` with a step of ``LIGHT_RANGE / 255``.
 """
@@ -91,7 +91,7 @@ def resolve(light, albedo, specular, emissive=0.0, ambient=0.0, eps=1e-4, spec_c
     light at the pixel, exact for one light of any colour (and for several lights of one colour)
     wherever ``lum >= eps``; where there is no diffuse light (specular-only lights) it takes
     ``spec_chroma`` (:func:`specular_chroma`).
-    ``ambient`` is the SH ambient at the pixel (``passkit.core.sh.eval_packed``) or a constant.
+    ``ambient`` is the SH ambient at the pixel (``passkit.sh.eval_packed``) or a constant.
     """
     light = np.asarray(light, dtype=np.float64)
     diffuse, spec = light[..., :3], light[..., 3:4]

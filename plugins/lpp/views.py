@@ -1,4 +1,4 @@
-"""Display view of the packed G-buffer (``--aov gbuffer`` as PNG; :mod:`passkit.core.views`).
+"""Display view of the packed G-buffer (``--aov gbuffer`` as PNG; :mod:`passkit.views`).
 
 The ``gbuffer`` of layout ``depth`` uses the built-in ``normal`` view (RGB is
 the view normal, ``n * 0.5 + 0.5`` in an 8-bit target); layout ``packed``
@@ -9,7 +9,7 @@ same picture; gloss (A) and the packed linear depth (R) are in the EXR.
 
 from __future__ import annotations
 
-from passkit.core.views import normal_display
+from passkit.views import normal_display
 
 from .encoding import decode_normal
 

@@ -31,10 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from passkit import Pass, Setting, hookimpl
-from passkit.core.color import gamma_uniform, parse_gamma, srgb_encode
-from passkit.core.graph import BACKBUFFER, Size
-from passkit.core.hdr import SCENE, scene_format
-from passkit.core.views import StoredRadiance
+from passkit.color import gamma_uniform, parse_gamma, srgb_encode
+from passkit.resources import BACKBUFFER, Size
+from passkit.hdr import SCENE, scene_format
+from passkit.views import StoredRadiance
 
 SHADERS = Path(__file__).parent / "shaders"
 HDR, LDR, GRADED = "post_hdr", "post_ldr", "post_graded"

@@ -32,10 +32,10 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdLux, Vt
 
 from passkit import Setting, StageModifier, hookimpl
-from passkit.core.scene.lights import light_color
-from passkit.core.scene.material import load_texture
-from passkit.core.sh import irradiance, sh_basis
-from passkit.core.stage import stage_up_axis, stage_up_axis_matrix
+from passkit.lighting import light_color
+from passkit.textures import load_texture
+from passkit.sh import irradiance, sh_basis
+from passkit.stage import stage_up_axis, stage_up_axis_matrix
 
 from .projection import (
     LUMINANCE_WEIGHTS,

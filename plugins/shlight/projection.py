@@ -1,6 +1,6 @@
 """SH projection of environments and the dominant light (derivations: ``docs/sh.md``).
 
-Conventions are those of :mod:`passkit.core.sh`: index ``i = l*l + l + m``,
+Conventions are those of :mod:`passkit.sh`: index ``i = l*l + l + m``,
 arrays ``(9, 3)``, real SH with the Condon-Shortley phase (Sloan, Google's
 spherical-harmonics library).
 
@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from passkit.core.sh import sh_basis
+from passkit.sh import sh_basis
 
 #: c, the factor that makes a projected unit directional light the colour a white Lambertian
 #: surface facing it shows: 1 / sum_l (A_l / pi) (2 l + 1) / (4 pi) = 16 pi / 17

@@ -1,5 +1,5 @@
-"""USD scene extraction: a ``Usd.Stage`` at a time code -> :class:`~passkit.core.scene.model.Scene`."""
+"""USD scene extraction: a ``Usd.Stage`` at a time code -> :class:`~passkit.model.Scene`."""
 
-from .model import Camera, Light, Material, Mesh, MeshPart, Scene, Texture
+from passkit.model import Camera, Light, Material, Mesh, MeshPart, Scene, Texture
 
 __all__ = ["Camera", "Light", "Material", "Mesh", "MeshPart", "Scene", "Texture"]

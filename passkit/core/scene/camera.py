@@ -18,7 +18,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom
 
 from passkit.errors import PasskitError
 
-from .model import Camera
+from passkit.model import Camera
 
 DEFAULT_FOCAL_LENGTH = 50.0
 DEFAULT_HORIZONTAL_APERTURE = 36.0

@@ -30,7 +30,7 @@ import numpy as np
 
 from passkit.passes import Setting
 
-from .model import Light, Scene
+from passkit.model import Light, Scene
 
 log = logging.getLogger("passkit")
 

@@ -17,7 +17,7 @@ Traversal rules (also in ``docs/attributes.md``):
   and ``Volume`` warn once per type and are skipped.
 * ``materialBind`` GeomSubsets apply to Meshes only.
 * World matrices (``UsdGeom.XformCache`` at the time) are followed by
-  :func:`passkit.core.stage.stage_up_axis_matrix`.
+  :func:`passkit.stage.stage_up_axis_matrix`.
 * Skinned meshes (UsdSkel) carry a :class:`Skin` (joint palette at the time
   code, influences per vertex, ``geomBindTransform``) and are skinned on the GPU;
   their ``world`` is the Skeleton prim's (:mod:`passkit.core.scene.skinning`,
@@ -33,7 +33,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pxr import Usd, UsdGeom, UsdLux, UsdShade, UsdSkel
 
-from passkit.core.stage import stage_meters_per_unit, stage_up_axis_matrix
+from passkit.stage import stage_meters_per_unit, stage_up_axis_matrix
 from passkit.errors import PasskitError
 
 from .camera import authored_camera, default_camera
@@ -43,9 +43,9 @@ from .gprims import TESSELLATORS, Tessellator, tessellator_for
 from .instancing import instance_transforms
 from .material import MaterialReader
 from .mesh import Geometry, material_subsets, mesh_geometry, vertex_tangents
-from .model import Light, Material, Mesh, MeshPart, Scene
+from passkit.model import Light, Material, Mesh, MeshPart, Scene
 from .skinning import SkinningReader
-from .textures import TextureCache
+from passkit.textures import TextureCache
 
 log = logging.getLogger("passkit")
 

@@ -1,4 +1,4 @@
-"""UsdLux lights -> :class:`~passkit.core.scene.model.Light` in passkit world space.
+"""UsdLux lights -> :class:`~passkit.model.Light` in passkit world space.
 
 Rules (specified, with a worked example, in ``docs/attributes.md`` 2.5):
 
@@ -39,23 +39,11 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdLux
 
-from .model import Light
+from passkit.lighting import light_color
+from passkit.model import Light
 
 RANGE_THRESHOLD = 256.0  # 1/256: one 8-bit step
 MIN_RANGE = 1e-3
-
-
-def light_color(prim: Usd.Prim, time) -> np.ndarray:
-    """``L``: UsdLux colour times intensity times 2^exposure (times the blackbody colour when enabled)."""
-    api = UsdLux.LightAPI(prim)
-    color = np.asarray(api.GetColorAttr().Get(time) or (1.0, 1.0, 1.0), np.float64)
-    intensity = float(api.GetIntensityAttr().Get(time) if api.GetIntensityAttr().Get(time) is not None else 1.0)
-    exposure = float(api.GetExposureAttr().Get(time) or 0.0)
-    out = color * intensity * 2.0**exposure
-    if bool(api.GetEnableColorTemperatureAttr().Get(time)) and hasattr(UsdLux, "BlackbodyTemperatureAsRgb"):
-        kelvin = float(api.GetColorTemperatureAttr().Get(time) or 6500.0)
-        out = out * np.asarray(UsdLux.BlackbodyTemperatureAsRgb(kelvin), np.float64)
-    return out.astype(np.float32)
 
 
 def derived_range(color: np.ndarray) -> float:
@@ -110,7 +98,7 @@ class Emitter:
     ``projected_area``: the largest area it shows from any direction; ``ratio``: that over
     its surface area (rect and disk 1, cylinder 1/pi, sphere 1/4: a constant of the shape);
     ``default_area``: ``projected_area`` at the schema-default size; ``lobe``: see
-    :class:`~passkit.core.scene.model.Light`.
+    :class:`~passkit.model.Light`.
     """
 
     projected_area: float

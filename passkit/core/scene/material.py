@@ -1,4 +1,4 @@
-"""UsdShade materials -> :class:`~passkit.core.scene.model.Material` (Lambert + Blinn-Phong).
+"""UsdShade materials -> :class:`~passkit.model.Material` (Lambert + Blinn-Phong).
 
 Reading rules (also in ``docs/attributes.md``):
 
@@ -10,8 +10,8 @@ Reading rules (also in ``docs/attributes.md``):
 * Each input is read from the source it is connected to (following material
   interface inputs), else its authored value, else the UsdPreviewSurface
   default. Every input the specification lets a texture drive
-  (:data:`~passkit.core.scene.model.TEXTURE_INPUTS`) may be connected to a
-  ``UsdUVTexture`` (:mod:`passkit.core.scene.textures`: decode, scale, bias; its
+  (:data:`~passkit.model.TEXTURE_INPUTS`) may be connected to a
+  ``UsdUVTexture`` (:mod:`passkit.textures`: decode, scale, bias; its
   ``wrapS``/``wrapT``; its ``st`` from a ``UsdPrimvarReader_float2`` through any
   chain of ``UsdTransform2d``), and ``diffuseColor``/``opacity`` to a
   ``UsdPrimvarReader_float3``/``_float``: a primvar of vertex, varying,
@@ -48,8 +48,8 @@ import math
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
-from .model import TEXTURE_INPUTS, WRAP_MODES, Material, TextureInput
-from .textures import TextureCache, load_texture, srgb_to_linear
+from passkit.model import TEXTURE_INPUTS, WRAP_MODES, Material, TextureInput
+from passkit.textures import TextureCache, load_texture, srgb_to_linear
 
 __all__ = ["MaterialReader", "glossiness_from_roughness", "load_texture", "srgb_to_linear"]
 

@@ -1,4 +1,4 @@
-"""UsdSkel -> :class:`~passkit.core.scene.model.Skin`: joint palettes and influences for GPU skinning.
+"""UsdSkel -> :class:`~passkit.model.Skin`: joint palettes and influences for GPU skinning.
 
 Read from the composed stage at the extraction's time code (session-layer
 overrides of a SkelAnimation, e.g. foot IK, are seen like any authored value):
@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel
 
-from .model import MAX_INFLUENCES, Skin
+from passkit.model import MAX_INFLUENCES, Skin
 
 _PREDICATE = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
 

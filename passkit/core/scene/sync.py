@@ -44,8 +44,8 @@ from .camera import authored_camera, default_camera
 from .default_light import apply_default_light
 from .extract import GeometryMemo, Source, _Extractor, _Warnings, mesh_bounds
 from .lights import extract_light
-from .model import Camera, Light, Mesh, Scene
-from .textures import TextureCache
+from passkit.model import Camera, Light, Mesh, Scene
+from passkit.textures import TextureCache
 
 #: property names that move a prim (and everything below it)
 _XFORM = "xformOpOrder"

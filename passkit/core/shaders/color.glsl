@@ -1,4 +1,4 @@
-// color.glsl: display encoding (numpy twins in passkit/core/color.py).
+// color.glsl: display encoding (numpy twins in passkit/color.py).
 #include "common.glsl"
 
 // The sRGB transfer function (IEC 61966-2-1), linear [0, 1] -> encoded.

@@ -1,4 +1,4 @@
-// lighting.glsl: the shared BRDF, falloffs and shaped-light emission (numpy twins in passkit/core/lighting.py).
+// lighting.glsl: the shared BRDF, falloffs and shaped-light emission (numpy twins in passkit/lighting.py).
 // Lambert diffuse + unnormalised Blinn-Phong specular, light colour convention of
 // the SH seed post: a light of colour c facing a white Lambertian surface shows c (no 1/pi).
 #include "common.glsl"

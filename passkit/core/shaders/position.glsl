@@ -1,4 +1,4 @@
-// position.glsl: view-space position from depth, and the eye (numpy twins in passkit/core/depth.py).
+// position.glsl: view-space position from depth, and the eye (numpy twins in passkit/depth.py).
 //
 // Method ("Position From Depth 3", MJP), for a GL projection P (column-vector convention) that is
 // a glFrustum (perspective) or a glOrtho (orthographic) matrix. With D the positive view depth and

@@ -1,8 +1,8 @@
-// shadow_lookup.glsl: sampling the shadow atlas of the shadow contract (passkit/core/shadows.py), for the
+// shadow_lookup.glsl: sampling the shadow atlas of the shadow contract (passkit/shadows.py), for the
 // deferred mask and for passes that shade a surface the mask does not cover (the transparent pass).
 // COMPARE_HARDWARE: a depth-compare sampler, GL_LINEAR = 2x2 PCF; else the same bilinear weights over four
 // compares in the shader (twin: passkit_csm.cascades.pcf_2x2). SHADOW_PACKED: depth in RGBA8 (depth_pack.glsl).
-// Both come from passkit.core.shadows.lookup_defines(); without them (an include is unconditional) the file
+// Both come from passkit.shadows.lookup_defines(); without them (an include is unconditional) the file
 // declares nothing.
 #include "depth_pack.glsl"
 #ifdef COMPARE_HARDWARE
@@ -53,7 +53,7 @@ float shadow_in_tile(vec3 coord, float lo, float hi) {
 }
 
 #ifdef SHADOW_WORLD_LOOKUP
-// One cascade per drawn object (passkit.core.shadows.ShadowLookup.object_uniforms): world -> its atlas
+// One cascade per drawn object (passkit.shadows.ShadowLookup.object_uniforms): world -> its atlas
 // coordinates, its tile's u range (lo, hi), its receiver bias, and 1 where the object lies in a cascade.
 uniform mat4 u_shadow_world_to_atlas;
 uniform vec4 u_shadow_tile;

@@ -21,10 +21,10 @@ uniform sampler2D u_shadow_mask;  // csm's deferred mask at the internal size: R
 uniform vec2 u_inv_size;
 #endif
 // rgb: colour (color * intensity * 2^exposure * UsdLux diffuse/specular); a: falloff exponent.
-// Specular-only entry: rgb negated; diffuse-only entry: a = -1 - exponent (passkit.core.lighting.encode_entry).
+// Specular-only entry: rgb negated; diffuse-only entry: a = -1 - exponent (passkit.lighting.encode_entry).
 uniform vec4 u_light_b[MAX_LIGHTS];
 #if SHAPED
-// Shaped lights (passkit.core.lighting.shape_entry): c = the light's frame as a unit quaternion
+// Shaped lights (passkit.lighting.shape_entry): c = the light's frame as a unit quaternion
 // (light -> world); d = (lobe, focus, cone angle, smooth start) of emission_shape (lighting.glsl).
 uniform vec4 u_light_c[MAX_LIGHTS];
 uniform vec4 u_light_d[MAX_LIGHTS];

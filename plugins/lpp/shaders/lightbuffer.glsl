@@ -12,7 +12,7 @@ vec4 light_terms(vec4 contribution, vec2 terms) {
     return contribution * vec4(terms.xxx, terms.y);
 }
 
-// A point-light row carries the multipliers as signs (passkit.core.lighting.encode_entry):
+// A point-light row carries the multipliers as signs (passkit.lighting.encode_entry):
 // a negated colour lights specular only, an exponent (or k) stored as -1 - e lights diffuse only.
 // Returns the (diffuse, specular) weights; `color` and `exponent_or_k` are decoded in place.
 vec2 entry_terms(inout vec3 color, inout float exponent_or_k) {

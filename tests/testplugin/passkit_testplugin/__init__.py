@@ -25,7 +25,7 @@ import numpy as np
 
 import passkit
 from passkit import Pass, Pipeline, Setting, StageModifier
-from passkit.core.graph import BACKBUFFER, Size
+from passkit.resources import BACKBUFFER, Size
 
 HERE = Path(__file__).resolve().parent
 SHADERS = HERE / "shaders"

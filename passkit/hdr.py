@@ -10,7 +10,10 @@ documented limits of the fallback, not silent ones.
 
 from __future__ import annotations
 
-from passkit.core.profile import Profile
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pragma: no cover
+    from passkit.contract import ProfileView as Profile
 
 SCENE = "scene_hdr"
 LDR_RANGE = 4.0

@@ -12,7 +12,7 @@ values, never the view. A view is
       The default of a resource whose pass declares no view.
   ``radiance``
       linear radiance, the range encoding undone (an ``rgba8`` target holds
-      ``radiance / LDR_RANGE``, :mod:`passkit.core.hdr`), clipped to [0, 1]
+      ``radiance / LDR_RANGE``, :mod:`passkit.hdr`), clipped to [0, 1]
       and sRGB-encoded. No exposure, no tone mapping.
   ``normal``
       unit vectors in R, G, B shown as ``n * 0.5 + 0.5``; an ``rgba8`` target
@@ -21,7 +21,7 @@ values, never the view. A view is
       background and shown black.
   ``depth``
       a depth buffer of the camera's perspective projection: linear view depth
-      (:func:`passkit.core.depth.linear_depth`), normalised over the scene's
+      (:func:`passkit.depth.linear_depth`), normalised over the scene's
       depth range (:attr:`ViewInfo.depth_range`), 0 (black) at its near end,
       1 (white) at its far end and where nothing was drawn (stored depth 1).
   ``mask``
@@ -44,14 +44,14 @@ from typing import TYPE_CHECKING, Callable, Union
 
 import numpy as np
 
-from passkit.core.color import srgb_encode
-from passkit.core.depth import linear_depth
-from passkit.core.hdr import LDR_RANGE
+from passkit.color import srgb_encode
+from passkit.depth import linear_depth
+from passkit.hdr import LDR_RANGE
 from passkit.errors import PasskitError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from passkit.core.profile import Profile
-    from passkit.core.scene import Scene
+    from passkit.contract import ProfileView as Profile
+    from passkit.model import Scene
 
 #: ``| |n| - 1 |`` above which a texel of a ``normal`` view is background
 UNIT_TOLERANCE = 0.25

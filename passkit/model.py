@@ -282,7 +282,7 @@ class Light:
     ``max(cos, 0)`` to the local -Z axis, rect and disk lights; ``"sine"``: sine
     of the angle to the local X axis, cylinder lights); ``cone_angle``
     (radians, ``None``: no cone), ``cone_softness`` and ``focus`` are
-    UsdLux.ShapingAPI's. The factor is :func:`passkit.core.lighting.emission_shape`.
+    UsdLux.ShapingAPI's. The factor is :func:`passkit.lighting.emission_shape`.
     """
 
     path: str
@@ -376,7 +376,7 @@ class Camera:
         ``(position, 1)`` for a perspective camera; ``(backward axis, 0)``, the point at
         infinity behind the image, for an orthographic one. The unit vector from a
         surface point ``p`` toward the eye is ``normalize(eye.xyz - p * eye.w)``
-        (:func:`passkit.core.lighting.toward_eye`).
+        (:func:`passkit.lighting.toward_eye`).
         """
         world = np.linalg.inv(self.view)
         return np.r_[world[:3, 2], 0.0] if self.orthographic else np.r_[world[:3, 3], 1.0]
@@ -393,6 +393,11 @@ def frustum_matrix(left: float, right: float, bottom: float, top: float, near: f
     m[2, 3] = -2 * far * near / (far - near)
     m[3, 2] = -1.0
     return m
+
+
+def gl_matrix(m: np.ndarray) -> bytes:
+    """A column-vector numpy matrix as the column-major float32 bytes GL uniforms expect."""
+    return np.ascontiguousarray(np.asarray(m, dtype=np.float32).T).tobytes()
 
 
 def ortho_matrix(left: float, right: float, bottom: float, top: float, near: float, far: float) -> np.ndarray:
@@ -418,7 +423,7 @@ class Scene:
     camera: Camera
     ambient: np.ndarray = field(default_factory=lambda: np.zeros(3, np.float32))  # DomeLight constant
     bounds: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))  # world (min, max)
-    # (9, 3) radiance SH coefficients, passkit world space (passkit.core.sh conventions), from
+    # (9, 3) radiance SH coefficients, passkit world space (passkit.sh conventions), from
     # ``passkit:sh:ambient``; when set, shaders use it for the ambient instead of ``ambient``
     sh: np.ndarray | None = None
     # > 0: the Blinn-Phong exponent every material uses (``passkit:glossinessOverride``)

@@ -1,7 +1,7 @@
 """numpy twins of ``shaders/position.glsl``: view-space position from depth, and the eye.
 
 Projection ``P`` is OpenGL's (column-vector, clip z in [-w, w]) and one of the two
-kinds a camera makes (:meth:`passkit.core.scene.model.Camera.projection`):
+kinds a camera makes (:meth:`passkit.model.Camera.projection`):
 perspective (``glFrustum``: last row ``(0, 0, -1, 0)``, ``P[0][3] = P[1][3] = 0``) or
 orthographic (``glOrtho``: last row ``(0, 0, 0, 1)``, ``P[0][2] = P[1][2] = 0``).
 View space looks down -Z, so visible points have negative ``z`` and positive

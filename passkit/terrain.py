@@ -22,12 +22,12 @@ the ray (``dot(normal, d) <= 0``). Misses have ``point`` and ``normal`` NaN.
 :meth:`Terrain.raycast_down` gives the same answers for rays straight down
 with fewer numpy calls (a per-cell candidate table, per-triangle constants).
 
-Terrain comes from extracted :class:`~passkit.core.scene.model.Mesh` objects
+Terrain comes from extracted :class:`~passkit.model.Mesh` objects
 (:meth:`Terrain.from_meshes`, those with ``terrain`` set) or straight from a
 stage (:func:`terrain_from_stage`: every active ``UsdGeom.Mesh`` with
 ``passkit:terrain = true`` that is visible at the time code, triangulated
 by :func:`passkit.core.scene.mesh.mesh_geometry`, placed by its world
-matrix followed by :func:`passkit.core.stage.stage_up_axis_matrix`).
+matrix followed by :func:`passkit.stage.stage_up_axis_matrix`).
 :class:`StageTerrain` keeps a stage's terrain across frames, rebuilt only
 when it is time-varying or an edit touches it.
 """
@@ -148,7 +148,7 @@ class Terrain:
 
     @classmethod
     def from_meshes(cls, meshes: Iterable, cell_size: float | None = None) -> "Terrain":
-        """A terrain of the :class:`~passkit.core.scene.model.Mesh` objects whose ``terrain`` is set."""
+        """A terrain of the :class:`~passkit.model.Mesh` objects whose ``terrain`` is set."""
         verts, tris, norms, base = [], [], [], 0
         for mesh in meshes:
             if not getattr(mesh, "terrain", False):
@@ -351,7 +351,7 @@ def terrain_from_stage(stage, time=None, cell_size: float | None = None, _cache:
     from pxr import Usd, UsdGeom
 
     from passkit.core.scene.mesh import mesh_geometry
-    from passkit.core.stage import stage_up_axis_matrix
+    from passkit.stage import stage_up_axis_matrix
 
     time = Usd.TimeCode.Default() if time is None else time
     xforms = UsdGeom.XformCache(time)

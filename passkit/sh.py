@@ -115,7 +115,7 @@ def eval_packed(packed, normals) -> np.ndarray:
 
 
 def scene_sh_uniform(scene) -> np.ndarray:
-    """``u_sh`` for a :class:`~passkit.core.scene.model.Scene`: its SH ambient when set, else its constant ambient."""
+    """``u_sh`` for a :class:`~passkit.model.Scene`: its SH ambient when set, else its constant ambient."""
     sh = getattr(scene, "sh", None)
     if sh is not None:
         return pack_irradiance(sh)

@@ -8,6 +8,7 @@ convention). Vectors are unit, ``l`` points toward the light, ``v`` toward the e
 from __future__ import annotations
 
 import numpy as np
+from pxr import Usd, UsdLux
 
 
 def falloff_linear(d, light_range, exponent=1.0):
@@ -34,7 +35,7 @@ def toward_eye(eye, position):
     """Unit vectors from ``position`` (..., 3) toward ``eye``, a homogeneous (4,) point.
 
     ``eye`` is ``(position, 1)`` for a perspective camera, ``(backward axis, 0)`` for an
-    orthographic one (:attr:`passkit.core.scene.model.Camera.eye`): ``normalize(eye.xyz - p * eye.w)``.
+    orthographic one (:attr:`passkit.model.Camera.eye`): ``normalize(eye.xyz - p * eye.w)``.
     """
     e = np.asarray(eye, dtype=np.float64)
     v = e[:3] - np.asarray(position, dtype=np.float64) * e[3]
@@ -54,7 +55,7 @@ def blinn_phong(n, l, v, gloss):
 def shade_point(position, normal, eye, albedo, specular, gloss, light_pos, light_color, light_range, exponent=1.0, shape=None):
     """Radiance of surface points lit by one point light, as the forward pass computes it.
 
-    ``eye``: the camera's homogeneous eye (:attr:`passkit.core.scene.model.Camera.eye`).
+    ``eye``: the camera's homogeneous eye (:attr:`passkit.model.Camera.eye`).
     ``shape``: ``(frame, shape_row)`` of a shaped light (:func:`shape_entry`'s inputs:
     the light's (3, 3) local axes in world space and its :func:`shape_row`), else ``None``.
     """
@@ -123,7 +124,7 @@ def cone_smooth_start(cone_angle: float, softness: float) -> float:
 
 
 def shape_row(light) -> np.ndarray:
-    """(lobe, focus, cone angle, smooth start) of a :class:`~passkit.core.scene.model.Light`, angles in radians."""
+    """(lobe, focus, cone angle, smooth start) of a :class:`~passkit.model.Light`, angles in radians."""
     cone = NO_CONE if light.cone_angle is None else float(light.cone_angle)
     start = NO_CONE if light.cone_angle is None else cone_smooth_start(cone, light.cone_softness)
     return np.array([LOBES[light.lobe], max(float(light.focus), 0.0), cone, start])
@@ -213,3 +214,16 @@ def decode_entry(rgb, a) -> tuple[np.ndarray, float, float, float]:
     spec_only = float(np.min(rgb) < 0.0)
     diff_only = float(a < 0.0)
     return np.abs(rgb), (-1.0 - a if a < 0.0 else float(a)), 1.0 - spec_only, 1.0 - diff_only
+
+
+def light_color(prim: Usd.Prim, time) -> np.ndarray:
+    """``L``: UsdLux colour times intensity times 2^exposure (times the blackbody colour when enabled)."""
+    api = UsdLux.LightAPI(prim)
+    color = np.asarray(api.GetColorAttr().Get(time) or (1.0, 1.0, 1.0), np.float64)
+    intensity = float(api.GetIntensityAttr().Get(time) if api.GetIntensityAttr().Get(time) is not None else 1.0)
+    exposure = float(api.GetExposureAttr().Get(time) or 0.0)
+    out = color * intensity * 2.0**exposure
+    if bool(api.GetEnableColorTemperatureAttr().Get(time)) and hasattr(UsdLux, "BlackbodyTemperatureAsRgb"):
+        kelvin = float(api.GetColorTemperatureAttr().Get(time) or 6500.0)
+        out = out * np.asarray(UsdLux.BlackbodyTemperatureAsRgb(kelvin), np.float64)
+    return out.astype(np.float32)

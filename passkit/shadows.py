@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from passkit.core.scene.model import Light, Scene
+from passkit.model import Light, Scene
 from passkit.errors import CapabilityError
 
 MASK = "shadow_mask"

@@ -1,4 +1,4 @@
-"""Texture files -> linear, baked :class:`~passkit.core.scene.model.Texture` s, read once per session.
+"""Texture files -> linear, baked :class:`~passkit.model.Texture` s, read once per session.
 
 Rules (also in ``docs/attributes.md``):
 
@@ -28,7 +28,7 @@ import tempfile
 import numpy as np
 from pxr import Ar
 
-from .model import Texture
+from passkit.model import Texture
 
 log = logging.getLogger("passkit")
 

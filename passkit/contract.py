@@ -1,0 +1,222 @@
+"""The types a plugin is handed: the builder, the pass context, the settings and profile views.
+
+These are :class:`typing.Protocol` s. The core implements them
+(``passkit.core.graph.PassBuilder``, ``passkit.core.frame.PassContext``,
+``passkit.core.settings.Settings``, ``passkit.core.profile.Profile``) and a
+test holds each implementation to its protocol; a plugin types against these
+and never imports ``passkit.core``. What is listed here is the stable
+contract (``docs/plugins.md``); anything else on the objects is not.
+
+Units and conventions: sizes are ``(width, height)`` in pixels; matrices are
+numpy ``(4, 4)`` arrays in the column-vector convention (``clip = P @ V @
+world``), passkit world space right-handed, +Y up, metres.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from contextlib import AbstractContextManager
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+if TYPE_CHECKING:  # pragma: no cover
+    import moderngl
+    import numpy as np
+
+    from passkit.model import Mesh, Scene
+    from passkit.resources import Size
+    from passkit.views import View
+
+
+@runtime_checkable
+class SettingsView(Protocol):
+    """Read-only resolved settings: ``settings["lpp.stencil"]``, typed by each :class:`passkit.Setting`."""
+
+    def __getitem__(self, key: str) -> Any: ...
+
+    def __iter__(self) -> Iterator[str]: ...
+
+    def __len__(self) -> int: ...
+
+    def origin(self, key: str) -> str:
+        """Where the value came from: ``default``, ``pipeline``, ``profile``, ``stage`` or ``--set``."""
+        ...
+
+
+@runtime_checkable
+class ProfileView(Protocol):
+    """A device profile as passes see it.
+
+    ``caps``: capability name -> value (booleans, limits such as ``max_texture_size``);
+    ``backbuffer`` and ``internal``: (width, height) pixels; ``settings``: the
+    profile's setting defaults.
+    """
+
+    name: str
+    description: str
+    caps: Mapping[str, Any]
+    backbuffer: tuple[int, int]
+    internal: tuple[int, int]
+    settings: Mapping[str, Any]
+
+
+@runtime_checkable
+class Builder(Protocol):
+    """What ``Pass.setup(builder, settings, profile)`` declares through. No GL here.
+
+    Resource names are frame-wide: a pass ``create`` s what it produces, ``read`` s
+    and ``write`` s what others produce; the graph orders passes by these, culls
+    passes whose results nobody reads, and allocates (and aliases) the targets.
+    """
+
+    @property
+    def pass_name(self) -> str: ...
+
+    def create(self, name: str, format: str, size: Size, *, view: View = "color") -> str:
+        """Declare a render target this pass produces (format: :data:`passkit.resources.FORMATS`)."""
+        ...
+
+    def read(self, name: str, *, compare: bool = False) -> str:
+        """Declare a resource this pass samples (``compare``: as a depth-compare shadow texture)."""
+        ...
+
+    def write(self, name: str) -> str:
+        """Declare a resource another pass created that this pass draws into (after its creator)."""
+        ...
+
+    def framebuffer(self, name: str, color: list[str] | tuple[str, ...] = (), depth: str | None = None, *, depth_writes: bool = True) -> str:
+        """Declare a framebuffer of this pass's resources (``depth_writes=False``: depth tested only)."""
+        ...
+
+    def program(self, name: str, vertex: str, fragment: str, defines: dict[str, Any] | None = None) -> str:
+        """Declare a program from the pass's ``shader_dir`` (or the shared includes), with ``#define`` s."""
+        ...
+
+    def require(self, capability: str, detail: str) -> None:
+        """Refuse the pass on a profile without ``capability`` (an exit-3 error naming both)."""
+        ...
+
+    def side_effect(self) -> None:
+        """Keep this pass even if nothing reads what it produces."""
+        ...
+
+    def publish(self, name: str) -> str:
+        """Declare per-frame data this pass provides (``ctx.publish(name, value)`` in ``execute``)."""
+        ...
+
+    def consume(self, name: str, *, optional: bool = False) -> str:
+        """Declare per-frame data another pass provides; ordered after it like a resource."""
+        ...
+
+
+@runtime_checkable
+class Shape(Protocol):
+    """A small shape (light volume, quad) drawn once per row of per-instance ``vec4`` data."""
+
+    def draw(self, program: moderngl.Program, data: np.ndarray) -> int:
+        """Draw one instance per row of ``data`` ((N, 4 * names) float32); returns the draw calls issued."""
+        ...
+
+    def draw_each(self, program: moderngl.Program, data: np.ndarray, before: Any = None) -> int:
+        """One draw per row, calling ``before(i)`` ahead of draw ``i`` (per-draw state such as a stencil bit)."""
+        ...
+
+
+@runtime_checkable
+class Geometry(Protocol):
+    """The frame's scene geometry on the GPU (``ctx.geometry``), drawn through ``mesh.vert`` programs."""
+
+    def draw(self, program: moderngl.Program, scene: Scene, *, materials: bool = True, view_proj: np.ndarray | None = None) -> int:
+        """Every opaque and masked part, frustum-culled by ``view_proj`` (world -> clip); the draw calls issued."""
+        ...
+
+    def draw_blended(self, program: moderngl.Program, scene: Scene, view: np.ndarray, view_proj: np.ndarray, before: Any = None) -> int:
+        """The blended parts, back to front; ``before(mesh, copy)`` runs ahead of each copy."""
+        ...
+
+    def fullscreen(self, program: moderngl.Program) -> None:
+        """One full-screen triangle (``fullscreen.vert``)."""
+        ...
+
+    def shape(self, key: str, positions: np.ndarray, indices: np.ndarray, instance_names: tuple[str, ...]) -> Shape:
+        """A :class:`Shape`, uploaded once per ``key``."""
+        ...
+
+    def merged(self, meshes: list[Mesh]) -> Any:
+        """Static meshes merged into one world-space batch for depth-only passes (``.draw(program)``)."""
+        ...
+
+
+@runtime_checkable
+class Stencil(Protocol):
+    """Stencil state (``ctx.stencil``); faces ``front``, ``back``, ``both``."""
+
+    def func(self, compare: str, ref: int, mask: int = 0xFF, face: str = "both") -> None: ...
+
+    def op(self, stencil_fail: str, depth_fail: str, depth_pass: str, face: str = "both") -> None: ...
+
+    def write_mask(self, mask: int, face: str = "both") -> None: ...
+
+    def clear(self, fbo: moderngl.Framebuffer, value: int = 0) -> None: ...
+
+    def test(self) -> AbstractContextManager[None]:
+        """The stencil test on for a block, GL defaults afterwards."""
+        ...
+
+
+@runtime_checkable
+class Context(Protocol):
+    """What ``Pass.execute(ctx, scene)`` draws with: the GL objects the graph allocated for the pass."""
+
+    @property
+    def pass_name(self) -> str: ...
+
+    gl: moderngl.Context
+    profile: ProfileView
+    settings: SettingsView
+    scene: Scene
+    geometry: Geometry
+    stencil: Stencil
+
+    def texture(self, name: str) -> Any:
+        """The GL texture (or renderbuffer) of a declared resource."""
+        ...
+
+    def framebuffer(self, name: str) -> moderngl.Framebuffer:
+        """A framebuffer the pass declared."""
+        ...
+
+    def program(self, name: str) -> moderngl.Program:
+        """A program the pass declared."""
+        ...
+
+    def size(self, name: str) -> tuple[int, int]:
+        """(width, height) of a resource in pixels."""
+        ...
+
+    def set(self, program: moderngl.Program, name: str, value: Any) -> None:
+        """Write a uniform if the program has it (optimised-out uniforms are skipped)."""
+        ...
+
+    def bind(self, program: moderngl.Program, sampler: str, resource: str, unit: int, *, filter: str = "linear") -> None:
+        """Bind a declared resource to ``sampler`` on texture ``unit`` (``filter``: linear or nearest)."""
+        ...
+
+    def bind_compare(self, program: moderngl.Program, sampler: str, resource: str, unit: int) -> None:
+        """Bind a depth resource declared with ``read(compare=True)`` as a shadow sampler."""
+        ...
+
+    def view_projection(self, aspect: float) -> tuple[np.ndarray, np.ndarray]:
+        """(view, projection) of the frame's camera for an aspect ratio (width / height)."""
+        ...
+
+    def publish(self, name: str, value: Any) -> None:
+        """Provide this frame's value of declared per-frame data."""
+        ...
+
+    def consume(self, name: str) -> Any:
+        """This frame's value of consumed per-frame data (None when optional and not provided)."""
+        ...
+
+    def count(self, name: str) -> AbstractContextManager[None]:
+        """Count the samples the draws in the block write, in counting frames (benchmarks)."""
+        ...
