@@ -25,10 +25,10 @@ import pluggy
 
 from passkit.contract import Builder, Context, Geometry, ProfileView, SettingsView, Shape, Stencil
 from passkit.errors import CapabilityError, PasskitError
-from passkit.hdr import LDR_RANGE, SCENE, scene_format
+from passkit.hdr import LDR_RANGE, SCENE, scene_encoding, scene_format
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
-from passkit.resources import BACKBUFFER, FORMATS, Format, Size, format_info
+from passkit.resources import BACKBUFFER, FORMATS, Encoding, Format, Size, format_info
 
 try:
     __version__ = version("passkit")
@@ -53,6 +53,7 @@ __all__ = [
     "Builder",
     "CapabilityError",
     "Context",
+    "Encoding",
     "Format",
     "Geometry",
     "Pass",
@@ -69,5 +70,6 @@ __all__ = [
     "format_info",
     "hookimpl",
     "render",
+    "scene_encoding",
     "scene_format",
 ]

@@ -1,8 +1,15 @@
-"""numpy twins of ``shaders/color.glsl``: exposure and display encoding."""
+"""numpy twins of the shared colour GLSL: luminance (``common.glsl``), exposure and display encoding (``color.glsl``)."""
 
 from __future__ import annotations
 
 import numpy as np
+
+REC709 = np.array([0.2126, 0.7152, 0.0722])  # relative luminance weights of linear Rec.709
+
+
+def luminance(c):
+    """Relative luminance of linear Rec.709 colours (..., 3), as ``luminance()`` of common.glsl."""
+    return np.asarray(c, dtype=np.float64) @ REC709
 
 
 def srgb_encode(c):

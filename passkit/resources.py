@@ -1,11 +1,18 @@
 """Render-target resources as a pass declares them: size classes, formats, the shared names.
 
-A pass creates a resource with ``builder.create(name, format, size)`` where
+A pass creates a resource with ``builder.create(name, format, size, encoding=...)`` where
 ``size`` is a :class:`Size` (the back buffer's, the profile's internal size,
 fixed pixels, or a scale of another resource) and ``format`` one of
 :data:`FORMATS`. :data:`BACKBUFFER` is the profile's back buffer (the image
 the frame ends in); :data:`passkit.hdr.SCENE` the linear-radiance scene
 target pipelines accumulate into (its encoding: :mod:`passkit.hdr`).
+
+A target's :class:`Encoding` is part of the contract: a pass that samples a
+resource gets its decode factor from ``ctx.encoding(name)``, and
+``ctx.bind(program, sampler, name, unit)`` writes it to the uniform
+``<sampler>_decode`` when the program declares one (the shared GLSL include
+``scene.glsl`` reads the scene target through ``scene_decode(uv)``), so no
+plugin guesses how a producer stored its values on a profile.
 """
 
 from __future__ import annotations
@@ -15,6 +22,27 @@ from dataclasses import dataclass
 from passkit.errors import PasskitError
 
 BACKBUFFER = "backbuffer"
+
+
+@dataclass(frozen=True)
+class Encoding:
+    """How a target stores its values: linearly, ``stored = value * scale``.
+
+    ``scale`` 1 stores values as they are (float targets); an rgba8 target holding a
+    range ``R`` declares ``scale = 1 / R`` (radiance up to ``R`` then fits in [0, 1],
+    additive blending still sums). Readers multiply by :attr:`decode`.
+    """
+
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.scale > 0.0:
+            raise PasskitError(f"an encoding's scale must be > 0, got {self.scale!r}")
+
+    @property
+    def decode(self) -> float:
+        """What a reader multiplies a stored value by: ``1 / scale``."""
+        return 1.0 / self.scale
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from passkit import Pass, Pipeline
 from passkit.core import tonemap
 from passkit.color import display_encode
 from passkit.resources import BACKBUFFER, Size
-from passkit.hdr import LDR_RANGE, SCENE, scene_format
+from passkit.hdr import LDR_RANGE, SCENE, scene_encoding, scene_format
 from passkit.core.image import read_image
 from passkit.core.plugins import build_registry
 from passkit.core.renderer import Session
@@ -87,10 +87,10 @@ class ImageSource(Pass):
     image: np.ndarray = np.zeros((1, 1, 3))
 
     def setup(self, builder, settings, profile):
-        builder.create(SCENE, scene_format(profile)[0], Size.internal())
+        builder.create(SCENE, scene_format(profile)[0], Size.internal(), encoding=scene_encoding(profile))
 
     def execute(self, ctx, scene):
-        fmt, scale = scene_format(ctx.profile)
+        fmt, scale = scene_format(ctx.profile)[0], ctx.encoding(SCENE).scale
         px = np.concatenate([self.image, np.ones_like(self.image[..., :1])], -1)[::-1] * [scale, scale, scale, 1]
         if fmt == "rgba8":
             data = np.clip(np.round(px * 255), 0, 255).astype(np.uint8)

@@ -34,7 +34,7 @@ import numpy as np
 
 from passkit.core.device import Device, is_software_renderer
 
-from passkit.resources import format_info
+from passkit.resources import Encoding, format_info
 from passkit.core.geometry import SceneGeometry, attach_variants, palette_joints
 from passkit.core.graph import CompiledGraph, PassNode
 from passkit.model import Scene
@@ -268,6 +268,12 @@ class PassContext:
     def size(self, name: str) -> tuple[int, int]:
         return self._res.graph.resources[name].size
 
+    def encoding(self, name: str) -> Encoding:
+        """How resource ``name`` stores its values (its creator's declaration): multiply by ``.decode``."""
+        if name not in self.node.touches():
+            raise PasskitError(f"pass '{self.node.name}' uses resource '{name}' without declaring it in setup")
+        return self._res.graph.resources[name].decl.encoding
+
     def set(self, program: moderngl.Program, name: str, value) -> None:
         """Write ``value`` (a number, sequence or array, as float32) to uniform ``name``, if the program uses it.
 
@@ -282,6 +288,8 @@ class PassContext:
 
         ``filter="nearest"`` for 1:1 reads (G-buffer, light buffer at the same size):
         exact texels, and on llvmpipe a half-float nearest tap costs about 1/2.5 of a bilinear one.
+        A program that declares ``float <sampler>_decode`` gets the resource's decode factor
+        (:meth:`encoding`) there.
         """
         tex = self.texture(resource)
         mode = moderngl.NEAREST if filter == "nearest" else moderngl.LINEAR
@@ -289,6 +297,9 @@ class PassContext:
         tex.use(unit)
         if sampler in program:
             program[sampler].value = unit
+        decode = sampler + "_decode"
+        if decode in program:
+            program[decode].value = self.encoding(resource).decode
 
     def bind_compare(self, program: moderngl.Program, sampler: str, resource: str, unit: int) -> None:
         """Bind a depth resource through a depth-compare sampler (GL_LINEAR: 2x2 PCF) on ``unit``."""

@@ -32,7 +32,7 @@ from passkit.core.device import check_framebuffer, check_resource
 from passkit.core.profile import Profile
 from passkit.errors import CapabilityError, PasskitError
 from passkit.passes import Pass, Pipeline
-from passkit.resources import BACKBUFFER, Size, format_info
+from passkit.resources import BACKBUFFER, Encoding, Size, format_info
 from passkit.views import View, check_view, describe
 
 
@@ -44,6 +44,7 @@ class ResourceDecl:
     size: Size
     creator: str  # pass name, or "" for imports
     view: View = "color"  # how a display file shows it (passkit.views)
+    encoding: Encoding = Encoding()  # how its values are stored (passkit.resources.Encoding)
 
 
 @dataclass
@@ -90,19 +91,21 @@ class PassBuilder:
     def pass_name(self) -> str:
         return self._node.name
 
-    def create(self, name: str, format: str, size: Size, *, view: View = "color") -> str:
+    def create(self, name: str, format: str, size: Size, *, view: View = "color", encoding: Encoding | None = None) -> str:
         """Create a render target; depth formats become textures only if some pass reads them.
 
         ``view``: how ``--aov name`` shows it in a PNG/JPG/TIF, a built-in view
         name or a callable ``(pixels, info) -> rgb`` (:mod:`passkit.views`);
-        an EXR gets the raw values.
+        an EXR gets the raw values. ``encoding``: how its values are stored
+        (:class:`passkit.resources.Encoding`; default: as they are), what readers
+        decode with.
         """
         format_info(format)
         check_view(view, self._node.name, name)
         if name in self._resources:
             other = self._resources[name].creator or "the graph"
             raise PasskitError(f"pass '{self._node.name}' creates resource '{name}', which {other} already creates")
-        self._resources[name] = ResourceDecl(name, format, size, self._node.name, view)
+        self._resources[name] = ResourceDecl(name, format, size, self._node.name, view, encoding or Encoding())
         self._node.creates.append(name)
         return name
 

@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from passkit.color import display_encode
+from passkit.color import REC709, display_encode, luminance
 
 A, B, C, D, E, F = 0.15, 0.50, 0.10, 0.20, 0.02, 0.30
 WHITE = 11.2
-REC709 = np.array([0.2126, 0.7152, 0.0722])
 
 
 def hable_curve(x):
@@ -28,10 +27,6 @@ def hable_curve(x):
 def tonemap_filmic(hdr, bias: float = 2.0):
     """Exposed linear radiance -> tone-mapped linear; 1 at ``hdr = WHITE / bias``."""
     return hable_curve(bias * np.maximum(np.asarray(hdr, dtype=np.float64), 0.0)) / hable_curve(WHITE)
-
-
-def luminance(c):
-    return np.asarray(c, dtype=np.float64) @ REC709
 
 
 def photo_filter(c, tint, density: float):

@@ -22,7 +22,7 @@ import numpy as np
 from passkit import Pass, Pipeline, hookimpl
 from passkit.model import gl_matrix
 from passkit.resources import Size
-from passkit.hdr import SCENE, scene_format
+from passkit.hdr import SCENE, scene_encoding, scene_format
 from passkit.lighting import encode_entry, light_entries, shape_entry
 from passkit.sh import scene_sh_uniform
 from passkit.shadows import ATLAS, LOOKUP, compare_mode, lookup_defines, shadow_light, shadows_enabled
@@ -108,7 +108,7 @@ class ForwardShade(Pass):
 
     def setup(self, builder, settings, profile):
         fmt, _ = scene_format(profile)
-        builder.create(SCENE, fmt, Size.internal(), view="radiance")
+        builder.create(SCENE, fmt, Size.internal(), view="radiance", encoding=scene_encoding(profile))
         builder.framebuffer("main", color=[SCENE], depth="depth", depth_writes=False)
         self.shadows = shadows_enabled(settings)
         if self.shadows:
@@ -135,7 +135,7 @@ class ForwardShade(Pass):
         prog["u_view_proj"].write(gl_matrix(proj @ view))
         ctx.set(prog, "u_eye", scene.camera.eye)
         ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
-        ctx.set(prog, "u_output_scale", scene_format(ctx.profile)[1])
+        ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
         arrays = light_arrays(lights, shadow_light(scene) if self.shadows else None, shaped)
         size = self.max_lights[shaped]
         gl.enable(moderngl.DEPTH_TEST)
@@ -204,7 +204,7 @@ class ForwardTransparent(Pass):
         prog["u_view_proj"].write(gl_matrix(proj @ view))
         ctx.set(prog, "u_eye", scene.camera.eye)
         ctx.set(prog, "u_sh", scene_sh_uniform(scene))
-        ctx.set(prog, "u_output_scale", scene_format(ctx.profile)[1])
+        ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
         ctx.set(prog, "u_base", 1.0)
         lookup = ctx.consume(LOOKUP) if self.shadows else None
         if lookup is not None:

@@ -21,18 +21,13 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
-from passkit import Pass, Pipeline, Setting, hookimpl
+from passkit import SCENE, CapabilityError, Encoding, Pass, Pipeline, Setting, Size, hookimpl, scene_encoding, scene_format
 from passkit.depth import projection_uniforms
+from passkit.lighting import encode_entry, inverse_quadratic_radius, light_entries, shape_entry
 from passkit.model import gl_matrix
-from passkit.resources import Size
-from passkit.hdr import SCENE, scene_format
-from passkit.lighting import inverse_quadratic_radius
+from passkit.sh import scene_sh_uniform
 from passkit.shadows import MASK as SHADOW_MASK
 from passkit.shadows import shadow_light, shadows_enabled
-from passkit.errors import CapabilityError
-
-from passkit.lighting import encode_entry, light_entries, shape_entry
-from passkit.sh import scene_sh_uniform
 from passkit.views import StoredRadiance
 
 from .encoding import LIGHT_RANGE, specular_chroma
@@ -172,7 +167,7 @@ class LightsPass(Pass):
         self.threshold = settings["lpp.falloff.threshold"]
         half = profile.caps["color_half_float"]
         self.store_scale = 1.0 if half else 1.0 / LIGHT_RANGE
-        builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal(), view=StoredRadiance(self.store_scale))
+        builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal(), view=StoredRadiance(self.store_scale), encoding=Encoding(self.store_scale))
         builder.read(GBUFFER)
         if not self.layout.packed:
             builder.read(DEPTH)
@@ -364,9 +359,8 @@ class MaterialPass(Pass):
 
     def setup(self, builder, settings, profile):
         fmt, _ = scene_format(profile)
-        self.light_decode = 1.0 if profile.caps["color_half_float"] else LIGHT_RANGE
         builder.read(LIGHT_BUFFER)
-        builder.create(SCENE, fmt, Size.internal(), view="radiance")
+        builder.create(SCENE, fmt, Size.internal(), view="radiance", encoding=scene_encoding(profile))
         builder.framebuffer("scene", color=[SCENE], depth=DEPTH, depth_writes=False)
         builder.program("material", "mesh", "material")
 
@@ -381,10 +375,10 @@ class MaterialPass(Pass):
         prog["u_view_proj"].write(gl_matrix(proj @ view))
         w, h = ctx.size(SCENE)
         ctx.set(prog, "u_inv_size", (1.0 / w, 1.0 / h))
-        ctx.set(prog, "u_light_decode", self.light_decode)
+        ctx.set(prog, "u_light_decode", ctx.encoding(LIGHT_BUFFER).decode)
         ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
         ctx.set(prog, "u_spec_chroma", specular_chroma(scene.lights))
-        ctx.set(prog, "u_output_scale", scene_format(ctx.profile)[1])
+        ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
         ctx.bind(prog, "u_light_buffer", LIGHT_BUFFER, 1, filter="nearest")
         gl.enable(moderngl.DEPTH_TEST)
         gl.depth_func = "<="

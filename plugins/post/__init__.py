@@ -125,8 +125,8 @@ def exposure(ctx) -> float:
 
 
 def _scale(ctx) -> float:
-    """Scene texel -> exposed radiance: the range decode times the exposure."""
-    return float(exposure(ctx) / scene_format(ctx.profile)[1])
+    """Scene texel -> exposed radiance: the scene target's declared decode times the exposure."""
+    return float(exposure(ctx) * ctx.encoding(SCENE).decode)
 
 
 def _bloom_scale(ctx, cfg: PostConfig) -> float:

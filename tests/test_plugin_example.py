@@ -1,0 +1,76 @@
+"""The README's plugin example, run as written: it imports only ``passkit``, and through the scene
+target's declared encoding reads the same radiance under iphone4 (rgba8, radiance / 4) as under
+iphone4s (half float), each frame equal to its numpy twin."""
+
+from __future__ import annotations
+
+import importlib
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scenes import tiny_profile
+
+from passkit import SCENE, Pipeline
+from passkit.core.plugins import build_registry, discover
+from passkit.core.renderer import Session
+
+ROOT = Path(__file__).resolve().parents[1]
+BLOCK = re.compile(r"```(python|glsl)\n(?:#|//) (my_plugin/\S+)[^\n]*\n(.*?)```", re.S)
+
+
+@pytest.fixture(scope="module")
+def example(tmp_path_factory):
+    """The README's code blocks written out as the package ``my_plugin``; the imported module."""
+    folder = tmp_path_factory.mktemp("example")
+    blocks = BLOCK.findall((ROOT / "README.md").read_text())
+    assert {path for _, path, _ in blocks} == {"my_plugin/__init__.py", "my_plugin/shaders/grey.frag.glsl"}
+    for _, path, body in blocks:
+        (folder / path).parent.mkdir(parents=True, exist_ok=True)
+        (folder / path).write_text(body)
+    sys.path.insert(0, str(folder))
+    try:
+        yield importlib.import_module("my_plugin")
+    finally:
+        sys.path.remove(str(folder))
+        sys.modules.pop("my_plugin", None)
+
+
+def _render(example, profile: str):
+    """(decoded scene radiance, decoded grey) of stages/basic.usda through lpp + my.grey."""
+    pm, plugins = discover()
+    pm.register(example, name="my")
+    registry = build_registry(pm, {**plugins, "my": "my_plugin"})
+    registry.pipelines["my.demo"] = Pipeline("my.demo", (*registry.pipelines["lpp"].passes, "my.grey"))
+    session = Session(str(ROOT / "stages" / "basic.usda"), profile, "my.demo", registry=registry, overrides={"my.grey.gain": 0.5})
+    graph = session.compile(("grey", SCENE))
+    session.prepare(graph)
+    try:
+        session.draw(graph, session.scene_at(session.default_time()))
+        decode = {name: 1.0 / graph.resources[name].decl.encoding.scale for name in ("grey", SCENE)}
+        return session.read(SCENE)[..., :3] * decode[SCENE], session.read("grey")[..., 0] * decode["grey"]
+    finally:
+        session.close()
+
+
+def test_example_imports_only_passkit(example):
+    source = Path(example.__file__).read_text()
+    assert "passkit.core" not in source and "import passkit" in source
+
+
+@pytest.mark.parametrize("inherits", ["iphone4s", "iphone4"])
+def test_example_matches_its_numpy_twin(example, tmp_path, gl, inherits):
+    scene, grey = _render(example, str(tiny_profile(tmp_path, inherits=inherits)))
+    step = 4.0 / 255 if inherits == "iphone4" else 2e-3  # rgba8 range-encoded, or half-float rounding
+    assert scene.max() > 0.1  # the stage is lit
+    np.testing.assert_allclose(grey, example.grey(scene, 0.5), atol=step * 1.01 + 1e-3)
+
+
+def test_example_reads_the_same_radiance_on_every_profile(example, tmp_path, gl):
+    """Without the declared encoding, the iphone4 grey would be 4x too dark."""
+    _, half = _render(example, str(tiny_profile(tmp_path, inherits="iphone4s")))
+    _, rgba8 = _render(example, str(tiny_profile(tmp_path, inherits="iphone4")))
+    assert half.mean() > 0.02
+    assert abs(rgba8.mean() / half.mean() - 1.0) < 0.05
