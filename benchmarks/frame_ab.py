@@ -39,6 +39,8 @@ PACKAGES = {"passkit": "passkit", **{f"passkit_{p}": f"plugins/{p}" for p in ("c
 
 _CHILD = r"""
 import json, sys, statistics, logging
+import passkit
+assert passkit.__file__.startswith(sys.argv[4]), (passkit.__file__, sys.argv[4])
 logging.getLogger("passkit").setLevel(logging.ERROR)
 from passkit.core.renderer import Session
 scene, profile, overrides = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
@@ -106,7 +108,12 @@ def main() -> int:
         for label, rev, overrides in variants:
             path = source_tree(rev, Path(tmp))
             env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(path), os.environ.get("PYTHONPATH", "")])}
-            child = subprocess.Popen([sys.executable, "-c", _CHILD, args.scene, args.profile, json.dumps(overrides)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+            # run from the scratch folder: with -c the working directory comes first on sys.path, and a
+            # source checkout there would shadow the revision's packages
+            child = subprocess.Popen(
+                [sys.executable, "-c", _CHILD, str(Path(args.scene).resolve()), args.profile, json.dumps(overrides), str(path)],
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env, cwd=tmp,
+            )
             if child.stdout.readline().strip() != "ready":
                 raise SystemExit(f"variant {label}: the child did not start")
             children.append((label, child))

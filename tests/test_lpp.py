@@ -130,7 +130,7 @@ def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0,
     profile = tiny_profile(tmp_path)
     overrides = {"lpp.gbuffer.layout": layout, "lpp.falloff": falloff}
     session = Session(str(stage), str(profile), "lpp", "/Cam", overrides)
-    graph = session.compile(["gbuffer", "depth", "light_buffer"])
+    graph = session.compile(["gbuffer", "depth", "light_buffer"] + (["depth_copy"] if layout == "depth" else []))
     session.prepare(graph)
     scene = session.scene_at(session.default_time())
     session.draw(graph, scene)
@@ -162,6 +162,44 @@ def test_gbuffer_read_back_matches_twins(tmp_path, layout, orthographic):
     np.testing.assert_allclose(n[mask], np.broadcast_to(n_view, n[mask].shape), atol=2e-3)
     gloss = scene.meshes[0].parts[0].material.glossiness
     np.testing.assert_allclose(encoding.decode_gloss(g[..., 3][mask]), gloss, rtol=2e-3)
+
+
+def test_depth_copy_matches_its_twin_and_round_trips(tmp_path):
+    """lpp.depth_copy holds the depth buffer to 24 bits (the lights read it instead of the attached depth)."""
+    from passkit.packing import unpack_unit3
+
+    session, _ = plane_session(tmp_path, "depth")
+    d = session.read("depth")[..., 0]
+    copy = session.read("depth_copy")
+    covered = d < 1.0
+    assert 0 < covered.sum() < covered.size  # plane and background
+    twin = encoding.copy_depth(d)
+    # bytes may differ where float32's fract(d * 255^k) rounds across a carry; the values they encode agree
+    np.testing.assert_array_equal(copy[..., 3], twin[..., 3])
+    np.testing.assert_allclose(unpack_unit3(copy[..., :3]), unpack_unit3(twin[..., :3]), atol=4.0 / 255**3)
+    np.testing.assert_allclose(unpack_unit3(copy[..., :3])[covered], d[covered], atol=4.0 / 255**3)  # 22 bits
+    assert (copy[..., 3][~covered] == 0).all() and (copy[..., 3][covered] == 1).all()
+
+
+def test_sampling_an_attached_resource_is_refused(tmp_path):
+    """A pass that samples what its own framebuffer has attached (a feedback loop) fails to compile, naming both."""
+    from passkit.core.plugins import build_registry
+
+    class Loop(passkit.Pass):
+        name = "test.loop"
+
+        def setup(self, builder, settings, profile):
+            builder.create("target", "rgba8", passkit.Size.internal())
+            builder.read("target")
+            builder.framebuffer("fb", color=["target"])
+            builder.side_effect()
+
+    reg = build_registry()
+    reg.passes[Loop.name] = Loop
+    reg.pipelines["loop"] = passkit.Pipeline("loop", ("test.loop",))
+    stage = y_up_stage(tmp_path, "")
+    with pytest.raises(passkit.PasskitError, match=r"pass 'test.loop' samples 'target' while it is attached to its framebuffer 'fb'"):
+        Session(str(stage), "desktop", "loop", registry=reg).compile()
 
 
 @pytest.mark.parametrize("falloff, orthographic", [("linear", False), ("inverse-quadratic", False), ("linear", True)], ids=["linear", "inverse-quadratic", "linear-orthographic"])

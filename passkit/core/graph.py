@@ -260,6 +260,7 @@ def compile_graph(
     nodes = _setup_nodes(pipeline, passes, profile, settings, resources)
     _check_producers(pipeline, nodes, resources, outputs)
     _check_frame_data(pipeline, nodes)
+    _check_feedback_loops(nodes)
     needed = {BACKBUFFER, *outputs}
     kept, culled = _cull(nodes, resources, needed)
     order = _order(kept, resources)
@@ -284,6 +285,24 @@ def _setup_nodes(pipeline, passes, profile, settings, resources) -> list[PassNod
             raise PasskitError(f"pass '{name}' failed in setup: {type(err).__name__}: {err}") from err
         nodes.append(node)
     return nodes
+
+
+def _check_feedback_loops(nodes) -> None:
+    """A pass may not sample a resource attached to one of its own framebuffers.
+
+    Sampling a texture while it is attached to the bound framebuffer is a feedback
+    loop: undefined in GL ES 2.0 and in GL, whether or not writes to it are masked
+    (tile-based GPUs in particular owe the sampled values nothing). A pass that needs
+    both reads a copy (``lpp.depth_copy``) or another encoding.
+    """
+    for node in nodes:
+        for fb, (colors, depth) in node.framebuffers.items():
+            for res in (*colors, *([depth] if depth else [])):
+                if res in node.reads:
+                    raise PasskitError(
+                        f"pass '{node.name}' samples '{res}' while it is attached to its framebuffer '{fb}': "
+                        "a feedback loop (undefined in GL and GL ES 2.0); sample a copy or another encoding"
+                    )
 
 
 def _check_producers(pipeline, nodes, resources, outputs) -> None:

@@ -4,7 +4,9 @@
 
 1. **G-buffer** (one colour target, so it runs with ``max_draw_buffers = 1``):
    view-space normal and gloss, plus depth; layouts ``depth`` and ``packed``
-   (see :mod:`passkit_lpp.encoding`).
+   (see :mod:`passkit_lpp.encoding`). With ``depth``, ``lpp.depth_copy`` copies the
+   depth into an rgba8 target (24 bits + coverage) for the lights pass, which tests
+   against the depth buffer and so may not sample it.
 2. **Lights** into the light buffer: directional lights as full-screen
    passes, point lights as light volumes (:mod:`passkit_lpp.volume`) culled
    with the stencil buffer.
@@ -37,7 +39,7 @@ from .volume import VOLUME_CIRCUMRADIUS, light_volume
 SHADERS = Path(__file__).parent / "shaders"
 STENCIL_BITS = 8  # lights marked per stencil sweep: one bit each
 MAX_DIRECTIONAL = 4  # directional lights per full-screen pass
-GBUFFER, DEPTH, LIGHT_BUFFER = "gbuffer", "depth", "light_buffer"
+GBUFFER, DEPTH, DEPTH_COPY, LIGHT_BUFFER = "gbuffer", "depth", "depth_copy", "light_buffer"
 
 
 def volumes_at_the_near_plane(camera, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -148,6 +150,25 @@ class GBufferPass(Pass):
         ctx.gl.disable(moderngl.DEPTH_TEST)
 
 
+class DepthCopyPass(Pass):
+    name = "lpp.depth_copy"
+    description = "The G-buffer depth into an rgba8 target (24 bits + coverage) that lpp.lights samples while it tests against the depth buffer."
+    shader_dir = SHADERS
+
+    def setup(self, builder, settings, profile):
+        # the packed layout keeps linear depth in the G-buffer: nobody reads the copy and the graph culls this pass
+        builder.read(DEPTH)
+        builder.create(DEPTH_COPY, "rgba8", Size.internal())
+        builder.framebuffer("copy", color=[DEPTH_COPY])
+        builder.program("copy", "fullscreen", "depth_copy")
+
+    def execute(self, ctx, scene):
+        ctx.framebuffer("copy").use()
+        prog = ctx.program("copy")
+        ctx.bind(prog, "u_depth", DEPTH, 0, filter="nearest")
+        ctx.geometry.fullscreen(prog)
+
+
 class LightsPass(Pass):
     name = "lpp.lights"
     description = "Directional lights full-screen, point lights as stencil-culled volumes, into the light buffer."
@@ -170,7 +191,7 @@ class LightsPass(Pass):
         builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal(), view=StoredRadiance(self.store_scale), encoding=Encoding(self.store_scale))
         builder.read(GBUFFER)
         if not self.layout.packed:
-            builder.read(DEPTH)
+            builder.read(DEPTH_COPY)
         # the stencil is scratch, back to 0 after every light group, and depth is only tested:
         # to the graph the pass leaves `depth` as it found it, so it orders as a reader
         builder.framebuffer("lights", color=[LIGHT_BUFFER], depth=DEPTH, depth_writes=False)
@@ -208,7 +229,7 @@ class LightsPass(Pass):
     def _bind_gbuffer(self, ctx, prog, proj) -> None:
         ctx.bind(prog, "u_gbuffer", GBUFFER, 0, filter="nearest")
         if not self.layout.packed:
-            ctx.bind(prog, "u_depth", DEPTH, 1, filter="nearest")
+            ctx.bind(prog, "u_depth_copy", DEPTH_COPY, 1, filter="nearest")
         depth_u, ray_u = projection_uniforms(proj)
         ctx.set(prog, "u_proj_depth", depth_u)
         ctx.set(prog, "u_proj_ray", ray_u)
@@ -390,7 +411,7 @@ class MaterialPass(Pass):
 
 @hookimpl
 def passkit_passes():
-    return [GBufferPass, LightsPass, MaterialPass]
+    return [GBufferPass, DepthCopyPass, LightsPass, MaterialPass]
 
 
 @hookimpl
@@ -398,7 +419,7 @@ def passkit_pipelines():
     return [
         Pipeline(
             "lpp",
-            ("lpp.gbuffer", "csm.shadowmap", "csm.mask", "csm.blur", "csm.cascades", "lpp.lights", "lpp.material", "forward.transparent", "post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present"),
+            ("lpp.gbuffer", "lpp.depth_copy", "csm.shadowmap", "csm.mask", "csm.blur", "csm.cascades", "lpp.lights", "lpp.material", "forward.transparent", "post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present"),
             description="Light pre-pass: G-buffer, shadows, stencil-culled light volumes into a light buffer, material pass, HDR post.",
         )
     ]

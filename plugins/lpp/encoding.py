@@ -99,3 +99,16 @@ def resolve(light, albedo, specular, emissive=0.0, ambient=0.0, eps=1e-4, spec_c
     chroma = diffuse / np.maximum(lum, eps) + np.asarray(spec_chroma, np.float64) * np.clip(1.0 - lum / eps, 0.0, 1.0)
     albedo = np.asarray(albedo, dtype=np.float64)
     return albedo * diffuse + np.asarray(specular) * spec * chroma + emissive + albedo * ambient
+
+
+def copy_depth(d):
+    """numpy twin of ``depth_copy.frag.glsl``: window depths (...) in [0, 1] -> the rgba8 copy (..., 4) as floats.
+
+    RGB: ``pack_unit3(d)`` (24 bits), A: 1 where geometry was drawn (``d < 1``); the background is all 0.
+    """
+    from passkit.packing import pack_unit3
+
+    d = np.asarray(d, np.float64)
+    covered = d < 1.0
+    rgb = np.where(covered[..., None], pack_unit3(np.where(covered, d, 0.0)), 0.0)
+    return np.concatenate([rgb, covered[..., None].astype(np.float64)], axis=-1)

@@ -3,8 +3,11 @@
 // GBUFFER_PACKED = 1 ("packed", no depth texture): one rgba16f target,
 //   R = positive linear view depth (metres), GB = spheremap-encoded view normal, A = encoded gloss.
 // GBUFFER_PACKED = 0 ("depth"): RGB = view normal without encoding (n * 0.5 + 0.5 when
-//   GBUFFER_UNORM, i.e. an 8-bit target), A = encoded gloss; depth from the depth texture.
+//   GBUFFER_UNORM, i.e. an 8-bit target), A = encoded gloss; depth from the depth texture, read
+//   through its copy (lpp.depth_copy: 24 bits in RGB, coverage in A) by the passes that also test
+//   against the depth buffer.
 #include "common.glsl"
+#include "depth_pack.glsl"
 #include "position.glsl"
 
 const float GLOSS_LOG2_MAX = 11.0;  // glossiness exponents 1 .. 2048
@@ -46,7 +49,7 @@ vec4 gbuffer_encode(vec3 n, float gloss, float depth) {
 
 uniform sampler2D u_gbuffer;
 #if !GBUFFER_PACKED
-uniform sampler2D u_depth;
+uniform sampler2D u_depth_copy;
 #endif
 uniform vec4 u_proj_depth;  // position.glsl
 
@@ -63,8 +66,8 @@ float gbuffer_decode(vec2 uv, out vec3 n, out float gloss) {
 #else
     n = normalize(g.rgb);
 #endif
-    float d = TEXTURE2D(u_depth, uv).r;
-    if (d >= 1.0) n = vec3(0.0, 0.0, 1.0);  // nothing drawn: a finite normal, so callers can weight by 0
-    return d < 1.0 ? linear_depth(d, u_proj_depth) : 0.0;
+    vec4 copy = TEXTURE2D(u_depth_copy, uv);
+    if (copy.a < 0.5) n = vec3(0.0, 0.0, 1.0);  // nothing drawn: a finite normal, so callers can weight by 0
+    return copy.a > 0.5 ? linear_depth(unpack_unit3(copy.rgb), u_proj_depth) : 0.0;
 #endif
 }
