@@ -9,7 +9,9 @@ Public API::
 Plugin authors use :class:`passkit.Pass`, :class:`passkit.Pipeline`,
 :class:`passkit.Setting`, :class:`passkit.StageModifier` and the
 ``@passkit.hookimpl`` marker; the hooks are documented in
-:mod:`passkit.hookspecs`.
+:mod:`passkit.hookspecs`. ``passkit.API_VERSION`` is the version of that
+plugin contract (``"MAJOR.MINOR"``); a plugin module declares the version it
+is written for as ``PASSKIT_API`` (docs/plugin_discovery.md).
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -17,6 +19,7 @@ from importlib.metadata import PackageNotFoundError, version
 import pluggy
 
 from passkit.errors import CapabilityError, PasskitError
+from passkit.hookspecs import API_VERSION
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
 
@@ -36,6 +39,7 @@ def render(*args, **kwargs):
 
 
 __all__ = [
+    "API_VERSION",
     "CapabilityError",
     "Pass",
     "PasskitError",

@@ -47,52 +47,81 @@ class _StderrHandler(logging.Handler):
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="passkit", description="Render USD stages with a plugin-built pass pipeline under a device profile.")
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an error, and debug log lines")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def command(name: str, text: str) -> argparse.ArgumentParser:
+        """A subcommand whose one-line summary (``passkit --help``) is also its own --help description."""
+        return sub.add_parser(name, help=text, description=text)
 
     def common(sp, *, settings=True):
         sp.add_argument("scene", help="USD stage (.usda, .usdc, .usdz)")
-        sp.add_argument("--profile", help="profile name or path to a TOML file (default: the stage's passkit:profile, else iphone4s)")
-        sp.add_argument("--pipeline", help="pipeline name (default: the stage's, else forward)")
+        sp.add_argument(
+            "--profile",
+            help="profile name or path to a TOML file (default: the render settings' passkit:profile, else iphone4s)",
+        )
+        sp.add_argument(
+            "--pipeline",
+            help="pipeline name (default: the render settings' passkit:pipeline, else the profile's pipeline "
+            "(lpp for every built-in profile), else forward)",
+        )
         if settings:
-            sp.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE", help="override a setting")
+            sp.add_argument(
+                "--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                help="a declared setting (`passkit passes` lists them), over the stage's, the profile's and the pipeline's; repeatable",
+            )
 
-    r = sub.add_parser("render", help="render a stage to an image")
+    r = command("render", "render a stage to an image")
     common(r)
-    r.add_argument("-o", "--output", help="output image (.png .jpg .tif .exr); '#' or %%04d for frame ranges")
-    r.add_argument("--camera", metavar="PRIM", help="camera prim path")
+    r.add_argument(
+        "-o", "--output",
+        help="output image (.png .jpg .tif .exr; default: <stage stem>.png in the current folder); '#' or %%04d for frame ranges",
+    )
+    camera_help = "camera prim path (default: the render settings' camera, else the stage's only camera, else a camera framing the scene)"
+    r.add_argument("--camera", metavar="PRIM", help=camera_help)
     when = r.add_mutually_exclusive_group()
-    when.add_argument("--frame", type=float, metavar="T", help="time code")
-    when.add_argument("--frames", metavar="A:B[:S]", help="frame range, inclusive")
-    r.add_argument("--aov", action="append", default=[], metavar="NAME", help="also write graph resource NAME")
+    when.add_argument("--frame", type=float, metavar="T", help="time code (default: the stage's start time code, else USD's default time code)")
+    when.add_argument("--frames", metavar="A:B[:S]", help="time codes A to B inclusive, step S (default 1)")
+    r.add_argument(
+        "--aov", action="append", default=[], metavar="NAME",
+        help="also write graph resource NAME (OUT.NAME.png beside OUT; a layer of an .exr); repeatable",
+    )
     r.add_argument("--save-modified", metavar="FILE", help="after the last frame, export the stage with the stage modifiers' session-layer edits (flattened) to FILE")
 
-    c = sub.add_parser("check", help="compile and validate the pipeline for the profile, no rendering")
+    c = command(
+        "check",
+        "validate without rendering: the stage (OpenUSD's validators, as warnings), then the pipeline and every "
+        "shader program under the profile (GLSL ES 1.00 limits for iOS profiles)",
+    )
     common(c)
 
-    g = sub.add_parser("graph", help="print the compiled render graph")
+    g = command("graph", "print the compiled render graph: passes in execution order, resources, memory")
     common(g)
-    g.add_argument("--dot", metavar="FILE", help="write Graphviz dot")
-    g.add_argument("--json", action="store_true", help="print JSON")
-    g.add_argument("--aov", action="append", default=[], metavar="NAME", help="keep resource NAME as an output")
+    g.add_argument("--dot", metavar="FILE", help="also write the graph as Graphviz dot to FILE")
+    g.add_argument("--json", action="store_true", help="print JSON instead of text")
+    g.add_argument("--aov", action="append", default=[], metavar="NAME", help="keep resource NAME as an output (its passes are not culled)")
 
-    pr = sub.add_parser("profiles", help="list device profiles, or show one")
-    pr.add_argument("action", nargs="?", choices=["show"])
-    pr.add_argument("name", nargs="?")
-    pr.add_argument("--json", action="store_true")
+    pr = command("profiles", "list device profiles, or show one")
+    pr.add_argument("action", nargs="?", choices=["show"], help="show NAME: every resolved field of one profile")
+    pr.add_argument("name", nargs="?", help="profile name or path to a TOML file")
+    pr.add_argument("--json", action="store_true", help="print JSON instead of text")
 
-    ps = sub.add_parser("passes", help="list registered passes and their settings")
-    ps.add_argument("--json", action="store_true")
+    ps = command("passes", "list the passes and stage modifiers with their settings (a shared setting once), and the pipelines")
+    ps.add_argument("--json", action="store_true", help="print JSON instead of text")
 
-    sub.add_parser("plugins", help="list discovered plugins")
+    command("plugins", "list the discovered plugins with the plugin API version each declares")
 
-    b = sub.add_parser("bench", help="time frames: per-pass ms, frame ms, fps, CPU ms; --animated: the sequence loop")
+    b = command("bench", "time frames: per-pass ms, frame ms, fps, CPU ms; --animated: the sequence loop")
     common(b)
-    b.add_argument("--camera", metavar="PRIM")
+    b.add_argument("--camera", metavar="PRIM", help=camera_help)
     b.add_argument("--animated", action="store_true", help="time the whole per-frame loop over a frame range (modifiers, sync, draw, read-back)")
-    b.add_argument("--frames", metavar="N | A:B[:S]", help="timed frames per loop (default 100); with --animated, the time codes (default: the stage's range)")
+    b.add_argument(
+        "--frames", metavar="N | A:B[:S]",
+        help="frames in each timing loop, all of the stage's start time code (default 100); with --animated, the time codes "
+        "(default: the stage's time range, step 1)",
+    )
     b.add_argument("--write", action="store_true", help="with --animated: also write each frame as a PNG (to a temporary folder), as render does")
-    b.add_argument("--json", dest="json_file", metavar="FILE", help="write results as JSON")
+    b.add_argument("--json", dest="json_file", metavar="FILE", help="also write the results as JSON to FILE")
     b.add_argument("--trace", metavar="FILE", help="write a Chrome trace (trace-event JSON) of one frame's passes, finish timing")
     from passkit.matrix.command import add_parser as add_matrix_parser
 
@@ -230,40 +259,67 @@ def cmd_profiles(args) -> int:
 
 
 def cmd_passes(args) -> int:
-    from passkit.core.plugins import build_registry
-
-    from passkit.core.plugins import CoreSettings
+    from passkit.core.plugins import CoreSettings, build_registry
 
     reg = build_registry()
-    owners = [(CoreSettings.name, "passkit", CoreSettings), *((name, reg.provider[f"pass:{name}"], cls) for name, cls in sorted(reg.passes.items()))]
-    rows = [
-        {
-            "name": name,
-            "plugin": plugin,
-            "description": cls.description,
-            "settings": [{"key": s.key, "default": s.default, "doc": s.doc} for s in cls.settings],
-        }
-        for name, plugin, cls in owners
+    declared = reg.declared_settings()  # one definition per key, or the error naming the conflict
+    owners = [
+        ("core", CoreSettings.name, "passkit", CoreSettings),
+        *(("pass", name, reg.provider[f"pass:{name}"], cls) for name, cls in sorted(reg.passes.items())),
+        *(("modifier", name, reg.provider[f"modifier:{name}"], mod) for name, mod in sorted(reg.modifiers.items())),
     ]
+    declared_by: dict[str, list[str]] = {}
+    for _, name, _, owner in owners:
+        for s in owner.settings:
+            declared_by.setdefault(s.key, []).append(name)
+    rows = [
+        {"name": name, "kind": kind, "plugin": plugin, "description": owner.description, "settings": [s.key for s in owner.settings]}
+        for kind, name, plugin, owner in owners
+    ]
+    settings = {
+        key: {"default": declared[key].default, "doc": declared[key].doc, "declared_by": names} for key, names in declared_by.items()
+    }
     pipes = {name: list(p.passes) for name, p in sorted(reg.pipelines.items())}
     if args.json:
-        print(json.dumps({"passes": rows, "pipelines": pipes}, indent=2, default=str))
+        print(json.dumps({"passes": rows, "settings": settings, "pipelines": pipes}, indent=2, default=str))
         return 0
+
+    def show(key: str) -> None:
+        print(f"    {key} = {declared[key].default!r}: {declared[key].doc}")
+
+    shared: dict[tuple[str, ...], list[str]] = {}  # the owners -> the keys they all declare, listed once below
     for row in rows:
-        print(f"{row['name']:24} [{row['plugin']}] {row['description']}")
-        for s in row["settings"]:
-            print(f"    {s['key']} = {s['default']!r}: {s['doc']}")
+        kind = "(stage modifier) " if row["kind"] == "modifier" else ""
+        print(f"{row['name']:24} [{row['plugin']}] {kind}{row['description']}")
+        others: dict[tuple[str, ...], int] = {}
+        for key in row["settings"]:
+            names = tuple(declared_by[key])
+            if len(names) == 1:
+                show(key)
+                continue
+            others[names] = others.get(names, 0) + 1
+            if row["name"] == names[0]:
+                shared.setdefault(names, []).append(key)
+        for names, count in others.items():
+            peers = ", ".join(n for n in names if n != row["name"])
+            print(f"    + {count} setting{'s' if count > 1 else ''} shared with {peers} (listed below)")
+    for names, keys in shared.items():
+        print(f"settings shared by {', '.join(names)}:")
+        for key in keys:
+            show(key)
     for name, passes in pipes.items():
         print(f"pipeline {name}: {' -> '.join(passes)}")
     return 0
 
 
 def cmd_plugins(args) -> int:
-    from passkit.core.plugins import discover
+    from passkit.core.plugins import API_ATTRIBUTE, API_VERSION, discover
 
-    _, found = discover()
+    pm, found = discover()
     for name, where in found.items():
-        print(f"{name:12} {where}")
+        api = getattr(pm.get_plugin(name), API_ATTRIBUTE, None)
+        print(f"{name:12} {where}  API {api or 'undeclared'}")
+    print(f"passkit plugin API {API_VERSION}")
     return 0
 
 

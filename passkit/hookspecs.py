@@ -8,8 +8,11 @@ group of its distribution::
     myplugin = "my_package"
 
 passkit's own plugins (``passkit_forward``, ``passkit_post``, ...) are
-registered exactly this way. Every hook is called with no arguments and
-returns a list; pluggy collects the lists of all plugins. Hooks are small
+registered exactly this way, and declare the plugin API they are written for
+(``PASSKIT_API = "1.0"``, see :data:`API_VERSION`). Every hook is called
+with no arguments and returns a list; pluggy collects the lists of all
+plugins. A ``@passkit.hookimpl`` function whose name is no hook below is an
+error naming the closest hook. Hooks are small
 and declarative: plugins *describe* passes, pipelines, profiles and stage
 modifiers, and the core decides when to use them. A stage file never names
 Python code: only installed plugins run.
@@ -25,6 +28,14 @@ from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline
 
 hookspec = pluggy.HookspecMarker("passkit")
+
+#: The version of this contract, ``"MAJOR.MINOR"`` (exported as ``passkit.API_VERSION``).
+#: The minor number grows when hooks or the classes they return gain something a
+#: plugin may use; the major number when something a plugin may rely on changes or
+#: goes. A plugin declares the version it is written for as a ``PASSKIT_API``
+#: attribute of the module its entry point names; it loads when the major numbers
+#: agree and its minor number is not newer than this one (docs/plugin_discovery.md).
+API_VERSION = "1.0"
 
 
 @hookspec

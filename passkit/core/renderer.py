@@ -218,7 +218,7 @@ def render(
     registry: Registry | None = None,
     save_modified: str | None = None,
 ) -> RenderResult:
-    """Render ``scene_path`` to ``output`` (default: ``<stem>.png`` beside the stage).
+    """Render ``scene_path`` to ``output`` (default: ``<stem>.png`` in the current folder).
 
     ``times`` are USD time codes (None: the stage's start time code, or the
     default time if it has no time range). Returns the written paths and each

@@ -300,6 +300,9 @@ class CascadesAOV(Pass):
         ctx.geometry.fullscreen(prog)
 
 
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+
+
 @hookimpl
 def passkit_passes():
     return [ShadowMapPass, MaskPass, BlurPass, CascadesAOV]

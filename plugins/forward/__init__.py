@@ -283,6 +283,9 @@ class ForwardNormals(Pass):
 
 
 
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+
+
 @hookimpl
 def passkit_passes():
     return [ForwardDepth, ForwardShade, ForwardTransparent, ForwardNormals]

@@ -394,6 +394,9 @@ class MaterialPass(Pass):
         fbo.depth_mask = True
 
 
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+
+
 @hookimpl
 def passkit_passes():
     return [GBufferPass, LightsPass, MaterialPass]

@@ -348,6 +348,9 @@ class PhotoFilter(Pass):
 POST_PASSES = ("post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present")
 
 
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+
+
 @hookimpl
 def passkit_passes():
     return [Bloom, BloomAdd, ToneMap, PhotoFilter, Present]

@@ -418,6 +418,9 @@ class SHLightModifier(StageModifier):
         dl.CreateSpecularAttr().Set(1.0)
 
 
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+
+
 @hookimpl
 def passkit_stage_modifiers():
     return [SHLightModifier()]

@@ -130,6 +130,9 @@ class ReaderModifier(StageModifier):
         prim.CreateAttribute(SEEN_ATTR, Sdf.ValueTypeNames.String, custom=True).Set(value or "missing")
 
 
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+
+
 @passkit.hookimpl
 def passkit_passes():
     return [MrtPass, ResolvePass, BitsPass]
