@@ -15,6 +15,9 @@ It provides, through ``@passkit.hookimpl``:
 * stage modifiers ``testplugin.tag`` (writes ``tags``) and
   ``testplugin.reader`` (reads ``tags``), registered reader first, so only
   dependency ordering makes the reader see the tag.
+
+Like every built-in plugin it declares the plugin API it is written for,
+``PASSKIT_API`` (docs/plugin_discovery.md).
 """
 
 from __future__ import annotations
