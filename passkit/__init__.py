@@ -17,6 +17,9 @@ is handed (:class:`Builder`, :class:`Context`, :class:`SettingsView`,
 in public modules beside this one (:mod:`passkit.lighting`, :mod:`passkit.sh`,
 :mod:`passkit.depth`, :mod:`passkit.shadows`, :mod:`passkit.views`, ...).
 None of these import ``passkit.core``; the core implements them.
+``passkit.API_VERSION`` is the version of this plugin contract
+(``"MAJOR.MINOR"``); a plugin module declares the version it is written for
+as ``PASSKIT_API`` (docs/plugin_discovery.md).
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -26,6 +29,7 @@ import pluggy
 from passkit.contract import Builder, Context, Geometry, ProfileView, SettingsView, Shape, Stencil
 from passkit.errors import CapabilityError, PasskitError
 from passkit.hdr import LDR_RANGE, SCENE, scene_encoding, scene_format
+from passkit.hookspecs import API_VERSION
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
 from passkit.resources import BACKBUFFER, FORMATS, Encoding, Format, Size, format_info
@@ -46,6 +50,7 @@ def render(*args, **kwargs):
 
 
 __all__ = [
+    "API_VERSION",
     "BACKBUFFER",
     "FORMATS",
     "LDR_RANGE",

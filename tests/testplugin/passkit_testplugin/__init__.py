@@ -15,6 +15,9 @@ It provides, through ``@passkit.hookimpl``:
 * stage modifiers ``testplugin.tag`` (writes ``tags``) and
   ``testplugin.reader`` (reads ``tags``), registered reader first, so only
   dependency ordering makes the reader see the tag.
+
+Like every built-in plugin it declares the plugin API it is written for,
+``PASSKIT_API`` (docs/plugin_discovery.md).
 """
 
 from __future__ import annotations
@@ -128,6 +131,9 @@ class ReaderModifier(StageModifier):
         tag = prim.GetAttribute(TAG_ATTR)
         value = tag.Get() if tag and tag.HasAuthoredValue() else None
         prim.CreateAttribute(SEEN_ATTR, Sdf.ValueTypeNames.String, custom=True).Set(value or "missing")
+
+
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
 
 
 @passkit.hookimpl
