@@ -99,24 +99,17 @@ def test_depth_is_discarded_after_its_last_test_unless_it_is_an_output():
 
 
 def test_a_pass_sampling_what_it_drew_stores_it():
-    """The csm.blur pattern: h overwrites tmp, v samples tmp into out; nothing after the pass reads tmp."""
+    """The csm.blur pattern: h overwrites tmp, v samples tmp into t; nothing after the pass reads tmp."""
     blur = make_pass(
-        "t.blur", creates=[("tmp", "rgba8", SMALL), ("t", "rgba8", SMALL)], reads=["tmp"],
-        fbs={"h": dict(color=["tmp"], overwrite=True), "v": dict(color=["t"], overwrite=True)},
+        "t.blur", creates=[("tmp", "rgba8", SMALL), ("t", "rgba8", SMALL)],
+        fbs={"h": dict(color=["tmp"], overwrite=True, samples_after=True), "v": dict(color=["t"], overwrite=True)},
     )
     graph = compile_([blur, present()])
     assert actions(graph)["t.blur"] == {"tmp": (DONT_CARE, STORE), "t": (DONT_CARE, STORE)}
-    tmp = graph.load_store().of("t.blur").framebuffers[0].attachments[0]
-    assert tmp.undefined_before and not tmp.needed_after  # invalidated before and after the pass
-
-
-def test_overwriting_a_target_the_pass_also_samples_keeps_it_defined_at_the_start():
-    a = make_pass("t.a", creates=[("t", "rgba8", SMALL)], fbs={"fa": dict(color=["t"], clear=True)})
-    b = make_pass("t.b", reads=["t"], writes=["t"], fbs={"fb": dict(color=["t"], overwrite=True)})
-    graph = compile_([a, b, present()])
-    att = graph.load_store().of("t.b").framebuffers[0].attachments[0]
-    assert (att.load, att.undefined_before) == (DONT_CARE, False)  # the tile needs no load, the texture must survive
-    assert actions(graph)["t.a"]["t"] == (CLEAR, STORE)  # t.b samples it
+    assert not graph.load_store().of("t.blur").framebuffers[0].attachments[0].needed_after  # invalidated after the pass
+    assert graph.load_store().of("t.blur").bytes_loaded == 128  # tmp sampled once
+    undeclared = make_pass("t.blur", creates=[("tmp", "rgba8", SMALL), ("t", "rgba8", SMALL)], fbs={"h": dict(color=["tmp"]), "v": dict(color=["t"])})
+    assert actions(compile_([undeclared, present()]))["t.blur"]["tmp"] == (DONT_CARE, DISCARD)  # the graph cannot see the sampling
 
 
 def test_a_resource_in_two_framebuffers_of_a_pass_loads_and_stores_in_both():
@@ -157,6 +150,8 @@ def test_traffic_by_hand():
         (dict(color=["t"], clear=["u"]), "framebuffer 'fa' clears 'u', which it does not attach (it attaches: t)"),
         (dict(color=["t"], clear=True, overwrite=["t"]), "declares 't' both cleared and overwritten"),
         (dict(color=["t"], depth="d", depth_writes=False, clear=True), "clears 'd', which it attaches with depth_writes=False"),
+        (dict(color=["t"], samples_after=["d"]), "samples after drawing 'd', which it does not attach"),
+        (dict(color=["t"], depth="d", depth_writes=False, samples_after=True), "samples after drawing 'd', which it attaches with depth_writes=False"),
     ],
 )
 def test_bad_declarations_name_the_pass_framebuffer_and_attachment(kwargs, needle):
@@ -181,25 +176,27 @@ def test_lpp_figures_under_iphone4s_by_hand():
     """Every attachment's actions and every pass's bytes, derived from the profile's sizes and the formats.
 
     iphone4s: internal 360x300, back buffer 480x320, half-float targets and depth textures, so the
-    G-buffer is rgba16f normals + a depth24_stencil8 depth texture; 4 cascades of 256^2 in one
-    depth24 atlas; bloom at 1/2, 1/4, 1/8 of the internal size (75 / 2 rounds to 38).
+    G-buffer is rgba16f normals + a depth24_stencil8 depth texture, copied into rgba8 for the light
+    pass; 4 cascades of 256^2 in one depth24 atlas; bloom at 1/2, 1/4, 1/8 of the internal size
+    (75 / 2 rounds to 38).
     """
     graph, settings = builtin_graph("lpp", "iphone4s")
     assert graph.profile.internal == (360, 300) and graph.profile.backbuffer == (480, 320)
     assert (settings["csm.cascades"], settings["csm.size"], settings["post.combined"]) == (4, 256, True)
     rgba8, rgba16f, depth = 4, 8, 4  # bytes per texel
     px = 360 * 300
-    G, D, L, S, M = px * rgba16f, px * depth, px * rgba16f, px * rgba16f, px * rgba8  # G-buffer, depth, light, scene, shadow masks
+    G, D, C, L, S, M = px * rgba16f, px * depth, px * rgba8, px * rgba16f, px * rgba16f, px * rgba8  # G-buffer, depth, its copy, light, scene, masks
     A = 1024 * 256 * depth  # the atlas
     B0, B1, B2 = 180 * 150 * rgba16f, 90 * 75 * rgba16f, 45 * 38 * rgba16f
     BB = 480 * 320 * rgba8
     bloom = 2 * (B0 + B1 + B2)  # each level and its _down target
     expected = {  # pass: ({attachment: (load, store)}, bytes loaded, bytes stored)
         "lpp.gbuffer": ({"gbuffer": (CLEAR, STORE), "depth": (CLEAR, STORE)}, 0, G + D),
+        "lpp.depth_copy": ({"depth_copy": (DONT_CARE, STORE)}, D, C),  # samples depth, draws it in full
         "csm.shadowmap": ({"shadow_atlas": (CLEAR, STORE)}, 0, A),
         "csm.mask": ({"shadow_mask_raw": (CLEAR, STORE)}, D + A, M),  # samples depth and the atlas
         "csm.blur": ({"shadow_mask_tmp": (DONT_CARE, STORE), "shadow_mask": (DONT_CARE, STORE)}, M + M, M + M),  # samples raw and tmp
-        "lpp.lights": ({"light_buffer": (CLEAR, STORE), "depth": (LOAD, STORE)}, G + D + M + D, L + D),  # samples G-buffer, depth, mask; tests depth
+        "lpp.lights": ({"light_buffer": (CLEAR, STORE), "depth": (LOAD, STORE)}, G + C + M + D, L + D),  # samples G-buffer, copy, mask; tests depth
         "lpp.material": ({"scene_hdr": (CLEAR, STORE), "depth": (LOAD, STORE)}, L + D, S + D),
         "forward.transparent": ({"scene_hdr": (LOAD, STORE), "depth": (LOAD, DISCARD)}, A + S + D, S),  # the last depth test
         "post.bloom": ({n: (DONT_CARE, STORE) for n in ("bloom0_down", "bloom0", "bloom1_down", "bloom1", "bloom2_down", "bloom2")}, S + bloom, bloom),
@@ -209,10 +206,10 @@ def test_lpp_figures_under_iphone4s_by_hand():
     assert [t.name for t in plan.passes] == list(expected)
     assert actions(graph) == {name: acts for name, (acts, _, _) in expected.items()}
     assert {t.name: (t.bytes_loaded, t.bytes_stored) for t in plan.passes} == {name: (lo, st) for name, (_, lo, st) in expected.items()}
-    assert plan.bytes_per_frame == sum(lo + st for _, lo, st in expected.values()) == 18_934_848
+    assert plan.bytes_per_frame == sum(lo + st for _, lo, st in expected.values()) == 19_798_848
     by_pass = {p["name"]: p for p in graph.as_dict()["passes"]}
     assert by_pass["forward.transparent"]["bytes_loaded"] == A + S + D
-    assert graph.as_dict()["bytes_per_frame"] == 18_934_848
+    assert graph.as_dict()["bytes_per_frame"] == 19_798_848
 
 
 def test_requesting_depth_as_an_aov_stores_it_after_its_last_test():

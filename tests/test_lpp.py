@@ -12,8 +12,8 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 from scenes import make_orthographic, plane_points, sphere_light, tiny_profile, y_up_stage
 
 import passkit
-from passkit.core import depth as depth_twin
-from passkit.core import lighting
+from passkit import depth as depth_twin
+from passkit import lighting
 from passkit.core.image import read_image
 from passkit.core.renderer import Session
 from passkit.errors import CapabilityError
@@ -77,7 +77,7 @@ def test_light_volume_encloses_the_unit_sphere():
 
 @pytest.mark.parametrize("kind", ["perspective", "orthographic"])
 def test_position_from_depth_twin(kind):
-    from passkit.core.scene.model import frustum_matrix, ortho_matrix
+    from passkit.model import frustum_matrix, ortho_matrix
 
     make = frustum_matrix if kind == "perspective" else ortho_matrix
     proj = make(-0.12, 0.1, -0.07, 0.08, 0.1, 50.0)  # off-centre on purpose
@@ -99,7 +99,7 @@ def test_position_from_depth_twin(kind):
 
 def test_orthographic_position_hand_case():
     """glOrtho over x in [-1, 3], y in [-1, 1], depth [1, 5]: a point at ndc (0.5, -0.5), d = 0.75."""
-    from passkit.core.scene.model import ortho_matrix
+    from passkit.model import ortho_matrix
 
     proj = ortho_matrix(-1.0, 3.0, -1.0, 1.0, 1.0, 5.0)
     # z_ndc = 0.5 -> depth 1 + (0.5 + 1) / 2 * 4 = 4; x = 1 + 0.5 * 2 = 2; y = -0.5
@@ -111,7 +111,7 @@ def test_orthographic_position_hand_case():
 
 
 def test_projection_uniforms_refuse_other_matrices():
-    from passkit.core.scene.model import frustum_matrix
+    from passkit.model import frustum_matrix
 
     skewed = frustum_matrix(-1.0, 1.0, -1.0, 1.0, 0.1, 10.0)
     skewed[0, 3] = 0.2  # a perspective matrix with a translation: neither kind
@@ -130,7 +130,7 @@ def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0,
     profile = tiny_profile(tmp_path)
     overrides = {"lpp.gbuffer.layout": layout, "lpp.falloff": falloff}
     session = Session(str(stage), str(profile), "lpp", "/Cam", overrides)
-    graph = session.compile(["gbuffer", "depth", "light_buffer"])
+    graph = session.compile(["gbuffer", "depth", "light_buffer"] + (["depth_copy"] if layout == "depth" else []))
     session.prepare(graph)
     scene = session.scene_at(session.default_time())
     session.draw(graph, scene)
@@ -162,6 +162,44 @@ def test_gbuffer_read_back_matches_twins(tmp_path, layout, orthographic):
     np.testing.assert_allclose(n[mask], np.broadcast_to(n_view, n[mask].shape), atol=2e-3)
     gloss = scene.meshes[0].parts[0].material.glossiness
     np.testing.assert_allclose(encoding.decode_gloss(g[..., 3][mask]), gloss, rtol=2e-3)
+
+
+def test_depth_copy_matches_its_twin_and_round_trips(tmp_path):
+    """lpp.depth_copy holds the depth buffer to 24 bits (the lights read it instead of the attached depth)."""
+    from passkit.packing import unpack_unit3
+
+    session, _ = plane_session(tmp_path, "depth")
+    d = session.read("depth")[..., 0]
+    copy = session.read("depth_copy")
+    covered = d < 1.0
+    assert 0 < covered.sum() < covered.size  # plane and background
+    twin = encoding.copy_depth(d)
+    # bytes may differ where float32's fract(d * 255^k) rounds across a carry; the values they encode agree
+    np.testing.assert_array_equal(copy[..., 3], twin[..., 3])
+    np.testing.assert_allclose(unpack_unit3(copy[..., :3]), unpack_unit3(twin[..., :3]), atol=4.0 / 255**3)
+    np.testing.assert_allclose(unpack_unit3(copy[..., :3])[covered], d[covered], atol=4.0 / 255**3)  # 22 bits
+    assert (copy[..., 3][~covered] == 0).all() and (copy[..., 3][covered] == 1).all()
+
+
+def test_sampling_an_attached_resource_is_refused(tmp_path):
+    """A pass that samples what its own framebuffer has attached (a feedback loop) fails to compile, naming both."""
+    from passkit.core.plugins import build_registry
+
+    class Loop(passkit.Pass):
+        name = "test.loop"
+
+        def setup(self, builder, settings, profile):
+            builder.create("target", "rgba8", passkit.Size.internal())
+            builder.read("target")
+            builder.framebuffer("fb", color=["target"])
+            builder.side_effect()
+
+    reg = build_registry()
+    reg.passes[Loop.name] = Loop
+    reg.pipelines["loop"] = passkit.Pipeline("loop", ("test.loop",))
+    stage = y_up_stage(tmp_path, "")
+    with pytest.raises(passkit.PasskitError, match=r"pass 'test.loop' samples 'target' while it is attached to its framebuffer 'fb'"):
+        Session(str(stage), "desktop", "loop", registry=reg).compile()
 
 
 @pytest.mark.parametrize("falloff, orthographic", [("linear", False), ("inverse-quadratic", False), ("linear", True)], ids=["linear", "inverse-quadratic", "linear-orthographic"])
@@ -312,7 +350,7 @@ def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside
 def test_volumes_at_the_near_plane():
     """Perspective: near the eye. Orthographic: reaching the near plane anywhere across the image."""
     from passkit.core.scene.camera import look_at
-    from passkit.core.scene.model import Camera
+    from passkit.model import Camera
     from passkit_lpp import volumes_at_the_near_plane
 
     view = look_at(np.zeros(3), np.array([0.0, 0.0, -1.0]))

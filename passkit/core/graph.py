@@ -31,47 +31,13 @@ import heapq
 from dataclasses import dataclass, field
 from typing import Any
 
-from passkit.core.device import check_framebuffer, check_resource, format_info
+from passkit.core.device import check_framebuffer, check_resource
 from passkit.core.profile import Profile
-from passkit.core.views import View, check_view, describe
 from passkit.errors import CapabilityError, PasskitError
 from passkit.passes import Pass, Pipeline
+from passkit.resources import BACKBUFFER, Encoding, Size, format_info
+from passkit.views import View, check_view, describe
 
-BACKBUFFER = "backbuffer"
-
-
-@dataclass(frozen=True)
-class Size:
-    """A size class: ``backbuffer``, ``internal``, ``fixed`` (w, h) or ``scale`` of another resource."""
-
-    kind: str
-    width: int = 0
-    height: int = 0
-    of: str = ""
-    factor: float = 1.0
-
-    @classmethod
-    def backbuffer(cls) -> "Size":
-        return cls("backbuffer")
-
-    @classmethod
-    def internal(cls) -> "Size":
-        return cls("internal")
-
-    @classmethod
-    def fixed(cls, width: int, height: int) -> "Size":
-        return cls("fixed", int(width), int(height))
-
-    @classmethod
-    def scale(cls, of: str, factor: float) -> "Size":
-        return cls("scale", of=of, factor=float(factor))
-
-    def __str__(self) -> str:
-        if self.kind == "fixed":
-            return f"fixed {self.width}x{self.height}"
-        if self.kind == "scale":
-            return f"{self.factor:g} x {self.of}"
-        return self.kind
 
 
 @dataclass
@@ -80,7 +46,8 @@ class ResourceDecl:
     format: str
     size: Size
     creator: str  # pass name, or "" for imports
-    view: View = "color"  # how a display file shows it (passkit.core.views)
+    view: View = "color"  # how a display file shows it (passkit.views)
+    encoding: Encoding = Encoding()  # how its values are stored (passkit.resources.Encoding)
 
 
 @dataclass
@@ -108,7 +75,7 @@ class PassNode:
     side_effect: bool = False
     publishes: list[str] = field(default_factory=list)  # frame data this pass provides
     consumes: dict[str, bool] = field(default_factory=dict)  # frame data it reads -> optional?
-    starts: dict[str, dict[str, str]] = field(default_factory=dict)  # framebuffer -> {attachment: "clear" | "overwrite"}
+    framebuffer_decls: dict[str, Any] = field(default_factory=dict)  # framebuffer -> loadstore.FramebufferDecl
 
     def touches(self) -> list[str]:
         return [*self.creates, *self.writes, *self.reads, *self.depth_tests]
@@ -128,19 +95,21 @@ class PassBuilder:
     def pass_name(self) -> str:
         return self._node.name
 
-    def create(self, name: str, format: str, size: Size, *, view: View = "color") -> str:
+    def create(self, name: str, format: str, size: Size, *, view: View = "color", encoding: Encoding | None = None) -> str:
         """Create a render target; depth formats become textures only if some pass reads them.
 
         ``view``: how ``--aov name`` shows it in a PNG/JPG/TIF, a built-in view
-        name or a callable ``(pixels, info) -> rgb`` (:mod:`passkit.core.views`);
-        an EXR gets the raw values.
+        name or a callable ``(pixels, info) -> rgb`` (:mod:`passkit.views`);
+        an EXR gets the raw values. ``encoding``: how its values are stored
+        (:class:`passkit.resources.Encoding`; default: as they are), what readers
+        decode with.
         """
         format_info(format)
         check_view(view, self._node.name, name)
         if name in self._resources:
             other = self._resources[name].creator or "the graph"
             raise PasskitError(f"pass '{self._node.name}' creates resource '{name}', which {other} already creates")
-        self._resources[name] = ResourceDecl(name, format, size, self._node.name, view)
+        self._resources[name] = ResourceDecl(name, format, size, self._node.name, view, encoding or Encoding())
         self._node.creates.append(name)
         return name
 
@@ -158,6 +127,7 @@ class PassBuilder:
     def framebuffer(
         self, name: str, color: list[str] | tuple[str, ...] = (), depth: str | None = None, *, depth_writes: bool = True,
         clear: bool | str | list[str] | tuple[str, ...] = False, overwrite: bool | str | list[str] | tuple[str, ...] = False,
+        samples_after: bool | str | list[str] | tuple[str, ...] = False,
     ) -> str:
         """A framebuffer of this pass's created or written resources.
 
@@ -166,14 +136,16 @@ class PassBuilder:
         the stencil as scratch and restores it): the graph orders it as a reader
         of ``depth``, after every writer.
 
-        ``clear``: the attachments ``execute`` clears before drawing (``True``: all);
-        ``overwrite``: those it covers entirely without reading them (a full-screen
-        draw without blending). The graph turns them into load actions, the others
-        load what an earlier pass wrote (:mod:`passkit.core.loadstore`).
+        What ``execute`` does to the attachments (``True``: all of them, or names):
+        ``clear``, it clears them before drawing; ``overwrite``, it covers them
+        entirely without reading them (a full-screen draw without blending);
+        ``samples_after``, it samples them after drawing, from another of its
+        framebuffers (a ping-pong blur, a downsample chain). The graph chooses each
+        attachment's load and store action from these (:mod:`passkit.core.loadstore`).
         """
-        from passkit.core.loadstore import declare_starts  # the rules live there
+        from passkit.core.loadstore import declare_framebuffer  # the rules live there
 
-        self._node.starts[name] = declare_starts(self._node.name, name, color, depth, depth_writes, clear, overwrite)
+        self._node.framebuffer_decls[name] = declare_framebuffer(self._node.name, name, color, depth, depth_writes, clear, overwrite, samples_after)
         for res in color:
             self.write(res)
         if depth and depth_writes:
@@ -315,6 +287,7 @@ def compile_graph(
     nodes = _setup_nodes(pipeline, passes, profile, settings, resources)
     _check_producers(pipeline, nodes, resources, outputs)
     _check_frame_data(pipeline, nodes)
+    _check_feedback_loops(nodes)
     needed = {BACKBUFFER, *outputs}
     kept, culled = _cull(nodes, resources, needed)
     order = _order(kept, resources)
@@ -339,6 +312,24 @@ def _setup_nodes(pipeline, passes, profile, settings, resources) -> list[PassNod
             raise PasskitError(f"pass '{name}' failed in setup: {type(err).__name__}: {err}") from err
         nodes.append(node)
     return nodes
+
+
+def _check_feedback_loops(nodes) -> None:
+    """A pass may not sample a resource attached to one of its own framebuffers.
+
+    Sampling a texture while it is attached to the bound framebuffer is a feedback
+    loop: undefined in GL ES 2.0 and in GL, whether or not writes to it are masked
+    (tile-based GPUs in particular owe the sampled values nothing). A pass that needs
+    both reads a copy (``lpp.depth_copy``) or another encoding.
+    """
+    for node in nodes:
+        for fb, (colors, depth) in node.framebuffers.items():
+            for res in (*colors, *([depth] if depth else [])):
+                if res in node.reads:
+                    raise PasskitError(
+                        f"pass '{node.name}' samples '{res}' while it is attached to its framebuffer '{fb}': "
+                        "a feedback loop (undefined in GL and GL ES 2.0); sample a copy or another encoding"
+                    )
 
 
 def _check_producers(pipeline, nodes, resources, outputs) -> None:

@@ -11,7 +11,8 @@ take them as arguments; OpenGL ES infers them: a clear first is ``clear``,
 is ``dont_care``, after drawing ``discard``. Everything else is ``load``/``store``.
 
 A pass declares what it does with an attachment, the graph decides the actions
-(``builder.framebuffer(..., clear=..., overwrite=...)``; ``docs/loadstore.md``):
+(``builder.framebuffer(..., clear=..., overwrite=..., samples_after=...)``;
+``docs/loadstore.md``):
 
 load
     ``clear`` when the pass declares it clears the attachment first; ``dont_care``
@@ -22,15 +23,15 @@ store
     ``store`` when the next pass touching the resource uses its contents (samples
     it, tests against it, draws over it without clearing), when it is an output
     (the back buffer, a requested AOV) and no later pass replaces it, or when the
-    pass samples what it drew itself (``csm.blur``, ``post.bloom``); ``discard``
-    otherwise (depth after its last test, targets nothing reads again).
+    pass samples it after drawing it (``samples_after``: ``csm.blur``, ``post.bloom``);
+    ``discard`` otherwise (depth after its last test, targets nothing reads again).
 
 The tile model of the figures (``bytes_loaded``/``bytes_stored`` per pass): an
 attachment costs ``width * height * bytes per texel`` of memory traffic when loaded
 and when stored; ``clear``, ``dont_care`` and ``discard`` cost nothing. A resource a
-pass samples costs its full size once per pass (each texel read once). Each declared
-framebuffer is one render pass. No passkit target is multisampled, so there is no
-resolve traffic.
+pass samples (``builder.read``, ``samples_after``) costs its full size once per pass
+(each texel read once). Each declared framebuffer is one render pass. No passkit
+target is multisampled, so there is no resolve traffic.
 
 :class:`Invalidator` applies a plan on the GL context (setting ``graph.loadstore``).
 """
@@ -76,29 +77,46 @@ POISON_DEPTH = 0.0
 POISON_STENCIL = 0xA5
 
 
-def declare_starts(
-    pass_name: str, framebuffer: str, color: Sequence[str], depth: str | None, depth_writes: bool,
-    clear: bool | str | Sequence[str], overwrite: bool | str | Sequence[str],
-) -> dict[str, str]:
-    """``builder.framebuffer``'s ``clear`` and ``overwrite``: attachment -> ``"clear"`` or ``"overwrite"``.
+@dataclass(frozen=True)
+class FramebufferDecl:
+    """What a pass's ``execute`` does to the attachments of one framebuffer (``builder.framebuffer``'s keywords).
 
-    Each is ``True`` (every attachment), ``False`` (none) or attachment names. A
-    depth attached with ``depth_writes=False`` keeps its contents, so it is neither.
+    ``starts``: attachment -> ``"clear"`` or ``"overwrite"``; ``samples_after``: the
+    attachments the pass samples after drawing them, from another of its framebuffers.
+    """
+
+    starts: dict[str, str]
+    samples_after: frozenset[str]
+
+
+def declare_framebuffer(
+    pass_name: str, framebuffer: str, color: Sequence[str], depth: str | None, depth_writes: bool,
+    clear: bool | str | Sequence[str], overwrite: bool | str | Sequence[str], samples_after: bool | str | Sequence[str],
+) -> FramebufferDecl:
+    """Check ``builder.framebuffer``'s ``clear``, ``overwrite`` and ``samples_after``.
+
+    Each is ``True`` (every attachment), ``False`` (none), a name or names. A depth
+    attached with ``depth_writes=False`` keeps its contents and is not drawn, so it is none of them.
     """
     attached = [*color, *([depth] if depth else [])]
+    where = f"pass '{pass_name}': framebuffer '{framebuffer}'"
+
+    def names(what: str, given) -> list[str]:
+        out = attached if given is True else [] if given is False else [given] if isinstance(given, str) else list(given)
+        for name in out:
+            if name not in attached:
+                raise PasskitError(f"{where} {what} '{name}', which it does not attach (it attaches: {', '.join(attached) or 'nothing'})")
+            if name == depth and not depth_writes:
+                raise PasskitError(f"{where} {what} '{name}', which it attaches with depth_writes=False (for testing only: kept, not drawn)")
+        return out
+
     starts: dict[str, str] = {}
     for start, given in (("clear", clear), ("overwrite", overwrite)):
-        names = attached if given is True else [] if given is False else [given] if isinstance(given, str) else list(given)
-        for name in names:
-            where = f"pass '{pass_name}': framebuffer '{framebuffer}'"
-            if name not in attached:
-                raise PasskitError(f"{where} {start}s '{name}', which it does not attach (it attaches: {', '.join(attached) or 'nothing'})")
+        for name in names(f"{start}s", given):
             if name in starts:
                 raise PasskitError(f"{where} declares '{name}' both cleared and overwritten")
-            if name == depth and not depth_writes:
-                raise PasskitError(f"{where} {start}s '{name}', which it attaches with depth_writes=False (for testing only: its contents are kept)")
             starts[name] = start
-    return starts
+    return FramebufferDecl(starts, frozenset(names("samples after drawing", samples_after)))
 
 
 @dataclass(frozen=True)
@@ -106,9 +124,8 @@ class AttachmentActions:
     """One attachment of one framebuffer of one pass.
 
     ``point``: ``color<i>``, ``depth`` or ``depth_stencil``. ``bytes``: width x height x
-    bytes per texel. ``undefined_before``: nothing it holds when the pass starts is used
-    (``clear`` or ``dont_care``, and the pass samples no earlier version of it).
-    ``needed_after``: what it holds after the pass is used (by a later pass, or as an output).
+    bytes per texel. ``needed_after``: what it holds after the pass is used (by a later
+    pass, or as an output).
     """
 
     resource: str
@@ -116,7 +133,6 @@ class AttachmentActions:
     load: str
     store: str
     bytes: int
-    undefined_before: bool
     needed_after: bool
 
 
@@ -174,26 +190,25 @@ def plan_load_store(graph: "CompiledGraph") -> LoadStorePlan:
     out = []
     for i, node in enumerate(order):
         shared = _attached_more_than_once(node)
+        resampled = [res for decl in node.framebuffer_decls.values() for res in sorted(decl.samples_after)]
         fbs = []
         for fb, (color, depth) in node.framebuffers.items():
-            starts = node.starts.get(fb, {})
+            starts = node.framebuffer_decls[fb].starts
             actions = []
             for point, res in _points(graph, color, depth):
-                had = res in written
                 start = starts.get(res)
                 if start == "clear":
                     load = CLEAR
                 elif start == "overwrite":
                     load = DONT_CARE
                 else:
-                    load = LOAD if had or res in shared else DONT_CARE
-                drawn = res in node.creates or res in node.writes  # not a depth attached for testing only
+                    load = LOAD if res in written or res in shared else DONT_CARE
                 after = _needed_after(order, i, res, graph.resources[res].output)
-                store = STORE if after or res in shared or (drawn and res in node.reads) else DISCARD
-                undefined = load != LOAD and not (had and res in node.reads)
-                actions.append(AttachmentActions(res, point, load, store, graph.resources[res].bytes, undefined, after))
+                store = STORE if after or res in shared or res in resampled else DISCARD
+                actions.append(AttachmentActions(res, point, load, store, graph.resources[res].bytes, after))
             fbs.append(FramebufferActions(fb, tuple(actions)))
-        out.append(PassTraffic(node.name, tuple(fbs), tuple((r, graph.resources[r].bytes) for r in node.reads)))
+        sampled = tuple((r, graph.resources[r].bytes) for r in [*node.reads, *resampled])
+        out.append(PassTraffic(node.name, tuple(fbs), sampled))
         written.update([*node.creates, *node.writes])
     return LoadStorePlan(tuple(out))
 
@@ -230,7 +245,7 @@ def _uses_contents(node: "PassNode", res: str) -> bool:
     uses = [fb for fb, (color, depth) in node.framebuffers.items() if res in color or res == depth]
     if not uses:
         return True  # written some other way (a texture upload, a copy): assume it keeps what is there
-    return any(res not in node.starts.get(fb, {}) for fb in uses)
+    return any(res not in node.framebuffer_decls[fb].starts for fb in uses)
 
 
 def api_note(graph: "CompiledGraph") -> str:
@@ -286,7 +301,7 @@ class Invalidator:
         for traffic in graph.load_store().passes:
             before, after = self._before.setdefault(traffic.name, []), self._after.setdefault(traffic.name, [])
             for fb in traffic.framebuffers:
-                starting = [a for a in fb.attachments if a.undefined_before and (mode == "poison" or a.load == DONT_CARE)]
+                starting = [a for a in fb.attachments if a.load == DONT_CARE or (mode == "poison" and a.load == CLEAR)]
                 ending = [a for a in fb.attachments if not a.needed_after]
                 for chosen, calls in ((starting, before), (ending, after)):
                     if not chosen:

@@ -14,7 +14,7 @@ Passes, in dependency order (used by ``lpp`` and ``forward``):
     the cascade-index AOV (culled unless ``--aov shadow_cascades``).
 
 Which light: the first DistantLight, in stage traversal order, with UsdLux's
-ShadowAPI ``inputs:shadow:enable = true`` (:func:`passkit.core.shadows.shadow_light`).
+ShadowAPI ``inputs:shadow:enable = true`` (:func:`passkit.shadows.shadow_light`).
 Only its direct light is multiplied by the mask; other lights are unshadowed.
 Cascade math: :mod:`passkit_csm.cascades`.
 """
@@ -28,10 +28,10 @@ import moderngl
 import numpy as np
 
 from passkit import Pass, Setting, hookimpl
-from passkit.core.depth import projection_uniforms
-from passkit.core.geometry import gl_matrix
-from passkit.core.graph import Size
-from passkit.core.shadows import ATLAS, LOOKUP, MASK, ShadowLookup, compare_mode, lookup_defines, shadow_light, shadows_enabled, storage
+from passkit.depth import projection_uniforms
+from passkit.model import gl_matrix
+from passkit.resources import Size
+from passkit.shadows import ATLAS, LOOKUP, MASK, ShadowLookup, compare_mode, lookup_defines, shadow_light, shadows_enabled, storage
 
 from .cascades import Cascade, aabb_corners, casters_visible, fit_cascades
 from .views import atlas_view
@@ -257,8 +257,7 @@ class BlurPass(Pass):
         builder.read(RAW_MASK)
         builder.create(BLUR_TMP, "rgba8", Size.internal(), view="mask")
         builder.create(MASK, "rgba8", Size.internal(), view="mask")
-        builder.read(BLUR_TMP)  # the vertical pass samples what the horizontal one drew
-        builder.framebuffer("h", color=[BLUR_TMP], overwrite=True)
+        builder.framebuffer("h", color=[BLUR_TMP], overwrite=True, samples_after=True)  # the vertical pass samples it
         builder.framebuffer("v", color=[MASK], overwrite=True)
         builder.program("blur", "fullscreen", "shadow_blur", {"BLUR_RADIUS": settings["csm.blur.radius"]})
 
@@ -299,6 +298,9 @@ class CascadesAOV(Pass):
         prog = ctx.program("debug")
         bind_cascade_lookup(ctx, prog, self.depth_res, cascades)
         ctx.geometry.fullscreen(prog)
+
+
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
 
 
 @hookimpl

@@ -4,7 +4,9 @@
 
 1. **G-buffer** (one colour target, so it runs with ``max_draw_buffers = 1``):
    view-space normal and gloss, plus depth; layouts ``depth`` and ``packed``
-   (see :mod:`passkit_lpp.encoding`).
+   (see :mod:`passkit_lpp.encoding`). With ``depth``, ``lpp.depth_copy`` copies the
+   depth into an rgba8 target (24 bits + coverage) for the lights pass, which tests
+   against the depth buffer and so may not sample it.
 2. **Lights** into the light buffer: directional lights as full-screen
    passes, point lights as light volumes (:mod:`passkit_lpp.volume`) culled
    with the stencil buffer.
@@ -21,19 +23,14 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
-from passkit import Pass, Pipeline, Setting, hookimpl
-from passkit.core.depth import projection_uniforms
-from passkit.core.geometry import gl_matrix
-from passkit.core.graph import Size
-from passkit.core.hdr import SCENE, scene_format
-from passkit.core.lighting import inverse_quadratic_radius
-from passkit.core.shadows import MASK as SHADOW_MASK
-from passkit.core.shadows import shadow_light, shadows_enabled
-from passkit.errors import CapabilityError
-
-from passkit.core.lighting import encode_entry, light_entries, shape_entry
-from passkit.core.sh import scene_sh_uniform
-from passkit.core.views import StoredRadiance
+from passkit import SCENE, CapabilityError, Encoding, Pass, Pipeline, Setting, Size, hookimpl, scene_encoding, scene_format
+from passkit.depth import projection_uniforms
+from passkit.lighting import encode_entry, inverse_quadratic_radius, light_entries, shape_entry
+from passkit.model import gl_matrix
+from passkit.sh import scene_sh_uniform
+from passkit.shadows import MASK as SHADOW_MASK
+from passkit.shadows import shadow_light, shadows_enabled
+from passkit.views import StoredRadiance
 
 from .encoding import LIGHT_RANGE, specular_chroma
 from .views import packed_gbuffer_view
@@ -42,7 +39,7 @@ from .volume import VOLUME_CIRCUMRADIUS, light_volume
 SHADERS = Path(__file__).parent / "shaders"
 STENCIL_BITS = 8  # lights marked per stencil sweep: one bit each
 MAX_DIRECTIONAL = 4  # directional lights per full-screen pass
-GBUFFER, DEPTH, LIGHT_BUFFER = "gbuffer", "depth", "light_buffer"
+GBUFFER, DEPTH, DEPTH_COPY, LIGHT_BUFFER = "gbuffer", "depth", "depth_copy", "light_buffer"
 
 
 def volumes_at_the_near_plane(camera, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -153,6 +150,25 @@ class GBufferPass(Pass):
         ctx.gl.disable(moderngl.DEPTH_TEST)
 
 
+class DepthCopyPass(Pass):
+    name = "lpp.depth_copy"
+    description = "The G-buffer depth into an rgba8 target (24 bits + coverage) that lpp.lights samples while it tests against the depth buffer."
+    shader_dir = SHADERS
+
+    def setup(self, builder, settings, profile):
+        # the packed layout keeps linear depth in the G-buffer: nobody reads the copy and the graph culls this pass
+        builder.read(DEPTH)
+        builder.create(DEPTH_COPY, "rgba8", Size.internal())
+        builder.framebuffer("copy", color=[DEPTH_COPY], overwrite=True)
+        builder.program("copy", "fullscreen", "depth_copy")
+
+    def execute(self, ctx, scene):
+        ctx.framebuffer("copy").use()
+        prog = ctx.program("copy")
+        ctx.bind(prog, "u_depth", DEPTH, 0, filter="nearest")
+        ctx.geometry.fullscreen(prog)
+
+
 class LightsPass(Pass):
     name = "lpp.lights"
     description = "Directional lights full-screen, point lights as stencil-culled volumes, into the light buffer."
@@ -172,10 +188,10 @@ class LightsPass(Pass):
         self.threshold = settings["lpp.falloff.threshold"]
         half = profile.caps["color_half_float"]
         self.store_scale = 1.0 if half else 1.0 / LIGHT_RANGE
-        builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal(), view=StoredRadiance(self.store_scale))
+        builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal(), view=StoredRadiance(self.store_scale), encoding=Encoding(self.store_scale))
         builder.read(GBUFFER)
         if not self.layout.packed:
-            builder.read(DEPTH)
+            builder.read(DEPTH_COPY)
         # the stencil is scratch, back to 0 after every light group, and depth is only tested:
         # to the graph the pass leaves `depth` as it found it, so it orders as a reader
         builder.framebuffer("lights", color=[LIGHT_BUFFER], depth=DEPTH, depth_writes=False, clear=[LIGHT_BUFFER])
@@ -193,11 +209,11 @@ class LightsPass(Pass):
 
     def point_data(self, scene, view: np.ndarray, shaped: bool) -> np.ndarray:
         """Instance rows: (position, volume radius, colour, exponent or k) per point light entry,
-        and with ``shaped`` (:func:`passkit.core.lighting.shape_entry`) the light's frame as a
+        and with ``shaped`` (:func:`passkit.lighting.shape_entry`) the light's frame as a
         view-space quaternion and its shape row.
 
         A light whose UsdLux diffuse and specular multipliers differ gives a diffuse-only and a
-        specular-only row, flagged by signs (:func:`passkit.core.lighting.encode_entry`).
+        specular-only row, flagged by signs (:func:`passkit.lighting.encode_entry`).
         """
         rows = []
         radius = inverse_quadratic_radius(self.k, self.threshold) if self.inverse else None
@@ -213,7 +229,7 @@ class LightsPass(Pass):
     def _bind_gbuffer(self, ctx, prog, proj) -> None:
         ctx.bind(prog, "u_gbuffer", GBUFFER, 0, filter="nearest")
         if not self.layout.packed:
-            ctx.bind(prog, "u_depth", DEPTH, 1, filter="nearest")
+            ctx.bind(prog, "u_depth_copy", DEPTH_COPY, 1, filter="nearest")
         depth_u, ray_u = projection_uniforms(proj)
         ctx.set(prog, "u_proj_depth", depth_u)
         ctx.set(prog, "u_proj_ray", ray_u)
@@ -364,9 +380,8 @@ class MaterialPass(Pass):
 
     def setup(self, builder, settings, profile):
         fmt, _ = scene_format(profile)
-        self.light_decode = 1.0 if profile.caps["color_half_float"] else LIGHT_RANGE
         builder.read(LIGHT_BUFFER)
-        builder.create(SCENE, fmt, Size.internal(), view="radiance")
+        builder.create(SCENE, fmt, Size.internal(), view="radiance", encoding=scene_encoding(profile))
         builder.framebuffer("scene", color=[SCENE], depth=DEPTH, depth_writes=False, clear=[SCENE])
         builder.program("material", "mesh", "material")
 
@@ -381,10 +396,10 @@ class MaterialPass(Pass):
         prog["u_view_proj"].write(gl_matrix(proj @ view))
         w, h = ctx.size(SCENE)
         ctx.set(prog, "u_inv_size", (1.0 / w, 1.0 / h))
-        ctx.set(prog, "u_light_decode", self.light_decode)
+        ctx.set(prog, "u_light_decode", ctx.encoding(LIGHT_BUFFER).decode)
         ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
         ctx.set(prog, "u_spec_chroma", specular_chroma(scene.lights))
-        ctx.set(prog, "u_output_scale", scene_format(ctx.profile)[1])
+        ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
         ctx.bind(prog, "u_light_buffer", LIGHT_BUFFER, 1, filter="nearest")
         gl.enable(moderngl.DEPTH_TEST)
         gl.depth_func = "<="
@@ -394,9 +409,12 @@ class MaterialPass(Pass):
         fbo.depth_mask = True
 
 
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+
+
 @hookimpl
 def passkit_passes():
-    return [GBufferPass, LightsPass, MaterialPass]
+    return [GBufferPass, DepthCopyPass, LightsPass, MaterialPass]
 
 
 @hookimpl
@@ -404,7 +422,7 @@ def passkit_pipelines():
     return [
         Pipeline(
             "lpp",
-            ("lpp.gbuffer", "csm.shadowmap", "csm.mask", "csm.blur", "csm.cascades", "lpp.lights", "lpp.material", "forward.transparent", "post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present"),
+            ("lpp.gbuffer", "lpp.depth_copy", "csm.shadowmap", "csm.mask", "csm.blur", "csm.cascades", "lpp.lights", "lpp.material", "forward.transparent", "post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present"),
             description="Light pre-pass: G-buffer, shadows, stencil-culled light volumes into a light buffer, material pass, HDR post.",
         )
     ]

@@ -20,7 +20,7 @@ Glossiness (the Blinn-Phong exponent, 1 to 2048) is stored as
 
 Light buffer: RGB = sum ``N.L * att * colour * diffuse``, A = sum ``(N.H)^gloss * N.L * att
 * luminance(colour) * specular`` (Rec.709 luminance; ``diffuse`` / ``specular`` the light's UsdLux
-multipliers, carried in point-light rows as signs: :func:`passkit.core.lighting.encode_entry`). In an rgba8 light buffer (no half-float
+multipliers, carried in point-light rows as signs: :func:`passkit.lighting.encode_entry`). In an rgba8 light buffer (no half-float
 targets) every value is stored divided by ``LIGHT_RANGE``: linear, so additive
 blending still sums, clipping above ``LIGHT_RANGE`` with a step of ``LIGHT_RANGE / 255``.
 """
@@ -91,7 +91,7 @@ def resolve(light, albedo, specular, emissive=0.0, ambient=0.0, eps=1e-4, spec_c
     light at the pixel, exact for one light of any colour (and for several lights of one colour)
     wherever ``lum >= eps``; where there is no diffuse light (specular-only lights) it takes
     ``spec_chroma`` (:func:`specular_chroma`).
-    ``ambient`` is the SH ambient at the pixel (``passkit.core.sh.eval_packed``) or a constant.
+    ``ambient`` is the SH ambient at the pixel (``passkit.sh.eval_packed``) or a constant.
     """
     light = np.asarray(light, dtype=np.float64)
     diffuse, spec = light[..., :3], light[..., 3:4]
@@ -99,3 +99,16 @@ def resolve(light, albedo, specular, emissive=0.0, ambient=0.0, eps=1e-4, spec_c
     chroma = diffuse / np.maximum(lum, eps) + np.asarray(spec_chroma, np.float64) * np.clip(1.0 - lum / eps, 0.0, 1.0)
     albedo = np.asarray(albedo, dtype=np.float64)
     return albedo * diffuse + np.asarray(specular) * spec * chroma + emissive + albedo * ambient
+
+
+def copy_depth(d):
+    """numpy twin of ``depth_copy.frag.glsl``: window depths (...) in [0, 1] -> the rgba8 copy (..., 4) as floats.
+
+    RGB: ``pack_unit3(d)`` (24 bits), A: 1 where geometry was drawn (``d < 1``); the background is all 0.
+    """
+    from passkit.packing import pack_unit3
+
+    d = np.asarray(d, np.float64)
+    covered = d < 1.0
+    rgb = np.where(covered[..., None], pack_unit3(np.where(covered, d, 0.0)), 0.0)
+    return np.concatenate([rgb, covered[..., None].astype(np.float64)], axis=-1)

@@ -31,10 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from passkit import Pass, Setting, hookimpl
-from passkit.core.color import gamma_uniform, parse_gamma, srgb_encode
-from passkit.core.graph import BACKBUFFER, Size
-from passkit.core.hdr import SCENE, scene_format
-from passkit.core.views import StoredRadiance
+from passkit.color import gamma_uniform, parse_gamma, srgb_encode
+from passkit.resources import BACKBUFFER, Size
+from passkit.hdr import SCENE, scene_format
+from passkit.views import StoredRadiance
 
 SHADERS = Path(__file__).parent / "shaders"
 HDR, LDR, GRADED = "post_hdr", "post_ldr", "post_graded"
@@ -125,8 +125,8 @@ def exposure(ctx) -> float:
 
 
 def _scale(ctx) -> float:
-    """Scene texel -> exposed radiance: the range decode times the exposure."""
-    return float(exposure(ctx) / scene_format(ctx.profile)[1])
+    """Scene texel -> exposed radiance: the scene target's declared decode times the exposure."""
+    return float(exposure(ctx) * ctx.encoding(SCENE).decode)
 
 
 def _bloom_scale(ctx, cfg: PostConfig) -> float:
@@ -166,8 +166,7 @@ class Bloom(Pass):
         for level in range(cfg.levels):
             for name in (bloom_name(level) + "_down", bloom_name(level)):
                 builder.create(name, cfg.hdr_format, Size.scale(source, 0.5), view=StoredRadiance(cfg.store))
-                builder.framebuffer(name, color=[name], overwrite=True)
-                builder.read(name)  # sampled again within this pass: the downsample chain, the ping-pong blur
+                builder.framebuffer(name, color=[name], overwrite=True, samples_after=True)  # the downsample chain, the ping-pong blur
             source = bloom_name(level) + "_down"
         builder.program("bright", "fullscreen", "bloom_bright")
         builder.program("down", "fullscreen", "bloom_down")
@@ -347,6 +346,9 @@ class PhotoFilter(Pass):
 
 #: Every post pass, in the order pipelines list them (the graph culls the mode not in use).
 POST_PASSES = ("post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present")
+
+
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
 
 
 @hookimpl

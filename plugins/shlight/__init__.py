@@ -32,10 +32,10 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdLux, Vt
 
 from passkit import Setting, StageModifier, hookimpl
-from passkit.core.scene.lights import light_color
-from passkit.core.scene.material import load_texture
-from passkit.core.sh import irradiance, sh_basis
-from passkit.core.stage import stage_up_axis, stage_up_axis_matrix
+from passkit.lighting import light_color
+from passkit.textures import load_texture
+from passkit.sh import irradiance, sh_basis
+from passkit.stage import stage_up_axis, stage_up_axis_matrix
 
 from .projection import (
     LUMINANCE_WEIGHTS,
@@ -416,6 +416,9 @@ class SHLightModifier(StageModifier):
         dl.CreateExposureAttr().Set(0.0)
         dl.CreateDiffuseAttr().Set(float(diffuse))
         dl.CreateSpecularAttr().Set(1.0)
+
+
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
 
 
 @hookimpl
