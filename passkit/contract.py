@@ -83,8 +83,17 @@ class Builder(Protocol):
         """Declare a resource another pass created that this pass draws into (after its creator)."""
         ...
 
-    def framebuffer(self, name: str, color: list[str] | tuple[str, ...] = (), depth: str | None = None, *, depth_writes: bool = True) -> str:
-        """Declare a framebuffer of this pass's resources (``depth_writes=False``: depth tested only)."""
+    def framebuffer(
+        self, name: str, color: list[str] | tuple[str, ...] = (), depth: str | None = None, *, depth_writes: bool = True,
+        clear: bool | str | list[str] | tuple[str, ...] = False, overwrite: bool | str | list[str] | tuple[str, ...] = False,
+        samples_after: bool | str | list[str] | tuple[str, ...] = False,
+    ) -> str:
+        """Declare a framebuffer of this pass's resources (``depth_writes=False``: depth tested only).
+
+        ``clear``, ``overwrite``, ``samples_after`` (``True`` or attachment names): what
+        ``execute`` does to the attachments, from which the graph picks their load and
+        store actions (``docs/loadstore.md``). Since API 1.1.
+        """
         ...
 
     def program(self, name: str, vertex: str, fragment: str, defines: dict[str, Any] | None = None) -> str:

@@ -409,7 +409,7 @@ class MaterialPass(Pass):
         fbo.depth_mask = True
 
 
-PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
 
 
 @hookimpl

@@ -418,7 +418,7 @@ class SHLightModifier(StageModifier):
         dl.CreateSpecularAttr().Set(1.0)
 
 
-PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
 
 
 @hookimpl

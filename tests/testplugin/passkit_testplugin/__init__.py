@@ -133,7 +133,7 @@ class ReaderModifier(StageModifier):
         prim.CreateAttribute(SEEN_ATTR, Sdf.ValueTypeNames.String, custom=True).Set(value or "missing")
 
 
-PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
 
 
 @passkit.hookimpl
