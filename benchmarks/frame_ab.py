@@ -12,7 +12,8 @@ runs on this one) falls on every variant alike. Run a variant against itself
 (``--variant a --variant b``) to see the noise floor of the comparison.
 
 Per block: per-pass milliseconds with ``finish`` timing, then unsynchronised frames
-(median frame ms). The table gives per-variant medians over all blocks and every
+(median frame ms, per-pass issuing CPU), then frames with every draw call stubbed out
+(what the frame costs in Python and GL state calls alone). The table gives per-variant medians over all blocks and every
 figure's ratio to the first variant. Nothing is asserted; the result goes to
 ``benchmarks/results/frame_ab.{json,md}`` with ``--save``.
 """
@@ -63,7 +64,10 @@ for line in sys.stdin:
         frames.append(rep.frame_ms)
         for name, ms in getattr(rep, "passes_cpu", {}).items():
             cpu.setdefault(name, []).append(ms)
-    print(json.dumps({"passes": {k: statistics.median(v) for k, v in passes.items()}, "cpu": {k: statistics.median(v) for k, v in cpu.items()}, "frame_ms": statistics.median(frames)}), flush=True)
+    from passkit.core.bench import _draws_stubbed
+    with _draws_stubbed():
+        python = [session.draw(graph, frame).cpu_ms for _ in range(n)]
+    print(json.dumps({"passes": {k: statistics.median(v) for k, v in passes.items()}, "cpu": {k: statistics.median(v) for k, v in cpu.items()}, "frame_ms": statistics.median(frames), "python_ms": statistics.median(python)}), flush=True)
 """
 
 
@@ -130,6 +134,7 @@ def main() -> int:
         names = list(blocks[0]["passes"])
         summary[label] = {
             "frame_ms": statistics.median(b["frame_ms"] for b in blocks),
+            "python_ms": statistics.median(b["python_ms"] for b in blocks),
             "passes_ms": {n: statistics.median(b["passes"].get(n, 0.0) for b in blocks) for n in names},
             "passes_cpu_ms": {n: statistics.median(b["cpu"].get(n, 0.0) for b in blocks) for n in names},
         }
@@ -158,6 +163,7 @@ def main() -> int:
 
     row("frame (unsynchronised)", lambda s: s["frame_ms"], lambda s: sum(s["passes_cpu_ms"].values()))
     row("sum of passes (finish)", lambda s: sum(s["passes_ms"].values()))
+    row("Python and state calls (draws stubbed)", lambda s: s["python_ms"])
     for name in names:
         row(name, lambda s, name=name: s["passes_ms"].get(name, 0.0), lambda s, name=name: s["passes_cpu_ms"].get(name, 0.0))
     text = "\n".join(lines) + "\n"

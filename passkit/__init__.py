@@ -33,6 +33,7 @@ from passkit.hookspecs import API_VERSION
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
 from passkit.resources import BACKBUFFER, FORMATS, Encoding, Format, Size, format_info
+from passkit.state import DEFAULT_STATE, DrawState
 
 try:
     __version__ = version("passkit")
@@ -58,6 +59,8 @@ __all__ = [
     "Builder",
     "CapabilityError",
     "Context",
+    "DEFAULT_STATE",
+    "DrawState",
     "Encoding",
     "Format",
     "Geometry",

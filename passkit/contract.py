@@ -23,7 +23,8 @@ if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
 
     from passkit.model import Mesh, Scene
-    from passkit.resources import Size
+    from passkit.resources import Encoding, Size
+    from passkit.state import DrawState
     from passkit.views import View
 
 
@@ -207,6 +208,15 @@ class Context(Protocol):
 
     def view_projection(self, aspect: float) -> tuple[np.ndarray, np.ndarray]:
         """(view, projection) of the frame's camera for an aspect ratio (width / height)."""
+        ...
+
+    def state(self, state: DrawState | None = None, **fields: Any) -> None:
+        """Declare the draw state of the pass's next draws (:class:`passkit.state.DrawState`, fields replaced by
+        keywords); every pass starts from :data:`passkit.state.DEFAULT_STATE`."""
+        ...
+
+    def encoding(self, name: str) -> Encoding:
+        """How a declared resource stores its values (its creator's :class:`passkit.resources.Encoding`)."""
         ...
 
     def publish(self, name: str, value: Any) -> None:

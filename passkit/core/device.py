@@ -31,6 +31,7 @@ import threading
 
 import moderngl
 
+from passkit.core.glstate import GLState
 from passkit.core.profile import Profile
 from passkit.core.stencil import Stencil, attach_depth_stencil, make_depth_stencil
 from passkit.errors import CapabilityError, PasskitError
@@ -107,6 +108,7 @@ class Device:
         self._owned: dict[int, object] = {}  # id -> object, in creation order
         self._depth_stencil: set[int] = set()
         self.stencil = Stencil(self.gl)
+        self.state = GLState(self.gl, self.stencil)  # the passes' declared draw state (passkit.state)
 
     # -- render targets -------------------------------------------------------------
     def render_target(self, pass_name: str, resource: str, fmt: str, size: tuple[int, int], *, sampled: bool = True):

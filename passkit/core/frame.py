@@ -35,6 +35,7 @@ import numpy as np
 from passkit.core.device import Device, is_software_renderer
 
 from passkit.resources import Encoding, format_info
+from passkit.state import DEFAULT_STATE, DrawState
 from passkit.core.geometry import SceneGeometry, attach_variants, palette_joints
 from passkit.core.graph import CompiledGraph, PassNode
 from passkit.model import Scene
@@ -91,9 +92,11 @@ class GraphResources:
         language_caps = dict(device.profile.caps)
         for node in graph.passes:
             for fb, (color, depth) in node.framebuffers.items():
-                self.framebuffers[node.name, fb] = device.framebuffer(
+                fbo = self.framebuffers[node.name, fb] = device.framebuffer(
                     node.name, fb, [self.objects[c] for c in color], self.objects[depth] if depth else None
                 )
+                if depth and depth in node.depth_tests and depth not in node.writes:
+                    fbo.depth_mask = False  # attached for testing only (depth_writes=False): clears and draws keep it
             for name in node.programs:
                 vs, fs = program_source(node, name).translate("glsl_330", language_caps, pass_name=node.name, profile=device.profile.name)
                 self.programs[node.name, name] = device.program(node.name, name, vs, fs)
@@ -268,6 +271,14 @@ class PassContext:
     def size(self, name: str) -> tuple[int, int]:
         return self._res.graph.resources[name].size
 
+    def state(self, state: DrawState | None = None, **fields) -> None:
+        """Declare the draw state of the pass's next draws: ``state`` (default: :data:`~passkit.state.DEFAULT_STATE`)
+        with ``fields`` replaced (``ctx.state(depth_test="<=", blend=("one", "one"))``). Lasts until the next
+        call or the end of the pass."""
+        tracker = self._res.device.state
+        declared = state or DEFAULT_STATE
+        tracker.declare(tracker.with_fields(declared, fields) if fields else declared)
+
     def encoding(self, name: str) -> Encoding:
         """How resource ``name`` stores its values (its creator's declaration): multiply by ``.decode``."""
         if name not in self.node.touches():
@@ -357,7 +368,10 @@ def execute(graph: CompiledGraph, resources: GraphResources, geometry: SceneGeom
     start = time.perf_counter()
     cpu_start = time.thread_time()
     geometry.frame(scene)
+    state = resources.device.state
+    state.sync()
     for node in graph.passes:
+        state.begin_pass()
         ctx = PassContext(node, resources, geometry, scene, counters, frame_data)
         if timing == "finish":
             gl.finish()
@@ -374,6 +388,7 @@ def execute(graph: CompiledGraph, resources: GraphResources, geometry: SceneGeom
             t0 = time.thread_time()
             _run(node, ctx)
             report.passes_cpu[node.name] = (time.thread_time() - t0) * 1e3
+    state.begin_pass()  # the frame leaves the default state behind
     cpu = time.thread_time() - cpu_start
     gl.finish()
     end = time.perf_counter()

@@ -601,14 +601,12 @@ class SceneGeometry:
         base_uniforms = self.cache.uniforms(program)
         units = self.free_units(program)
         programs: dict[tuple, tuple[moderngl.Program, dict]] = {}
-        culling = None
+        state = self.device.state
         bound: tuple | None = None
         current = None
         mirrored = False
         for gpu, copy in items:
-            if culling is not (not gpu.mesh.double_sided):
-                culling = not gpu.mesh.double_sided
-                (gl.enable if culling else gl.disable)(moderngl.CULL_FACE)
+            state.cull_for_mesh(None if gpu.mesh.double_sided else "back")  # the material decides
             instanced = gpu.instanced and copy is None
             copies = [(gpu.transform_uniforms, gpu.mirrored)]
             if gpu.mesh.instances is not None and copy is not None:  # one copy (sorted blended draws)
@@ -656,7 +654,7 @@ class SceneGeometry:
                                 uniforms[name].write(data)
                         vao.render(moderngl.TRIANGLES, vertices=part.count)
                         calls += 1
-        gl.disable(moderngl.CULL_FACE)
+        state.restore_cull()
         gl.front_face = "ccw"
         return calls
 

@@ -24,10 +24,9 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-import moderngl
 import numpy as np
 
-from passkit import Pass, Setting, hookimpl
+from passkit import DrawState, Pass, Setting, hookimpl
 from passkit.depth import projection_uniforms
 from passkit.model import gl_matrix
 from passkit.resources import Size
@@ -146,7 +145,6 @@ class ShadowMapPass(Pass):
         return self._casters[1], self._casters[2], self._casters[3]
 
     def execute(self, ctx, scene):
-        gl = ctx.gl
         fbo = ctx.framebuffer("atlas")
         fbo.use()
         fbo.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)
@@ -162,8 +160,8 @@ class ShadowMapPass(Pass):
         prog = ctx.program("depth")
         size = ctx.settings["csm.size"]
         casters, corners, merge = self.casters(scene)
-        gl.enable(moderngl.DEPTH_TEST)
-        gl.polygon_offset = ctx.settings["csm.bias.slope"], ctx.settings["csm.bias.constant"]  # moderngl enables the offset when non-zero
+        depth_only = DrawState(depth_test="<", polygon_offset=(ctx.settings["csm.bias.slope"], ctx.settings["csm.bias.constant"]))
+        ctx.state(depth_only)
         for cascade in cascades:
             seen = casters_visible(cascade, corners)
             if not seen.any():
@@ -175,13 +173,11 @@ class ShadowMapPass(Pass):
             with ctx.count(f"casters_{cascade.index}"):
                 if static:  # one draw for every static caster the cascade sees
                     prog["u_model"].write(IDENTITY)
-                    gl.enable(moderngl.CULL_FACE)
+                    ctx.state(depth_only, cull="back")  # merged casters are single-sided (mergeable)
                     ctx.geometry.merged(static).draw(prog)
-                    gl.disable(moderngl.CULL_FACE)
+                    ctx.state(depth_only)
                 if others:  # skinned, instanced, double-sided, cut-out or partly blended casters, through their variants
                     ctx.geometry.draw(prog, replace(scene, meshes=others), materials=False, view_proj=cascade.light_proj @ cascade.light_view)
-        gl.disable(moderngl.DEPTH_TEST)
-        gl.polygon_offset = 0.0, 0.0
         fbo.viewport = (0, 0, size * ctx.settings["csm.cascades"], size)
 
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import moderngl
 import numpy as np
 
 from passkit import Pass, Pipeline, hookimpl
@@ -96,9 +95,8 @@ class ForwardDepth(Pass):
         prog = ctx.program("depth")
         view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
         prog["u_view_proj"].write(gl_matrix(proj @ view))
-        ctx.gl.enable(moderngl.DEPTH_TEST)
+        ctx.state(depth_test="<")
         ctx.geometry.draw(prog, scene, materials=False, view_proj=proj @ view)
-        ctx.gl.disable(moderngl.DEPTH_TEST)
 
 
 class ForwardShade(Pass):
@@ -119,11 +117,9 @@ class ForwardShade(Pass):
             builder.program(name, "mesh", "forward", {"MAX_LIGHTS": self.max_lights[shaped], "SHADOWS": int(self.shadows), "SHAPED": int(shaped)})
 
     def execute(self, ctx, scene):
-        gl = ctx.gl
         fbo = ctx.framebuffer("main")
         fbo.use()
-        fbo.depth_mask = False  # the pre-pass owns the depth
-        fbo.clear(0.0, 0.0, 0.0, 1.0)
+        fbo.clear(0.0, 0.0, 0.0, 1.0)  # colour only: the pre-pass owns the depth
         lights = [light for light in scene.lights if light.kind in ("distant", "point")]
         shaped = any(light.shaped for light in lights)
         prog = ctx.program("shade_shaped" if shaped else "shade")
@@ -138,22 +134,12 @@ class ForwardShade(Pass):
         ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
         arrays = light_arrays(lights, shadow_light(scene) if self.shadows else None, shaped)
         size = self.max_lights[shaped]
-        gl.enable(moderngl.DEPTH_TEST)
         for index, start in enumerate(range(0, max(len(arrays[0]), 1), size)):
             count = write_light_batch(prog, arrays, start, size)
             ctx.set(prog, "u_light_count", count)
             ctx.set(prog, "u_base", 1.0 if index == 0 else 0.0)
-            gl.depth_func = "<="
-            if index == 0:
-                gl.disable(moderngl.BLEND)
-            else:
-                gl.enable(moderngl.BLEND)
-                gl.blend_func = moderngl.ONE, moderngl.ONE
+            ctx.state(depth_test="<=", blend=None if index == 0 else ("one", "one"))  # later batches add
             ctx.geometry.draw(prog, scene, view_proj=proj @ view)
-        fbo.depth_mask = True
-        gl.disable(moderngl.BLEND)
-        gl.disable(moderngl.DEPTH_TEST)
-        gl.depth_func = "<"
 
 
 class ForwardTransparent(Pass):
@@ -193,10 +179,7 @@ class ForwardTransparent(Pass):
     def execute(self, ctx, scene):
         if not any(p.material.blended for m in scene.meshes for p in m.parts):
             return
-        gl = ctx.gl
-        fbo = ctx.framebuffer("over")
-        fbo.use()
-        fbo.depth_mask = False
+        ctx.framebuffer("over").use()  # depth attached for testing only
         lights = [light for light in scene.lights if light.kind in ("distant", "point")]
         shaped = any(light.shaped for light in lights)
         prog = ctx.program("transparent_shaped" if shaped else "transparent")
@@ -228,14 +211,8 @@ class ForwardTransparent(Pass):
                     else:
                         ctx.set(prog, name, value)
 
-        gl.enable(moderngl.DEPTH_TEST | moderngl.BLEND)
-        gl.depth_func = "<="
-        gl.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.state(depth_test="<=", blend=("one", "one_minus_src_alpha"))  # premultiplied over
         ctx.geometry.draw_blended(prog, scene, view, proj @ view, per_copy)
-        gl.blend_func = moderngl.ONE, moderngl.ONE
-        gl.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
-        gl.depth_func = "<"
-        fbo.depth_mask = True
 
 
 def nearest_lights(lights, lo, hi, limit: int) -> list:
@@ -277,9 +254,8 @@ class ForwardNormals(Pass):
         view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
         prog["u_view_proj"].write(gl_matrix(proj @ view))
         prog["u_encode"].value = 1.0 if self.encode else 0.0
-        ctx.gl.enable(moderngl.DEPTH_TEST)
+        ctx.state(depth_test="<")
         ctx.geometry.draw(prog, scene, materials=False, view_proj=proj @ view)
-        ctx.gl.disable(moderngl.DEPTH_TEST)
 
 
 

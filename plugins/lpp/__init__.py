@@ -20,7 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import moderngl
 import numpy as np
 
 from passkit import SCENE, CapabilityError, Encoding, Pass, Pipeline, Setting, Size, hookimpl, scene_encoding, scene_format
@@ -38,6 +37,7 @@ from .volume import VOLUME_CIRCUMRADIUS, light_volume
 
 SHADERS = Path(__file__).parent / "shaders"
 STENCIL_BITS = 8  # lights marked per stencil sweep: one bit each
+ADD = ("one", "one")  # lights add into the light buffer
 MAX_DIRECTIONAL = 4  # directional lights per full-screen pass
 GBUFFER, DEPTH, DEPTH_COPY, LIGHT_BUFFER = "gbuffer", "depth", "depth_copy", "light_buffer"
 
@@ -145,9 +145,8 @@ class GBufferPass(Pass):
         view, proj = camera_uniforms(ctx)
         prog["u_view_proj"].write(gl_matrix(proj @ view))
         prog["u_view"].write(gl_matrix(view))
-        ctx.gl.enable(moderngl.DEPTH_TEST)
+        ctx.state(depth_test="<")
         ctx.geometry.draw(prog, scene, view_proj=proj @ view)
-        ctx.gl.disable(moderngl.DEPTH_TEST)
 
 
 class DepthCopyPass(Pass):
@@ -236,29 +235,20 @@ class LightsPass(Pass):
         ctx.set(prog, "u_store_scale", self.store_scale)
 
     def execute(self, ctx, scene):
-        gl = ctx.gl
         fbo = ctx.framebuffer("lights")
         fbo.use()
-        fbo.depth_mask = False  # the depth is the G-buffer's: clear and draw colour only
-        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        fbo.clear(0.0, 0.0, 0.0, 0.0)  # colour only: the depth is attached for testing (the G-buffer's)
         view, proj = camera_uniforms(ctx)
-        gl.enable(moderngl.BLEND)
-        gl.blend_func = moderngl.ONE, moderngl.ONE
         self.directional(ctx, scene, view, proj)
         shaped = any(light.shaped for light in scene.lights)
         data = self.point_data(scene, view, shaped)
         if len(data):
             self.points(ctx, data, view, proj, shaped)
-        fbo.depth_mask = True
-        gl.disable(moderngl.BLEND)
-        gl.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        gl.cull_face = "back"
-        gl.depth_func = "<"
 
     def directional(self, ctx, scene, view, proj) -> None:
         prog = ctx.program("directional")
         self._bind_gbuffer(ctx, prog, proj)
-        ctx.gl.disable(moderngl.DEPTH_TEST)
+        ctx.state(blend=ADD)
         shadowed = shadow_light(scene) if self.shadows else None
         if shadowed is not None:
             ctx.bind(prog, "u_shadow_mask", SHADOW_MASK, 2, filter="nearest")
@@ -277,7 +267,6 @@ class LightsPass(Pass):
             ctx.geometry.fullscreen(prog)
 
     def points(self, ctx, data, view, proj, shaped: bool) -> None:
-        gl, st = ctx.gl, ctx.stencil
         positions, triangles = light_volume()
         if shaped:
             shape = ctx.geometry.shape("lpp.light_volume_shaped", positions, triangles, ("i_light_a", "i_light_b", "i_light_c", "i_light_d"))
@@ -296,32 +285,24 @@ class LightsPass(Pass):
         if unbounded.any():
             self.unbounded(ctx, shape, point, data[unbounded])
         data, radii = data[~unbounded], radii[~unbounded]
-        gl.enable(moderngl.CULL_FACE)
         if self.mode == "off":
             # back faces behind the scene surface: the surface lies in front of the volume's far side
-            gl.cull_face = "front"
-            gl.enable(moderngl.DEPTH_TEST)
-            gl.depth_func = ">="
+            ctx.state(blend=ADD, cull="front", depth_test=">=")
             with ctx.count("shaded_pixels"):
                 shape.draw(point, data)
             return
         mark = programs[-1]  # the minimal shader (simple) or the lighting shader itself (full)
-        fbo = ctx.framebuffer("lights")
         inside = volumes_at_the_near_plane(ctx.scene.camera, data[:, :3], radii)
         if inside.any():
             self.inside(ctx, shape, point, data[inside])
         outside = data[~inside]
-        with st.test():
-            for start in range(0, len(outside), STENCIL_BITS):
-                self.outside(ctx, fbo, shape, mark, point, outside[start : start + STENCIL_BITS])
+        for start in range(0, len(outside), STENCIL_BITS):
+            self.outside(ctx, shape, mark, point, outside[start : start + STENCIL_BITS])
 
     @staticmethod
     def unbounded(ctx, shape, point, rows) -> None:
         """Volumes reaching the far plane (:func:`volumes_past_the_far_plane`): back faces, no depth test, clamped to far."""
-        gl = ctx.gl
-        gl.enable(moderngl.CULL_FACE)
-        gl.disable(moderngl.DEPTH_TEST)
-        gl.cull_face = "front"
+        ctx.state(blend=ADD, cull="front")
         ctx.set(point, "u_clamp_far", 1.0)
         with ctx.count("shaded_pixels"):
             shape.draw(point, rows)
@@ -330,15 +311,12 @@ class LightsPass(Pass):
     @staticmethod
     def inside(ctx, shape, point, rows) -> None:
         """Camera inside the volume: every surface in front of a back face is inside it; no stencil needed."""
-        gl = ctx.gl
-        gl.enable(moderngl.CULL_FACE | moderngl.DEPTH_TEST)
-        gl.cull_face = "front"
-        gl.depth_func = ">="
+        ctx.state(blend=ADD, cull="front", depth_test=">=")
         with ctx.count("shaded_pixels"):
             shape.draw(point, rows)
 
     @staticmethod
-    def outside(ctx, fbo, shape, mark, point, rows) -> None:
+    def outside(ctx, shape, mark, point, rows) -> None:
         """Up to eight lights, camera outside each, one stencil bit per light.
 
         1. mark, per light i: front faces, depth ``<`` (the surface lies behind the
@@ -350,19 +328,12 @@ class LightsPass(Pass):
         Marking eight lights before lighting them keeps the program and state changes
         per light to a stencil mask and reference, which on llvmpipe is what a light costs.
         """
-        gl, st = ctx.gl, ctx.stencil
-        gl.enable(moderngl.CULL_FACE | moderngl.DEPTH_TEST)
-        fbo.color_mask = (False, False, False, False)
-        fbo.use()  # moderngl applies a colour mask when the framebuffer is bound
-        gl.cull_face = "back"
-        gl.depth_func = "<"
+        st = ctx.stencil
+        ctx.state(cull="back", depth_test="<", color_write=False, stencil_test=True)
         st.func("always", 0xFF)
         st.op("keep", "keep", "replace")
         shape.draw_each(mark, rows, lambda bit: st.write_mask(1 << bit))
-        fbo.color_mask = (True, True, True, True)
-        fbo.use()
-        gl.cull_face = "front"
-        gl.depth_func = ">="
+        ctx.state(blend=ADD, cull="front", depth_test=">=", stencil_test=True)
         st.op("keep", "zero", "zero")
         def select(bit: int) -> None:
             st.func("==", 0xFF, 1 << bit)
@@ -370,7 +341,6 @@ class LightsPass(Pass):
 
         with ctx.count("shaded_pixels"):
             shape.draw_each(point, rows, select)
-        st.write_mask(0xFF)
 
 
 class MaterialPass(Pass):
@@ -386,11 +356,9 @@ class MaterialPass(Pass):
         builder.program("material", "mesh", "material")
 
     def execute(self, ctx, scene):
-        gl = ctx.gl
         fbo = ctx.framebuffer("scene")
         fbo.use()
-        fbo.depth_mask = False  # the depth is the G-buffer's: clear and draw colour only
-        fbo.clear(0.0, 0.0, 0.0, 1.0)
+        fbo.clear(0.0, 0.0, 0.0, 1.0)  # colour only: the depth is attached for testing (the G-buffer's)
         prog = ctx.program("material")
         view, proj = camera_uniforms(ctx)
         prog["u_view_proj"].write(gl_matrix(proj @ view))
@@ -401,12 +369,8 @@ class MaterialPass(Pass):
         ctx.set(prog, "u_spec_chroma", specular_chroma(scene.lights))
         ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
         ctx.bind(prog, "u_light_buffer", LIGHT_BUFFER, 1, filter="nearest")
-        gl.enable(moderngl.DEPTH_TEST)
-        gl.depth_func = "<="
+        ctx.state(depth_test="<=")
         ctx.geometry.draw(prog, scene, view_proj=proj @ view)
-        gl.disable(moderngl.DEPTH_TEST)
-        gl.depth_func = "<"
-        fbo.depth_mask = True
 
 
 PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
