@@ -32,7 +32,7 @@ from passkit.hdr import LDR_RANGE, SCENE, scene_encoding, scene_format
 from passkit.hookspecs import API_VERSION
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
-from passkit.resources import BACKBUFFER, FORMATS, Encoding, Format, Size, format_info
+from passkit.resources import BACKBUFFER, FORMATS, SCENE_DEPTH, Encoding, Format, Size, format_info
 from passkit.state import DEFAULT_STATE, DrawState
 
 try:
@@ -56,6 +56,7 @@ __all__ = [
     "FORMATS",
     "LDR_RANGE",
     "SCENE",
+    "SCENE_DEPTH",
     "Builder",
     "CapabilityError",
     "Context",

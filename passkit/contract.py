@@ -77,11 +77,20 @@ class Builder(Protocol):
         ...
 
     def read(self, name: str, *, compare: bool = False) -> str:
-        """Declare a resource this pass samples (``compare``: as a depth-compare shadow texture)."""
+        """Declare a resource (or provided interface) this pass samples; returns the resource's name
+        (``compare``: as a depth-compare shadow texture)."""
         ...
 
     def write(self, name: str) -> str:
         """Declare a resource another pass created that this pass draws into (after its creator)."""
+        ...
+
+    def provide(self, interface: str, resource: str) -> str:
+        """Offer a resource this pass creates or writes under an interface name (:data:`passkit.resources.SCENE_DEPTH`)."""
+        ...
+
+    def format_of(self, name: str) -> str:
+        """The format of a resource or interface an earlier pass declared."""
         ...
 
     def framebuffer(self, name: str, color: list[str] | tuple[str, ...] = (), depth: str | None = None, *, depth_writes: bool = True) -> str:

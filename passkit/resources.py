@@ -23,6 +23,11 @@ from passkit.errors import PasskitError
 
 BACKBUFFER = "backbuffer"
 
+#: The interface under which a pipeline offers its scene depth (``builder.provide(SCENE_DEPTH, name)``;
+#: consumers ``builder.read(SCENE_DEPTH)``): a depth format holds window depth; a colour format holds
+#: positive linear view depth in metres in R (a packed G-buffer).
+SCENE_DEPTH = "scene_depth"
+
 
 @dataclass(frozen=True)
 class Encoding:

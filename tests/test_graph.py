@@ -490,3 +490,46 @@ def test_depth_renderbuffer_and_depth_texture_do_not_alias():
     assert not r["d0"].sampled and r["d1"].sampled
     assert r["d0"].last < r["d1"].first
     assert r["d0"].slot != r["d1"].slot
+
+
+# -- interfaces: a producer provides a resource under an interface name ------------------------------
+
+
+def _interface_passes(consumer_reads="scene_depth", provide_as="d"):
+    class Producer(Pass):
+        name = "t.producer"
+
+        def setup(self, builder, settings, profile):
+            builder.create("d", "depth24", Size.internal())
+            builder.create("c", "rgba8", Size.internal())
+            builder.framebuffer("fb", color=["c"], depth="d")
+            builder.provide("scene_depth", provide_as)
+
+    class Consumer(Pass):
+        name = "t.consumer"
+
+        def setup(self, builder, settings, profile):
+            Consumer.got = builder.read(consumer_reads), builder.format_of(consumer_reads)
+            builder.write(BACKBUFFER)
+            builder.framebuffer("out", color=[BACKBUFFER])
+
+    return {"t.producer": Producer, "t.consumer": Consumer}, Consumer
+
+
+def test_a_consumer_reads_the_resource_behind_an_interface():
+    passes, consumer = _interface_passes()
+    graph = compile_graph(Pipeline("test", tuple(passes)), passes, profile("desktop"), SETTINGS)
+    assert consumer.got == ("d", "depth24")
+    assert [n.name for n in graph.passes] == ["t.producer", "t.consumer"]  # ordered by the resource behind it
+
+
+def test_providing_what_the_pass_does_not_make_is_refused():
+    passes, _ = _interface_passes(provide_as="elsewhere")
+    with pytest.raises(PasskitError, match="pass 't.producer' provides 'scene_depth' as 'elsewhere', which it neither creates nor writes"):
+        compile_graph(Pipeline("test", tuple(passes)), passes, profile("desktop"), SETTINGS)
+
+
+def test_an_interface_nobody_provides_names_the_consumer():
+    passes, _ = _interface_passes(consumer_reads="scene_normals")
+    with pytest.raises(PasskitError, match="scene_normals"):
+        compile_graph(Pipeline("test", tuple(passes)), passes, profile("desktop"), SETTINGS)

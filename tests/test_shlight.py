@@ -374,3 +374,18 @@ def test_modifier_works_only_when_its_environment_changes(monkeypatch):
     frame(7, settings_with(shlight_mode="diffuse", shlight_turntable=15.0))  # the model turns, the environment stays
     frame(8, settings_with(shlight_mode="diffuse", shlight_turntable=15.0))
     assert len(runs) == 4
+
+
+def test_projection_cache_is_bounded_and_least_recently_used():
+    cache = shl.ProjectionCache(entries=2)
+    made = []
+
+    def make(tag):
+        return lambda: made.append(tag) or np.full(1, tag)
+
+    assert cache.get(("a",), make(1))[0] == 1 and cache.get(("b",), make(2))[0] == 2
+    assert cache.get(("a",), make(9))[0] == 1  # kept: not made again, and now the most recent
+    cache.get(("c",), make(3))  # evicts b, the least recently used
+    assert len(cache) == 2 and made == [1, 2, 3]
+    assert cache.get(("b",), make(4))[0] == 4 and made == [1, 2, 3, 4]
+    assert cache.get(("x",), lambda: None) is None and len(cache) == 2  # nothing cached for a failure

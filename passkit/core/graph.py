@@ -83,9 +83,10 @@ class PassNode:
 class PassBuilder:
     """What ``Pass.setup`` receives: the declaration API of one pass."""
 
-    def __init__(self, node: PassNode, resources: dict[str, ResourceDecl]):
+    def __init__(self, node: PassNode, resources: dict[str, ResourceDecl], interfaces: dict[str, str] | None = None):
         self._node = node
         self._resources = resources
+        self._interfaces = interfaces if interfaces is not None else {}
 
     @property
     def pass_name(self) -> str:
@@ -110,9 +111,33 @@ class PassBuilder:
         return name
 
     def read(self, name: str, *, compare: bool = False) -> str:
-        """Sample ``name`` in this pass; ``compare`` asks for a depth-compare sampler."""
+        """Sample ``name`` in this pass; ``compare`` asks for a depth-compare sampler.
+
+        ``name`` may be an interface an earlier pass provides (:meth:`provide`, e.g.
+        :data:`passkit.resources.SCENE_DEPTH`): the resource behind it is read, and its
+        name returned (bind that one in ``execute``).
+        """
+        name = self._interfaces.get(name, name)
         self._node.reads[name] = self._node.reads.get(name, False) or compare
         return name
+
+    def provide(self, interface: str, resource: str) -> str:
+        """Offer ``resource`` (created or written by this pass) under the interface name ``interface``,
+        so consumers need not know this pipeline's resource names."""
+        if resource not in self._node.creates and resource not in self._node.writes:
+            raise PasskitError(f"pass '{self._node.name}' provides '{interface}' as '{resource}', which it neither creates nor writes")
+        other = self._interfaces.get(interface)
+        if other is not None and other != resource:
+            raise PasskitError(f"pass '{self._node.name}' provides '{interface}' as '{resource}'; an earlier pass provides it as '{other}'")
+        self._interfaces[interface] = resource
+        return resource
+
+    def format_of(self, name: str) -> str:
+        """The format of a resource (or interface) declared by an earlier pass."""
+        decl = self._resources.get(self._interfaces.get(name, name))
+        if decl is None:
+            raise PasskitError(f"pass '{self._node.name}' asks for the format of '{name}', which no earlier pass declares")
+        return decl.format
 
     def write(self, name: str) -> str:
         """Draw into a resource another pass created (or an import such as the back buffer)."""
@@ -272,13 +297,14 @@ def compile_graph(
 
 def _setup_nodes(pipeline, passes, profile, settings, resources) -> list[PassNode]:
     nodes = []
+    interfaces: dict[str, str] = {}  # interface name -> resource (PassBuilder.provide)
     for index, name in enumerate(pipeline.passes):
         cls = passes.get(name)
         if cls is None:
             raise PasskitError(f"pipeline '{pipeline.name}' names pass '{name}', which no installed plugin registers")
         node = PassNode(name, cls(), index)
         try:
-            node.instance.setup(PassBuilder(node, resources), settings, profile)
+            node.instance.setup(PassBuilder(node, resources, interfaces), settings, profile)
         except PasskitError:
             raise
         except Exception as err:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from passkit import DrawState, Pass, Setting, hookimpl
+from passkit import SCENE_DEPTH, DrawState, Pass, Setting, format_info, hookimpl
 from passkit.depth import projection_uniforms
 from passkit.model import gl_matrix
 from passkit.resources import Size
@@ -58,9 +58,11 @@ SETTINGS = (
 )
 
 
-def scene_depth_source(profile) -> tuple[str, int]:
-    """(resource, SCENE_DEPTH_PACKED): the scene depth texture, or the packed G-buffer's linear depth."""
-    return ("depth", 0) if profile.caps["depth_texture"] else ("gbuffer", 1)
+def read_scene_depth(builder) -> tuple[str, int]:
+    """Read the pipeline's :data:`~passkit.resources.SCENE_DEPTH`: (its resource, SCENE_DEPTH_PACKED), 1 when it
+    is a colour target holding linear view depth in R (a packed G-buffer), 0 for a depth texture."""
+    resource = builder.read(SCENE_DEPTH)
+    return resource, int(not format_info(builder.format_of(SCENE_DEPTH)).depth)
 
 
 def _padded(values, fill=0.0) -> list:
@@ -207,8 +209,7 @@ class MaskPass(Pass):
         if not shadows_enabled(settings):
             return
         self.compare = compare_mode(settings, profile)
-        depth_res, packed_scene = scene_depth_source(profile)
-        builder.read(depth_res)
+        depth_res, packed_scene = read_scene_depth(builder)
         builder.read(ATLAS, compare=self.compare == "hardware")
         builder.consume(CASCADES)
         out = RAW_MASK if settings["csm.blur"] else MASK
@@ -276,9 +277,8 @@ class CascadesAOV(Pass):
     def setup(self, builder, settings, profile):
         if not shadows_enabled(settings):
             return
-        depth_res, packed_scene = scene_depth_source(profile)
+        depth_res, packed_scene = read_scene_depth(builder)
         self.depth_res = depth_res
-        builder.read(depth_res)
         builder.consume(CASCADES)
         builder.create(CASCADES_AOV, "rgba8", Size.internal(), view="color")
         builder.framebuffer("aov", color=[CASCADES_AOV])

@@ -22,6 +22,7 @@ from passkit import Pass, Pipeline, hookimpl
 from passkit.model import gl_matrix
 from passkit.resources import Size
 from passkit.hdr import SCENE, scene_encoding, scene_format
+from passkit.resources import SCENE_DEPTH
 from passkit.lighting import encode_entry, light_entries, shape_entry
 from passkit.sh import scene_sh_uniform
 from passkit.shadows import ATLAS, LOOKUP, compare_mode, lookup_defines, shadow_light, shadows_enabled
@@ -86,6 +87,7 @@ class ForwardDepth(Pass):
     def setup(self, builder, settings, profile):
         builder.create("depth", "depth24", Size.internal(), view="depth")
         builder.framebuffer("depth", depth="depth")
+        builder.provide(SCENE_DEPTH, "depth")
         builder.program("depth", "mesh", "depth")
 
     def execute(self, ctx, scene):

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from passkit import SCENE, CapabilityError, Encoding, Pass, Pipeline, Setting, Size, hookimpl, scene_encoding, scene_format
+from passkit import SCENE, SCENE_DEPTH, CapabilityError, Encoding, Pass, Pipeline, Setting, Size, hookimpl, scene_encoding, scene_format
 from passkit.depth import projection_uniforms
 from passkit.lighting import encode_entry, inverse_quadratic_radius, light_entries, shape_entry
 from passkit.model import gl_matrix
@@ -133,6 +133,7 @@ class GBufferPass(Pass):
         builder.create(GBUFFER, self.layout.format, Size.internal(), view=packed_gbuffer_view if self.layout.packed else "normal")
         builder.create(DEPTH, self.layout.depth_format, Size.internal(), view="depth")
         builder.framebuffer("gbuffer", color=[GBUFFER], depth=DEPTH)
+        builder.provide(SCENE_DEPTH, GBUFFER if self.layout.packed else DEPTH)  # linear depth in R, or window depth
         builder.program("gbuffer", "mesh", "gbuffer", self.layout.defines())
 
     def execute(self, ctx, scene):

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import logging
 import os
+from collections import OrderedDict
 
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdLux, Vt
@@ -74,7 +75,36 @@ COEFFS_ATTR = "passkit:sh:coefficients"
 TURNTABLE_OP = "xformOp:transform:shlightTurntable"
 
 _DOME_TYPES = tuple(t for t in (getattr(UsdLux, "DomeLight", None), getattr(UsdLux, "DomeLight_1", None)) if t is not None)
-_projection_cache: dict[tuple, np.ndarray] = {}
+
+
+class ProjectionCache:
+    """Decoded lat-long textures and their SH projections, least recently used first out.
+
+    Keyed by resolved path and modification time (and, for projections, the dome's
+    frame): a DomeLight's texture is decoded and projected once, re-projected only when
+    the file or the dome's orientation changes. Owned by a :class:`SHLightModifier`
+    (one per registry), bounded by ``entries``.
+    """
+
+    def __init__(self, entries: int = 16):
+        self.entries = entries
+        self._items: OrderedDict[tuple, np.ndarray] = OrderedDict()
+
+    def get(self, key: tuple, make) -> np.ndarray | None:
+        found = self._items.get(key)
+        if found is None:
+            found = make()
+            if found is None:
+                return None
+            self._items[key] = found
+            while len(self._items) > self.entries:
+                self._items.popitem(last=False)
+        else:
+            self._items.move_to_end(key)
+        return found
+
+    def __len__(self) -> int:
+        return len(self._items)
 
 
 def _is_dome(prim: Usd.Prim) -> bool:
@@ -117,7 +147,7 @@ def dome_frame(prim: Usd.Prim, time, xforms: UsdGeom.XformCache | None = None) -
     return _up_rotation(stage) @ _nearest_rotation(local) @ pole_rotation(prim, stage)
 
 
-def _read_latlong(prim: Usd.Prim, time) -> tuple[str, np.ndarray] | None:
+def _read_latlong(prim: Usd.Prim, time, cache: ProjectionCache) -> tuple[str, np.ndarray] | None:
     attr = prim.GetAttribute("inputs:texture:file")
     value = attr.Get(time) if attr and attr.HasValue() else None
     if not value or not value.path:
@@ -129,13 +159,13 @@ def _read_latlong(prim: Usd.Prim, time) -> tuple[str, np.ndarray] | None:
         return None
     resolved = value.resolvedPath or value.path
     key = ("tex", resolved, os.path.getmtime(resolved) if os.path.isfile(resolved) else 0.0)
-    cached = _projection_cache.get(key)
-    if cached is None:
+
+    def decode():
         tex = load_texture(resolved, "auto", display=value.path)
-        if tex is None:
-            return None
-        cached = _projection_cache[key] = np.ascontiguousarray(tex.pixels[::-1])  # top row first
-    return resolved, cached
+        return None if tex is None else np.ascontiguousarray(tex.pixels[::-1])  # top row first
+
+    pixels = cache.get(key, decode)
+    return None if pixels is None else (resolved, pixels)
 
 
 def _authored_coefficients(prim: Usd.Prim, time) -> np.ndarray | None:
@@ -166,14 +196,16 @@ def _environment_prims(stage: Usd.Stage, time) -> list[Usd.Prim]:
     return out
 
 
-def environment_sh(stage: Usd.Stage, time=Usd.TimeCode.Default()) -> np.ndarray | None:
+def environment_sh(stage: Usd.Stage, time=Usd.TimeCode.Default(), cache: ProjectionCache | None = None) -> np.ndarray | None:
     """(9, 3) radiance coefficients of the stage's environment in passkit world space, or ``None`` without one.
 
     Per DomeLight (and any prim with ``passkit:sh:coefficients``): the authored
     coefficients (in the dome's lat-long frame), else the lat-long texture,
     else the constant colour; scaled by ``color * intensity * 2**exposure``
     (lights only), rotated to world space; summed over the environments.
+    ``cache`` keeps decoded textures and projections between calls (default: none kept).
     """
+    cache = cache if cache is not None else ProjectionCache()
     if not isinstance(time, Usd.TimeCode):
         time = Usd.TimeCode(float(time))
     prims = _environment_prims(stage, time)
@@ -189,14 +221,11 @@ def environment_sh(stage: Usd.Stage, time=Usd.TimeCode.Default()) -> np.ndarray 
         if coeffs is not None:
             total += rotate(coeffs, frame) * scale
             continue
-        tex = _read_latlong(prim, time) if _is_dome(prim) else None
+        tex = _read_latlong(prim, time, cache) if _is_dome(prim) else None
         if tex is not None:
             resolved, pixels = tex
-            key = ("sh", resolved, id(pixels), frame.round(12).tobytes())
-            sh = _projection_cache.get(key)
-            if sh is None:
-                sh = _projection_cache[key] = project_latlong(pixels, frame)
-            total += sh * scale
+            key = ("sh", resolved, os.path.getmtime(resolved) if os.path.isfile(resolved) else 0.0, frame.round(12).tobytes())
+            total += cache.get(key, lambda: project_latlong(pixels, frame)) * scale
         elif is_light:
             total += project_constant(scale)
     return total
@@ -344,6 +373,7 @@ class SHLightModifier(StageModifier):
 
     def __init__(self):
         self._watches: dict[tuple, _Watch] = {}
+        self.projections = ProjectionCache()
 
     def watch(self, stage: Usd.Stage) -> _Watch:
         key = (stage.GetRootLayer().identifier, stage.GetSessionLayer().identifier)
@@ -375,7 +405,7 @@ class SHLightModifier(StageModifier):
 
     def _environment(self, stage: Usd.Stage, time, settings) -> None:
         mode = settings["shlight.mode"]
-        env = environment_sh(stage, time)
+        env = environment_sh(stage, time, self.projections)
         if env is None:
             env = np.zeros((9, 3))
         light = dominant_light(env)
