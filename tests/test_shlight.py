@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -325,7 +326,7 @@ def test_usdlux_diffuse_and_specular_multipliers(tmp_path, pipeline):
 @pytest.mark.parametrize("profile", ["iphone4s", "desktop"])
 def test_sh_demo_checks(pipeline, profile):
     proc = subprocess.run(
-        ["passkit", "check", str(ROOT / "stages" / "sh_demo.usda"), "--pipeline", pipeline, "--profile", profile],
+        [sys.executable, "-m", "passkit", "check", str(ROOT / "stages" / "sh_demo.usda"), "--pipeline", pipeline, "--profile", profile],
         capture_output=True, text=True,
     )
     assert proc.returncode == 0, proc.stderr
