@@ -429,11 +429,23 @@ def test_sampling_depth_refused_without_depth_texture(tmp_path):
 
 
 def test_max_texture_size_limit_is_inclusive():
-    exact = [
-        make_pass("t.big", creates=[("edge", "rgba8", Size.fixed(4096, 16))], fbs={"f": (["edge"], None)}),
-        present("t.present", "edge"),
-    ]
-    compile_(exact, prof="iphone4s")
+    """iphone4s allows 4096 texels a side: a target of exactly 4096 compiles, 4097 is refused."""
+    limit = profile("iphone4s").caps["max_texture_size"]
+    assert limit == 4096
+
+    def edge_graph(width):
+        return [
+            make_pass("t.big", creates=[("edge", "rgba8", Size.fixed(width, 16))], fbs={"f": (["edge"], None)}),
+            present("t.present", "edge"),
+        ]
+
+    graph = compile_(edge_graph(limit), prof="iphone4s")
+    assert graph.resources["edge"].size == (limit, 16)
+    with pytest.raises(CapabilityError) as info:
+        compile_(edge_graph(limit + 1), prof="iphone4s")
+    err = info.value
+    assert (err.capability, err.pass_name, err.resource, err.profile) == ("max_texture_size", "t.big", "edge", "iphone4s")
+    assert "'max_texture_size'" in str(err) and f"{limit + 1}x16 exceeds {limit}" in str(err)
 
 
 def test_stencil_needs_stencil_bits(tmp_path):
