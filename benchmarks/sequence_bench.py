@@ -12,7 +12,10 @@ context, peak RSS from ``resource.getrusage``), one after the other in one run:
 3. ``sequence``: ``passkit.render`` to a PNG sequence of 24, 120, 100 and 1,000 frames, the
    time codes cycling through the stage's 1..48 so every frame moves. Steady-state fps
    comes from the difference of two runs ((120 - 24) frames over the difference of their
-   wall times), which takes out start-up and the first frame; memory is the peak RSS.
+   wall times), which takes out start-up and the first frame; memory is the peak RSS;
+   ``written`` counts the PNGs each run left in its folder. The quick mode's 6 and 12 frames
+   are too close for the difference to mean anything (it can come out negative on a busy
+   machine): a smoke test of the loop, not a number to read.
 
 Targets (reported, never asserted): a PNG sequence at >= 0.85 x the static fps; peak RSS
 of 120 frames within 40 MB of 24; 1,000 frames' peak RSS and per-frame time within 5% of
@@ -46,10 +49,10 @@ elif kind in ("animated", "animated_write"):
     from passkit.core.bench import bench_animated
     res = bench_animated(scene, profile=profile, write=kind == "animated_write")
 else:
-    import passkit
+    import glob, passkit
     times = [1 + i % %(cycle)d for i in range(n)]
     passkit.render(scene, out + "/f_####.png", profile=profile, times=[float(t) for t in times])
-    res = {"frames": n}
+    res = {"frames": n, "written": len(glob.glob(out + "/f_*.png"))}
 res["wall_s"] = time.perf_counter() - start
 res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps(res))
@@ -75,9 +78,9 @@ def run(quick: bool) -> dict:
     res = {
         "profile": PROFILE,
         "static": {k: static[k] for k in ("frame_ms", "fps", "peak_rss_mb")},
-        "animated": {k: animated[k] for k in ("fps", "frame_ms", "modifiers_ms", "sync_ms", "draw_ms", "readback_ms", "full_extractions", "uploads_per_frame", "gl_objects")},
+        "animated": {k: animated[k] for k in ("frames", "fps", "frame_ms", "modifiers_ms", "sync_ms", "draw_ms", "readback_ms", "full_extractions", "uploads_per_frame", "gl_objects")},
         "animated_write": {k: animated_write[k] for k in ("fps", "frame_ms")},
-        "sequence": {str(n): {"wall_s": r["wall_s"], "peak_rss_mb": r["peak_rss_mb"]} for n, r in runs.items()},
+        "sequence": {str(n): {"wall_s": r["wall_s"], "peak_rss_mb": r["peak_rss_mb"], "written": r["written"]} for n, r in runs.items()},
         "steady_fps": steady,
         "lengths": [short, long_, hundred, thousand],
     }
