@@ -22,9 +22,11 @@ from passkit.core.renderer import Session
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.parametrize("exponent", [1.5, 0.0, 1e-4], ids=["exponent-1.5", "exponent-0", "exponent-1e-4"])
 @pytest.mark.parametrize("specular", [(0.0, 0.0, 0.0), (0.5, 0.5, 0.5)])
-def test_point_light_radiance_matches_closed_form(tmp_path, specular):
-    light = dict(pos=(0.4, 1.0, -0.3), color=(1.0, 0.9, 0.8), intensity=2.0, rng=3.0, exponent=1.5)
+def test_point_light_radiance_matches_closed_form(tmp_path, specular, exponent):
+    """``passkit:falloffExponent`` 0 is no falloff inside the range (GLSL's pow(0, 0) kept out), tiny ones approach it."""
+    light = dict(pos=(0.4, 1.0, -0.3), color=(1.0, 0.9, 0.8), intensity=2.0, rng=3.0, exponent=exponent)
     stage = y_up_stage(tmp_path, sphere_light("L", **light), specular)
     profile = tiny_profile(tmp_path)
     out = tmp_path / "out.exr"

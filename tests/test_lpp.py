@@ -122,8 +122,8 @@ def test_projection_uniforms_refuse_other_matrices():
 # -- GPU read-backs against the twins ---------------------------------------------------------------
 
 
-def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0, 0.0, 0.0), orthographic: bool = False):
-    light = sphere_light("L", (0.4, 1.0, -0.3), intensity=2.0, rng=3.0, exponent=1.5)
+def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0, 0.0, 0.0), orthographic: bool = False, exponent: float = 1.5):
+    light = sphere_light("L", (0.4, 1.0, -0.3), intensity=2.0, rng=3.0, exponent=exponent)
     stage = y_up_stage(tmp_path, light, specular)
     if orthographic:  # a 3.6 x 2.4 m window (apertures 36 x 24 tenths of a metre)
         make_orthographic(stage)
@@ -164,9 +164,13 @@ def test_gbuffer_read_back_matches_twins(tmp_path, layout, orthographic):
     np.testing.assert_allclose(encoding.decode_gloss(g[..., 3][mask]), gloss, rtol=2e-3)
 
 
-@pytest.mark.parametrize("falloff, orthographic", [("linear", False), ("inverse-quadratic", False), ("linear", True)], ids=["linear", "inverse-quadratic", "linear-orthographic"])
-def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic):
-    session, scene = plane_session(tmp_path, "depth", falloff, specular=(0.5, 0.5, 0.5), orthographic=orthographic)
+@pytest.mark.parametrize(
+    "falloff, orthographic, exponent",
+    [("linear", False, 1.5), ("inverse-quadratic", False, 1.5), ("linear", True, 1.5), ("linear", False, 0.0), ("linear", False, 1e-4)],
+    ids=["linear", "inverse-quadratic", "linear-orthographic", "linear-exponent-0", "linear-exponent-1e-4"],
+)
+def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic, exponent):
+    session, scene = plane_session(tmp_path, "depth", falloff, specular=(0.5, 0.5, 0.5), orthographic=orthographic, exponent=exponent)
     lb = session.read("light_buffer")
     p, mask, view, proj = plane_geometry(scene, (96, 64))
     light = next(li for li in scene.lights if li.kind == "point")
@@ -184,6 +188,9 @@ def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic):
     assert lit.sum() > 500
     rel = np.abs(lb - want)[lit] / np.maximum(want[lit], 0.02)
     assert np.percentile(rel, 99) < 1e-2
+    if falloff == "linear":  # beyond the range (inside the volume's corners too) the light adds exactly nothing
+        dark = mask & (d > light.range * 1.001)
+        assert dark.sum() >= 10 and np.abs(lb[dark]).max() == 0.0
 
 
 # -- lpp against the forward reference ---------------------------------------------------------------

@@ -11,8 +11,14 @@ import numpy as np
 
 
 def falloff_linear(d, light_range, exponent=1.0):
-    """``saturate(1 - d / range) ** exponent``."""
-    return np.clip(1.0 - np.asarray(d, dtype=np.float64) / light_range, 0.0, 1.0) ** exponent
+    """``saturate(1 - d / range) ** exponent``, and 0 from ``d >= range`` on for every exponent >= 0.
+
+    Exponent 0 is no falloff inside the range: 1 for ``d < range``, 0 beyond (numpy's ``0 ** 0``
+    would be 1, GLSL's ``pow(0, 0)`` is undefined; both are kept out of the power).
+    """
+    x = np.clip(1.0 - np.asarray(d, dtype=np.float64) / light_range, 0.0, 1.0)
+    inside = x > 0.0
+    return np.where(inside, np.where(inside, x, 1.0) ** exponent, 0.0)
 
 
 def falloff_inverse_quadratic(d, k):

@@ -3,9 +3,12 @@
 // the SH seed post: a light of colour c facing a white Lambertian surface shows c (no 1/pi).
 #include "common.glsl"
 
-// Linear falloff saturate(1 - d / range) ^ exponent; 0 at and beyond range.
+// Linear falloff saturate(1 - d / range) ^ exponent; 0 at and beyond range for every exponent >= 0.
+// Exponent 0 is "no falloff inside the range": 1 for d < range, 0 from range on. GLSL leaves
+// pow(0, y) undefined for y <= 0, so the base 0 (d >= range) never reaches pow.
 float falloff_linear(float d, float range, float exponent) {
-    return pow(saturate(1.0 - d / range), exponent);
+    float x = saturate(1.0 - d / range);
+    return x > 0.0 ? pow(x, exponent) : 0.0;
 }
 
 // Unit vector from p toward the eye given in homogeneous coordinates of the same space:
