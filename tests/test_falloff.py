@@ -20,13 +20,13 @@ RANGES = (0.5, 3.0, 150.0)
 FRACTIONS = (0.0, 0.25, 0.5, 0.9, 0.999, 1.0, 1.001, 1.5, 4.0)
 
 PROBE = """\
-// falloff_probe.frag.glsl: one falloff per texel of u_input (r = d, g = range, b = exponent or k).
+// falloff_probe.frag.glsl: the falloffs per texel of u_input (r = d, g = range, b = exponent or k, a = radius).
 #include "lighting.glsl"
 VARYING vec2 v_uv;
 uniform sampler2D u_input;
 void main() {
     vec4 p = TEXTURE2D(u_input, v_uv);
-    FRAG_COLOR = vec4(falloff_linear(p.r, p.g, p.b), falloff_inverse_quadratic(p.r, p.b), 0.0, 1.0);
+    FRAG_COLOR = vec4(falloff_linear(p.r, p.g, p.b), falloff_inverse_quadratic(p.r, p.b), point_falloff(p.r, p.a, p.b), 1.0);
 }
 """
 
@@ -53,14 +53,14 @@ def _probe_inputs() -> np.ndarray:
     rows = []
     for exponent in EXPONENTS:
         for rng in RANGES:
-            rows.append([[f * rng, rng, exponent, 0.0] for f in FRACTIONS])
+            rows.append([[f * rng, rng, exponent, rng] for f in FRACTIONS])
     return np.asarray(rows, np.float32)
 
 
-def _gpu_falloffs(gl, tmp_path, inputs: np.ndarray) -> np.ndarray:
+def _gpu_falloffs(gl, tmp_path, inputs: np.ndarray, defines: dict | None = None) -> np.ndarray:
     (tmp_path / "falloff_probe.frag.glsl").write_text(PROBE)
     caps = ProfileRegistry().resolve("desktop").caps
-    vs, fs = load_program("fullscreen", "falloff_probe", [tmp_path]).translate("glsl_330", caps, pass_name="test.falloff", profile="desktop")
+    vs, fs = load_program("fullscreen", "falloff_probe", [tmp_path], defines).translate("glsl_330", caps, pass_name="test.falloff", profile="desktop")
     prog = gl.program(vertex_shader=vs, fragment_shader=fs)
     h, w, _ = inputs.shape
     src = gl.texture((w, h), 4, inputs.tobytes(), dtype="f4")
@@ -96,6 +96,18 @@ def test_glsl_falloffs_match_their_twins(gl, tmp_path):
     zero = (exponent == 0.0) & ~beyond
     assert zero.sum() == len(RANGES) * 5 and np.all(out[..., 0][zero] == 1.0)
     np.testing.assert_allclose(out[..., 1], lighting.falloff_inverse_quadratic(d, exponent), rtol=2e-5)  # the b channel as k
+    np.testing.assert_array_equal(out[..., 2], out[..., 0])  # point_falloff, linear: falloff_linear within the range
+
+
+def test_point_falloff_inverse_quadratic_matches_its_twin(gl, tmp_path):
+    """FALLOFF_INVERSE_QUADRATIC: 1 / (1 + k d + k d^2) inside the radius, exactly 0 from it on."""
+    inputs = _probe_inputs()
+    out = _gpu_falloffs(gl, tmp_path, inputs, {"FALLOFF_INVERSE_QUADRATIC": 1})
+    d, radius, k = (inputs[..., i].astype(np.float64) for i in (0, 3, 2))
+    want = lighting.point_falloff(d, radius, k, inverse_quadratic=True)
+    np.testing.assert_allclose(out[..., 2], want, rtol=2e-5)
+    assert np.all(out[..., 2][d >= radius] == 0.0) and np.all(out[..., 2][d < radius] > 0.0)
+    np.testing.assert_allclose(lighting.point_falloff([0.0, 1.0, 2.0], 2.0, 1.0, inverse_quadratic=True), [1.0, 1 / 3, 0.0])
 
 
 @pytest.mark.parametrize("exponent", [0.0, 1e-6])

@@ -307,13 +307,43 @@ def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside
     """``light_range`` 150 m: every volume crosses the camera's far plane (100 m), which would clip its back faces."""
     stage = boxes_stage(tmp_path, specular=specular, white_light_only=white_light_only, camera_inside=camera_inside, shadows=shadows,
                         orthographic=orthographic, shaped=shaped, light_range=light_range)
-    fwd, fspec = render_exr(tmp_path, stage, "forward", "fwd", aovs=["depth"])
-    lpp, _ = render_exr(tmp_path, stage, "lpp", "lpp")
+    assert_lpp_matches_forward(tmp_path, stage)
+
+
+def assert_lpp_matches_forward(tmp_path, stage, **overrides) -> tuple[np.ndarray, np.ndarray]:
+    """lpp's radiance within 1% of forward's on interior lit pixels; returns (forward, lpp) images."""
+    fwd, fspec = render_exr(tmp_path, stage, "forward", "fwd", aovs=["depth"], **overrides)
+    lpp, _ = render_exr(tmp_path, stage, "lpp", "lpp", **overrides)
     assert fspec.channelnames[3] == "depth.Z"
     keep = interior(fwd[..., 3]) & (fwd[..., 3] < 1.0) & (fwd[..., :3].max(-1) > 0.02)
     assert keep.sum() > 3000  # of 160 x 120
     rel = np.abs(lpp[..., :3] - fwd[..., :3])[keep] / np.maximum(fwd[..., :3][keep], 0.02)
     assert rel.max() < 1e-2, f"max relative error {rel.max():.4f}"
+    return fwd, lpp
+
+
+@pytest.mark.parametrize(
+    "k, threshold, camera_inside, shaped, specular",
+    [(1.0, 1 / 256, False, False, False), (8.0, 1 / 64, False, False, False), (8.0, 1 / 64, True, False, False), (8.0, 1 / 64, False, True, False),
+     (1.0, 1 / 16, False, False, True)],
+    ids=["default-15.5m-volumes", "2.35m-volumes-stencil", "2.35m-volumes-camera-inside", "2.35m-volumes-shaped", "3.4m-volumes-specular-one-white-light"],
+)
+def test_lpp_matches_forward_inverse_quadratic(tmp_path, k, threshold, camera_inside, shaped, specular):
+    """``lpp.falloff = inverse-quadratic`` is honoured by both pipelines alike (passkit.core.falloff).
+
+    k = 1, threshold 1/256: 15.5 m volumes hold the camera (lpp's camera-inside path);
+    k = 8, 1/64: 8 d^2 + 8 d = 63 at d = 2.35 m, volumes the stencil culls, and the cut-off
+    (falloff 1/64 = 0.016 there) is inside the lit area, so both must cut it at the same place;
+    k = 1, 1/16: d^2 + d = 15 at d = 3.4 m.
+    Specular with one white light only, as for the linear falloff: the light buffer keeps the
+    specular sum's luminance, not its colour.
+    """
+    stage = boxes_stage(tmp_path, specular=specular, white_light_only=specular, camera_inside=camera_inside, shaped=shaped)
+    settings = {"lpp.falloff": "inverse-quadratic", "lpp.falloff.k": k, "lpp.falloff.threshold": threshold}
+    fwd, _ = assert_lpp_matches_forward(tmp_path, stage, **settings)
+    linear, _ = render_exr(tmp_path, stage, "forward", "fwd_linear")
+    # the setting changed forward's picture: not the linear falloff under another name
+    assert np.abs(fwd[..., :3] - linear[..., :3]).max() > 0.05
 
 
 def test_volumes_at_the_near_plane():

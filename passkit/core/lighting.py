@@ -27,6 +27,18 @@ def falloff_inverse_quadratic(d, k):
     return 1.0 / (1.0 + k * d + k * d * d)
 
 
+def point_falloff(d, radius, exponent_or_k, inverse_quadratic: bool = False):
+    """A point light's falloff within ``radius`` (GLSL ``point_falloff``; :mod:`passkit.core.falloff`).
+
+    Linear: :func:`falloff_linear` ``(d, radius, exponent)``. Inverse-quadratic:
+    :func:`falloff_inverse_quadratic` ``(d, k)`` for ``d < radius``, else 0.
+    """
+    if inverse_quadratic:
+        d = np.asarray(d, dtype=np.float64)
+        return np.where(d < radius, falloff_inverse_quadratic(d, exponent_or_k), 0.0)
+    return falloff_linear(d, radius, exponent_or_k)
+
+
 def inverse_quadratic_radius(k: float, threshold: float) -> float:
     """The distance where ``1 / (1 + k d + k d^2)`` falls to ``threshold`` (0 < threshold < 1).
 

@@ -2,7 +2,8 @@
 
 It is the correctness reference of every deferred pipeline and the
 benchmark baseline: the same BRDF (:mod:`passkit.core.lighting`), light
-convention and falloff as the light pre-pass. Lights go to the shader in
+convention and falloff as the light pre-pass, the ``lpp.falloff`` setting
+included (:mod:`passkit.core.falloff`: linear or inverse-quadratic). Lights go to the shader in
 uniform arrays of ``MAX_LIGHTS`` (two vec4 each), sized from the profile's
 ``max_fragment_uniform_vectors``; more lights than fit are drawn in further
 batches added with blending (the multi-pass forward of ES 2.0 devices).
@@ -23,6 +24,8 @@ from passkit import Pass, Pipeline, hookimpl
 from passkit.core.geometry import gl_matrix
 from passkit.core.graph import Size
 from passkit.core.hdr import SCENE, scene_format
+from passkit.core.falloff import LINEAR, PointFalloff
+from passkit.core.falloff import SETTINGS as FALLOFF_SETTINGS
 from passkit.core.lighting import encode_entry, light_entries, shape_entry
 from passkit.core.sh import scene_sh_uniform
 from passkit.core.shadows import ATLAS, LOOKUP, compare_mode, lookup_defines, shadow_light, shadows_enabled
@@ -57,20 +60,21 @@ def write_light_batch(prog, arrays, start: int, size: int) -> int:
     return count
 
 
-def light_arrays(lights, shadowed=None, shaped: bool = False) -> tuple[np.ndarray, ...]:
+def light_arrays(lights, shadowed=None, shaped: bool = False, falloff: PointFalloff = LINEAR) -> tuple[np.ndarray, ...]:
     """(a, b) uniform arrays, one row per entry (:func:`passkit.core.lighting.light_entries`):
-    a = position+range, or direction+0 (direction+-1 for the shadow-casting light ``shadowed``),
-    b = colour+falloff exponent, the UsdLux diffuse/specular multipliers carried as signs
+    a = position + falloff radius (``falloff.radius``: the range, or the inverse-quadratic
+    cut-off), or direction+0 (direction+-1 for the shadow-casting light ``shadowed``),
+    b = colour + falloff exponent (or k), the UsdLux diffuse/specular multipliers carried as signs
     (:func:`passkit.core.lighting.encode_entry`). ``shaped``: also (c, d), the light's world
     frame as a quaternion and its shape row (:func:`passkit.core.lighting.shape_entry`;
     distant and unshaped lights get the identity and a shape that changes nothing)."""
     rows = []
     for light in lights:
         pos = light.direction if light.kind == "distant" else light.position
-        rng = (-1.0 if light is shadowed else 0.0) if light.kind == "distant" else light.range
+        rng = (-1.0 if light is shadowed else 0.0) if light.kind == "distant" else falloff.radius(light)
         extra = shape_entry(light) if shaped else ()
         for color, lights_diffuse, lights_specular in light_entries(light.color, light.diffuse, light.specular):
-            rgb, e = encode_entry(color, light.falloff_exponent, lights_diffuse, lights_specular)
+            rgb, e = encode_entry(color, falloff.parameter(light), lights_diffuse, lights_specular)
             rows.append([*pos, rng, *rgb, e, *extra])
     width = 4 * (VECTORS_PER_SHAPED_LIGHT if shaped else VECTORS_PER_LIGHT)
     table = np.array(rows, np.float32).reshape(-1, width)
@@ -105,8 +109,10 @@ class ForwardShade(Pass):
     name = "forward.shade"
     description = "All lights per pixel into the linear scene target, depth-tested against the pre-pass."
     shader_dir = SHADERS
+    settings = FALLOFF_SETTINGS  # shared with lpp.lights: passkit.core.falloff
 
     def setup(self, builder, settings, profile):
+        self.falloff = PointFalloff.from_settings(settings)
         fmt, _ = scene_format(profile)
         builder.create(SCENE, fmt, Size.internal(), view="radiance")
         builder.framebuffer("main", color=[SCENE], depth="depth", depth_writes=False)
@@ -116,7 +122,7 @@ class ForwardShade(Pass):
         vectors = profile.caps["max_fragment_uniform_vectors"]
         self.max_lights = {False: lights_per_batch(vectors), True: lights_per_batch(vectors, VECTORS_PER_SHAPED_LIGHT)}
         for shaped, name in ((False, "shade"), (True, "shade_shaped")):
-            builder.program(name, "mesh", "forward", {"MAX_LIGHTS": self.max_lights[shaped], "SHADOWS": int(self.shadows), "SHAPED": int(shaped)})
+            builder.program(name, "mesh", "forward", {"MAX_LIGHTS": self.max_lights[shaped], "SHADOWS": int(self.shadows), "SHAPED": int(shaped), **self.falloff.defines()})
 
     def execute(self, ctx, scene):
         gl = ctx.gl
@@ -136,7 +142,7 @@ class ForwardShade(Pass):
         ctx.set(prog, "u_eye", scene.camera.eye)
         ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
         ctx.set(prog, "u_output_scale", scene_format(ctx.profile)[1])
-        arrays = light_arrays(lights, shadow_light(scene) if self.shadows else None, shaped)
+        arrays = light_arrays(lights, shadow_light(scene) if self.shadows else None, shaped, self.falloff)
         size = self.max_lights[shaped]
         gl.enable(moderngl.DEPTH_TEST)
         for index, start in enumerate(range(0, max(len(arrays[0]), 1), size)):
@@ -173,12 +179,14 @@ class ForwardTransparent(Pass):
     name = "forward.transparent"
     description = "Blended surfaces over the scene target, back to front, premultiplied over."
     shader_dir = SHADERS
+    settings = FALLOFF_SETTINGS  # shared with lpp.lights: passkit.core.falloff
 
     def setup(self, builder, settings, profile):
+        self.falloff = PointFalloff.from_settings(settings)
         builder.write(SCENE)
         builder.framebuffer("over", color=[SCENE], depth="depth", depth_writes=False)
         self.shadows = shadows_enabled(settings)
-        defines = {"TRANSPARENT": 1, "SHADOWS": int(self.shadows)}
+        defines = {"TRANSPARENT": 1, "SHADOWS": int(self.shadows), **self.falloff.defines()}
         if self.shadows:
             self.compare = compare_mode(settings, profile, self.name)
             builder.read(ATLAS, compare=self.compare == "hardware")
@@ -218,7 +226,7 @@ class ForwardTransparent(Pass):
 
         def per_copy(mesh, copy):
             lo, hi = mesh.instance_bounds[copy]
-            arrays = light_arrays(nearest_lights(lights, lo, hi, size), shadowed, shaped)
+            arrays = light_arrays(nearest_lights(lights, lo, hi, size, self.falloff), shadowed, shaped, self.falloff)
             ctx.set(prog, "u_light_count", write_light_batch(prog, arrays, 0, size))
             if self.shadows:
                 shadow = lookup.object_uniforms(lo, hi) if lookup is not None else {"u_shadow_tile": np.zeros(4)}
@@ -238,15 +246,15 @@ class ForwardTransparent(Pass):
         fbo.depth_mask = True
 
 
-def nearest_lights(lights, lo, hi, limit: int) -> list:
-    """Every distant light, then the point lights whose range reaches the box (lo, hi), nearest first, ``limit`` in all."""
+def nearest_lights(lights, lo, hi, limit: int, falloff: PointFalloff = LINEAR) -> list:
+    """Every distant light, then the point lights whose falloff radius (``falloff.radius``) reaches the box (lo, hi), nearest first, ``limit`` in all."""
     distant = [light for light in lights if light.kind == "distant"]
     centre = (np.asarray(lo) + np.asarray(hi)) / 2
     reach = []
     for light in lights:
         if light.kind == "point":
             gap = float(np.linalg.norm(np.maximum(np.maximum(lo - light.position, light.position - hi), 0.0)))
-            if gap < light.range:
+            if gap < falloff.radius(light):
                 reach.append((float(np.linalg.norm(light.position - centre)), light))
     reach.sort(key=lambda item: item[0])
     return (distant + [light for _, light in reach[:TRANSPARENT_POINT_LIGHTS]])[:limit]

@@ -26,7 +26,7 @@ from passkit.core.depth import projection_uniforms
 from passkit.core.geometry import gl_matrix
 from passkit.core.graph import Size
 from passkit.core.hdr import SCENE, scene_format
-from passkit.core.lighting import inverse_quadratic_radius
+from passkit.core.falloff import SETTINGS as FALLOFF_SETTINGS, PointFalloff
 from passkit.core.shadows import MASK as SHADOW_MASK
 from passkit.core.shadows import shadow_light, shadows_enabled
 from passkit.errors import CapabilityError
@@ -159,17 +159,13 @@ class LightsPass(Pass):
     shader_dir = SHADERS
     settings = (
         Setting("lpp.stencil", "simple", "Point-light culling: simple (mark the volume in the stencil with a minimal shader, then light), full (mark with the full lighting shader, the slower variant the post measured), off (volumes without stencil).", choices=("simple", "full", "off")),
-        Setting("lpp.falloff", "linear", "Point-light falloff: linear saturate(1 - d/range)^exponent, or inverse-quadratic 1/(1 + k d + k d^2).", choices=("linear", "inverse-quadratic")),
-        Setting("lpp.falloff.k", 1.0, "k of the inverse-quadratic falloff, 1/metres.", kind=float, minimum=1e-6),
-        Setting("lpp.falloff.threshold", 1.0 / 256.0, "Inverse-quadratic volumes end where the falloff drops below this.", kind=float, minimum=1e-6, maximum=0.5),
+        *FALLOFF_SETTINGS,  # shared with forward: passkit.core.falloff
     )
 
     def setup(self, builder, settings, profile):
         self.layout = gbuffer_layout(settings, profile)
         self.mode = settings["lpp.stencil"]
-        self.inverse = settings["lpp.falloff"] == "inverse-quadratic"
-        self.k = settings["lpp.falloff.k"]
-        self.threshold = settings["lpp.falloff.threshold"]
+        self.falloff = PointFalloff.from_settings(settings)
         half = profile.caps["color_half_float"]
         self.store_scale = 1.0 if half else 1.0 / LIGHT_RANGE
         builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal(), view=StoredRadiance(self.store_scale))
@@ -182,7 +178,7 @@ class LightsPass(Pass):
         self.shadows = shadows_enabled(settings)
         if self.shadows:
             builder.read(SHADOW_MASK)
-        defines = {**self.layout.defines(), "FALLOFF_INVERSE_QUADRATIC": int(self.inverse)}
+        defines = {**self.layout.defines(), **self.falloff.defines()}
         builder.program("directional", "fullscreen", "light_directional", {**defines, "SHADOWS": int(self.shadows), "MAX_DIRECTIONAL": MAX_DIRECTIONAL})
         # shaped lights (area lobes, ShapingAPI) take a variant with two more vec4 per volume;
         # a frame without any keeps the classic program
@@ -200,13 +196,12 @@ class LightsPass(Pass):
         specular-only row, flagged by signs (:func:`passkit.core.lighting.encode_entry`).
         """
         rows = []
-        radius = inverse_quadratic_radius(self.k, self.threshold) if self.inverse else None
         for light in scene.lights:
             if light.kind == "point":
-                r = radius if self.inverse else light.range
+                r = self.falloff.radius(light)
                 extra = shape_entry(light, view[:3, :3]) if shaped else ()
                 for color, lights_diffuse, lights_specular in light_entries(light.color, light.diffuse, light.specular):
-                    rgb, e = encode_entry(color, self.k if self.inverse else light.falloff_exponent, lights_diffuse, lights_specular)
+                    rgb, e = encode_entry(color, self.falloff.parameter(light), lights_diffuse, lights_specular)
                     rows.append([*light.position, r, *rgb, e, *extra])
         return np.array(rows, np.float32).reshape(-1, 16 if shaped else 8)
 

@@ -30,6 +30,20 @@ float falloff_inverse_quadratic(float d, float k) {
     return 1.0 / (1.0 + k * d + k * d * d);
 }
 
+// Point-light falloff within `radius` (passkit.core.falloff, the lpp.falloff setting): linear
+// falloff_linear(d, radius, exponent), or (FALLOFF_INVERSE_QUADRATIC) 1 / (1 + k d + k d^2) cut
+// to 0 from `radius` on, the distance where it drops below lpp.falloff.threshold.
+#ifndef FALLOFF_INVERSE_QUADRATIC
+#define FALLOFF_INVERSE_QUADRATIC 0
+#endif
+float point_falloff(float d, float radius, float exponent_or_k) {
+#if FALLOFF_INVERSE_QUADRATIC
+    return d < radius ? falloff_inverse_quadratic(d, exponent_or_k) : 0.0;
+#else
+    return falloff_linear(d, radius, exponent_or_k);
+#endif
+}
+
 // v rotated by the inverse of the unit quaternion q = (x, y, z, w): into the frame q rotates to.
 vec3 quat_rotate_inverse(vec4 q, vec3 v) {
     vec3 u = -q.xyz;

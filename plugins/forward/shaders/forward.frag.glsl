@@ -13,14 +13,14 @@ uniform vec4 u_eye;  // the camera's eye, homogeneous world coordinates (Camera.
 uniform float u_base;
 uniform float u_output_scale;
 uniform float u_light_count;
-// xyz: position (w = range > 0, point light) or unit direction toward the light (w = 0).
+// xyz: position (w = falloff radius > 0, point light: passkit.core.falloff) or unit direction toward the light (w = 0).
 uniform vec4 u_light_a[MAX_LIGHTS];
 #include "shadow_lookup.glsl"
 #if SHADOWS && !TRANSPARENT
 uniform sampler2D u_shadow_mask;  // csm's deferred mask at the internal size: R = lit fraction
 uniform vec2 u_inv_size;
 #endif
-// rgb: colour (color * intensity * 2^exposure * UsdLux diffuse/specular); a: falloff exponent.
+// rgb: colour (color * intensity * 2^exposure * UsdLux diffuse/specular); a: falloff exponent (or k, FALLOFF_INVERSE_QUADRATIC).
 // Specular-only entry: rgb negated; diffuse-only entry: a = -1 - exponent (passkit.core.lighting.encode_entry).
 uniform vec4 u_light_b[MAX_LIGHTS];
 #if SHAPED
@@ -57,7 +57,7 @@ void main() {
             vec3 to_light = a.xyz - v_world_pos;
             float d = length(to_light);
             l = to_light / max(d, 1e-6);
-            att = falloff_linear(d, a.w, b.a < 0.0 ? -1.0 - b.a : b.a);
+            att = point_falloff(d, a.w, b.a < 0.0 ? -1.0 - b.a : b.a);
 #if SHAPED
             att *= emission_shape(quat_rotate_inverse(u_light_c[i], -l), u_light_d[i]);
 #endif

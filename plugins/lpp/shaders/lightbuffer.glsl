@@ -22,12 +22,3 @@ vec2 entry_terms(inout vec3 color, inout float exponent_or_k) {
     return terms;
 }
 
-// Point-light falloff inside the volume of radius `radius`: linear saturate(1 - d/radius)^exponent,
-// or (FALLOFF_INVERSE_QUADRATIC) 1 / (1 + k d + k d^2), cut at the volume.
-float point_falloff(float d, float radius, float exponent_or_k) {
-#if FALLOFF_INVERSE_QUADRATIC
-    return d < radius ? falloff_inverse_quadratic(d, exponent_or_k) : 0.0;
-#else
-    return falloff_linear(d, radius, exponent_or_k);
-#endif
-}

@@ -1,0 +1,59 @@
+"""The point-light falloff every pipeline honours: the ``lpp.falloff`` settings, resolved.
+
+Two falloffs (GLSL ``point_falloff`` in ``shaders/lighting.glsl``, numpy twin
+:func:`passkit.core.lighting.point_falloff`):
+
+* ``linear`` (default): ``saturate(1 - d / range) ** exponent``, each light's
+  ``passkit:range`` and ``passkit:falloffExponent`` (``docs/attributes.md``);
+* ``inverse-quadratic``: ``1 / (1 + k d + k d^2)`` (``lpp.falloff.k``, per metre),
+  cut to 0 where it drops below ``lpp.falloff.threshold``, at the same radius for
+  every light (:func:`passkit.core.lighting.inverse_quadratic_radius`: 15.5 m for
+  k = 1 and 1/256). The "Light Pre Pass Renderer on iPhone" comparison: a physically
+  plausible falloff needs light volumes far larger than the lit area.
+
+The keys keep the ``lpp.`` prefix of the light pre-pass, which introduced them, and are
+declared, identically, by every pass that lights point lights (``lpp.lights``,
+``forward.shade``, ``forward.transparent``): one stage setting lights the same under
+either pipeline, so ``forward`` stays the reference of ``lpp`` with either falloff.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from passkit.core.lighting import inverse_quadratic_radius
+from passkit.passes import Setting
+
+SETTINGS = (
+    Setting("lpp.falloff", "linear", "Point-light falloff of every pipeline (lpp and forward): linear saturate(1 - d/range)^exponent, or inverse-quadratic 1/(1 + k d + k d^2).", choices=("linear", "inverse-quadratic")),
+    Setting("lpp.falloff.k", 1.0, "k of the inverse-quadratic falloff, 1/metres.", kind=float, minimum=1e-6),
+    Setting("lpp.falloff.threshold", 1.0 / 256.0, "The inverse-quadratic falloff is cut to 0 (and light volumes end) where it drops below this.", kind=float, minimum=1e-6, maximum=0.5),
+)
+
+
+@dataclass(frozen=True)
+class PointFalloff:
+    """The resolved falloff: what a pass puts in a point light's (radius, exponent-or-k) slots."""
+
+    inverse_quadratic: bool = False
+    k: float = 1.0
+    threshold: float = 1.0 / 256.0
+
+    @classmethod
+    def from_settings(cls, settings: Mapping[str, Any]) -> "PointFalloff":
+        return cls(settings["lpp.falloff"] == "inverse-quadratic", float(settings["lpp.falloff.k"]), float(settings["lpp.falloff.threshold"]))
+
+    def defines(self) -> dict[str, int]:
+        return {"FALLOFF_INVERSE_QUADRATIC": int(self.inverse_quadratic)}
+
+    def radius(self, light) -> float:
+        """Metres from the light where its falloff reaches 0: its range, or the inverse-quadratic cut-off."""
+        return inverse_quadratic_radius(self.k, self.threshold) if self.inverse_quadratic else float(light.range)
+
+    def parameter(self, light) -> float:
+        """The falloff's second number: the light's exponent (linear) or k (inverse-quadratic)."""
+        return self.k if self.inverse_quadratic else float(light.falloff_exponent)
+
+
+LINEAR = PointFalloff()
