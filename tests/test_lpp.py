@@ -412,7 +412,53 @@ def test_packed_layout_without_depth_textures(tmp_path):
     assert not graph.resources["depth"].sampled  # a renderbuffer: nothing samples depth in the packed layout
 
 
+def footprint_bounds(scene, centre, radius: float, size, eps: float = 0.01) -> tuple[int, int]:
+    """(pixels surely inside, pixels possibly inside) the light volume of ``radius`` at ``centre``, on the plane.
+
+    The volume is :func:`light_volume` scaled by ``radius`` (world-aligned, as the vertex shader
+    places it); a plane point ``p`` under a pixel centre is inside when, for every face (unit
+    outward normal ``n``, distance ``h`` of the unit-inradius volume), ``n . (p - c) <= radius h``.
+    The stencil-culled light pass shades exactly those pixels: surface behind a front face and in
+    front of a back face. Within ``eps`` metres of a face the depth comparisons may go either way.
+    """
+    pos, tri = light_volume()
+    pos = pos.astype(np.float64)
+    normals = np.cross(pos[tri[:, 1]] - pos[tri[:, 0]], pos[tri[:, 2]] - pos[tri[:, 0]])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    heights = np.sum(normals * pos[tri[:, 0]], axis=1)
+    p, on_plane = plane_points(scene, size)
+    outside = np.max((p[on_plane] - np.asarray(centre)) @ normals.T - radius * heights, axis=1)
+    return int(np.sum(outside < -eps)), int(np.sum(outside <= eps))
+
+
 def test_inverse_quadratic_volumes_touch_more_pixels(tmp_path):
-    """The post's observation: the inverse-quadratic volume is far larger than the lit area."""
-    radius = lighting.inverse_quadratic_radius(1.0, 1 / 256)
-    assert radius > 5 * 3.0  # vs the 3 m linear range of the test lights
+    """The observation of "Light Pre Pass Renderer on iPhone", as counted samples: inverse-quadratic volumes are larger.
+
+    One light 0.5 m over the plane, range 1.5 m (linear); inverse-quadratic with k = 4 and
+    threshold 1/32: 4 d^2 + 4 d = 31 at d = 2.33 m. The light pass's sample counter
+    (``ctx.count("shaded_pixels")``) must equal the plane pixels inside each volume, computed
+    from the volume's faces, and so grow from linear to inverse-quadratic as the footprints do.
+    With the defaults (k = 1, 1/256) the volume is 15.5 m: more than five of the test lights' 3 m.
+    """
+    assert lighting.inverse_quadratic_radius(1.0, 1 / 256) > 5 * 3.0
+    centre = (0.0, 0.5, 0.0)
+    stage = y_up_stage(tmp_path, sphere_light("L", centre, rng=1.5))
+    profile = tiny_profile(tmp_path)
+    iq = {"lpp.falloff": "inverse-quadratic", "lpp.falloff.k": 4.0, "lpp.falloff.threshold": 1 / 32}
+    counted, bounds = {}, {}
+    for name, overrides in (("linear", {"lpp.falloff": "linear"}), ("inverse-quadratic", iq)):
+        session = Session(str(stage), str(profile), "lpp", "/Cam", overrides)
+        try:
+            graph = session.compile(["light_buffer"])
+            session.prepare(graph)
+            scene = session.scene_at(session.default_time())
+            counted[name] = session.draw(graph, scene, count=True).counters["lpp.lights"]["shaded_pixels"]
+        finally:
+            session.close()
+        radius = scene.lights[0].range if name == "linear" else lighting.inverse_quadratic_radius(4.0, 1 / 32)
+        bounds[name] = footprint_bounds(scene, centre, radius, (96, 64))
+    assert bounds["inverse-quadratic"][0] > 2 * bounds["linear"][1]  # the footprints themselves: 2.33 m against 1.5 m
+    for name, (surely, possibly) in bounds.items():
+        assert possibly - surely < 0.05 * surely  # few pixels within eps of a face
+        assert surely <= counted[name] <= possibly, (name, counted[name], surely, possibly)
+    assert counted["inverse-quadratic"] > 2 * counted["linear"]
