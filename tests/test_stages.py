@@ -1,9 +1,15 @@
-"""Every stage in ``stages/`` renders under every built-in profile (or fails with its documented capability error).
+"""Every stage in ``stages/`` renders under every built-in profile, and matches its reference image.
 
-One test per stage and profile, through the Python API (``passkit.render``) with
-the stage's own default pipeline (the stage's ``passkit:pipeline``, else the
-profile's: ``lpp`` on every built-in). The profile is the built-in itself, by
-name, so capabilities, settings and pipeline are exactly the shipped ones.
+One test per stage and profile, through the pytest plugin of the test matrix
+(``passkit.testing``, docs/matrix.md "pytest"): ``passkit.core.capture.capture`` renders
+the stage with its own default pipeline (the stage's ``passkit:pipeline``, else the
+profile's: ``lpp`` on every built-in) under the built-in profile, by name, so
+capabilities, settings and pipeline are exactly the shipped ones; then
+``passkit_assert_matches`` holds the image against
+``tests/references/<profile>/stages/<stem>.png`` with the matrix's comparison (NVIDIA FLIP
+mean and 99th percentile plus a per-pixel bound, default tolerance), looked up along the
+profile's ``inherits`` chain: ``ipad2`` and ``iphone4`` inherit ``iphone4s`` and use its
+image wherever theirs agrees, and keep their own only where they differ.
 
 To keep the file fast, each stage is rendered at 160x120: every stage authors a
 UsdRender ``resolution`` (480x320), which replaces the profile's back buffer
@@ -17,7 +23,11 @@ wrapper's session layer.
 ``iphone4`` has no float render targets and no shadow samplers: every stage still
 renders there through the documented LDR fallback (rgba8 targets holding
 radiance / 4, shader-compare shadows). A combination listed in ``REFUSED`` must
-instead fail with the ``CapabilityError`` message given there (none today).
+instead be refused with the capability given there (none today).
+
+References are regenerated deliberately: ``pytest tests/test_stages.py --passkit-accept-new``
+stores the images that have none (iphone4s and desktop first, then the descendants whose
+image disagrees with iphone4s's), after looking at them; say why in the commit.
 """
 
 from __future__ import annotations
@@ -25,20 +35,18 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import OpenImageIO as oiio
 import pytest
 from pxr import Gf, Sdf, Usd
 
-import passkit
+from passkit.core.capture import capture
 from passkit.core.plugins import build_registry
-from passkit.errors import CapabilityError
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGES = sorted((ROOT / "stages").glob("*.usda"))
 PROFILES = ("iphone4s", "ipad2", "iphone4", "desktop")
 SIZE = (160, 120)
 
-#: (stage stem, profile) -> the substring the CapabilityError must contain; empty: all render
+#: (stage stem, profile) -> the capability the profile must refuse; empty: all render
 REFUSED: dict[tuple[str, str], str] = {}
 
 
@@ -73,22 +81,17 @@ def test_stage_list():
 
 @pytest.mark.parametrize("profile", PROFILES)
 @pytest.mark.parametrize("stage", STAGES, ids=[p.stem for p in STAGES])
-def test_stage_renders(stage, profile, tmp_path, registry):
+def test_stage_renders(stage, profile, tmp_path, registry, passkit_assert_matches):
     small = small_copy(stage, tmp_path)
-    out = tmp_path / f"{stage.stem}.{profile}.png"
+    result = capture(str(small), profile=profile, registry=registry)
     refused = REFUSED.get((stage.stem, profile))
     if refused:
-        with pytest.raises(CapabilityError, match=refused):
-            passkit.render(str(small), str(out), profile=profile, registry=registry)
-        assert not out.exists()
+        assert result.refused == refused, result.message
         return
-    result = passkit.render(str(small), str(out), profile=profile, registry=registry)
-    assert result.outputs == [str(out)] and out.exists()
-    img = oiio.ImageBuf(str(out))
-    spec = img.spec()
-    assert (spec.width, spec.height) == SIZE
-    assert spec.get_string_attribute("passkit:profile") == profile
-    pixels = img.get_pixels(oiio.FLOAT).reshape(SIZE[1], SIZE[0], -1)[..., :3]
-    assert np.isfinite(pixels).all()
+    assert result.refused is None, result.message
+    assert result.profile.name == profile and result.size == SIZE
+    pixels = result.image
+    assert pixels.shape == (SIZE[1], SIZE[0], 3) and np.isfinite(pixels).all()
     assert pixels.std() > 1e-3, f"{stage.name} under {profile}: the image is uniform ({pixels.mean(axis=(0, 1))})"
-    assert [n.name for n in result.graph.passes][-1] == "post.present"  # the built-in pipelines end in the post
+    assert list(result.report.passes_cpu)[-1] == "post.present"  # the built-in pipelines end in the post
+    passkit_assert_matches(result, f"stages/{stage.stem}")
