@@ -1,4 +1,4 @@
-"""The shadow comparisons of the light pre-pass post, measured in one run.
+"""The shadow comparisons of "Light Pre Pass Renderer on iPhone", measured in one run.
 
     python benchmarks/csm_comparisons.py            # full: 50 frames per variant
     python benchmarks/csm_comparisons.py --quick    # CI: 2 frames per variant

@@ -1,4 +1,4 @@
-"""The light pre-pass post's comparisons, measured in one run, as ratios.
+"""The comparisons of "Light Pre Pass Renderer on iPhone", measured in one run, as ratios.
 
     python benchmarks/lpp_comparisons.py              # full: 50 frames per variant
     python benchmarks/lpp_comparisons.py --quick      # CI: 2 frames per variant

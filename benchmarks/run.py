@@ -16,7 +16,7 @@ process), so compare within a run, as ratios:
    ms and the Python-only ms per frame, render-target memory.
 2. Internal resolution 360x300 (iphone4s) vs 480x320 (a temporary profile
    inheriting iphone4s with ``internal = [480, 320]``), seed_scene.
-3. The light pre-pass post's comparisons (``lpp_comparisons.run``): G-buffer
+3. The comparisons of "Light Pre Pass Renderer on iPhone" (``lpp_comparisons.run``): G-buffer
    layout, normal precision, stencil modes, falloff, and light scaling
    3/30/100/300 point lights, lpp vs forward.
 4. Shadows (``csm_comparisons.run``): 4 cascades vs basic, each with and without
@@ -155,7 +155,7 @@ def seed_markdown(res: dict) -> str:
 
 
 def ratio_rows(summary: dict) -> list[dict]:
-    """The post's comparisons, one row each: variant A vs B, the measure compared, B / A."""
+    """The comparisons of "Light Pre Pass Renderer on iPhone", one row each: variant A vs B, the measure compared, B / A."""
     rows = []
 
     def add(comparison, measure, a_label, a, b_label, b):
@@ -300,7 +300,7 @@ def markdown(summary: dict) -> str:
         "## seed_scene animated (the sequence loop)",
         "",
         animated_markdown(s["seed_scene_animated"]),
-        "## The post's comparisons, as ratios",
+        '## The comparisons of "Light Pre Pass Renderer on iPhone", as ratios',
         "",
         "B / A < 1: B is cheaper. Stage `lights_30.usda` for the G-buffer, stencil and falloff rows, `seed_scene.usda` for shadows and resolution.",
         "",

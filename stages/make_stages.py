@@ -220,7 +220,7 @@ def make_footik_demo(path: Path) -> None:
 
 
 def make_seed_scene(path: Path) -> None:
-    """``seed_scene.usda``: the light pre-pass post's test scene.
+    """``seed_scene.usda``: the test scene of "Light Pre Pass Renderer on iPhone".
 
     * a 140 x 140-cell heightfield (39,200 triangles, ``passkit:terrain = true``) in
       7 x 7 tiles, so the tiles outside the view are culled; it casts no shadow: its

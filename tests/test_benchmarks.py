@@ -75,7 +75,7 @@ def check_lpp_comparisons(data: dict, table: str) -> None:
     same = ("layout=depth", "layout=packed", "precision=8", "precision=16", "stencil=full", "stencil=simple", "falloff=linear", "lights=30 lpp")
     assert len({shaded[label] for label in same}) == 1 and shaded["stencil=simple"] > 0
     assert shaded["stencil=off"] > shaded["stencil=simple"]  # without the stencil, surfaces in front of a volume are shaded too
-    assert shaded["falloff=inverse-quadratic"] > 5 * shaded["falloff=linear"]  # the post's observation, as a pixel count
+    assert shaded["falloff=inverse-quadratic"] > 5 * shaded["falloff=linear"]  # the observation of "Light Pre Pass Renderer on iPhone", as a pixel count
     assert shaded["lights=3 lpp"] < shaded["lights=30 lpp"] < shaded["lights=100 lpp"] < shaded["lights=300 lpp"]
     assert all(shaded[f"lights={n} forward"] is None for n in (3, 30, 100, 300))  # forward counts nothing
     assert [row["lights"] for row in data["scaling"]] == [3, 30, 100, 300]
@@ -268,7 +268,7 @@ def test_run_quick(tmp_path):
             assert t["met"] is None and not peer["ok"]
         elif met is not None:
             assert t["met"] is met
-    for heading in ("## Targets", "## seed_scene under iphone4s", "## seed_scene animated (the sequence loop)", "## The post's comparisons, as ratios", "## Internal resolution",
+    for heading in ("## Targets", "## seed_scene under iphone4s", "## seed_scene animated (the sequence loop)", "## The comparisons of \"Light Pre Pass Renderer on iPhone\", as ratios", "## Internal resolution",
                     "## Floor", "## Peer: pyrender", "## Light scaling", "## Shadows", "## HDR post"):
         assert heading in md
     assert has_row(md, f"{seed['frame_ms']:.2f}", f"{seed['frame_ms_p5']:.2f}", f"{seed['frame_ms_p95']:.2f}", f"{seed['fps']:.1f}")

@@ -1,4 +1,4 @@
-"""GPU linear-blend skinning (issue 6 part 1): extraction against UsdSkel, GPU readback, renders against BakeSkinning."""
+"""GPU linear-blend skinning: extraction against UsdSkel, GPU readback, renders against BakeSkinning."""
 
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
 """numpy twins of ``shaders/lighting.glsl`` (same names, same conventions, float64).
 
 Lambert diffuse + unnormalised Blinn-Phong specular; a light of colour ``c``
-facing a white Lambertian surface shows ``c`` (no 1/pi, the SH post's
-convention). Vectors are unit, ``l`` points toward the light, ``v`` toward the eye.
+facing a white Lambertian surface shows ``c`` (no 1/pi, the convention of
+"Extracting dominant light from Spherical Harmonics"). Vectors are unit, ``l`` points toward the light, ``v`` toward the eye.
 """
 
 from __future__ import annotations

@@ -45,7 +45,7 @@ IDENTITY = gl_matrix(np.eye(4))
 
 SETTINGS = (
     Setting("csm.enable", True, "Shadows from the shadow-casting DistantLight.", kind=bool),
-    Setting("csm.cascades", 4, "Cascade count, 1 (the post's basic shadow map) to 4.", kind=int, minimum=1, maximum=MAX_CASCADES),
+    Setting("csm.cascades", 4, "Cascade count, 1 (the basic shadow map of 'Light Pre Pass Renderer on iPhone') to 4.", kind=int, minimum=1, maximum=MAX_CASCADES),
     Setting("csm.size", 256, "Side of each cascade's shadow map, texels.", kind=int, minimum=16, maximum=4096),
     Setting("csm.lambda", 0.75, "Practical split scheme: 1 = logarithmic, 0 = uniform.", kind=float, minimum=0.0, maximum=1.0),
     Setting("csm.distance", 40.0, "Shadow distance, metres of view depth (clamped to the camera's far plane).", kind=float, minimum=0.01),

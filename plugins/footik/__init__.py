@@ -1,7 +1,7 @@
 """passkit_footik: two-joint foot IK onto terrain, as a stage modifier.
 
 * :func:`solve_two_joint` (``hip, knee, foot, target -> (knee, foot)``): the
-  seed post's analytic solver, vectorised (see :mod:`passkit_footik.solver`).
+  analytic solver of "Inverse Kinematics (2 joints) for foot placement", vectorised (see :mod:`passkit_footik.solver`).
 * Stage modifier ``footik`` (:class:`passkit_footik.modifier.FootIK`): on every
   SkelRoot with ``passkit:footik:legs`` it raycasts each ankle onto the
   ``passkit:terrain`` meshes, solves the legs and writes the result as a

@@ -1,4 +1,4 @@
-"""The analytic two-joint IK of the seed post, vectorised in numpy.
+"""The analytic two-joint IK of "Inverse Kinematics (2 joints) for foot placement", vectorised in numpy.
 
 Everything here is in one space of the caller's choosing (the modifier uses
 passkit world: right-handed, +Y up, metres); the maths is rotation- and
@@ -16,7 +16,7 @@ lengths ``l1 = |K - H|``, ``l2 = |F - K|`` and ``d = |T - H|``:
    (here: the world axis least aligned with ``a``, orthogonalised), the
    thigh direction ``v = cos(alpha) a + sin(alpha) u`` reaches the target.
 3. **Closest to the artist.** Rotating ``v`` about ``a`` by ``theta``
-   (Rodrigues, the same rotation as the post's quaternion) gives
+   (Rodrigues, the same rotation as the blog post's quaternion) gives
    ``v'(theta) = v cos(theta) + (a x v) sin(theta) + a (a.v)(1 - cos(theta))``
    and, with ``k`` the artist's unit thigh ``(K - H)/l1``,
 

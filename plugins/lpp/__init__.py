@@ -1,4 +1,4 @@
-"""The Light Pre-Pass pipeline (``lpp``) of the seed post, for devices without MRT.
+"""The Light Pre-Pass pipeline (``lpp``) of "Light Pre Pass Renderer on iPhone", for devices without MRT.
 
 ``lpp.gbuffer`` -> ``lpp.lights`` -> ``lpp.material`` -> ``post.present``:
 
@@ -158,7 +158,7 @@ class LightsPass(Pass):
     description = "Directional lights full-screen, point lights as stencil-culled volumes, into the light buffer."
     shader_dir = SHADERS
     settings = (
-        Setting("lpp.stencil", "simple", "Point-light culling: simple (mark the volume in the stencil with a minimal shader, then light), full (mark with the full lighting shader, the slower variant the post measured), off (volumes without stencil).", choices=("simple", "full", "off")),
+        Setting("lpp.stencil", "simple", "Point-light culling: simple (mark the volume in the stencil with a minimal shader, then light), full (mark with the full lighting shader, the slower variant 'Light Pre Pass Renderer on iPhone' measured), off (volumes without stencil).", choices=("simple", "full", "off")),
         *FALLOFF_SETTINGS,  # shared with forward: passkit.core.falloff
     )
 

@@ -227,7 +227,7 @@ class Present(Pass):
         Setting(
             "post.gamma",
             "srgb",
-            "Display encoding: 'srgb' for the sRGB curve, or a power-law gamma (the seed uses 2.0).",
+            "Display encoding: 'srgb' for the sRGB curve, or a power-law gamma ('Light Pre Pass Renderer on iPhone' uses 2.0).",
             parse=parse_gamma,
         ),
         Setting("post.combined", True, "true: bloom add, tone map, photo filter, gamma and upsample in one full-screen pass; false: bloom add, tone map and photo filter as separate passes with their own targets.", kind=bool),

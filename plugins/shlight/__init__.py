@@ -1,6 +1,6 @@
 """Dominant light from spherical harmonics (``passkit_shlight``): the stage modifier ``shlight``.
 
-After the seed post "Extracting dominant light from Spherical Harmonics": the
+After the blog post "Extracting dominant light from Spherical Harmonics": the
 stage's environment (DomeLights: lat-long texture, authored
 ``passkit:sh:coefficients`` or constant colour) is projected into real SH
 bands 0 to 2; a dominant DistantLight is extracted for specular, and the SH
@@ -336,7 +336,7 @@ class SHLightModifier(StageModifier):
     settings = (
         Setting("shlight.enable", True, "Run the shlight modifier on stages with a DomeLight or passkit:sh:coefficients.", kind=bool),
         Setting("shlight.mode", "both", "diffuse: SH ambient only; specular: the dominant light's specular only; both: SH ambient + dominant-light specular.", choices=("both", "diffuse", "specular")),
-        Setting("shlight.glossiness", 0.0, "> 0: the Blinn-Phong exponent of every material (the post's demo slider); 0: the materials' own.", kind=float, minimum=0.0, maximum=2048.0),
+        Setting("shlight.glossiness", 0.0, "> 0: the Blinn-Phong exponent of every material (the demo slider of 'Extracting dominant light from Spherical Harmonics'); 0: the materials' own.", kind=float, minimum=0.0, maximum=2048.0),
         Setting("shlight.turntable", 0.0, "Degrees per frame the model turns about the up axis (0: still).", kind=float),
         Setting("shlight.subtract", False, "Remove the extracted light from the SH ambient (mode both) so it is not counted twice; meant with shlight.light_diffuse.", kind=bool),
         Setting("shlight.light_diffuse", False, "The dominant light also lights diffuse (inputs:diffuse = 1; mode both).", kind=bool),

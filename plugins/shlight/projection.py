@@ -27,7 +27,7 @@ from passkit.core.sh import sh_basis
 #: c, the factor that makes a projected unit directional light the colour a white Lambertian
 #: surface facing it shows: 1 / sum_l (A_l / pi) (2 l + 1) / (4 pi) = 16 pi / 17
 NORMALISATION = 16.0 * math.pi / 17.0
-#: the luminance weights of the post (and of Sloan), to combine the per-channel directions
+#: the luminance weights of "Extracting dominant light from Spherical Harmonics" (and of Sloan), to combine the per-channel directions
 LUMINANCE_WEIGHTS = np.array([0.3, 0.59, 0.11])
 
 

@@ -11,7 +11,8 @@ Conventions (every pass relies on them):
   Clip space maps the near plane to z = -1 and the far plane to z = +1.
 * **Colours** are linear Rec.709, ``float32``. A light's ``color`` is
   ``color * intensity * 2**exposure``: the colour a white Lambertian surface
-  facing the light shows (no 1/pi; the convention of the SH seed post).
+  facing the light shows (no 1/pi; the convention of
+  "Extracting dominant light from Spherical Harmonics").
 * **Textures** are stored bottom row first (row 0 is ``v = 0``), the layout
   OpenGL uploads, so USD ``st`` coordinates sample them without a flip.
 """

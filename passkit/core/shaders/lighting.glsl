@@ -1,6 +1,6 @@
 // lighting.glsl: the shared BRDF, falloffs and shaped-light emission (numpy twins in passkit/core/lighting.py).
 // Lambert diffuse + unnormalised Blinn-Phong specular, light colour convention of
-// the SH seed post: a light of colour c facing a white Lambertian surface shows c (no 1/pi).
+// "Extracting dominant light from Spherical Harmonics": a light of colour c facing a white Lambertian surface shows c (no 1/pi).
 #include "common.glsl"
 
 // Linear falloff saturate(1 - d / range) ^ exponent; 0 at and beyond range for every exponent >= 0.
