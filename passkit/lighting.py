@@ -1,8 +1,8 @@
 """numpy twins of ``shaders/lighting.glsl`` (same names, same conventions, float64).
 
 Lambert diffuse + unnormalised Blinn-Phong specular; a light of colour ``c``
-facing a white Lambertian surface shows ``c`` (no 1/pi, the SH post's
-convention). Vectors are unit, ``l`` points toward the light, ``v`` toward the eye.
+facing a white Lambertian surface shows ``c`` (no 1/pi, the convention of
+"Extracting dominant light from Spherical Harmonics"). Vectors are unit, ``l`` points toward the light, ``v`` toward the eye.
 """
 
 from __future__ import annotations
@@ -12,14 +12,32 @@ from pxr import Usd, UsdLux
 
 
 def falloff_linear(d, light_range, exponent=1.0):
-    """``saturate(1 - d / range) ** exponent``."""
-    return np.clip(1.0 - np.asarray(d, dtype=np.float64) / light_range, 0.0, 1.0) ** exponent
+    """``saturate(1 - d / range) ** exponent``, and 0 from ``d >= range`` on for every exponent >= 0.
+
+    Exponent 0 is no falloff inside the range: 1 for ``d < range``, 0 beyond (numpy's ``0 ** 0``
+    would be 1, GLSL's ``pow(0, 0)`` is undefined; both are kept out of the power).
+    """
+    x = np.clip(1.0 - np.asarray(d, dtype=np.float64) / light_range, 0.0, 1.0)
+    inside = x > 0.0
+    return np.where(inside, np.where(inside, x, 1.0) ** exponent, 0.0)
 
 
 def falloff_inverse_quadratic(d, k):
     """``1 / (1 + k d + k d^2)``."""
     d = np.asarray(d, dtype=np.float64)
     return 1.0 / (1.0 + k * d + k * d * d)
+
+
+def point_falloff(d, radius, exponent_or_k, inverse_quadratic: bool = False):
+    """A point light's falloff within ``radius`` (GLSL ``point_falloff``; :mod:`passkit.falloff`).
+
+    Linear: :func:`falloff_linear` ``(d, radius, exponent)``. Inverse-quadratic:
+    :func:`falloff_inverse_quadratic` ``(d, k)`` for ``d < radius``, else 0.
+    """
+    if inverse_quadratic:
+        d = np.asarray(d, dtype=np.float64)
+        return np.where(d < radius, falloff_inverse_quadratic(d, exponent_or_k), 0.0)
+    return falloff_linear(d, radius, exponent_or_k)
 
 
 def inverse_quadratic_radius(k: float, threshold: float) -> float:

@@ -122,8 +122,8 @@ def test_projection_uniforms_refuse_other_matrices():
 # -- GPU read-backs against the twins ---------------------------------------------------------------
 
 
-def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0, 0.0, 0.0), orthographic: bool = False):
-    light = sphere_light("L", (0.4, 1.0, -0.3), intensity=2.0, rng=3.0, exponent=1.5)
+def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0, 0.0, 0.0), orthographic: bool = False, exponent: float = 1.5):
+    light = sphere_light("L", (0.4, 1.0, -0.3), intensity=2.0, rng=3.0, exponent=exponent)
     stage = y_up_stage(tmp_path, light, specular)
     if orthographic:  # a 3.6 x 2.4 m window (apertures 36 x 24 tenths of a metre)
         make_orthographic(stage)
@@ -202,9 +202,13 @@ def test_sampling_an_attached_resource_is_refused(tmp_path):
         Session(str(stage), "desktop", "loop", registry=reg).compile()
 
 
-@pytest.mark.parametrize("falloff, orthographic", [("linear", False), ("inverse-quadratic", False), ("linear", True)], ids=["linear", "inverse-quadratic", "linear-orthographic"])
-def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic):
-    session, scene = plane_session(tmp_path, "depth", falloff, specular=(0.5, 0.5, 0.5), orthographic=orthographic)
+@pytest.mark.parametrize(
+    "falloff, orthographic, exponent",
+    [("linear", False, 1.5), ("inverse-quadratic", False, 1.5), ("linear", True, 1.5), ("linear", False, 0.0), ("linear", False, 1e-4)],
+    ids=["linear", "inverse-quadratic", "linear-orthographic", "linear-exponent-0", "linear-exponent-1e-4"],
+)
+def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic, exponent):
+    session, scene = plane_session(tmp_path, "depth", falloff, specular=(0.5, 0.5, 0.5), orthographic=orthographic, exponent=exponent)
     lb = session.read("light_buffer")
     p, mask, view, proj = plane_geometry(scene, (96, 64))
     light = next(li for li in scene.lights if li.kind == "point")
@@ -222,6 +226,9 @@ def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic):
     assert lit.sum() > 500
     rel = np.abs(lb - want)[lit] / np.maximum(want[lit], 0.02)
     assert np.percentile(rel, 99) < 1e-2
+    if falloff == "linear":  # beyond the range (inside the volume's corners too) the light adds exactly nothing
+        dark = mask & (d > light.range * 1.001)
+        assert dark.sum() >= 10 and np.abs(lb[dark]).max() == 0.0
 
 
 # -- lpp against the forward reference ---------------------------------------------------------------
@@ -338,13 +345,43 @@ def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside
     """``light_range`` 150 m: every volume crosses the camera's far plane (100 m), which would clip its back faces."""
     stage = boxes_stage(tmp_path, specular=specular, white_light_only=white_light_only, camera_inside=camera_inside, shadows=shadows,
                         orthographic=orthographic, shaped=shaped, light_range=light_range)
-    fwd, fspec = render_exr(tmp_path, stage, "forward", "fwd", aovs=["depth"])
-    lpp, _ = render_exr(tmp_path, stage, "lpp", "lpp")
+    assert_lpp_matches_forward(tmp_path, stage)
+
+
+def assert_lpp_matches_forward(tmp_path, stage, **overrides) -> tuple[np.ndarray, np.ndarray]:
+    """lpp's radiance within 1% of forward's on interior lit pixels; returns (forward, lpp) images."""
+    fwd, fspec = render_exr(tmp_path, stage, "forward", "fwd", aovs=["depth"], **overrides)
+    lpp, _ = render_exr(tmp_path, stage, "lpp", "lpp", **overrides)
     assert fspec.channelnames[3] == "depth.Z"
     keep = interior(fwd[..., 3]) & (fwd[..., 3] < 1.0) & (fwd[..., :3].max(-1) > 0.02)
     assert keep.sum() > 3000  # of 160 x 120
     rel = np.abs(lpp[..., :3] - fwd[..., :3])[keep] / np.maximum(fwd[..., :3][keep], 0.02)
     assert rel.max() < 1e-2, f"max relative error {rel.max():.4f}"
+    return fwd, lpp
+
+
+@pytest.mark.parametrize(
+    "k, threshold, camera_inside, shaped, specular",
+    [(1.0, 1 / 256, False, False, False), (8.0, 1 / 64, False, False, False), (8.0, 1 / 64, True, False, False), (8.0, 1 / 64, False, True, False),
+     (1.0, 1 / 16, False, False, True)],
+    ids=["default-15.5m-volumes", "2.35m-volumes-stencil", "2.35m-volumes-camera-inside", "2.35m-volumes-shaped", "3.4m-volumes-specular-one-white-light"],
+)
+def test_lpp_matches_forward_inverse_quadratic(tmp_path, k, threshold, camera_inside, shaped, specular):
+    """``lpp.falloff = inverse-quadratic`` is honoured by both pipelines alike (passkit.falloff).
+
+    k = 1, threshold 1/256: 15.5 m volumes hold the camera (lpp's camera-inside path);
+    k = 8, 1/64: 8 d^2 + 8 d = 63 at d = 2.35 m, volumes the stencil culls, and the cut-off
+    (falloff 1/64 = 0.016 there) is inside the lit area, so both must cut it at the same place;
+    k = 1, 1/16: d^2 + d = 15 at d = 3.4 m.
+    Specular with one white light only, as for the linear falloff: the light buffer keeps the
+    specular sum's luminance, not its colour.
+    """
+    stage = boxes_stage(tmp_path, specular=specular, white_light_only=specular, camera_inside=camera_inside, shaped=shaped)
+    settings = {"lpp.falloff": "inverse-quadratic", "lpp.falloff.k": k, "lpp.falloff.threshold": threshold}
+    fwd, _ = assert_lpp_matches_forward(tmp_path, stage, **settings)
+    linear, _ = render_exr(tmp_path, stage, "forward", "fwd_linear")
+    # the setting changed forward's picture: not the linear falloff under another name
+    assert np.abs(fwd[..., :3] - linear[..., :3]).max() > 0.05
 
 
 def test_volumes_at_the_near_plane():
@@ -413,7 +450,53 @@ def test_packed_layout_without_depth_textures(tmp_path):
     assert not graph.resources["depth"].sampled  # a renderbuffer: nothing samples depth in the packed layout
 
 
+def footprint_bounds(scene, centre, radius: float, size, eps: float = 0.01) -> tuple[int, int]:
+    """(pixels surely inside, pixels possibly inside) the light volume of ``radius`` at ``centre``, on the plane.
+
+    The volume is :func:`light_volume` scaled by ``radius`` (world-aligned, as the vertex shader
+    places it); a plane point ``p`` under a pixel centre is inside when, for every face (unit
+    outward normal ``n``, distance ``h`` of the unit-inradius volume), ``n . (p - c) <= radius h``.
+    The stencil-culled light pass shades exactly those pixels: surface behind a front face and in
+    front of a back face. Within ``eps`` metres of a face the depth comparisons may go either way.
+    """
+    pos, tri = light_volume()
+    pos = pos.astype(np.float64)
+    normals = np.cross(pos[tri[:, 1]] - pos[tri[:, 0]], pos[tri[:, 2]] - pos[tri[:, 0]])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    heights = np.sum(normals * pos[tri[:, 0]], axis=1)
+    p, on_plane = plane_points(scene, size)
+    outside = np.max((p[on_plane] - np.asarray(centre)) @ normals.T - radius * heights, axis=1)
+    return int(np.sum(outside < -eps)), int(np.sum(outside <= eps))
+
+
 def test_inverse_quadratic_volumes_touch_more_pixels(tmp_path):
-    """The post's observation: the inverse-quadratic volume is far larger than the lit area."""
-    radius = lighting.inverse_quadratic_radius(1.0, 1 / 256)
-    assert radius > 5 * 3.0  # vs the 3 m linear range of the test lights
+    """The observation of "Light Pre Pass Renderer on iPhone", as counted samples: inverse-quadratic volumes are larger.
+
+    One light 0.5 m over the plane, range 1.5 m (linear); inverse-quadratic with k = 4 and
+    threshold 1/32: 4 d^2 + 4 d = 31 at d = 2.33 m. The light pass's sample counter
+    (``ctx.count("shaded_pixels")``) must equal the plane pixels inside each volume, computed
+    from the volume's faces, and so grow from linear to inverse-quadratic as the footprints do.
+    With the defaults (k = 1, 1/256) the volume is 15.5 m: more than five of the test lights' 3 m.
+    """
+    assert lighting.inverse_quadratic_radius(1.0, 1 / 256) > 5 * 3.0
+    centre = (0.0, 0.5, 0.0)
+    stage = y_up_stage(tmp_path, sphere_light("L", centre, rng=1.5))
+    profile = tiny_profile(tmp_path)
+    iq = {"lpp.falloff": "inverse-quadratic", "lpp.falloff.k": 4.0, "lpp.falloff.threshold": 1 / 32}
+    counted, bounds = {}, {}
+    for name, overrides in (("linear", {"lpp.falloff": "linear"}), ("inverse-quadratic", iq)):
+        session = Session(str(stage), str(profile), "lpp", "/Cam", overrides)
+        try:
+            graph = session.compile(["light_buffer"])
+            session.prepare(graph)
+            scene = session.scene_at(session.default_time())
+            counted[name] = session.draw(graph, scene, count=True).counters["lpp.lights"]["shaded_pixels"]
+        finally:
+            session.close()
+        radius = scene.lights[0].range if name == "linear" else lighting.inverse_quadratic_radius(4.0, 1 / 32)
+        bounds[name] = footprint_bounds(scene, centre, radius, (96, 64))
+    assert bounds["inverse-quadratic"][0] > 2 * bounds["linear"][1]  # the footprints themselves: 2.33 m against 1.5 m
+    for name, (surely, possibly) in bounds.items():
+        assert possibly - surely < 0.05 * surely  # few pixels within eps of a face
+        assert surely <= counted[name] <= possibly, (name, counted[name], surely, possibly)
+    assert counted["inverse-quadratic"] > 2 * counted["linear"]

@@ -1,4 +1,4 @@
-"""The Light Pre-Pass pipeline (``lpp``) of the seed post, for devices without MRT.
+"""The Light Pre-Pass pipeline (``lpp``) of "Light Pre Pass Renderer on iPhone", for devices without MRT.
 
 ``lpp.gbuffer`` -> ``lpp.lights`` -> ``lpp.material`` -> ``post.present``:
 
@@ -24,7 +24,9 @@ import numpy as np
 
 from passkit import SCENE, SCENE_DEPTH, CapabilityError, Encoding, Pass, Pipeline, Setting, Size, hookimpl, scene_encoding, scene_format
 from passkit.depth import projection_uniforms
-from passkit.lighting import encode_entry, inverse_quadratic_radius, light_entries, shape_entry
+from passkit.falloff import SETTINGS as FALLOFF_SETTINGS
+from passkit.falloff import PointFalloff
+from passkit.lighting import encode_entry, light_entries, shape_entry
 from passkit.model import gl_matrix
 from passkit.sh import scene_sh_uniform
 from passkit.shadows import MASK as SHADOW_MASK
@@ -174,18 +176,14 @@ class LightsPass(Pass):
     description = "Directional lights full-screen, point lights as stencil-culled volumes, into the light buffer."
     shader_dir = SHADERS
     settings = (
-        Setting("lpp.stencil", "simple", "Point-light culling: simple (mark the volume in the stencil with a minimal shader, then light), full (mark with the full lighting shader, the slower variant the post measured), off (volumes without stencil).", choices=("simple", "full", "off")),
-        Setting("lpp.falloff", "linear", "Point-light falloff: linear saturate(1 - d/range)^exponent, or inverse-quadratic 1/(1 + k d + k d^2).", choices=("linear", "inverse-quadratic")),
-        Setting("lpp.falloff.k", 1.0, "k of the inverse-quadratic falloff, 1/metres.", kind=float, minimum=1e-6),
-        Setting("lpp.falloff.threshold", 1.0 / 256.0, "Inverse-quadratic volumes end where the falloff drops below this.", kind=float, minimum=1e-6, maximum=0.5),
+        Setting("lpp.stencil", "simple", "Point-light culling: simple (mark the volume in the stencil with a minimal shader, then light), full (mark with the full lighting shader, the slower variant 'Light Pre Pass Renderer on iPhone' measured), off (volumes without stencil).", choices=("simple", "full", "off")),
+        *FALLOFF_SETTINGS,  # shared with forward: passkit.falloff
     )
 
     def setup(self, builder, settings, profile):
         self.layout = gbuffer_layout(settings, profile)
         self.mode = settings["lpp.stencil"]
-        self.inverse = settings["lpp.falloff"] == "inverse-quadratic"
-        self.k = settings["lpp.falloff.k"]
-        self.threshold = settings["lpp.falloff.threshold"]
+        self.falloff = PointFalloff.from_settings(settings)
         half = profile.caps["color_half_float"]
         self.store_scale = 1.0 if half else 1.0 / LIGHT_RANGE
         builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal(), view=StoredRadiance(self.store_scale), encoding=Encoding(self.store_scale))
@@ -198,7 +196,7 @@ class LightsPass(Pass):
         self.shadows = shadows_enabled(settings)
         if self.shadows:
             builder.read(SHADOW_MASK)
-        defines = {**self.layout.defines(), "FALLOFF_INVERSE_QUADRATIC": int(self.inverse)}
+        defines = {**self.layout.defines(), **self.falloff.defines()}
         builder.program("directional", "fullscreen", "light_directional", {**defines, "SHADOWS": int(self.shadows), "MAX_DIRECTIONAL": MAX_DIRECTIONAL})
         # shaped lights (area lobes, ShapingAPI) take a variant with two more vec4 per volume;
         # a frame without any keeps the classic program
@@ -216,13 +214,12 @@ class LightsPass(Pass):
         specular-only row, flagged by signs (:func:`passkit.lighting.encode_entry`).
         """
         rows = []
-        radius = inverse_quadratic_radius(self.k, self.threshold) if self.inverse else None
         for light in scene.lights:
             if light.kind == "point":
-                r = radius if self.inverse else light.range
+                r = self.falloff.radius(light)
                 extra = shape_entry(light, view[:3, :3]) if shaped else ()
                 for color, lights_diffuse, lights_specular in light_entries(light.color, light.diffuse, light.specular):
-                    rgb, e = encode_entry(color, self.k if self.inverse else light.falloff_exponent, lights_diffuse, lights_specular)
+                    rgb, e = encode_entry(color, self.falloff.parameter(light), lights_diffuse, lights_specular)
                     rows.append([*light.position, r, *rgb, e, *extra])
         return np.array(rows, np.float32).reshape(-1, 16 if shaped else 8)
 

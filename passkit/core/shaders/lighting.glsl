@@ -1,11 +1,14 @@
 // lighting.glsl: the shared BRDF, falloffs and shaped-light emission (numpy twins in passkit/lighting.py).
 // Lambert diffuse + unnormalised Blinn-Phong specular, light colour convention of
-// the SH seed post: a light of colour c facing a white Lambertian surface shows c (no 1/pi).
+// "Extracting dominant light from Spherical Harmonics": a light of colour c facing a white Lambertian surface shows c (no 1/pi).
 #include "common.glsl"
 
-// Linear falloff saturate(1 - d / range) ^ exponent; 0 at and beyond range.
+// Linear falloff saturate(1 - d / range) ^ exponent; 0 at and beyond range for every exponent >= 0.
+// Exponent 0 is "no falloff inside the range": 1 for d < range, 0 from range on. GLSL leaves
+// pow(0, y) undefined for y <= 0, so the base 0 (d >= range) never reaches pow.
 float falloff_linear(float d, float range, float exponent) {
-    return pow(saturate(1.0 - d / range), exponent);
+    float x = saturate(1.0 - d / range);
+    return x > 0.0 ? pow(x, exponent) : 0.0;
 }
 
 // Unit vector from p toward the eye given in homogeneous coordinates of the same space:
@@ -25,6 +28,20 @@ vec2 blinn_phong(vec3 n, vec3 l, vec3 v, float gloss) {
 // Inverse-quadratic falloff 1 / (1 + k d + k d^2), k in 1/metres (and 1/metres^2).
 float falloff_inverse_quadratic(float d, float k) {
     return 1.0 / (1.0 + k * d + k * d * d);
+}
+
+// Point-light falloff within `radius` (passkit.core.falloff, the lpp.falloff setting): linear
+// falloff_linear(d, radius, exponent), or (FALLOFF_INVERSE_QUADRATIC) 1 / (1 + k d + k d^2) cut
+// to 0 from `radius` on, the distance where it drops below lpp.falloff.threshold.
+#ifndef FALLOFF_INVERSE_QUADRATIC
+#define FALLOFF_INVERSE_QUADRATIC 0
+#endif
+float point_falloff(float d, float radius, float exponent_or_k) {
+#if FALLOFF_INVERSE_QUADRATIC
+    return d < radius ? falloff_inverse_quadratic(d, exponent_or_k) : 0.0;
+#else
+    return falloff_linear(d, radius, exponent_or_k);
+#endif
 }
 
 // v rotated by the inverse of the unit quaternion q = (x, y, z, w): into the frame q rotates to.
