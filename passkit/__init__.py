@@ -19,7 +19,7 @@ in public modules beside this one (:mod:`passkit.lighting`, :mod:`passkit.sh`,
 None of these import ``passkit.core``; the core implements them.
 ``passkit.API_VERSION`` is the version of this plugin contract
 (``"MAJOR.MINOR"``); a plugin module declares the version it is written for
-as ``PASSKIT_API`` (docs/plugin_discovery.md).
+as ``PASSKIT_API`` (docs/plugins.md).
 """
 
 from importlib.metadata import PackageNotFoundError, version

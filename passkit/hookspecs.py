@@ -34,7 +34,7 @@ hookspec = pluggy.HookspecMarker("passkit")
 #: plugin may use; the major number when something a plugin may rely on changes or
 #: goes. A plugin declares the version it is written for as a ``PASSKIT_API``
 #: attribute of the module its entry point names; it loads when the major numbers
-#: agree and its minor number is not newer than this one (docs/plugin_discovery.md).
+#: agree and its minor number is not newer than this one (docs/plugins.md).
 API_VERSION = "1.0"
 
 

@@ -8,7 +8,7 @@ entry point names, normally its module) is checked against
 ``check_pending()`` refuses a hook implementation no hook specification
 matches (a misspelt hook), naming the closest real hook. Hooks are called
 implementation by implementation: an exception inside a plugin's hook becomes
-a one-line error naming it. docs/plugin_discovery.md describes the rules.
+a one-line error naming it. docs/plugins.md describes the rules.
 """
 
 from __future__ import annotations

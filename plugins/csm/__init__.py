@@ -296,7 +296,7 @@ class CascadesAOV(Pass):
         ctx.geometry.fullscreen(prog)
 
 
-PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

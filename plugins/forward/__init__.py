@@ -269,7 +269,7 @@ class ForwardNormals(Pass):
 
 
 
-PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

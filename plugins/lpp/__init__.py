@@ -371,7 +371,7 @@ class MaterialPass(Pass):
         ctx.geometry.draw(prog, scene, view_proj=proj @ view)
 
 
-PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

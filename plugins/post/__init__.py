@@ -348,7 +348,7 @@ class PhotoFilter(Pass):
 POST_PASSES = ("post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present")
 
 
-PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

@@ -448,7 +448,7 @@ class SHLightModifier(StageModifier):
         dl.CreateSpecularAttr().Set(1.0)
 
 
-PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

@@ -17,7 +17,7 @@ It provides, through ``@passkit.hookimpl``:
   dependency ordering makes the reader see the tag.
 
 Like every built-in plugin it declares the plugin API it is written for,
-``PASSKIT_API`` (docs/plugin_discovery.md).
+``PASSKIT_API`` (docs/plugins.md).
 """
 
 from __future__ import annotations
@@ -133,7 +133,7 @@ class ReaderModifier(StageModifier):
         prim.CreateAttribute(SEEN_ATTR, Sdf.ValueTypeNames.String, custom=True).Set(value or "missing")
 
 
-PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.0"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @passkit.hookimpl
