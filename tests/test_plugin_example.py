@@ -74,3 +74,70 @@ def test_example_reads_the_same_radiance_on_every_profile(example, tmp_path, gl)
     _, rgba8 = _render(example, str(tiny_profile(tmp_path, inherits="iphone4")))
     assert half.mean() > 0.02
     assert abs(rgba8.mean() / half.mean() - 1.0) < 0.05
+
+
+HELD_OUT_EXTRA = '''
+
+PASSKIT_API = "1.0"
+
+
+class Loop(passkit.Pass):
+    """Samples the target its own framebuffer draws into: a feedback loop the graph must refuse."""
+
+    name = "my.loop"
+
+    def setup(self, builder, settings, profile):
+        builder.create("echo", "rgba8", passkit.Size.internal())
+        builder.read("echo")
+        builder.framebuffer("fb", color=["echo"])
+        builder.side_effect()
+
+
+@passkit.hookimpl
+def passkit_pipelines():
+    return [passkit.Pipeline("my.demo", (*LPP, "my.grey")), passkit.Pipeline("my.loop", (*LPP, "my.loop"))]
+
+
+_grey_passes = passkit_passes
+
+
+@passkit.hookimpl
+def passkit_passes():
+    return [*_grey_passes(), Loop]
+'''
+
+
+@pytest.fixture(scope="module")
+def held_out(tmp_path_factory):
+    """The README's plugin installed as a distribution (a .dist-info with its entry point) plus two pipelines."""
+    from test_plugin_hygiene import passkit_cli
+
+    site = tmp_path_factory.mktemp("site")
+    for _, path, body in BLOCK.findall((ROOT / "README.md").read_text()):
+        (site / path).parent.mkdir(parents=True, exist_ok=True)
+        (site / path).write_text(body)
+    lpp = build_registry().pipelines["lpp"].passes
+    init = site / "my_plugin" / "__init__.py"
+    source = init.read_text().replace("@passkit.hookimpl\ndef passkit_passes", "def passkit_passes")
+    init.write_text(f"LPP = {tuple(lpp)!r}\n" + source + HELD_OUT_EXTRA)
+    info = site / "passkit_my-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: passkit-my\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[passkit]\nmy = my_plugin\n")
+    return site, passkit_cli
+
+
+def test_held_out_plugin_installs_and_renders(held_out, tmp_path):
+    site, cli = held_out
+    out = tmp_path / "grey.png"
+    proc = cli(site, "render", ROOT / "stages" / "basic.usda", "--pipeline", "my.demo", "--profile", "iphone4", "-o", out, "--aov", "grey")
+    assert proc.returncode == 0, proc.stderr
+    assert out.is_file() and (tmp_path / "grey.grey.png").is_file()
+
+
+def test_held_out_feedback_loop_is_refused_in_one_line(held_out):
+    from test_plugin_hygiene import one_error_line
+
+    site, cli = held_out
+    proc = cli(site, "check", ROOT / "stages" / "basic.usda", "--pipeline", "my.loop")
+    one_error_line(proc, "pass 'my.loop'", "'echo'", "feedback loop")
