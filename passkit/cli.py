@@ -111,6 +111,16 @@ def _parser() -> argparse.ArgumentParser:
 
     command("plugins", "list the discovered plugins with the plugin API version each declares")
 
+    pl = command("plugin", "plugin authoring: 'plugin new NAME' writes a ready plugin distribution")
+    pl_actions = pl.add_subparsers(dest="plugin_action", metavar="ACTION", required=True, parser_class=_Parser)
+    new_text = (
+        "write the distribution passkit-NAME: entry point NAME -> package passkit_NAME, a full-screen pass NAME.example "
+        "(shader, numpy twin, setting), pipeline NAME.demo (lpp, then the example), tests, README (docs/plugin_new.md)"
+    )
+    pn = pl_actions.add_parser("new", help=new_text, description=new_text)
+    pn.add_argument("name", metavar="NAME", help="plugin name: a lowercase Python identifier such as glow or my_fx")
+    pn.add_argument("--dir", metavar="DIR", help="folder to write, new or empty (default: ./passkit-NAME)")
+
     b = command("bench", "time frames: per-pass ms, frame ms, fps, CPU ms; --animated: the sequence loop")
     common(b)
     b.add_argument("--camera", metavar="PRIM", help=camera_help)
@@ -323,6 +333,15 @@ def cmd_plugins(args) -> int:
     return 0
 
 
+def cmd_plugin(args) -> int:
+    from passkit.scaffold import new_plugin
+
+    folder = new_plugin(args.name, args.dir)
+    print(f"wrote {folder}: distribution passkit-{args.name}, package passkit_{args.name}, pass {args.name}.example, pipeline {args.name}.demo")
+    print(f"next: pip install -e {folder} && passkit render {folder / 'tests' / 'data' / 'demo.usda'} --pipeline {args.name}.demo -o demo.png")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from pathlib import Path
 
@@ -400,6 +419,7 @@ COMMANDS = {
     "profiles": cmd_profiles,
     "passes": cmd_passes,
     "plugins": cmd_plugins,
+    "plugin": cmd_plugin,
     "bench": cmd_bench,
 }
 

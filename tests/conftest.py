@@ -31,25 +31,29 @@ TINY_PROFILE = "testplugin_tiny"
 # --------------------------------------------------------------------------- the test plugin
 
 
-def _pip_install(src: Path, target: Path) -> None:
-    """``pip install --no-deps --target`` of ``src``; offline first, then with build isolation.
+def pip_install(args: list[str], what: str, *, clean: Path | None = None, python: Path | None = None) -> None:
+    """``python -m pip install ARGS`` (quiet); offline first, then with build isolation.
 
     ``--no-build-isolation`` uses the installed setuptools; a setuptools older
     than 70.1 needs the ``wheel`` package for ``bdist_wheel``, so where that is
     missing we let pip build in isolation from its configured (local) indexes.
+    ``clean``: a folder removed before each attempt (an install ``--target``);
+    ``python``: the environment to install into (pip's ``--python``; default this one).
     """
-    base = [sys.executable, "-m", "pip", "install", "--no-deps", "--disable-pip-version-check", "--quiet", "--target", str(target)]
+    into = ["--python", str(python)] if python is not None else []
+    base = [sys.executable, "-m", "pip", *into, "install", "--disable-pip-version-check", "--quiet", *args]
     # an unreachable remote index must fail fast, so pip moves on to the local ones
     fast = {**os.environ, "PIP_RETRIES": "0", "PIP_TIMEOUT": "5"}
-    attempts = [([*base, "--no-build-isolation", "--no-index", str(src)], os.environ), ([*base, str(src)], fast)]
+    attempts = [([*base, "--no-build-isolation", "--no-index"], os.environ), (base, fast)]
     logs = []
     for cmd, env in attempts:
-        shutil.rmtree(target, ignore_errors=True)
+        if clean is not None:
+            shutil.rmtree(clean, ignore_errors=True)
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
         if proc.returncode == 0:
             return
         logs.append(f"$ {' '.join(cmd)}\n{proc.stdout}\n{proc.stderr}")
-    pytest.fail("cannot pip-install tests/testplugin:\n" + "\n".join(logs))
+    pytest.fail(f"cannot pip-install {what}:\n" + "\n".join(logs))
 
 
 @pytest.fixture(scope="session")
@@ -60,7 +64,7 @@ def testplugin_path(tmp_path_factory) -> Path:
     # build from a copy so setuptools' build/ and *.egg-info never land in the repository
     shutil.copytree(TESTPLUGIN_SRC, src, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
     target = work / "site"
-    _pip_install(src, target)
+    pip_install(["--no-deps", "--target", str(target), str(src)], "tests/testplugin", clean=target)
     assert (target / "passkit_testplugin" / "__init__.py").is_file()
     assert list(target.glob("passkit_testplugin-*.dist-info/entry_points.txt"))
     return target
