@@ -14,6 +14,7 @@ that is not a lowercase identifier or that an installed plugin already uses.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import re
@@ -43,8 +44,6 @@ def check_name(name: str) -> None:
 
 def _check_free(name: str, registry) -> None:
     """Refuse a name an installed plugin uses: its entry point, its package, or its passes' prefix."""
-    import importlib.util
-
     package = f"passkit_{name}"
     owned = {*registry.passes, *registry.pipelines, *registry.modifiers, *registry.declared_settings()}
     prefixed = sorted(k for k in owned if k.split(".", 1)[0] == name)
