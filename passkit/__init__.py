@@ -19,7 +19,7 @@ in public modules beside this one (:mod:`passkit.lighting`, :mod:`passkit.sh`,
 None of these import ``passkit.core``; the core implements them.
 ``passkit.API_VERSION`` is the version of this plugin contract
 (``"MAJOR.MINOR"``); a plugin module declares the version it is written for
-as ``PASSKIT_API`` (docs/plugin_discovery.md).
+as ``PASSKIT_API`` (docs/plugins.md).
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -32,7 +32,8 @@ from passkit.hdr import LDR_RANGE, SCENE, scene_encoding, scene_format
 from passkit.hookspecs import API_VERSION
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
-from passkit.resources import BACKBUFFER, FORMATS, Encoding, Format, Size, format_info
+from passkit.resources import BACKBUFFER, FORMATS, SCENE_DEPTH, Encoding, Format, Size, format_info
+from passkit.state import DEFAULT_STATE, DrawState
 
 try:
     __version__ = version("passkit")
@@ -55,9 +56,12 @@ __all__ = [
     "FORMATS",
     "LDR_RANGE",
     "SCENE",
+    "SCENE_DEPTH",
     "Builder",
     "CapabilityError",
     "Context",
+    "DEFAULT_STATE",
+    "DrawState",
     "Encoding",
     "Format",
     "Geometry",

@@ -23,7 +23,8 @@ if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
 
     from passkit.model import Mesh, Scene
-    from passkit.resources import Size
+    from passkit.resources import Encoding, Size
+    from passkit.state import DrawState
     from passkit.views import View
 
 
@@ -76,11 +77,20 @@ class Builder(Protocol):
         ...
 
     def read(self, name: str, *, compare: bool = False) -> str:
-        """Declare a resource this pass samples (``compare``: as a depth-compare shadow texture)."""
+        """Declare a resource (or provided interface) this pass samples; returns the resource's name
+        (``compare``: as a depth-compare shadow texture)."""
         ...
 
     def write(self, name: str) -> str:
         """Declare a resource another pass created that this pass draws into (after its creator)."""
+        ...
+
+    def provide(self, interface: str, resource: str) -> str:
+        """Offer a resource this pass creates or writes under an interface name (:data:`passkit.resources.SCENE_DEPTH`)."""
+        ...
+
+    def format_of(self, name: str) -> str:
+        """The format of a resource or interface an earlier pass declared."""
         ...
 
     def framebuffer(
@@ -216,6 +226,15 @@ class Context(Protocol):
 
     def view_projection(self, aspect: float) -> tuple[np.ndarray, np.ndarray]:
         """(view, projection) of the frame's camera for an aspect ratio (width / height)."""
+        ...
+
+    def state(self, state: DrawState | None = None, **fields: Any) -> None:
+        """Declare the draw state of the pass's next draws (:class:`passkit.state.DrawState`, fields replaced by
+        keywords); every pass starts from :data:`passkit.state.DEFAULT_STATE`."""
+        ...
+
+    def encoding(self, name: str) -> Encoding:
+        """How a declared resource stores its values (its creator's :class:`passkit.resources.Encoding`)."""
         ...
 
     def publish(self, name: str, value: Any) -> None:

@@ -430,11 +430,23 @@ def test_sampling_depth_refused_without_depth_texture(tmp_path):
 
 
 def test_max_texture_size_limit_is_inclusive():
-    exact = [
-        make_pass("t.big", creates=[("edge", "rgba8", Size.fixed(4096, 16))], fbs={"f": (["edge"], None)}),
-        present("t.present", "edge"),
-    ]
-    compile_(exact, prof="iphone4s")
+    """iphone4s allows 4096 texels a side: a target of exactly 4096 compiles, 4097 is refused."""
+    limit = profile("iphone4s").caps["max_texture_size"]
+    assert limit == 4096
+
+    def edge_graph(width):
+        return [
+            make_pass("t.big", creates=[("edge", "rgba8", Size.fixed(width, 16))], fbs={"f": (["edge"], None)}),
+            present("t.present", "edge"),
+        ]
+
+    graph = compile_(edge_graph(limit), prof="iphone4s")
+    assert graph.resources["edge"].size == (limit, 16)
+    with pytest.raises(CapabilityError) as info:
+        compile_(edge_graph(limit + 1), prof="iphone4s")
+    err = info.value
+    assert (err.capability, err.pass_name, err.resource, err.profile) == ("max_texture_size", "t.big", "edge", "iphone4s")
+    assert "'max_texture_size'" in str(err) and f"{limit + 1}x16 exceeds {limit}" in str(err)
 
 
 def test_stencil_needs_stencil_bits(tmp_path):
@@ -490,3 +502,46 @@ def test_depth_renderbuffer_and_depth_texture_do_not_alias():
     assert not r["d0"].sampled and r["d1"].sampled
     assert r["d0"].last < r["d1"].first
     assert r["d0"].slot != r["d1"].slot
+
+
+# -- interfaces: a producer provides a resource under an interface name ------------------------------
+
+
+def _interface_passes(consumer_reads="scene_depth", provide_as="d"):
+    class Producer(Pass):
+        name = "t.producer"
+
+        def setup(self, builder, settings, profile):
+            builder.create("d", "depth24", Size.internal())
+            builder.create("c", "rgba8", Size.internal())
+            builder.framebuffer("fb", color=["c"], depth="d")
+            builder.provide("scene_depth", provide_as)
+
+    class Consumer(Pass):
+        name = "t.consumer"
+
+        def setup(self, builder, settings, profile):
+            Consumer.got = builder.read(consumer_reads), builder.format_of(consumer_reads)
+            builder.write(BACKBUFFER)
+            builder.framebuffer("out", color=[BACKBUFFER])
+
+    return {"t.producer": Producer, "t.consumer": Consumer}, Consumer
+
+
+def test_a_consumer_reads_the_resource_behind_an_interface():
+    passes, consumer = _interface_passes()
+    graph = compile_graph(Pipeline("test", tuple(passes)), passes, profile("desktop"), SETTINGS)
+    assert consumer.got == ("d", "depth24")
+    assert [n.name for n in graph.passes] == ["t.producer", "t.consumer"]  # ordered by the resource behind it
+
+
+def test_providing_what_the_pass_does_not_make_is_refused():
+    passes, _ = _interface_passes(provide_as="elsewhere")
+    with pytest.raises(PasskitError, match="pass 't.producer' provides 'scene_depth' as 'elsewhere', which it neither creates nor writes"):
+        compile_graph(Pipeline("test", tuple(passes)), passes, profile("desktop"), SETTINGS)
+
+
+def test_an_interface_nobody_provides_names_the_consumer():
+    passes, _ = _interface_passes(consumer_reads="scene_normals")
+    with pytest.raises(PasskitError, match="scene_normals"):
+        compile_graph(Pipeline("test", tuple(passes)), passes, profile("desktop"), SETTINGS)

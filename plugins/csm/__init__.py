@@ -24,10 +24,9 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-import moderngl
 import numpy as np
 
-from passkit import Pass, Setting, hookimpl
+from passkit import SCENE_DEPTH, DrawState, Pass, Setting, format_info, hookimpl
 from passkit.depth import projection_uniforms
 from passkit.model import gl_matrix
 from passkit.resources import Size
@@ -45,7 +44,7 @@ IDENTITY = gl_matrix(np.eye(4))
 
 SETTINGS = (
     Setting("csm.enable", True, "Shadows from the shadow-casting DistantLight.", kind=bool),
-    Setting("csm.cascades", 4, "Cascade count, 1 (the post's basic shadow map) to 4.", kind=int, minimum=1, maximum=MAX_CASCADES),
+    Setting("csm.cascades", 4, "Cascade count, 1 (the basic shadow map of 'Light Pre Pass Renderer on iPhone') to 4.", kind=int, minimum=1, maximum=MAX_CASCADES),
     Setting("csm.size", 256, "Side of each cascade's shadow map, texels.", kind=int, minimum=16, maximum=4096),
     Setting("csm.lambda", 0.75, "Practical split scheme: 1 = logarithmic, 0 = uniform.", kind=float, minimum=0.0, maximum=1.0),
     Setting("csm.distance", 40.0, "Shadow distance, metres of view depth (clamped to the camera's far plane).", kind=float, minimum=0.01),
@@ -59,9 +58,11 @@ SETTINGS = (
 )
 
 
-def scene_depth_source(profile) -> tuple[str, int]:
-    """(resource, SCENE_DEPTH_PACKED): the scene depth texture, or the packed G-buffer's linear depth."""
-    return ("depth", 0) if profile.caps["depth_texture"] else ("gbuffer", 1)
+def read_scene_depth(builder) -> tuple[str, int]:
+    """Read the pipeline's :data:`~passkit.resources.SCENE_DEPTH`: (its resource, SCENE_DEPTH_PACKED), 1 when it
+    is a colour target holding linear view depth in R (a packed G-buffer), 0 for a depth texture."""
+    resource = builder.read(SCENE_DEPTH)
+    return resource, int(not format_info(builder.format_of(SCENE_DEPTH)).depth)
 
 
 def _padded(values, fill=0.0) -> list:
@@ -146,7 +147,6 @@ class ShadowMapPass(Pass):
         return self._casters[1], self._casters[2], self._casters[3]
 
     def execute(self, ctx, scene):
-        gl = ctx.gl
         fbo = ctx.framebuffer("atlas")
         fbo.use()
         fbo.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)
@@ -162,8 +162,8 @@ class ShadowMapPass(Pass):
         prog = ctx.program("depth")
         size = ctx.settings["csm.size"]
         casters, corners, merge = self.casters(scene)
-        gl.enable(moderngl.DEPTH_TEST)
-        gl.polygon_offset = ctx.settings["csm.bias.slope"], ctx.settings["csm.bias.constant"]  # moderngl enables the offset when non-zero
+        depth_only = DrawState(depth_test="<", polygon_offset=(ctx.settings["csm.bias.slope"], ctx.settings["csm.bias.constant"]))
+        ctx.state(depth_only)
         for cascade in cascades:
             seen = casters_visible(cascade, corners)
             if not seen.any():
@@ -175,13 +175,11 @@ class ShadowMapPass(Pass):
             with ctx.count(f"casters_{cascade.index}"):
                 if static:  # one draw for every static caster the cascade sees
                     prog["u_model"].write(IDENTITY)
-                    gl.enable(moderngl.CULL_FACE)
+                    ctx.state(depth_only, cull="back")  # merged casters are single-sided (mergeable)
                     ctx.geometry.merged(static).draw(prog)
-                    gl.disable(moderngl.CULL_FACE)
+                    ctx.state(depth_only)
                 if others:  # skinned, instanced, double-sided, cut-out or partly blended casters, through their variants
                     ctx.geometry.draw(prog, replace(scene, meshes=others), materials=False, view_proj=cascade.light_proj @ cascade.light_view)
-        gl.disable(moderngl.DEPTH_TEST)
-        gl.polygon_offset = 0.0, 0.0
         fbo.viewport = (0, 0, size * ctx.settings["csm.cascades"], size)
 
 
@@ -211,8 +209,7 @@ class MaskPass(Pass):
         if not shadows_enabled(settings):
             return
         self.compare = compare_mode(settings, profile)
-        depth_res, packed_scene = scene_depth_source(profile)
-        builder.read(depth_res)
+        depth_res, packed_scene = read_scene_depth(builder)
         builder.read(ATLAS, compare=self.compare == "hardware")
         builder.consume(CASCADES)
         out = RAW_MASK if settings["csm.blur"] else MASK
@@ -280,9 +277,8 @@ class CascadesAOV(Pass):
     def setup(self, builder, settings, profile):
         if not shadows_enabled(settings):
             return
-        depth_res, packed_scene = scene_depth_source(profile)
+        depth_res, packed_scene = read_scene_depth(builder)
         self.depth_res = depth_res
-        builder.read(depth_res)
         builder.consume(CASCADES)
         builder.create(CASCADES_AOV, "rgba8", Size.internal(), view="color")
         builder.framebuffer("aov", color=[CASCADES_AOV], clear=True)
@@ -300,7 +296,7 @@ class CascadesAOV(Pass):
         ctx.geometry.fullscreen(prog)
 
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

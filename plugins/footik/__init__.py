@@ -1,7 +1,7 @@
 """passkit_footik: two-joint foot IK onto terrain, as a stage modifier.
 
 * :func:`solve_two_joint` (``hip, knee, foot, target -> (knee, foot)``): the
-  seed post's analytic solver, vectorised (see :mod:`passkit_footik.solver`).
+  analytic solver of "Inverse Kinematics (2 joints) for foot placement", vectorised (see :mod:`passkit_footik.solver`).
 * Stage modifier ``footik`` (:class:`passkit_footik.modifier.FootIK`): on every
   SkelRoot with ``passkit:footik:legs`` it raycasts each ankle onto the
   ``passkit:terrain`` meshes, solves the legs and writes the result as a
@@ -20,7 +20,7 @@ from .solver import solve_two_joint, solve_two_joint_detail
 __all__ = ["FootIK", "solve_two_joint", "solve_two_joint_detail"]
 
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @passkit.hookimpl

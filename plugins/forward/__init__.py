@@ -2,7 +2,8 @@
 
 It is the correctness reference of every deferred pipeline and the
 benchmark baseline: the same BRDF (:mod:`passkit.lighting`), light
-convention and falloff as the light pre-pass. Lights go to the shader in
+convention and falloff as the light pre-pass, the ``lpp.falloff`` setting
+included (:mod:`passkit.falloff`: linear or inverse-quadratic). Lights go to the shader in
 uniform arrays of ``MAX_LIGHTS`` (two vec4 each), sized from the profile's
 ``max_fragment_uniform_vectors``; more lights than fit are drawn in further
 batches added with blending (the multi-pass forward of ES 2.0 devices).
@@ -16,17 +17,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import moderngl
 import numpy as np
 
 from passkit import Pass, Pipeline, hookimpl
 from passkit.model import gl_matrix
 from passkit.resources import Size
 from passkit.hdr import SCENE, scene_encoding, scene_format
+from passkit.resources import SCENE_DEPTH
 from passkit.lighting import encode_entry, light_entries, shape_entry
 from passkit.sh import scene_sh_uniform
 from passkit.shadows import ATLAS, LOOKUP, compare_mode, lookup_defines, shadow_light, shadows_enabled
 from passkit.shadows import MASK as SHADOW_MASK
+from passkit.falloff import LINEAR, PointFalloff
+from passkit.falloff import SETTINGS as FALLOFF_SETTINGS
 
 SHADERS = Path(__file__).parent / "shaders"
 #: fragment uniform vectors the forward shader uses besides the light arrays (4 material constants,
@@ -57,20 +60,21 @@ def write_light_batch(prog, arrays, start: int, size: int) -> int:
     return count
 
 
-def light_arrays(lights, shadowed=None, shaped: bool = False) -> tuple[np.ndarray, ...]:
+def light_arrays(lights, shadowed=None, shaped: bool = False, falloff: PointFalloff = LINEAR) -> tuple[np.ndarray, ...]:
     """(a, b) uniform arrays, one row per entry (:func:`passkit.lighting.light_entries`):
-    a = position+range, or direction+0 (direction+-1 for the shadow-casting light ``shadowed``),
-    b = colour+falloff exponent, the UsdLux diffuse/specular multipliers carried as signs
+    a = position + falloff radius (``falloff.radius``: the range, or the inverse-quadratic
+    cut-off), or direction+0 (direction+-1 for the shadow-casting light ``shadowed``),
+    b = colour + falloff exponent (or k), the UsdLux diffuse/specular multipliers carried as signs
     (:func:`passkit.lighting.encode_entry`). ``shaped``: also (c, d), the light's world
     frame as a quaternion and its shape row (:func:`passkit.lighting.shape_entry`;
     distant and unshaped lights get the identity and a shape that changes nothing)."""
     rows = []
     for light in lights:
         pos = light.direction if light.kind == "distant" else light.position
-        rng = (-1.0 if light is shadowed else 0.0) if light.kind == "distant" else light.range
+        rng = (-1.0 if light is shadowed else 0.0) if light.kind == "distant" else falloff.radius(light)
         extra = shape_entry(light) if shaped else ()
         for color, lights_diffuse, lights_specular in light_entries(light.color, light.diffuse, light.specular):
-            rgb, e = encode_entry(color, light.falloff_exponent, lights_diffuse, lights_specular)
+            rgb, e = encode_entry(color, falloff.parameter(light), lights_diffuse, lights_specular)
             rows.append([*pos, rng, *rgb, e, *extra])
     width = 4 * (VECTORS_PER_SHAPED_LIGHT if shaped else VECTORS_PER_LIGHT)
     table = np.array(rows, np.float32).reshape(-1, width)
@@ -87,6 +91,7 @@ class ForwardDepth(Pass):
     def setup(self, builder, settings, profile):
         builder.create("depth", "depth24", Size.internal(), view="depth")
         builder.framebuffer("depth", depth="depth", clear=True)
+        builder.provide(SCENE_DEPTH, "depth")
         builder.program("depth", "mesh", "depth")
 
     def execute(self, ctx, scene):
@@ -96,17 +101,18 @@ class ForwardDepth(Pass):
         prog = ctx.program("depth")
         view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
         prog["u_view_proj"].write(gl_matrix(proj @ view))
-        ctx.gl.enable(moderngl.DEPTH_TEST)
+        ctx.state(depth_test="<")
         ctx.geometry.draw(prog, scene, materials=False, view_proj=proj @ view)
-        ctx.gl.disable(moderngl.DEPTH_TEST)
 
 
 class ForwardShade(Pass):
     name = "forward.shade"
     description = "All lights per pixel into the linear scene target, depth-tested against the pre-pass."
     shader_dir = SHADERS
+    settings = FALLOFF_SETTINGS  # shared with lpp.lights: passkit.falloff
 
     def setup(self, builder, settings, profile):
+        self.falloff = PointFalloff.from_settings(settings)
         fmt, _ = scene_format(profile)
         builder.create(SCENE, fmt, Size.internal(), view="radiance", encoding=scene_encoding(profile))
         builder.framebuffer("main", color=[SCENE], depth="depth", depth_writes=False, clear=[SCENE])
@@ -116,14 +122,12 @@ class ForwardShade(Pass):
         vectors = profile.caps["max_fragment_uniform_vectors"]
         self.max_lights = {False: lights_per_batch(vectors), True: lights_per_batch(vectors, VECTORS_PER_SHAPED_LIGHT)}
         for shaped, name in ((False, "shade"), (True, "shade_shaped")):
-            builder.program(name, "mesh", "forward", {"MAX_LIGHTS": self.max_lights[shaped], "SHADOWS": int(self.shadows), "SHAPED": int(shaped)})
+            builder.program(name, "mesh", "forward", {"MAX_LIGHTS": self.max_lights[shaped], "SHADOWS": int(self.shadows), "SHAPED": int(shaped), **self.falloff.defines()})
 
     def execute(self, ctx, scene):
-        gl = ctx.gl
         fbo = ctx.framebuffer("main")
         fbo.use()
-        fbo.depth_mask = False  # the pre-pass owns the depth
-        fbo.clear(0.0, 0.0, 0.0, 1.0)
+        fbo.clear(0.0, 0.0, 0.0, 1.0)  # colour only: the pre-pass owns the depth
         lights = [light for light in scene.lights if light.kind in ("distant", "point")]
         shaped = any(light.shaped for light in lights)
         prog = ctx.program("shade_shaped" if shaped else "shade")
@@ -136,24 +140,14 @@ class ForwardShade(Pass):
         ctx.set(prog, "u_eye", scene.camera.eye)
         ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
         ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
-        arrays = light_arrays(lights, shadow_light(scene) if self.shadows else None, shaped)
+        arrays = light_arrays(lights, shadow_light(scene) if self.shadows else None, shaped, self.falloff)
         size = self.max_lights[shaped]
-        gl.enable(moderngl.DEPTH_TEST)
         for index, start in enumerate(range(0, max(len(arrays[0]), 1), size)):
             count = write_light_batch(prog, arrays, start, size)
             ctx.set(prog, "u_light_count", count)
             ctx.set(prog, "u_base", 1.0 if index == 0 else 0.0)
-            gl.depth_func = "<="
-            if index == 0:
-                gl.disable(moderngl.BLEND)
-            else:
-                gl.enable(moderngl.BLEND)
-                gl.blend_func = moderngl.ONE, moderngl.ONE
+            ctx.state(depth_test="<=", blend=None if index == 0 else ("one", "one"))  # later batches add
             ctx.geometry.draw(prog, scene, view_proj=proj @ view)
-        fbo.depth_mask = True
-        gl.disable(moderngl.BLEND)
-        gl.disable(moderngl.DEPTH_TEST)
-        gl.depth_func = "<"
 
 
 class ForwardTransparent(Pass):
@@ -173,12 +167,14 @@ class ForwardTransparent(Pass):
     name = "forward.transparent"
     description = "Blended surfaces over the scene target, back to front, premultiplied over."
     shader_dir = SHADERS
+    settings = FALLOFF_SETTINGS  # shared with lpp.lights: passkit.falloff
 
     def setup(self, builder, settings, profile):
+        self.falloff = PointFalloff.from_settings(settings)
         builder.write(SCENE)
         builder.framebuffer("over", color=[SCENE], depth="depth", depth_writes=False)
         self.shadows = shadows_enabled(settings)
-        defines = {"TRANSPARENT": 1, "SHADOWS": int(self.shadows)}
+        defines = {"TRANSPARENT": 1, "SHADOWS": int(self.shadows), **self.falloff.defines()}
         if self.shadows:
             self.compare = compare_mode(settings, profile, self.name)
             builder.read(ATLAS, compare=self.compare == "hardware")
@@ -193,10 +189,7 @@ class ForwardTransparent(Pass):
     def execute(self, ctx, scene):
         if not any(p.material.blended for m in scene.meshes for p in m.parts):
             return
-        gl = ctx.gl
-        fbo = ctx.framebuffer("over")
-        fbo.use()
-        fbo.depth_mask = False
+        ctx.framebuffer("over").use()  # depth attached for testing only
         lights = [light for light in scene.lights if light.kind in ("distant", "point")]
         shaped = any(light.shaped for light in lights)
         prog = ctx.program("transparent_shaped" if shaped else "transparent")
@@ -218,7 +211,7 @@ class ForwardTransparent(Pass):
 
         def per_copy(mesh, copy):
             lo, hi = mesh.instance_bounds[copy]
-            arrays = light_arrays(nearest_lights(lights, lo, hi, size), shadowed, shaped)
+            arrays = light_arrays(nearest_lights(lights, lo, hi, size, self.falloff), shadowed, shaped, self.falloff)
             ctx.set(prog, "u_light_count", write_light_batch(prog, arrays, 0, size))
             if self.shadows:
                 shadow = lookup.object_uniforms(lo, hi) if lookup is not None else {"u_shadow_tile": np.zeros(4)}
@@ -228,25 +221,19 @@ class ForwardTransparent(Pass):
                     else:
                         ctx.set(prog, name, value)
 
-        gl.enable(moderngl.DEPTH_TEST | moderngl.BLEND)
-        gl.depth_func = "<="
-        gl.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.state(depth_test="<=", blend=("one", "one_minus_src_alpha"))  # premultiplied over
         ctx.geometry.draw_blended(prog, scene, view, proj @ view, per_copy)
-        gl.blend_func = moderngl.ONE, moderngl.ONE
-        gl.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
-        gl.depth_func = "<"
-        fbo.depth_mask = True
 
 
-def nearest_lights(lights, lo, hi, limit: int) -> list:
-    """Every distant light, then the point lights whose range reaches the box (lo, hi), nearest first, ``limit`` in all."""
+def nearest_lights(lights, lo, hi, limit: int, falloff: PointFalloff = LINEAR) -> list:
+    """Every distant light, then the point lights whose falloff radius (``falloff.radius``) reaches the box (lo, hi), nearest first, ``limit`` in all."""
     distant = [light for light in lights if light.kind == "distant"]
     centre = (np.asarray(lo) + np.asarray(hi)) / 2
     reach = []
     for light in lights:
         if light.kind == "point":
             gap = float(np.linalg.norm(np.maximum(np.maximum(lo - light.position, light.position - hi), 0.0)))
-            if gap < light.range:
+            if gap < falloff.radius(light):
                 reach.append((float(np.linalg.norm(light.position - centre)), light))
     reach.sort(key=lambda item: item[0])
     return (distant + [light for _, light in reach[:TRANSPARENT_POINT_LIGHTS]])[:limit]
@@ -277,13 +264,12 @@ class ForwardNormals(Pass):
         view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
         prog["u_view_proj"].write(gl_matrix(proj @ view))
         prog["u_encode"].value = 1.0 if self.encode else 0.0
-        ctx.gl.enable(moderngl.DEPTH_TEST)
+        ctx.state(depth_test="<")
         ctx.geometry.draw(prog, scene, materials=False, view_proj=proj @ view)
-        ctx.gl.disable(moderngl.DEPTH_TEST)
 
 
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugin_discovery.md)
+PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl
