@@ -16,9 +16,10 @@ A pass is a class with
   ``(pixels, info) -> rgb``, the twin of the pass's own encoding
   (:mod:`passkit.views`, ``docs/aovs.md``). An EXR gets the raw values.
   Each framebuffer declares what ``execute`` does to its attachments:
-  ``builder.framebuffer(name, color, depth, clear=..., overwrite=...)`` (cleared
-  first; covered entirely without being read), from which the graph picks load
-  and store actions (``docs/loadstore.md``); undeclared attachments keep their contents;
+  ``builder.framebuffer(name, color, depth, clear=..., overwrite=..., samples_after=...)``
+  (cleared first; covered entirely without being read; sampled after drawing, from
+  another of its framebuffers), from which the graph picks load and store actions
+  (``docs/loadstore.md``); undeclared attachments keep their contents;
 * ``execute(ctx, scene)``: draws, with the GL objects the graph allocated
   for it (``ctx.texture(name)``, ``ctx.framebuffer(name)``, ``ctx.program(name)``).
   A pass never creates GL objects itself.
