@@ -205,6 +205,7 @@ def cmd_render(args) -> int:
 
 
 def cmd_check(args) -> int:
+    from passkit.core.loadstore import api_note
     from passkit.core.usdcheck import validate_stage
     from passkit.core.validate import validate_programs
 
@@ -225,7 +226,6 @@ def cmd_check(args) -> int:
         f"({graph.profile.caps['shading_language']}): {len(graph.passes)} passes, {count} programs "
         f"(+{variants} skinned and material variants), {graph.total_bytes / 1024:.0f} KiB of render targets"
     )
-    from passkit.core.loadstore import api_note
 
     print(api_note(graph))
     return 0

@@ -38,6 +38,7 @@ from passkit.resources import Encoding, format_info
 from passkit.state import DEFAULT_STATE, DrawState
 from passkit.core.geometry import SceneGeometry, attach_variants, palette_joints
 from passkit.core.graph import CompiledGraph, PassNode
+from passkit.core.loadstore import Invalidator  # load/store actions applied around each pass (docs/loadstore.md)
 from passkit.model import Scene
 from passkit.core.shader import load_program
 from passkit.errors import PasskitError
@@ -102,7 +103,6 @@ class GraphResources:
                 self.programs[node.name, name] = device.program(node.name, name, vs, fs)
                 if has_variants(node, name):  # each variant compiled on first use by SceneGeometry.draw
                     attach_variants(self.programs[node.name, name], lambda defines, node=node, name=name: self.variant_program(node, name, defines), f"pass '{node.name}'")
-        from passkit.core.loadstore import Invalidator  # load/store actions applied around each pass (docs/loadstore.md)
 
         self.invalidator = Invalidator(graph, self)
 

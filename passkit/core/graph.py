@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from passkit.core.device import check_framebuffer, check_resource
+from passkit.core.loadstore import declare_framebuffer, plan_load_store  # the load/store rules (docs/loadstore.md)
 from passkit.core.profile import Profile
 from passkit.errors import CapabilityError, PasskitError
 from passkit.passes import Pass, Pipeline
@@ -168,7 +169,6 @@ class PassBuilder:
         framebuffers (a ping-pong blur, a downsample chain). The graph chooses each
         attachment's load and store action from these (:mod:`passkit.core.loadstore`).
         """
-        from passkit.core.loadstore import declare_framebuffer  # the rules live there
 
         self._node.framebuffer_decls[name] = declare_framebuffer(self._node.name, name, color, depth, depth_writes, clear, overwrite, samples_after)
         for res in color:
@@ -250,7 +250,6 @@ class CompiledGraph:
 
     def load_store(self):
         """A :class:`passkit.core.loadstore.LoadStorePlan`: every attachment's load/store action, each pass's tile memory traffic."""
-        from passkit.core.loadstore import plan_load_store  # the rules live there
 
         return plan_load_store(self)
 

@@ -43,11 +43,11 @@ import logging
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Sequence
 
-from passkit.core.device import format_info
 from passkit.core.glext import gl
 from passkit.core.stencil import GL_DEPTH_STENCIL_ATTACHMENT, GL_FRAMEBUFFER, GL_FRAMEBUFFER_BINDING
 from passkit.errors import PasskitError
 from passkit.passes import Setting
+from passkit.resources import format_info
 
 if TYPE_CHECKING:  # pragma: no cover
     from passkit.core.frame import GraphResources
