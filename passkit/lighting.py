@@ -234,14 +234,44 @@ def decode_entry(rgb, a) -> tuple[np.ndarray, float, float, float]:
     return np.abs(rgb), (-1.0 - a if a < 0.0 else float(a)), 1.0 - spec_only, 1.0 - diff_only
 
 
+#: the largest light colour component passkit draws (colour * intensity * 2^exposure, linear): far above
+#: any physical light in these units (the sun at noon is about 1e5), far below half-float infinity
+#: times the light counts a pixel sums (65504 / 1e4 would clip; a float32 scene target holds it)
+MAX_LIGHT_VALUE = 1e6
+#: exposure stops passkit reads at most (either sign): 2^64 already takes any colour past MAX_LIGHT_VALUE
+MAX_EXPOSURE = 64.0
+
+
 def light_color(prim: Usd.Prim, time) -> np.ndarray:
-    """``L``: UsdLux colour times intensity times 2^exposure (times the blackbody colour when enabled)."""
+    """``L``: UsdLux colour times intensity times 2^exposure (times the blackbody colour when enabled).
+
+    Computed in float64 with the exponent clamped to +-:data:`MAX_EXPOSURE` stops (so a huge exposure gives a huge
+    value, not an overflow); :func:`clamp_light_color` takes it to the drawable range.
+    """
     api = UsdLux.LightAPI(prim)
     color = np.asarray(api.GetColorAttr().Get(time) or (1.0, 1.0, 1.0), np.float64)
     intensity = float(api.GetIntensityAttr().Get(time) if api.GetIntensityAttr().Get(time) is not None else 1.0)
     exposure = float(api.GetExposureAttr().Get(time) or 0.0)
-    out = color * intensity * 2.0**exposure
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = color * intensity * np.exp2(np.clip(exposure, -MAX_EXPOSURE, MAX_EXPOSURE))
     if bool(api.GetEnableColorTemperatureAttr().Get(time)) and hasattr(UsdLux, "BlackbodyTemperatureAsRgb"):
         kelvin = float(api.GetColorTemperatureAttr().Get(time) or 6500.0)
         out = out * np.asarray(UsdLux.BlackbodyTemperatureAsRgb(kelvin), np.float64)
-    return out.astype(np.float32)
+    return out
+
+
+def clamp_light_color(color: np.ndarray) -> tuple[np.ndarray | None, str]:
+    """The drawable colour of a light (float32), and what was wrong with the authored one ("" when nothing).
+
+    Not finite (NaN, or infinite intensity or exposure): None, the light is skipped. Negative
+    components (UsdLux defines no negative light): 0. Above :data:`MAX_LIGHT_VALUE`: that value.
+    """
+    color = np.asarray(color, np.float64)
+    if not np.isfinite(color).all():
+        return None, "colour * intensity * 2^exposure is not finite"
+    problems = []
+    if (color < 0).any():
+        problems.append("negative components are 0")
+    if (color > MAX_LIGHT_VALUE).any():
+        problems.append(f"components above {MAX_LIGHT_VALUE:g} are {MAX_LIGHT_VALUE:g}")
+    return np.clip(color, 0.0, MAX_LIGHT_VALUE).astype(np.float32), "; ".join(problems)

@@ -78,7 +78,14 @@ def attach_variants(program: moderngl.Program, factory: Callable[[dict[str, Any]
 
 
 def normal_matrix(model: np.ndarray) -> np.ndarray:
-    return np.linalg.inv(np.asarray(model, dtype=np.float64)[:3, :3]).T
+    """The inverse transpose of ``model``'s 3x3 part; zeros where it is singular (a copy scaled to nothing,
+    drawn as degenerate triangles: nothing). Extraction leaves such meshes out with a warning; this keeps a
+    sequence frame whose animated scale passes through zero from failing."""
+    m = np.asarray(model, dtype=np.float64)[:3, :3]
+    try:
+        return np.linalg.inv(m).T
+    except np.linalg.LinAlgError:
+        return np.zeros((3, 3))
 
 
 def instance_rows(worlds: np.ndarray) -> np.ndarray:

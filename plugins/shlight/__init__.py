@@ -33,7 +33,7 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdLux, Vt
 
 from passkit import Setting, StageModifier, hookimpl
-from passkit.lighting import light_color
+from passkit.lighting import clamp_light_color, light_color
 from passkit.textures import load_texture
 from passkit.sh import irradiance, sh_basis
 from passkit.stage import stage_up_axis, stage_up_axis_matrix
@@ -215,7 +215,10 @@ def environment_sh(stage: Usd.Stage, time=Usd.TimeCode.Default(), cache: Project
     total = np.zeros((9, 3))
     for prim in prims:
         is_light = prim.HasAPI(UsdLux.LightAPI)
-        scale = light_color(prim, time).astype(np.float64) if is_light else np.ones(3)
+        scale = clamp_light_color(light_color(prim, time))[0] if is_light else np.ones(3)
+        if scale is None:  # not finite: the scene extraction skips the light and says so
+            continue
+        scale = np.asarray(scale, np.float64)
         frame = dome_frame(prim, time, xforms)
         coeffs = _authored_coefficients(prim, time)
         if coeffs is not None:

@@ -416,6 +416,9 @@ class _Extractor:
         skinned = self.skinning.skin(prim, geo.point_indices)
         if skinned is not None:
             skin, world = skinned
+        if not drawable_transform(world):
+            self.warn(("singular", str(prim.GetPath())), "%s: its world transform is singular or not finite (a zero scale?); not drawn", prim.GetPath())
+            return None
         if geo.uvs is not None:
             self.warn_black_wrap(prim, parts, geo.uvs)
         tangents = None
@@ -436,6 +439,16 @@ class _Extractor:
                 colors=vertex_colors(geo, streams),
                 tangents=tangents,
             )
+
+
+def drawable_transform(world: np.ndarray) -> bool:
+    """A world matrix a mesh can be drawn under: finite, with an invertible 3x3 part (normals need its inverse)."""
+    m = np.asarray(world, np.float64)
+    if not np.isfinite(m).all():
+        return False
+    det = abs(float(np.linalg.det(m[:3, :3])))
+    scale = float(np.abs(m[:3, :3]).max())
+    return scale > 0.0 and det > 1e-12 * scale**3
 
 
 def _part_triangles(geo: Geometry, subsets: list[np.ndarray]) -> list[np.ndarray]:

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdLux
 
-from passkit.lighting import light_color
+from passkit.lighting import clamp_light_color, light_color
 from passkit.model import Light
 
 RANGE_THRESHOLD = 256.0  # 1/256: one 8-bit step
@@ -187,7 +187,12 @@ POINT_LIKE = (UsdLux.SphereLight, UsdLux.RectLight, UsdLux.DiskLight, UsdLux.Cyl
 def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, time, warn_once) -> Light | None:
     """A :class:`Light` for a supported UsdLux prim (``world``: its passkit world matrix), else ``None``."""
     path = str(prim.GetPath())
-    color = light_color(prim, time)
+    color, problem = clamp_light_color(light_color(prim, time))
+    if color is None:
+        warn_once(("light", path), "%s: %s; skipped", path, problem)
+        return None
+    if problem:
+        warn_once(("light-range", path), "%s: %s (docs/attributes.md 2.7)", path, problem)
     falloff = _float_attr(prim, "passkit:falloffExponent", time, 1.0)
     shadow = casts_shadow(prim, time)
     terms = light_multipliers(prim, time)

@@ -88,24 +88,32 @@ def read_uvs(prim: Usd.Prim, time, name: str = "st") -> Attr | None:
     return None
 
 
+def expected_count(interpolation: str, n_points: int, n_faces: int, n_corners: int) -> int | None:
+    """How many values a primvar of ``interpolation`` needs on a mesh of this topology (None: any, constant)."""
+    if interpolation == "constant":
+        return None
+    if interpolation == "uniform":
+        return n_faces
+    if interpolation in _PER_POINT:
+        return n_points
+    if interpolation == "faceVarying":
+        return n_corners
+    return -1  # unknown interpolation: nothing matches
+
+
 def _expand(attr: Attr, corner_points: np.ndarray, corner_faces: np.ndarray, n_corners: int, n_points: int, n_faces: int, what: str, where: str) -> np.ndarray | None:
-    """Attribute values per corner (None when the element count does not match)."""
+    """Attribute values per corner (None when the element count disagrees with the topology)."""
     v, interp = attr.values, attr.interpolation
-    if interp == "constant":
-        return np.broadcast_to(v[0], (len(corner_points), v.shape[1]))
+    expected = expected_count(interp, n_points, n_faces, n_corners)
+    if expected is None:
+        return np.broadcast_to(v[0], (len(corner_points), v.shape[1])) if len(v) else None
+    if len(v) != expected:
+        return None
     if interp == "uniform":
-        if len(v) < n_faces:
-            return None
         return v[corner_faces]
     if interp in _PER_POINT:
-        if len(v) < n_points:
-            return None
         return v[corner_points]
-    if interp == "faceVarying":
-        if len(v) < n_corners:
-            return None
-        return v
-    return None
+    return v
 
 
 def _normalize(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -196,7 +204,9 @@ def build_geometry(
             return None
         out = _expand(attr, indices, corner_faces, n_corners, n_points, n_faces, what, where)
         if out is None and warn is not None:
-            warn(("count", where, what), "%s: %s has too few values for %s interpolation; ignoring it", where, what, attr.interpolation)
+            expected = expected_count(attr.interpolation, n_points, n_faces, n_corners)
+            need = f"expected {expected}" if expected is not None and expected >= 0 else "an interpolation passkit knows"
+            warn(("count", where, what), "%s: %s has %d values for %s interpolation, %s; ignoring it", where, what, len(attr.values), attr.interpolation, need)
         return out
 
     split = any(a is not None and a.interpolation in ("uniform", "faceVarying") for a in (normals, uvs, *extra.values()))

@@ -1,0 +1,114 @@
+"""Degenerate data has a defined meaning (docs/attributes.md 2.7): each case that used to end in a traceback
+renders, with one warning naming the prim, and finite pixels."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+from pxr import Gf, Usd, UsdGeom, UsdLux
+from scenes import tiny_profile, y_up_stage
+
+from passkit import lighting
+from passkit.core.renderer import Session
+from passkit.core.geometry import normal_matrix
+
+
+def _quad(stage, path, **ops):
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.CreatePointsAttr([(-1, 0, -1), (1, 0, -1), (1, 0, 1), (-1, 0, 1)])
+    mesh.CreateFaceVertexCountsAttr([4])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    mesh.CreateSubdivisionSchemeAttr("none")
+    return mesh
+
+
+def _render(tmp_path, edit, caplog):
+    stage_path = y_up_stage(tmp_path, "")
+    stage = Usd.Stage.Open(str(stage_path))
+    edit(stage)
+    stage.GetRootLayer().Save()
+    caplog.set_level(logging.WARNING, logger="passkit")
+    session = Session(str(stage_path), str(tiny_profile(tmp_path)), "forward", camera="/Cam")
+    graph = session.compile(["scene_hdr"])
+    session.prepare(graph)
+    try:
+        scene = session.scene_at(session.default_time())
+        session.draw(graph, scene)
+        hdr = session.read("scene_hdr")
+    finally:
+        session.close()
+    assert np.isfinite(hdr).all()
+    return scene, [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
+
+
+def test_huge_exposure_is_clamped_not_an_overflow(tmp_path, gl, caplog):
+    def edit(stage):
+        UsdLux.SphereLight.Define(stage, "/World/Hot").CreateExposureAttr(1e6)
+
+    scene, warnings = _render(tmp_path, edit, caplog)
+    hot = next(li for li in scene.lights if li.path == "/World/Hot")
+    assert float(hot.color.max()) == lighting.MAX_LIGHT_VALUE
+    assert sum("/World/Hot" in w and "1e+06" in w for w in warnings) == 1
+
+
+@pytest.mark.parametrize("attr, value", [("intensity", float("inf")), ("intensity", float("nan")), ("color", Gf.Vec3f(float("nan"), 1, 1))])
+def test_non_finite_light_is_skipped(tmp_path, gl, caplog, attr, value):
+    def edit(stage):
+        light = UsdLux.SphereLight.Define(stage, "/World/Bad")
+        (light.CreateIntensityAttr if attr == "intensity" else light.CreateColorAttr)(value)
+
+    scene, warnings = _render(tmp_path, edit, caplog)
+    assert "/World/Bad" not in [li.path for li in scene.lights]
+    assert sum("/World/Bad" in w and "not finite" in w for w in warnings) == 1
+
+
+def test_negative_light_is_zero(tmp_path, gl, caplog):
+    def edit(stage):
+        UsdLux.SphereLight.Define(stage, "/World/Neg").CreateIntensityAttr(-5.0)
+
+    scene, warnings = _render(tmp_path, edit, caplog)
+    neg = next(li for li in scene.lights if li.path == "/World/Neg")
+    assert float(np.abs(neg.color).max()) == 0.0
+    assert any("/World/Neg" in w and "negative" in w for w in warnings)
+
+
+def test_empty_mesh_draws_nothing_silently(tmp_path, gl, caplog):
+    def edit(stage):
+        mesh = UsdGeom.Mesh.Define(stage, "/World/Empty")
+        mesh.CreatePointsAttr([])
+        mesh.CreateFaceVertexCountsAttr([])
+        mesh.CreateFaceVertexIndicesAttr([])
+        mesh.CreateNormalsAttr([])
+        mesh.CreateSubdivisionSchemeAttr("none")
+
+    scene, warnings = _render(tmp_path, edit, caplog)
+    assert "/World/Empty" not in [m.path for m in scene.meshes]
+    assert not [w for w in warnings if "/World/Empty" in w]
+
+
+def test_primvar_count_disagreeing_with_the_topology_is_dropped_naming_the_expected_count(tmp_path, gl, caplog):
+    def edit(stage):
+        mesh = _quad(stage, "/World/Quad")
+        mesh.CreateNormalsAttr([(0, 1, 0)] * 7)
+        mesh.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)
+
+    scene, warnings = _render(tmp_path, edit, caplog)
+    quad = next(m for m in scene.meshes if m.path == "/World/Quad")
+    np.testing.assert_allclose(np.abs(quad.normals[:, 1]), 1.0, atol=1e-6)  # computed from the face instead
+    assert sum("/World/Quad" in w and "normals has 7 values for faceVarying interpolation, expected 4" in w for w in warnings) == 1
+
+
+def test_zero_scale_mesh_is_not_drawn(tmp_path, gl, caplog):
+    def edit(stage):
+        _quad(stage, "/World/Flat").AddScaleOp().Set(Gf.Vec3f(0, 0, 0))
+
+    scene, warnings = _render(tmp_path, edit, caplog)
+    assert "/World/Flat" not in [m.path for m in scene.meshes]
+    assert sum("/World/Flat" in w and "singular" in w for w in warnings) == 1
+
+
+def test_a_singular_matrix_has_a_zero_normal_matrix():
+    np.testing.assert_array_equal(normal_matrix(np.diag([0.0, 0.0, 0.0, 1.0])), np.zeros((3, 3)))
+    np.testing.assert_allclose(normal_matrix(np.diag([2.0, 4.0, 0.5, 1.0])), np.diag([0.5, 0.25, 2.0]))
