@@ -40,6 +40,14 @@ def tf_message(text: str) -> str:
     return lines[0] if lines else "unknown error"
 
 
+def _error_text(err: Exception) -> str:
+    """A Tf error's text; a damaged file can put bytes in it that are not UTF-8, which Tf cannot decode."""
+    try:
+        return str(err)
+    except UnicodeError:
+        return "the file holds bytes that are not UTF-8 text (a damaged .usda?)"
+
+
 def open_stage(path: str | os.PathLike) -> Usd.Stage:
     """Open a USD stage read-only-in-spirit (no layer is ever saved).
 
@@ -58,7 +66,7 @@ def open_stage(path: str | os.PathLike) -> Usd.Stage:
     try:
         stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
     except Tf.ErrorException as err:
-        raise PasskitError(f"{path}: cannot open USD stage: {tf_message(str(err))}") from None
+        raise PasskitError(f"{path}: cannot open USD stage: {tf_message(_error_text(err))}") from None
     if stage is None:
         raise PasskitError(f"{path}: cannot open USD stage")
     for err in stage.GetCompositionErrors():

@@ -77,13 +77,25 @@ class Session:
     registry: Registry | None = None
     stage: Usd.Stage | None = None
 
+    def _pipeline(self):
+        """``--pipeline``, else the stage's ``passkit:pipeline``, else the profile's, else forward; an unknown
+        name is an error naming where it came from."""
+        for name, source in ((self.pipeline_name, None), (self.info.pipeline, f"passkit:pipeline on {self.info.prim_path} of {self.scene_path}"),
+                             (self.profile.pipeline, f"the pipeline of profile '{self.profile.name}'"), (DEFAULT_PIPELINE, None)):
+            if name:
+                try:
+                    return self.registry.pipeline(name)
+                except PasskitError as err:
+                    raise PasskitError(f"{err} (from {source})" if source else str(err)) from None
+        raise AssertionError("unreachable: DEFAULT_PIPELINE is set")
+
     def __post_init__(self):
         self.registry = self.registry or build_registry()
         if self.stage is None:
             self.stage = open_stage(self.scene_path)
         self.info = read_render_settings(self.stage)
         self.profile = self._profile()
-        self.pipeline = self.registry.pipeline(self.pipeline_name or self.info.pipeline or self.profile.pipeline or DEFAULT_PIPELINE)
+        self.pipeline = self._pipeline()
         self.settings = self._settings()
         self._camera_path: str | None = None
         self._camera_chosen = False

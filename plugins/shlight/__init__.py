@@ -32,7 +32,7 @@ from collections import OrderedDict
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdLux, Vt
 
-from passkit import Setting, StageModifier, hookimpl
+from passkit import PasskitError, Setting, StageModifier, hookimpl
 from passkit.lighting import clamp_light_color, light_color
 from passkit.textures import load_texture
 from passkit.sh import irradiance, sh_basis
@@ -144,6 +144,8 @@ def dome_frame(prim: Usd.Prim, time, xforms: UsdGeom.XformCache | None = None) -
     stage = prim.GetStage()
     xforms = xforms or UsdGeom.XformCache(time)
     local = _gf_to_np(xforms.GetLocalToWorldTransform(prim))[:3, :3]
+    if not np.isfinite(local).all():
+        raise PasskitError(f"{prim.GetPath()}: the DomeLight's transform is not finite; its environment has no orientation")
     return _up_rotation(stage) @ _nearest_rotation(local) @ pole_rotation(prim, stage)
 
 

@@ -89,11 +89,13 @@ def authored_camera(stage: Usd.Stage, path: str, stage_to_world: np.ndarray, met
     gf = cam.GetCamera(time)
     local_to_stage = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(time), np.float64).T
     world = rigid(stage_to_world @ local_to_stage)
+    where = f"camera {prim.GetPath()}"
+    if not np.isfinite(world).all() or abs(np.linalg.det(world[:3, :3])) < 1e-9:
+        raise PasskitError(f"{where}: its transform is singular or not finite (a zero scale?); no view can be made of it")
     clip = gf.clippingRange
     near = float(clip.min) * meters_per_unit
     far = float(clip.max) * meters_per_unit
     orthographic = gf.projection == Gf.Camera.Orthographic
-    where = f"camera {prim.GetPath()}"
     if not (near > 0 and far > near):
         raise PasskitError(f"{where}: clippingRange ({clip.min:g}, {clip.max:g}) must satisfy 0 < near < far")
     if not (gf.horizontalAperture > 0 and gf.verticalAperture > 0):

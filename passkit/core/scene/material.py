@@ -279,7 +279,8 @@ class MaterialReader:
         path = str(material.GetPath())
         inputs = {name: self._input(shader, name, geom_prim, path) for name in TEXTURE_INPUTS}
         use_specular = bool(int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
-        threshold = max(float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0), 0.0)
+        threshold = float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0)
+        threshold = max(threshold, 0.0) if math.isfinite(threshold) else 0.0
         # every value the Material is made of: one object per distinct material, across time codes too
         key = (path, use_specular, threshold, *(inputs[n].key for n in TEXTURE_INPUTS))
         if key in self._materials:
@@ -356,6 +357,9 @@ class MaterialReader:
             return _Input(default, key=None)
         if src[0] == "value":
             value = _scalar(src[1]) if scalar else _vec3(src[1])
+            if not np.isfinite(value).all():
+                self._warn_once(("non-finite", material, name), "material %s: inputs:%s is not finite; the UsdPreviewSurface default is used", material, name)
+                return _Input(default, key=None)
             return _Input(value, key=("value", value if scalar else tuple(value.tolist())))
         _kind, upstream, output = src
         up_id = upstream.GetShaderId() or ""

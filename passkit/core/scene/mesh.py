@@ -117,8 +117,10 @@ def _expand(attr: Attr, corner_points: np.ndarray, corner_faces: np.ndarray, n_c
 
 
 def _normalize(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors (float32) and which rows had a usable length (in float64: a 1e38 normal normalises too)."""
+    n = np.asarray(n, np.float64)
     length = np.linalg.norm(n, axis=1)
-    ok = length > 1e-20
+    ok = np.isfinite(length) & (length > 1e-20)
     out = np.zeros_like(n)
     out[ok] = n[ok] / length[ok, None]
     return out.astype(np.float32), ok
@@ -203,6 +205,10 @@ def build_geometry(
         if attr is None:
             return None
         out = _expand(attr, indices, corner_faces, n_corners, n_points, n_faces, what, where)
+        if out is not None and not np.isfinite(out).all():
+            if warn is not None:
+                warn(("non-finite", where, what), "%s: %s has values that are not finite (NaN or infinite); ignoring it", where, what)
+            return None
         if out is None and warn is not None:
             expected = expected_count(attr.interpolation, n_points, n_faces, n_corners)
             need = f"expected {expected}" if expected is not None and expected >= 0 else "an interpolation passkit knows"
