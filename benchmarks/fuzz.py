@@ -237,6 +237,8 @@ def skinning(stage, rng):
     binding = UsdSkel.BindingAPI(mesh)
     how = rng.randrange(3)
     indices, weights = binding.GetJointIndicesPrimvar(), binding.GetJointWeightsPrimvar()
+    if not isinstance(indices.Get() if indices else None, Vt.IntArray) or not isinstance(weights.Get() if weights else None, Vt.FloatArray):
+        return None  # influences of another type (an unregistered value): nothing this mutation knows how to edit
     if how == 0 and indices:
         values = list(indices.Get() or [0])
         values[rng.randrange(len(values))] = rng.choice((-1, 999))

@@ -5,6 +5,8 @@
 * :class:`CapabilityError`: the pipeline needs something the declared device
   profile does not have: one line naming pass, resource, capability and
   profile, exit status 3.
+* :class:`NoGLError`: this machine gives no OpenGL context at all (no EGL, no
+  driver): one line naming what is missing and how to install it, exit status 3.
 
 Anything else escaping passkit is a bug and shows its traceback (``--debug``).
 """
@@ -41,3 +43,10 @@ class CapabilityError(PasskitError):
             capability=capability,
             resource=resource,
         )
+
+
+class NoGLError(PasskitError):
+    """No headless OpenGL context on this machine: the capability every render needs is missing."""
+
+    exit_code = 3
+

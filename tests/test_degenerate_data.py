@@ -112,3 +112,39 @@ def test_zero_scale_mesh_is_not_drawn(tmp_path, gl, caplog):
 def test_a_singular_matrix_has_a_zero_normal_matrix():
     np.testing.assert_array_equal(normal_matrix(np.diag([0.0, 0.0, 0.0, 1.0])), np.zeros((3, 3)))
     np.testing.assert_allclose(normal_matrix(np.diag([2.0, 4.0, 0.5, 1.0])), np.diag([0.5, 0.25, 2.0]))
+
+
+NO_GL = """
+import sys, moderngl
+def no_context(*args, **kwargs):
+    raise RuntimeError("eglGetDisplay failed: no EGL vendor library")
+moderngl.create_standalone_context = no_context
+from passkit.cli import main
+raise SystemExit(main(sys.argv[1:]))
+"""
+
+
+def test_without_gl_render_exits_3_in_one_line_and_gl_free_commands_work(tmp_path):
+    """Context creation failing (as on a machine without Mesa's EGL): commands that draw exit 3 naming what to
+    install, and leave no file; check, graph, profiles and passes need no GL and still work."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-c", NO_GL, *map(str, args)], capture_output=True, text=True, timeout=300, check=False)
+
+    stage = root / "stages" / "basic.usda"
+    out = tmp_path / "out.png"
+    for args in (("render", stage, "-o", out), ("bench", stage, "--frames", 1)):
+        proc = cli(*args)
+        assert proc.returncode == 3, (args, proc.stderr)
+        lines = proc.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("passkit: error: cannot create a headless EGL OpenGL context"), proc.stderr
+        assert "no EGL vendor library" in lines[0] and "libegl1 libgl1-mesa-dri" in lines[0]
+    assert not out.exists()
+    for args in (("check", stage), ("graph", stage), ("profiles",), ("passes",)):
+        proc = cli(*args)
+        assert proc.returncode == 0, (args, proc.stderr)

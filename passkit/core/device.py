@@ -34,7 +34,7 @@ import moderngl
 from passkit.core.glstate import GLState
 from passkit.core.profile import Profile
 from passkit.core.stencil import Stencil, attach_depth_stencil, make_depth_stencil
-from passkit.errors import CapabilityError, PasskitError
+from passkit.errors import CapabilityError, NoGLError, PasskitError
 from passkit.resources import FORMATS, format_info
 
 
@@ -86,7 +86,7 @@ def gl_context() -> moderngl.Context:
             try:
                 _shared_context = moderngl.create_standalone_context(backend="egl", require=330)
             except Exception as err:  # the EGL/Mesa stack is missing or broken: an install problem
-                raise PasskitError(
+                raise NoGLError(
                     f"cannot create a headless EGL OpenGL context ({err}); install Mesa's EGL drivers "
                     "(apt-get install libegl1 libgl1-mesa-dri libegl-mesa0)"
                 ) from None
