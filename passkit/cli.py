@@ -436,6 +436,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logger.addHandler(handler)
     logger.propagate = False  # warnings go to stderr in our one-line form only
     logger.setLevel(logging.DEBUG if debug else logging.INFO)
+    args = None
     try:
         args = _parser().parse_args(argv)
         return COMMANDS[args.command](args)
@@ -447,6 +448,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PREFIX}: error: interrupted", file=sys.stderr)
         return 130
+    except Exception as err:
+        from pxr import Tf
+
+        if debug or not isinstance(err, Tf.ErrorException):
+            raise
+        # OpenUSD failed reading a value (a damaged .usdc yields these at any read): a bad file, not a bug
+        from passkit.stage import tf_error_line
+
+        where = getattr(args, "scene", None) or "the stage"
+        print(f"{PREFIX}: error: {where}: OpenUSD could not read it: {tf_error_line(err)}", file=sys.stderr)
+        return 2
     except BrokenPipeError:  # stdout closed early (| head): not an error of ours
         sys.stderr.close()
         return 0

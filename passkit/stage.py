@@ -48,6 +48,11 @@ def _error_text(err: Exception) -> str:
         return "the file holds bytes that are not UTF-8 text (a damaged .usda?)"
 
 
+def tf_error_line(err: Exception) -> str:
+    """The one useful line of a ``Tf.ErrorException``, even when its text is not decodable."""
+    return tf_message(_error_text(err))
+
+
 def open_stage(path: str | os.PathLike) -> Usd.Stage:
     """Open a USD stage read-only-in-spirit (no layer is ever saved).
 
@@ -66,7 +71,7 @@ def open_stage(path: str | os.PathLike) -> Usd.Stage:
     try:
         stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
     except Tf.ErrorException as err:
-        raise PasskitError(f"{path}: cannot open USD stage: {tf_message(_error_text(err))}") from None
+        raise PasskitError(f"{path}: cannot open USD stage: {tf_error_line(err)}") from None
     if stage is None:
         raise PasskitError(f"{path}: cannot open USD stage")
     for err in stage.GetCompositionErrors():

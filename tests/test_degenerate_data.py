@@ -148,3 +148,55 @@ def test_without_gl_render_exits_3_in_one_line_and_gl_free_commands_work(tmp_pat
     for args in (("check", stage), ("graph", stage), ("profiles",), ("passes",)):
         proc = cli(*args)
         assert proc.returncode == 0, (args, proc.stderr)
+
+
+def test_out_of_range_falloff_and_range_are_read_within_bounds(tmp_path, gl, caplog):
+    from pxr import Sdf
+
+    def edit(stage):
+        light = UsdLux.SphereLight.Define(stage, "/World/Odd").GetPrim()
+        light.CreateAttribute("passkit:falloffExponent", Sdf.ValueTypeNames.Float).Set(float("-inf"))
+        light.CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(1e38)
+
+    scene, warnings = _render(tmp_path, edit, caplog)  # finite pixels: pow(x, -inf) no longer reaches the shader
+    odd = next(li for li in scene.lights if li.path == "/World/Odd")
+    assert odd.falloff_exponent == 0.0 and odd.range == pytest.approx(1e5)
+    assert any("/World/Odd" in w and "falloffExponent" in w for w in warnings)
+    assert any("/World/Odd" in w and "passkit:range" in w for w in warnings)
+
+
+def test_a_camera_with_an_infinite_focal_length_is_refused_naming_it(tmp_path, gl):
+    from passkit import PasskitError
+
+    stage_path = y_up_stage(tmp_path, "")
+    stage = Usd.Stage.Open(str(stage_path))
+    UsdGeom.Camera(stage.GetPrimAtPath("/Cam")).CreateFocalLengthAttr(float("inf"))
+    stage.GetRootLayer().Save()
+    session = Session(str(stage_path), str(tiny_profile(tmp_path)), "forward", camera="/Cam")
+    try:
+        with pytest.raises(PasskitError, match=r"camera /Cam: focalLength, apertures and aperture offsets must be finite"):
+            session.scene_at(session.default_time())
+    finally:
+        session.close()
+
+
+def test_a_value_openusd_cannot_read_is_one_line_naming_the_file(tmp_path, gl, monkeypatch, capsys):
+    """OpenUSD raising while a value is read mid-render (what a damaged .usdc does, e.g. fuzz case 589 of seed 1:
+    "Failed to decompress data") is one error line naming the file, exit 2, no image."""
+    from pxr import Tf
+
+    import passkit.core.renderer as renderer
+    from passkit.cli import main
+
+    def damaged(*args, **kwargs):
+        Tf.RaiseRuntimeError("Corrupt asset: exception thrown unpacking a value")
+
+    monkeypatch.setattr(renderer.Session, "scene_at", damaged)
+    stage = y_up_stage(tmp_path, "")
+    out = tmp_path / "out.png"
+    assert main(["render", str(stage), "-o", str(out), "--profile", str(tiny_profile(tmp_path))]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    errors = [ln for ln in lines if ln.startswith("passkit: error:")]
+    assert len(errors) == 1 and errors[0].startswith(f"passkit: error: {stage}: OpenUSD could not read it: "), lines
+    assert errors[0].endswith("Corrupt asset: exception thrown unpacking a value") and "Traceback" not in "\n".join(lines)
+    assert not out.exists()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from pxr import Usd
+from pxr import Tf, Usd
 
 from passkit.errors import PasskitError
 from passkit.modifiers import StageModifier
@@ -42,7 +42,7 @@ def apply_modifiers(stage: Usd.Stage, modifiers: Iterable[StageModifier], time: 
         try:
             with Usd.EditContext(stage, Usd.EditTarget(session)):
                 mod.modify(stage, time, settings)
-        except PasskitError:
+        except (PasskitError, Tf.ErrorException):  # a Tf error is OpenUSD failing to read the stage: the CLI names the file
             raise
         except Exception as err:
             raise PasskitError(f"stage modifier '{mod.name}' failed: {type(err).__name__}: {err}") from err

@@ -98,9 +98,12 @@ def authored_camera(stage: Usd.Stage, path: str, stage_to_world: np.ndarray, met
     orthographic = gf.projection == Gf.Camera.Orthographic
     if not (near > 0 and far > near):
         raise PasskitError(f"{where}: clippingRange ({clip.min:g}, {clip.max:g}) must satisfy 0 < near < far")
-    if not (gf.horizontalAperture > 0 and gf.verticalAperture > 0):
+    lens = (gf.focalLength, gf.horizontalAperture, gf.verticalAperture, gf.horizontalApertureOffset, gf.verticalApertureOffset)
+    if not all(math.isfinite(v) for v in lens):
+        raise PasskitError(f"{where}: focalLength, apertures and aperture offsets must be finite (got {', '.join(f'{v:g}' for v in lens)})")
+    if not (gf.horizontalAperture > 1e-6 and gf.verticalAperture > 1e-6):
         raise PasskitError(f"{where}: horizontalAperture and verticalAperture must be positive (got {gf.horizontalAperture:g}, {gf.verticalAperture:g})")
-    if not orthographic and not gf.focalLength > 0:
+    if not orthographic and not gf.focalLength > 1e-6:
         raise PasskitError(f"{where}: a perspective camera needs a positive focalLength (got {gf.focalLength:g})")
     exposure_scale = float(cam.ComputeLinearExposureScale(time))
     if not (math.isfinite(exposure_scale) and exposure_scale > 0):

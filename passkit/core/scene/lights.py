@@ -39,11 +39,13 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdLux
 
-from passkit.lighting import clamp_light_color, light_color
+from passkit.lighting import MAX_LIGHT_VALUE, clamp_light_color, light_color
 from passkit.model import Light
 
 RANGE_THRESHOLD = 256.0  # 1/256: one 8-bit step
 MIN_RANGE = 1e-3
+MAX_RANGE = 1e5  # metres: a light reaching farther is drawn as reaching this far
+MAX_FALLOFF_EXPONENT = 64.0  # saturate(1 - d/range)^64 is already a hard edge
 
 
 def derived_range(color: np.ndarray) -> float:
@@ -193,7 +195,14 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
         return None
     if problem:
         warn_once(("light-range", path), "%s: %s (docs/attributes.md 2.7)", path, problem)
+    if not np.isfinite(np.asarray(world, np.float64)).all():
+        warn_once(("light", path), "%s: its transform is not finite; skipped", path)
+        return None
     falloff = _float_attr(prim, "passkit:falloffExponent", time, 1.0)
+    if not (math.isfinite(falloff) and 0.0 <= falloff <= MAX_FALLOFF_EXPONENT):
+        kept = min(max(falloff, 0.0), MAX_FALLOFF_EXPONENT) if not math.isnan(falloff) else 1.0
+        warn_once(("light-range", path, "falloff"), "%s: passkit:falloffExponent %g is read as %g (0 to %g; docs/attributes.md 2.7)", path, falloff, kept, MAX_FALLOFF_EXPONENT)
+        falloff = kept
     shadow = casts_shadow(prim, time)
     terms = light_multipliers(prim, time)
     if prim.IsA(UsdLux.DistantLight):
@@ -207,13 +216,16 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
         lobe = "none"
         if shape is not None:
             normalize = bool(UsdLux.LightAPI(prim).GetNormalizeAttr().Get(time))
-            color = (color * shape.color_scale(normalize)).astype(np.float32)
+            color = np.minimum(color * shape.color_scale(normalize), MAX_LIGHT_VALUE).astype(np.float32)
             lobe = shape.lobe
         attr = prim.GetAttribute("passkit:range")
-        if attr and attr.HasAuthoredValue():
-            rng = max(float(attr.Get(time)) * meters_per_unit, MIN_RANGE)
-        else:
-            rng = derived_range(color)
+        authored = float(attr.Get(time)) * meters_per_unit if attr and attr.HasAuthoredValue() else None
+        if authored is not None and not (math.isfinite(authored) and MIN_RANGE <= authored <= MAX_RANGE):
+            kept = min(max(authored, MIN_RANGE), MAX_RANGE) if not math.isnan(authored) else None
+            warn_once(("light-range", path, "range"), "%s: passkit:range %g m is read as %s (%g to %g m; docs/attributes.md 2.7)",
+                      path, authored, "the derived range" if kept is None else f"{kept:g} m", MIN_RANGE, MAX_RANGE)
+            authored = kept
+        rng = derived_range(color) if authored is None else authored
         pos = np.asarray(world[:3, 3], np.float32)
         return Light(
             path, "point", color, position=pos, range=rng, falloff_exponent=falloff, casts_shadow=shadow,
