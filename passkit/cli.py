@@ -8,9 +8,12 @@ shows the traceback instead.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
+import signal
 import sys
+import threading
 from typing import Sequence
 
 from passkit.errors import PasskitError
@@ -182,23 +185,41 @@ def _session(args):
     return Session(args.scene, args.profile, args.pipeline, getattr(args, "camera", None), parse_assignments(args.sets))
 
 
+@contextlib.contextmanager
+def _terminate_as_exception():
+    """SIGTERM raises :class:`passkit.errors.Terminated` in the main thread while the block runs (SIGINT already
+    raises KeyboardInterrupt), so a render stops between whole frames; the previous handler comes back after."""
+    from passkit.errors import Terminated
+
+    def terminate(signum, frame):
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, terminate) if threading.current_thread() is threading.main_thread() else None
+    try:
+        yield
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
 def cmd_render(args) -> int:
     from passkit.core.renderer import render
     from passkit.core.settings import parse_assignments
 
     times = parse_frames(args.frames) if args.frames else ([args.frame] if args.frame is not None else None)
-    result = render(
-        args.scene,
-        args.output,
-        profile=args.profile,
-        pipeline=args.pipeline,
-        camera=args.camera,
-        times=times,
-        aovs=args.aov,
-        save_modified=args.save_modified,
-        overrides=parse_assignments(args.sets),
-        progress=_progress(),
-    )
+    with _terminate_as_exception():
+        result = render(
+            args.scene,
+            args.output,
+            profile=args.profile,
+            pipeline=args.pipeline,
+            camera=args.camera,
+            times=times,
+            aovs=args.aov,
+            save_modified=args.save_modified,
+            overrides=parse_assignments(args.sets),
+            progress=_progress(),
+        )
     for path in result.outputs:
         print(path)
     return 0

@@ -5,6 +5,8 @@
 * :class:`CapabilityError`: the pipeline needs something the declared device
   profile does not have: one line naming pass, resource, capability and
   profile, exit status 3.
+* :class:`Interrupted`: SIGINT or SIGTERM stopped a render: one line saying how
+  many frames were written (each whole), exit status 130 or 143.
 * :class:`NoGLError`: this machine gives no OpenGL context at all (no EGL, no
   driver): one line naming what is missing and how to install it, exit status 3.
 
@@ -49,4 +51,17 @@ class NoGLError(PasskitError):
     """No headless OpenGL context on this machine: the capability every render needs is missing."""
 
     exit_code = 3
+
+
+class Interrupted(PasskitError):
+    """A signal stopped a render; the frames already written are whole, the one in flight was finished or never started."""
+
+    def __init__(self, message: str, *, exit_code: int, frames_written: int):
+        super().__init__(message)
+        self.exit_code = exit_code
+        self.frames_written = frames_written
+
+
+class Terminated(BaseException):
+    """Raised in the main thread when SIGTERM arrives during a render (as KeyboardInterrupt is for SIGINT)."""
 

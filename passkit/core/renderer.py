@@ -41,7 +41,7 @@ from passkit.textures import TextureCache
 from passkit.core.settings import Settings, resolve_settings
 from passkit.stage import open_stage, read_render_settings
 from passkit.core.writer import FrameWriter
-from passkit.errors import CapabilityError, PasskitError
+from passkit.errors import CapabilityError, Interrupted, PasskitError, Terminated
 
 log = logging.getLogger("passkit")
 
@@ -254,27 +254,32 @@ def render(
     paths = output_paths(output, [None if tc.IsDefault() else tc.GetValue() for tc in time_codes])
     session.prepare(graph)
     reports = []
+    writer = FrameWriter()
     try:
-        with FrameWriter() as writer:
-            pending = None  # the previous frame: its back buffer still being read back
-            for index, (tc, path) in enumerate(zip(time_codes, paths)):
-                scene = session.scene_at(tc)
-                reports.append(session.draw(graph, scene))
-                meta = {
-                    "passkit:profile": session.profile.name,
-                    "passkit:pipeline": session.pipeline.name,
-                    "passkit:scene": str(scene_path),
-                    "passkit:time": "default" if tc.IsDefault() else f"{tc.GetValue():g}",
-                }
-                frame = _FrameFiles(session, graph, scene, path, kind, list(aovs), meta, fast=len(time_codes) > 1)
-                if pending is not None:  # frame N is written while frame N + 1 is on its way
-                    writer.put(pending.collect())
-                    if progress:
-                        progress(index, len(time_codes))
-                pending = frame
-            writer.put(pending.collect())
-        if progress:
-            progress(len(time_codes), len(time_codes))
+        try:
+            with writer:
+                pending = None  # the previous frame: its back buffer still being read back
+                for index, (tc, path) in enumerate(zip(time_codes, paths)):
+                    scene = session.scene_at(tc)
+                    reports.append(session.draw(graph, scene))
+                    meta = {
+                        "passkit:profile": session.profile.name,
+                        "passkit:pipeline": session.pipeline.name,
+                        "passkit:scene": str(scene_path),
+                        "passkit:time": "default" if tc.IsDefault() else f"{tc.GetValue():g}",
+                    }
+                    frame = _FrameFiles(session, graph, scene, path, kind, list(aovs), meta, fast=len(time_codes) > 1)
+                    if pending is not None:  # frame N is written while frame N + 1 is on its way
+                        writer.put(pending.collect())
+                        if progress:
+                            progress(index, len(time_codes))
+                    pending = frame
+                writer.put(pending.collect())
+            if progress:
+                progress(len(time_codes), len(time_codes))
+        except (KeyboardInterrupt, Terminated) as stop:  # the writer finished what it had queued: every file is whole
+            name, code = ("SIGTERM", 143) if isinstance(stop, Terminated) else ("SIGINT", 130)
+            raise Interrupted(f"{name}: stopped after {writer.written} of {len(time_codes)} frames written", exit_code=code, frames_written=writer.written) from None
         if save_modified:
             export_modified(session.stage, save_modified)
     finally:

@@ -29,6 +29,7 @@ class FrameWriter:
     def __init__(self, queued: int = QUEUED_FRAMES):
         self._queue: queue.Queue = queue.Queue(maxsize=queued)
         self._error: BaseException | None = None
+        self.written = 0  # jobs completed: frames whose files are all in place
         self._thread = threading.Thread(target=self._run, name="passkit-writer", daemon=True)
         self._thread.start()
 
@@ -40,6 +41,7 @@ class FrameWriter:
                     return
                 if self._error is None:
                     job()
+                    self.written += 1
             except BaseException as err:  # handed to the render loop's thread
                 self._error = err
             finally:
