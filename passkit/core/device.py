@@ -76,13 +76,25 @@ def check_framebuffer(profile: Profile, pass_name: str, name: str, color_count: 
 
 _context_lock = threading.Lock()
 _shared_context: moderngl.Context | None = None
+_context_thread: int | None = None  # the thread the context was made (and is current) in
 
 
 def gl_context() -> moderngl.Context:
-    """The process-wide headless context (created on first use; GL 3.3 core or newer)."""
-    global _shared_context
+    """The process-wide headless context (created on first use; GL 3.3 core or newer).
+
+    It is current in the thread that created it, and used from that thread only: another thread
+    asking for it gets a PasskitError (GL calls from it would reach no context). Parallel renders
+    are processes.
+    """
+    global _shared_context, _context_thread
     with _context_lock:
+        if _shared_context is not None and threading.get_ident() != _context_thread:
+            raise PasskitError(
+                f"passkit's OpenGL context belongs to thread {_context_thread}; thread {threading.get_ident()} cannot draw with it "
+                "(one rendering thread per process; render in parallel with processes)"
+            )
         if _shared_context is None:
+            _context_thread = threading.get_ident()
             try:
                 _shared_context = moderngl.create_standalone_context(backend="egl", require=330)
             except Exception as err:  # the EGL/Mesa stack is missing or broken: an install problem

@@ -13,6 +13,7 @@ import logging
 import math
 import re
 import statistics
+import threading
 import time as _time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -93,6 +94,7 @@ class Session:
         self.registry = self.registry or build_registry()
         if self.stage is None:
             self.stage = open_stage(self.scene_path)
+        self._thread = threading.get_ident()
         self.info = read_render_settings(self.stage)
         self.profile = self._profile()
         self.pipeline = self._pipeline()
@@ -135,7 +137,17 @@ class Session:
             return Usd.TimeCode(self.stage.GetStartTimeCode())
         return Usd.TimeCode.Default()
 
+    def _same_thread(self, what: str) -> None:
+        """A session (its stage, sync and GL objects) belongs to the thread that made it: one session per thread."""
+        here = threading.get_ident()
+        if here != self._thread:
+            raise PasskitError(
+                f"{self.scene_path}: Session.{what} called from thread {here}; this session belongs to thread {self._thread} "
+                "(one session per thread that made it; render in parallel with processes)"
+            )
+
     def prepare(self, graph: CompiledGraph) -> None:
+        self._same_thread("prepare")
         self._device = Device(self.profile)
         self._resources = GraphResources(graph, self._device)
         self._geometry = SceneGeometry(self._device)
@@ -163,6 +175,7 @@ class Session:
 
     def scene_at(self, time: Usd.TimeCode):
         """The scene at ``time``: the stage modifiers, then the scene sync (extracted once, updated after)."""
+        self._same_thread("scene_at")
         start = _time.perf_counter()
         apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings)
         self.modifiers_ms = (_time.perf_counter() - start) * 1e3
@@ -171,6 +184,7 @@ class Session:
         return self.sync.scene_at(time)
 
     def draw(self, graph: CompiledGraph, scene, timing: str = "off", count: bool = False) -> FrameReport:
+        self._same_thread("draw")
         return execute(graph, self._resources, self._geometry, scene, timing, count)
 
     def read(self, name: str):
