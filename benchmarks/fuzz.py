@@ -410,6 +410,12 @@ def worker(profile: str, out: str, time_limit: float) -> int:
 
 
 def run(cases: int, seed: int, keep: Path | None = None, time_limit: float = TIME_LIMIT_S) -> dict:
+    """Cases ``0 .. cases - 1`` of the run seeded ``seed``: outcomes by kind, and every failure."""
+    return {"cases": cases, "seed": seed, **run_pairs([(seed, i) for i in range(cases)], keep, time_limit)}
+
+
+def run_pairs(pairs: list[tuple[int, int]], keep: Path | None = None, time_limit: float = TIME_LIMIT_S) -> dict:
+    """The cases named by (seed, index), e.g. the ones earlier runs found (tests/test_fuzz.py)."""
     folder = Path(tempfile.mkdtemp(prefix="passkit-fuzz-")) if keep is None else keep
     folder.mkdir(parents=True, exist_ok=True)
     profile = folder / "fuzz_profile.toml"
@@ -417,7 +423,7 @@ def run(cases: int, seed: int, keep: Path | None = None, time_limit: float = TIM
     outcomes = []
     child = Worker(profile, folder / "out", time_limit)
     try:
-        for index in range(cases):
+        for seed, index in pairs:
             case = make_case(index, seed, folder)
             outcomes.append((case, child.run(case)))
             if keep is None:
@@ -430,8 +436,6 @@ def run(cases: int, seed: int, keep: Path | None = None, time_limit: float = TIM
     for _, outcome in outcomes:
         by_kind[outcome.kind][outcome.status] += 1
     return {
-        "cases": cases,
-        "seed": seed,
         "by_kind": {k: dict(v) for k, v in sorted(by_kind.items())},
         "failures": [{**asdict(c), **asdict(o)} for c, o in outcomes if o.status in FAILURES],
         "seconds_p95": float(np.percentile([o.seconds for _, o in outcomes], 95)) if outcomes else 0.0,

@@ -12,6 +12,13 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import fuzz  # noqa: E402
 
 CASES, SEED = 60, 7
+#: (seed, index) of every case a longer run found failing, each fixed at its cause: non-UTF-8 Tf errors and
+#: OpenUSD read errors of damaged files, singular and infinite cameras, non-finite material inputs, primvars,
+#: normals and DomeLight frames, infinite falloff exponents, an unknown pipeline named without its source.
+#: Not here: seed 11 case 191, a byte-flipped .usdc that segfaults usd-core itself (docs/reliability.md).
+FOUND = [(1, i) for i in (33, 39, 138, 589, 678, 763, 1601, 1620, 1849, 1890, 1947, 1966)] + [
+    (11, i) for i in (25, 41, 53, 61, 202, 209, 221, 271, 340, 378)
+] + [(7, i) for i in (4, 34, 46, 51)]
 
 
 def test_fixed_corpus_renders_or_refuses_every_case(tmp_path, gl):
@@ -24,6 +31,12 @@ def test_fixed_corpus_renders_or_refuses_every_case(tmp_path, gl):
     assert len(results["by_kind"]) >= 9  # most mutation kinds appear
     # the harness sees what it claims to: the case files were written and left where asked
     assert len(list((tmp_path / "cases").glob("case_*"))) == CASES
+
+
+def test_every_case_a_longer_run_found_now_renders_or_refuses(tmp_path, gl):
+    results = fuzz.run_pairs(FOUND, keep=tmp_path / "found")
+    assert not results["failures"], "\n".join(f"{f['seed_file']} {f['kind']} case {f['index']}: {f['status']}: {f['detail']}" for f in results["failures"])
+    assert sum(sum(c.values()) for c in results["by_kind"].values()) == len(FOUND)
 
 
 def test_a_mutation_is_deterministic(tmp_path):
