@@ -495,6 +495,10 @@ def test_sigterm_stops_the_run_keeping_finished_cells(tmp_path, cli_env):
     assert err.strip().splitlines()[-1].startswith("passkit: error: matrix run terminated") and "--resume" in err
     partial = json.loads((out / "results.json").read_text())
     assert partial["summary"]["complete"] is False and 1 <= len(partial["cells"]) < 32
+    import re
+
+    kept = int(re.search(r"keeps the (\d+) finished cells", err).group(1))  # the line says how far it got
+    assert 1 <= kept <= len(list((out / "cells").rglob("*.json")))
     done = subprocess.run([*cmd[:-4], "--resume", str(out), "--workers", "2"], env=cli_env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 1, done.stderr  # finished: every cell new
     assert len(outcomes(out)) == 32 and set(outcomes(out).values()) == {"new"}

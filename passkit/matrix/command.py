@@ -85,7 +85,8 @@ def command(args) -> int:
             result = runner.run(args.matrix, options, progress=_progress())
         except (KeyboardInterrupt, runner.Interrupted) as err:
             how, code = ("terminated", 143) if isinstance(err, runner.Interrupted) else ("interrupted", 130)
-            print(f"\npasskit: error: matrix run {how}: {out} keeps the finished cells; `passkit matrix run {args.matrix} --resume {out}` finishes it", file=sys.stderr)
+            kept = len(list((out / "cells").rglob("*.json"))) if (out / "cells").is_dir() else 0
+            print(f"\npasskit: error: matrix run {how}: {out} keeps the {kept} finished cells; `passkit matrix run {args.matrix} --resume {out}` finishes it", file=sys.stderr)
             return code
         _print_summary(result)
         return result.exit_code
