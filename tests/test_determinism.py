@@ -1,4 +1,5 @@
-"""The same render twice, in two processes, gives identical pixels (PNG and EXR), for every sample stage."""
+"""The same render twice, in two processes, gives identical pixels (PNG and EXR), for every sample stage; and a matrix
+run on worker processes gives the same images twice."""
 
 from __future__ import annotations
 
@@ -30,3 +31,21 @@ def test_two_processes_render_identical_pixels(tmp_path, stage):
         a = _render(stage, tmp_path / f"a{suffix}", profile)
         b = _render(stage, tmp_path / f"b{suffix}", profile)
         assert a.shape == b.shape and np.array_equal(a, b), f"{stage} {suffix}: {np.abs(a.astype(float) - b).max()}"
+
+
+def test_a_matrix_run_with_workers_gives_identical_images_twice(tmp_path, cli_env):
+    """Every sample stage under two profiles and both pipelines, on two worker processes, twice: the same pixels."""
+    from matrices import write_matrix
+
+    matrix = write_matrix(tmp_path / "m", stages=sorted((ROOT / "stages").glob("*.usda")), profiles=("iphone4s", "desktop"),
+                          pipelines=("lpp", "forward"), extra="")
+    images = {}
+    for run in ("a", "b"):
+        out = tmp_path / run
+        proc = subprocess.run([sys.executable, "-m", "passkit", "matrix", "run", str(matrix), "--out", str(out), "--workers", "2"],
+                              env=cli_env, capture_output=True, text=True, timeout=900, check=False)
+        assert proc.returncode in (0, 1), proc.stderr  # 1: no references yet, every cell "new"
+        images[run] = {p.relative_to(out).as_posix(): read_image(str(p))[0] for p in sorted((out / "images").rglob("*.png"))}
+    assert len(images["a"]) >= len(STAGES) * 4 and images["a"].keys() == images["b"].keys()
+    differ = [name for name in images["a"] if not np.array_equal(images["a"][name], images["b"][name])]
+    assert not differ, differ
