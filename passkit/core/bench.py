@@ -97,10 +97,7 @@ def bench(
     med = statistics.median(frame_ms)
     q = statistics.quantiles(frame_ms, n=20) if len(frame_ms) >= 2 else [med, med]
     return {
-        "scene": str(scene_path),
-        "profile": session.profile.name,
-        "pipeline": session.pipeline.name,
-        "settings": dict(overrides or {}),
+        **_what(session, scene_path, overrides),
         "frames": frames,
         "triangles": scene.triangle_count,
         "lights": len(scene.lights),
@@ -117,6 +114,11 @@ def bench(
         "render_target_bytes": graph.total_bytes,
         "renderer": session_renderer(),
     }
+
+
+def _what(session: Session, scene_path: str, overrides: dict[str, Any] | None) -> dict[str, Any]:
+    """What a benchmark measured: stage, profile, pipeline and the settings it overrode."""
+    return {"scene": str(scene_path), "profile": session.profile.name, "pipeline": session.pipeline.name, "settings": dict(overrides or {})}
 
 
 def chrome_trace(report: FrameReport, start_us: float, session: Session, scene_path: str) -> dict[str, Any]:
@@ -221,10 +223,7 @@ def bench_animated(
     frames = len(codes) - 1
     loop_s = end - first_end
     return {
-        "scene": str(scene_path),
-        "profile": session.profile.name,
-        "pipeline": session.pipeline.name,
-        "settings": dict(overrides or {}),
+        **_what(session, scene_path, overrides),
         "frames": frames,
         "time_codes": [codes[0].GetValue(), codes[-1].GetValue()],
         "write": write,

@@ -34,6 +34,7 @@ import numpy as np
 
 from passkit.core.device import Device, is_software_renderer
 
+from passkit.core.image import to_8bit
 from passkit.resources import Encoding, format_info
 from passkit.state import DEFAULT_STATE, DrawState
 from passkit.core.geometry import SceneGeometry, attach_variants, palette_joints
@@ -201,7 +202,7 @@ class Readback:
         if self._dtype != "f1":
             raise ValueError("pixels8: the read-back is not an 8-bit unorm target")
         if self._buffer is None and not self._bytes:  # read at once (Readback(pixels=...))
-            return np.round(self.pixels() * 255.0).astype(np.uint8)
+            return to_8bit(self.pixels())
         return np.frombuffer(self._raw(), np.uint8).reshape(self._shape)[::-1]
 
     def _raw(self) -> bytes:

@@ -81,14 +81,18 @@ class Session:
     def _pipeline(self):
         """``--pipeline``, else the stage's ``passkit:pipeline``, else the profile's, else forward; an unknown
         name is an error naming where it came from."""
-        for name, source in ((self.pipeline_name, None), (self.info.pipeline, f"passkit:pipeline on {self.info.prim_path} of {self.scene_path}"),
-                             (self.profile.pipeline, f"the pipeline of profile '{self.profile.name}'"), (DEFAULT_PIPELINE, None)):
-            if name:
-                try:
-                    return self.registry.pipeline(name)
-                except PasskitError as err:
-                    raise PasskitError(f"{err} (from {source})" if source else str(err)) from None
-        raise AssertionError("unreachable: DEFAULT_PIPELINE is set")
+        if self.pipeline_name:
+            name, source = self.pipeline_name, None
+        elif self.info.pipeline:
+            name, source = self.info.pipeline, f"passkit:pipeline on {self.info.prim_path} of {self.scene_path}"
+        elif self.profile.pipeline:
+            name, source = self.profile.pipeline, f"the pipeline of profile '{self.profile.name}'"
+        else:
+            name, source = DEFAULT_PIPELINE, None
+        try:
+            return self.registry.pipeline(name)
+        except PasskitError as err:
+            raise PasskitError(f"{err} (from {source})" if source else str(err)) from None
 
     def __post_init__(self):
         self.registry = self.registry or build_registry()
