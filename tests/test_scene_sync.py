@@ -250,3 +250,27 @@ def test_png_sequence_holds_the_back_buffer_bytes(tmp_path, tiny, gl):
         assert pixels.dtype == np.uint8 or pixels.max() <= 1.0
         got = pixels if pixels.dtype == np.uint8 else to_8bit(pixels)
         assert np.array_equal(got[..., :3], to_8bit(_fresh(scene, tiny, "lpp", t)[..., :3])), f"frame {t}"
+
+
+def test_modifier_value_edits_at_the_default_time_are_seen(tmp_path, tiny, gl):
+    """A modifier that sets a value with no time code (as the SH light modifier authors its environment) edits
+    an existing spec: the notice is a changed-info one, and the sync must still read the sun again."""
+    scene = animated_stage(tmp_path)
+
+    class Dim(StageModifier):
+        name = "test.dim"
+        description = "the sun dimmed at frame 2, at the default time"
+        reads = ()
+        writes = ("lights",)
+
+        def modify(self, stage, time, settings):
+            UsdLux.DistantLight(stage.GetPrimAtPath("/World/Sun")).GetIntensityAttr().Set(0.2 if time.GetValue() == 2 else 1.0)
+
+    registry = build_registry()
+    registry.modifiers[Dim.name] = Dim()
+    order = [1, 2, 3, 4]
+    frames = _frames(scene, tiny, "forward", order, registry)
+    for t, (pixels, stats, _, _) in zip(order, frames):
+        assert np.array_equal(pixels, _fresh(scene, tiny, "forward", t, registry)), f"frame {t}"
+    assert frames[1][1].lights == 2 and not frames[1][1].full  # the sun read again (and the animated lamp), not extracted again
+    assert frames[1][0].mean() < frames[0][0].mean() - 0.01  # the sun dimmed at frame 2
