@@ -14,6 +14,8 @@ from scenes import tiny_profile
 import passkit
 from passkit.core.image import read_image
 from passkit.core.renderer import Session
+from passkit.core.scene.camera import framing_camera, orbit_direction
+from passkit.resources import BACKBUFFER
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "stages"))
@@ -163,3 +165,59 @@ def test_with_two_cameras_and_no_settings_the_default_camera_frames_the_scene(tm
     with caplog.at_level(logging.INFO, logger="passkit"):
         assert chosen.scene_at(chosen.default_time()).camera.path == "/Other"
     assert not caplog.records
+
+
+def _frame(session: Session) -> np.ndarray:
+    graph = session.compile()
+    session.prepare(graph)
+    try:
+        session.draw(graph, session.scene_at(session.default_time()))
+        return session.read(BACKBUFFER).copy()
+    finally:
+        session.close()
+
+
+def test_an_explicit_camera_overrides_the_stages_without_editing_it(tmp_path, caplog):
+    """A passkit.model.Camera renders exactly as the prim it was read from, reads no camera from the stage
+    (no info line about the choice) and authors nothing: the session layer stays empty."""
+    stage = exposure_stage(tmp_path, 0.0)
+    edit = Usd.Stage.Open(str(stage))
+    make_stages.camera(edit, "/Other", (-3.0, 2.0, 3.0), (0.0, 0.0, 0.0))
+    edit.GetRootLayer().Save()
+    profile = str(tiny_profile(tmp_path))
+    through_prim = Session(str(stage), profile, "forward", camera="/Other")
+    camera = through_prim.scene_at(through_prim.default_time()).camera
+    through_prim.close()
+    explicit = Session(str(stage), profile, "forward", camera=camera)
+    with caplog.at_level(logging.INFO, logger="passkit"):
+        pixels = _frame(explicit)
+    assert not caplog.records
+    assert np.array_equal(pixels, _frame(Session(str(stage), profile, "forward", camera="/Other")))
+    assert not explicit.stage.GetSessionLayer().rootPrims  # nothing authored
+    # and a free camera orbiting the bounds sees something else; replacing it between frames is allowed
+    orbiting = Session(str(stage), profile, "forward", camera=camera)
+    scene = orbiting.scene_at(orbiting.default_time())
+    orbiting.camera = framing_camera(scene.bounds, orbit_direction(120, 30))
+    assert not np.array_equal(_frame(orbiting), pixels)
+
+
+def test_a_session_with_other_settings_takes_over_the_extracted_scene(tmp_path):
+    """take_scene: the second session starts without extracting again and renders what a fresh one renders;
+    one with another default light or camera does not take it."""
+    stage = exposure_stage(tmp_path, 0.0)
+    profile = str(tiny_profile(tmp_path))
+    first = Session(str(stage), profile, "forward")
+    first.scene_at(first.default_time())
+    brighter = Session(str(stage), profile, "forward", overrides={"post.exposure": "1"}, registry=first.registry, stage=first.stage)
+    assert not Session(str(stage), profile, "forward", camera="/Cam", stage=first.stage).take_scene(first)
+    assert not Session(str(stage), profile, "forward", overrides={"scene.default_light": "off"}, stage=first.stage).take_scene(first)
+    assert brighter.take_scene(first) and first.sync is None
+    graph = brighter.compile()
+    brighter.prepare(graph)
+    brighter.draw(graph, brighter.scene_at(brighter.default_time()))
+    assert not brighter.sync.stats.full
+    taken = brighter.read(BACKBUFFER).copy()
+    brighter.close()
+    first.close()
+    fresh = _frame(Session(str(stage), profile, "forward", overrides={"post.exposure": "1"}))
+    assert np.array_equal(taken, fresh) and fresh.mean() > _frame(Session(str(stage), profile, "forward")).mean()

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom
 
-from passkit.core.scene.camera import DEFAULT_DIRECTION, default_camera, stage_cameras
+from passkit.core.scene.camera import DEFAULT_DIRECTION, default_camera, framing_camera, orbit_direction, stage_cameras
 from passkit.core.scene.extract import extract_scene
 from passkit.stage import open_stage
 from passkit.errors import PasskitError
@@ -93,6 +93,30 @@ def test_default_camera_frames_bounds(stage):
 def test_default_camera_without_geometry():
     cam = default_camera(None)
     assert np.isfinite(cam.view).all() and cam.near > 0 and cam.far > cam.near
+
+
+def test_orbit_direction_of_the_default_angles_is_the_default_direction():
+    assert np.allclose(orbit_direction(math.degrees(math.atan2(1, 2)), math.degrees(math.asin(1 / math.sqrt(6)))), DEFAULT_DIRECTION)
+    assert np.allclose(orbit_direction(0, 0), [0, 0, 1]) and np.allclose(orbit_direction(90, 0), [1, 0, 0])
+    assert np.allclose(orbit_direction(0, 90), [0, 1, 0], atol=1e-12)
+
+
+def test_framing_camera_orbits_zooms_and_pans_about_the_bounds():
+    bounds = np.array([[-1.0, 0.0, -2.0], [3.0, 2.0, 2.0]])
+    centre, r = np.array([1.0, 1.0, 0.0]), math.sqrt(36) / 2
+    d = r / math.sin(math.atan(12 / 50))
+    assert np.array_equal(framing_camera(bounds).view, default_camera(bounds).view)
+    side = framing_camera(bounds, orbit_direction(90, 0), distance=0.5)
+    assert np.allclose(side.world_position, centre + [d / 2, 0, 0])  # half the framing distance, on +X
+    assert np.allclose((side.view @ np.r_[centre, 1])[:2], 0, atol=1e-9)  # still looking at the centre
+    assert side.near == pytest.approx((d / 2 - r) / 2) and side.far == pytest.approx(2 * (d / 2 + r))
+    inside = framing_camera(bounds, distance=0.2)  # 0.86 r from the centre: inside the bounding sphere
+    assert inside.near == pytest.approx(r / 1000) and inside.far == pytest.approx(2 * (0.2 * d + r))
+    panned = framing_camera(bounds, orbit_direction(90, 0), pan=(1.0, -0.5))
+    right, up = panned.view[0, :3], panned.view[1, :3]
+    assert np.allclose(right, [0, 0, -1]) and np.allclose(up, [0, 1, 0])  # looking down -X
+    assert np.allclose(panned.world_position, centre + [d, 0, 0] + r * (right * 1.0 - up * 0.5))
+    assert np.allclose((panned.view @ np.r_[centre + r * (right - 0.5 * up), 1])[:2], 0, atol=1e-9)  # the moved target is centred
 
 
 # -- projections against Gf.Camera / Gf.Frustum ---------------------------------------------------

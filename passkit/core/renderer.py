@@ -16,7 +16,7 @@ import statistics
 import threading
 import time as _time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -37,6 +37,7 @@ from passkit.core.modifiers import apply_modifiers
 from passkit.core.plugins import Registry, build_registry
 from passkit.core.profile import Profile
 from passkit.core.scene.camera import stage_cameras
+from passkit.model import Camera
 from passkit.core.scene.sync import SceneSync
 from passkit.textures import TextureCache
 from passkit.core.settings import Settings, resolve_settings
@@ -68,12 +69,16 @@ class Session:
     ``profile_ref`` is a profile name, a TOML path or a resolved :class:`Profile`;
     ``stage`` an already opened stage of ``scene_path`` to render (sessions that
     share it share its session layer: the stage modifiers' edits).
+    ``camera`` is a camera prim path, or a :class:`passkit.model.Camera` to render
+    through instead of any camera of the stage (nothing is authored on the stage or
+    its session layer; ``passkit.core.scene.camera.framing_camera`` makes free
+    cameras about the scene bounds). A Camera may be replaced between frames.
     """
 
     scene_path: str
     profile_ref: str | Profile | None = None
     pipeline_name: str | None = None
-    camera: str | None = None
+    camera: str | Camera | None = None
     overrides: dict[str, Any] = field(default_factory=dict)
     registry: Registry | None = None
     stage: Usd.Stage | None = None
@@ -161,10 +166,14 @@ class Session:
 
         ``--camera`` (:attr:`camera`), else the render settings' camera, else the stage's
         only camera (:func:`passkit.core.scene.camera.stage_cameras`; one info line names
-        it), else None: the default camera framing the scene bounds.
+        it), else None: the default camera framing the scene bounds. An explicit
+        :class:`Camera` reads no camera from the stage: None.
         """
         if not self._camera_chosen:
-            self._camera_path = self.camera or self.info.camera or self._only_camera(time)
+            if isinstance(self.camera, Camera):
+                self._camera_path = None
+            else:
+                self._camera_path = self.camera or self.info.camera or self._only_camera(time)
             self._camera_chosen = True
         return self._camera_path
 
@@ -178,14 +187,33 @@ class Session:
         return None
 
     def scene_at(self, time: Usd.TimeCode):
-        """The scene at ``time``: the stage modifiers, then the scene sync (extracted once, updated after)."""
+        """The scene at ``time``: the stage modifiers, then the scene sync (extracted once, updated after),
+        seen through :attr:`camera` when that is a :class:`Camera`."""
         self._same_thread("scene_at")
         start = _time.perf_counter()
         apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings)
         self.modifiers_ms = (_time.perf_counter() - start) * 1e3
         if self.sync is None:
             self.sync = SceneSync(self.stage, self.camera_path(time), self.textures, self.settings["scene.default_light"])
-        return self.sync.scene_at(time)
+        scene = self.sync.scene_at(time)
+        return replace(scene, camera=self.camera) if isinstance(self.camera, Camera) else scene
+
+    def take_scene(self, other: "Session") -> bool:
+        """Take over ``other``'s extracted scene (its sync and texture cache) when this session would extract the
+        same one: the same stage object, camera argument, ``scene.default_light`` and texture size limit. True when
+        taken (``other`` keeps no sync; close it as usual). A session with other settings or another pipeline then
+        starts without extracting the stage again (``passkit view`` does this when a setting changes)."""
+        self._same_thread("take_scene")
+        same = (
+            other.sync is not None and self.sync is None and other.stage is self.stage
+            and _camera_key(other.camera) == _camera_key(self.camera)
+            and other.settings["scene.default_light"] == self.settings["scene.default_light"]
+            and other.profile.caps["max_texture_size"] == self.profile.caps["max_texture_size"]
+        )
+        if same:
+            self.sync, self.textures, other.sync = other.sync, other.textures, None
+            self._camera_path, self._camera_chosen = other._camera_path, other._camera_chosen
+        return same
 
     def draw(self, graph: CompiledGraph, scene, timing: str = "off", count: bool = False) -> FrameReport:
         self._same_thread("draw")
@@ -205,6 +233,11 @@ class Session:
         if self._device is not None:
             self._device.release()
             self._device = None
+
+
+def _camera_key(camera: str | Camera | None) -> str | None:
+    """What a session's camera argument means for extraction: a prim path read from the stage, or none read."""
+    return None if isinstance(camera, Camera) else camera or ""
 
 
 def output_paths(output: str, times: Sequence[float | None]) -> list[str]:
@@ -244,7 +277,7 @@ def render(
     *,
     profile: str | None = None,
     pipeline: str | None = None,
-    camera: str | None = None,
+    camera: str | Camera | None = None,
     times: Sequence[float] | None = None,
     aovs: Sequence[str] = (),
     overrides: dict[str, Any] | None = None,
@@ -255,7 +288,8 @@ def render(
     """Render ``scene_path`` to ``output`` (default: ``<stem>.png`` in the current folder).
 
     ``times`` are USD time codes (None: the stage's start time code, or the
-    default time if it has no time range). Returns the written paths and each
+    default time if it has no time range). ``camera``: a camera prim path, or a
+    :class:`passkit.model.Camera` to render through (:class:`Session`). Returns the written paths and each
     frame's :class:`FrameReport`. Files appear atomically or not at all.
 
     ``save_modified``: after the last frame, the composed stage including the

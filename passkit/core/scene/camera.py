@@ -55,6 +55,25 @@ def rigid(world: np.ndarray) -> np.ndarray:
 
 
 def default_camera(bounds: np.ndarray | None) -> Camera:
+    """The camera of the default rule (module docstring) for world ``bounds`` ((min, max), or None)."""
+    return framing_camera(bounds)
+
+
+def orbit_direction(azimuth: float, elevation: float) -> np.ndarray:
+    """Unit vector from the target to the eye: ``azimuth`` degrees from +Z towards +X about +Y, ``elevation``
+    degrees above the XZ plane. ``DEFAULT_DIRECTION`` is azimuth ``atan2(1, 2)`` = 26.57, elevation ``asin(1 / sqrt 6)`` = 24.09."""
+    a, e = math.radians(azimuth), math.radians(elevation)
+    return np.array([math.cos(e) * math.sin(a), math.sin(e), math.cos(e) * math.cos(a)])
+
+
+def framing_camera(
+    bounds: np.ndarray | None, direction: np.ndarray = DEFAULT_DIRECTION, distance: float = 1.0, pan: tuple[float, float] = (0.0, 0.0)
+) -> Camera:
+    """A free camera about world ``bounds``: the default camera's lens, looking at the bounds' centre from ``direction``
+    (unit vector, target to eye; up +Y) at ``distance`` times the framing distance ``d = r / sin(fov_v / 2)``, the
+    target moved by ``pan`` (right, up) bounding radii in the view plane. ``near = max((d - r) / 2, r / 1000)``,
+    ``far = 2 (d + r)`` for the camera's actual ``d``; the defaults give :func:`default_camera`.
+    """
     if bounds is None or not np.all(np.isfinite(bounds)) or np.any(bounds[1] < bounds[0]):
         bounds = np.array([[-0.5, -0.5, -0.5], [0.5, 0.5, 0.5]])
     centre = (bounds[0] + bounds[1]) / 2
@@ -62,15 +81,18 @@ def default_camera(bounds: np.ndarray | None) -> Camera:
     if r <= 1e-9:
         r = 1.0
     half_fov = math.atan(DEFAULT_VERTICAL_APERTURE / 2 / DEFAULT_FOCAL_LENGTH)
-    d = r / math.sin(half_fov)
-    eye = centre + DEFAULT_DIRECTION * d
+    d = r / math.sin(half_fov) * distance
+    view = look_at(centre + direction * d, centre)
+    if pan[0] or pan[1]:
+        shift = (view[0, :3] * pan[0] + view[1, :3] * pan[1]) * r  # the view's right and up axes, in world space
+        view = look_at(centre + shift + direction * d, centre + shift)
     return Camera(
         path=None,
-        view=look_at(eye, centre),
+        view=view,
         focal_length=DEFAULT_FOCAL_LENGTH,
         horizontal_aperture=DEFAULT_HORIZONTAL_APERTURE,
         vertical_aperture=DEFAULT_VERTICAL_APERTURE,
-        near=(d - r) / 2,
+        near=max((d - r) / 2, r / 1000),
         far=2 * (d + r),
     )
 
