@@ -139,6 +139,9 @@ def _parser() -> argparse.ArgumentParser:
     from passkit.matrix.command import add_parser as add_matrix_parser
 
     add_matrix_parser(sub)
+    from passkit.view.command import add_parser as add_view_parser
+
+    add_view_parser(sub)
     return p
 
 
@@ -413,6 +416,12 @@ def cmd_matrix(args) -> int:
     return command(args)
 
 
+def cmd_view(args) -> int:
+    from passkit.view.command import command
+
+    return command(args)
+
+
 def _bench_animated(args) -> int:
     from passkit.core.bench import bench_animated
     from passkit.core.settings import parse_assignments
@@ -445,6 +454,7 @@ COMMANDS = {
     "plugins": cmd_plugins,
     "plugin": cmd_plugin,
     "bench": cmd_bench,
+    "view": cmd_view,
 }
 
 

@@ -321,6 +321,14 @@ def compile_graph(
     return CompiledGraph(pipeline, profile, settings, order, culled, compiled_resources, slots)
 
 
+def declared_resources(pipeline: Pipeline, passes: dict[str, type[Pass]], profile: Profile, settings: Any) -> list[str]:
+    """Every resource the passes of ``pipeline`` create under ``profile`` and ``settings``, in pipeline order, culled
+    passes' included: the names ``outputs`` (``--aov``) may ask for. No validation beyond the passes' setup."""
+    resources: dict[str, ResourceDecl] = {BACKBUFFER: ResourceDecl(BACKBUFFER, "rgba8", Size.backbuffer(), "")}
+    _setup_nodes(pipeline, passes, profile, settings, resources)
+    return list(resources)
+
+
 def _setup_nodes(pipeline, passes, profile, settings, resources) -> list[PassNode]:
     nodes = []
     interfaces: dict[str, str] = {}  # interface name -> resource (PassBuilder.provide)
