@@ -8,6 +8,8 @@
   through the real ``passkit`` entry-point group of the installed dist-info.
 * ``plugin_registry``: ``build_registry()`` with the test plugin visible.
 * ``gl``: the process-wide headless GL context.
+* ``browser``: a headless Debian ``chromium`` through playwright (module
+  scope); ``keep_artifact`` copies a screenshot to ``$PASSKIT_ARTIFACTS``.
 * ``make_stage(tmp_path, ...)``: a small .usda (plane, SphereLight with
   ``treatAsPoint``, camera, UsdRender.Settings prim) written into ``tmp_path``.
 """
@@ -93,6 +95,40 @@ def cli_env(testplugin_path) -> dict[str, str]:
     env["PYTHONPATH"] = os.pathsep.join([str(testplugin_path), *filter(None, [env.get("PYTHONPATH")])])
     env.pop("PASSKIT_DEBUG", None)
     return env
+
+
+# --------------------------------------------------------------------------- the browser
+
+#: Debian's chromium, headless, with nothing that reaches the network by itself
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def chromium_path() -> str:
+    for candidate in ("/usr/bin/chromium", shutil.which("chromium")):
+        if candidate and Path(candidate).is_file():
+            return candidate
+    pytest.fail("Chromium not found (/usr/bin/chromium or 'chromium' on PATH): install Debian's chromium package "
+                "(apt-get install chromium; .ci/run does); the browser tests need a real browser")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """One headless Chromium per module, driven by playwright (its own browser download is never used)."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        chromium = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
+        yield chromium
+        chromium.close()
+
+
+def keep_artifact(path: Path) -> None:
+    """Copy a test's artifact (a screenshot) into the folder ``$PASSKIT_ARTIFACTS`` names, when it is set."""
+    if os.environ.get("PASSKIT_ARTIFACTS"):
+        folder = Path(os.environ["PASSKIT_ARTIFACTS"])
+        folder.mkdir(parents=True, exist_ok=True)
+        shutil.copy(path, folder / path.name)
 
 
 # --------------------------------------------------------------------------- GL

@@ -5,13 +5,13 @@ it; playwright's own browser download is never used). One browser per module;
 every test opens the report as ``file://`` in a fresh context and checks that
 the page raised no script error. A screenshot of the page with the failing
 cell's panel open is kept under the test's tmp_path, and copied into the
-folder ``$PASSKIT_ARTIFACTS`` names, when it is set.
+folder ``$PASSKIT_ARTIFACTS`` names, when it is set (``keep_artifact``; it and the
+``browser`` fixture are in conftest.py, shared with the viewer's test).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
 import xml.etree.ElementTree as ET
@@ -20,15 +20,14 @@ from urllib.parse import quote
 
 import numpy as np
 import pytest
-from playwright.sync_api import sync_playwright
+
+from conftest import keep_artifact
 
 from passkit.core.image import write_display
 from passkit.errors import PasskitError
 from passkit.matrix.report import load_results, render_html, write_junit, write_report
 from passkit.matrix.results import CellResult, summarize
 
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 SCRIPT_SCENE = "<script>alert(1)</script>"
 NASTY = "shader 'lpp.light' failed: a & b \"quoted\" <tag> \x1b[1m and a long tail of compiler log"
 FAIL_DIR = "cells/basic/sp ace#\u00e9%"  # a folder name the URLs must quote
@@ -97,23 +96,6 @@ def run(tmp_path_factory):
     write_report(run_dir, cells, summary, title="matrix <smoke> & more")
     write_junit(run_dir / "junit.xml", cells, summary, name="matrix.smoke")
     return run_dir, cells, summary
-
-
-def _chromium() -> str:
-    for candidate in ("/usr/bin/chromium", shutil.which("chromium")):
-        if candidate and Path(candidate).is_file():
-            return candidate
-    pytest.fail("Chromium not found (/usr/bin/chromium or 'chromium' on PATH): install Debian's chromium package "
-                "(apt-get install chromium; .ci/run does); the report tests need a real browser")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    """One headless Chromium for the module (playwright gives it a fresh temporary profile)."""
-    with sync_playwright() as pw:
-        chromium = pw.chromium.launch(executable_path=_chromium(), args=CHROMIUM_ARGS)
-        yield chromium
-        chromium.close()
 
 
 class Page:
@@ -289,10 +271,7 @@ def test_requests_stay_on_file_and_screenshot(report, run, tmp_path):
     shot = tmp_path / "matrix_report.png"
     page.screenshot(path=str(shot), full_page=True)
     assert shot.stat().st_size > 0
-    if os.environ.get("PASSKIT_ARTIFACTS"):
-        folder = Path(os.environ["PASSKIT_ARTIFACTS"])
-        folder.mkdir(parents=True, exist_ok=True)
-        shutil.copy(shot, folder / shot.name)
+    keep_artifact(shot)
 
 
 # --------------------------------------------------------------------------- without a browser

@@ -140,7 +140,7 @@ def _settings(current: dict[str, Any], value: Any, declared: dict[str, Setting])
         kinds = (str,) if setting.parse is not None else _JSON_KINDS.get(setting.kind, (str,))  # a parsed setting: its text form
         if not isinstance(raw, kinds) or (setting.kind is not bool and isinstance(raw, bool)) or (isinstance(raw, float) and not math.isfinite(raw)):
             raise BadMessage(f"settings: {key}: expected a {setting.kind.__name__}, got {raw!r}")
-        setting.coerce(raw, "passkit view")  # a refused value: PasskitError, shown on the page
+        setting.coerce(raw, "the page")  # a refused value: PasskitError, shown on the page
         out[key] = raw
     return tuple(sorted(out.items()))
 

@@ -298,7 +298,7 @@ class RenderThread:
             pixels[..., 3] = 255
         h, w = pixels.shape[:2]
         header = {
-            "type": "frame", "seq": request.seq, "width": w, "height": h, "aov": state.aov, "camera": state.camera,
+            "type": "frame", "seq": request.seq, "state": state.as_dict(), "width": w, "height": h, "aov": state.aov,
             "time": None if time.IsDefault() else time.GetValue(), "timing": report.timing,
             "passes": [[name, ms] for name, ms in report.passes.items()], "frame_ms": report.frame_ms,
             "render_ms": (_time.perf_counter() - start) * 1e3, "dropped": self.mailbox.dropped,

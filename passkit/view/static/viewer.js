@@ -20,8 +20,19 @@
   let errorSeq = null;      // the request a render refusal answered; a later frame clears it
   let settingKeys = "";     // the keys the settings panel was built for
 
+  // A state as canonical JSON (sorted keys): #frame's data-state is the state the frame shows, data-wanted the
+  // state this page asked for last; equal, the frame is up to date (what scripts and tests wait for).
+  function canonical(value) {
+    if (Array.isArray(value)) return `[${value.map(canonical).join(",")}]`;
+    if (value && typeof value === "object") {
+      return `{${Object.keys(value).sort().map((k) => `${JSON.stringify(k)}:${canonical(value[k])}`).join(",")}}`;
+    }
+    return JSON.stringify(value);
+  }
+
   function send(message) {
     if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify(message));
+    canvas.dataset.wanted = canonical(state);
   }
 
   function options(select, items, value) {
@@ -72,6 +83,7 @@
       (header.dropped ? `, ${header.dropped} stale requests dropped` : "");
     showPasses(header.passes, header.frame_ms);
     canvas.dataset.seq = String(header.seq);
+    canvas.dataset.state = canonical(header.state);
     canvas.dataset.frames = String(Number(canvas.dataset.frames) + 1);
     if (playing) advance(now);
     lastArrival = now;
@@ -144,6 +156,8 @@
       $("time-label").textContent = "no time range: the default time";
       return;
     }
+    $("time").min = String(range[0]);
+    $("time").max = String(range[1]);
     $("time").value = String(state.time);
     $("time-label").textContent = `${Number(state.time).toFixed(1)} (${range[0]} to ${range[1]})`;
   }
@@ -293,6 +307,7 @@
     if (message.type === "hello") {
       hello = message;
       state = message.state;
+      canvas.dataset.wanted = canonical(state);
       config = message.config;
       $("scene").textContent = message.scene;
       document.title = `passkit view: ${message.scene}`;
@@ -303,6 +318,7 @@
     } else if (message.type === "state") {
       const orbit = drag ? state.orbit : message.state.orbit;  // a drag in progress keeps its own camera
       state = { ...message.state, orbit };
+      if (!drag) canvas.dataset.wanted = canonical(state);
       showMenus();
       showTime();
       showSettings();
