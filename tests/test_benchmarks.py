@@ -365,3 +365,19 @@ def test_sequence_bench_quick(tmp_path):
     assert has_row(table, "static `bench` (one time code)", f"{static['fps']:.1f}", f"{static['frame_ms']:.1f}")
     assert has_row(table, "PNG sequence fps / static fps", f"{t['sequence_vs_static']:.2f}")
     assert has_row(table, str(long_), f"{seq[str(long_)]['wall_s']:.1f}", f"{seq[str(long_)]['peak_rss_mb']:.0f}")
+
+
+def test_view_bench_quick(tmp_path):
+    run_quick("view_bench", tmp_path, timeout=600)
+    data = json.loads((tmp_path / "view_bench.json").read_text())
+    orbit, browser, play, bench = data["orbit_socket"], data["orbit_chromium"], data["play_socket"], data["bench"]
+    for run in (orbit, browser, play):
+        assert run["frames"] >= 1 and run["fps"] == pytest.approx(run["frames"] / run["seconds"])
+    assert orbit["size"] == [480, 320] and bench["profile"] == "iphone4s" and bench["frames"] == 5  # --quick
+    assert orbit["frames"] + orbit["dropped"] <= orbit["requests"] + 1  # every request rendered once at most
+    assert play["dropped"] == 0 and play["frames"] <= play["requests"] <= play["frames"] + 2  # the next time code on each frame
+    assert data["viewer_vs_bench"] == pytest.approx(orbit["fps"] / bench["fps"])
+    assert data["transport"]["raw_bytes"] == 480 * 320 * 4 and 0 < data["transport"]["png_bytes"] < data["transport"]["raw_bytes"]
+    table = (tmp_path / "view_bench.md").read_text()
+    assert has_row(table, "orbit, WebSocket client at 60 Hz", f"{orbit['fps']:.1f}", str(orbit["frames"]), str(orbit["requests"]), str(orbit["dropped"]))
+    assert has_row(table, "play (walkers, foot IK)", f"{play['fps']:.1f}", str(play["frames"]))
