@@ -202,6 +202,22 @@ def test_selecting_iphone4_changes_the_frame(tab):
     assert after.shape == before.shape and not np.array_equal(after, before)  # rgba8 scene target, no half floats
 
 
+def test_an_aov_shows_through_its_view_until_the_pipeline_changes(tab):
+    tab.set_state(profile="iphone4s", pipeline="lpp", aov="")
+    offered = tab.page.eval_on_selector_all("#aov option", "options => options.map(o => o.value)")
+    assert offered[0] == "" and {"depth", "light_buffer", "shadow_atlas", "gbuffer"} <= set(offered)
+    beauty = tab.pixels()
+    tab.act(lambda page: page.select_option("#aov", "depth"))
+    depth = tab.pixels()
+    internal = Session(str(ROOT / BASIC), "iphone4s").profile.internal
+    assert tab.rendered()["aov"] == "depth" and depth.shape[:2] == (internal[1], internal[0])  # the AOV at its own size
+    assert not np.array_equal(depth[..., :3].mean(axis=(0, 1)), beauty[..., :3].mean(axis=(0, 1)))
+    assert np.array_equal(depth[..., 0], depth[..., 1]) and depth[..., 0].max() == 255  # grey; where nothing was drawn: white
+    tab.act(lambda page: page.select_option("#pipeline", "forward"))
+    assert tab.rendered()["aov"] == "" and tab.page.input_value("#aov") == ""
+    tab.set_state(pipeline="lpp")
+
+
 def test_a_refused_capability_is_the_one_line_error_not_a_broken_image(tab):
     tab.set_state(profile="iphone4s", pipeline="lpp", aov="")
     tab.page.select_option("#pipeline", MRT)

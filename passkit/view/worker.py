@@ -202,7 +202,7 @@ class RenderThread:
         names = self._registry.profiles.names()
         profiles: dict[str, Any] = {name: name for name in names}
         ref = first.profile_ref or first.info.profile
-        if first.profile.name not in names or ref not in names:  # a TOML file: offered under its name, loaded from the path given
+        if ref is not None and ref not in names:  # a TOML file: offered under its name, loaded from the path given
             profiles[first.profile.name] = ref
         has_range = self._stage.HasAuthoredTimeCodeRange()
         self.time_codes_per_second = self._stage.GetTimeCodesPerSecond()

@@ -189,6 +189,10 @@
   for (const id of ["profile", "pipeline", "aov", "camera"]) {
     $(id).addEventListener("change", () => {
       state[id] = $(id).value;
+      if (id === "profile" || id === "pipeline") {  // as the server does: another pipeline or profile may not have the AOV
+        state.aov = "";
+        $("aov").value = "";
+      }
       send({ [id]: $(id).value });
     });
   }
