@@ -28,6 +28,7 @@ import aiohttp
 import numpy as np
 import pytest
 from conftest import keep_artifact
+from scenes import tiny_profile
 
 from passkit.core.image import decode_8bit
 from passkit.core.plugins import build_registry
@@ -274,11 +275,13 @@ def test_a_second_tab_shares_the_session(browser, server, tab):
 
 
 def test_the_sh_demo_shows_its_controls_plays_and_stops_on_ctrl_c(browser, view_env, tmp_path):
-    """stages/sh_demo.usda: the SH light's settings appear by themselves and re-render the frame; the time
-    slider scrubs the turntable; Ctrl-C stops the server (exit 0, no traceback)."""
-    demo = Server("stages/sh_demo.usda", view_env, tmp_path)
+    """stages/sh_demo.usda under a profile file (offered by its name): the SH light's settings
+    appear by themselves and re-render the frame; the time slider scrubs the turntable; Ctrl-C stops the
+    server (exit 0, no traceback)."""
+    demo = Server("stages/sh_demo.usda", view_env, tmp_path, "--profile", str(tiny_profile(tmp_path, 96, 64)))
     try:
         page = Tab(browser, demo.url)
+        assert page.page.input_value("#profile") == "tiny_desktop"  # its passes and capabilities; the stage's resolution (480x320)
         for key in ("shlight.mode", "shlight.glossiness", "shlight.turntable"):
             assert page.page.locator(f'[data-setting="{key}"]').count() == 1
         assert page.page.get_attribute('[data-setting="shlight.glossiness"]', "type") == "range"
