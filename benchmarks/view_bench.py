@@ -62,16 +62,31 @@ def _header(data: bytes) -> dict:
     return json.loads(data[4:4 + length])
 
 
+async def _idle(ws, hello: dict) -> None:
+    """Ask for the stage's start time with the default free camera and wait for that frame: requests of an earlier
+    measurement still in flight are done, and the measurement starts from the same view."""
+    wanted = {"camera": "", "orbit": hello["default_orbit"], "time": hello["time_range"][0]}
+    await ws.send_str(json.dumps(wanted))
+    while True:
+        msg = await ws.receive()
+        if msg.type == aiohttp.WSMsgType.BINARY:
+            state = _header(msg.data)["state"]
+            if state["camera"] == "" and state["orbit"] == wanted["orbit"] and state["time"] == wanted["time"]:
+                return
+        elif msg.type in (aiohttp.WSMsgType.CLOSED, aiohttp.WSMsgType.ERROR):
+            raise SystemExit("passkit view closed the connection")
+
+
 async def _socket(url: str, seconds: float, mode: str) -> dict:
     """Drive the viewer over its WebSocket for ``seconds``: ``orbit`` (a step every 1/RATE_HZ s) or ``play``."""
     async with aiohttp.ClientSession() as http:
         async with http.ws_connect(url.replace("http://", "ws://") + "ws", max_msg_size=0) as ws:
             hello = None
-            while hello is None:  # the hello, then the cached frame
+            while hello is None:
                 msg = await ws.receive()
                 if msg.type == aiohttp.WSMsgType.TEXT and json.loads(msg.data)["type"] == "hello":
                     hello = json.loads(msg.data)
-            await ws.receive()
+            await _idle(ws, hello)
             headers, last, sent = [], None, 0
             start = time.perf_counter()
             end = start + seconds
