@@ -250,3 +250,41 @@ def test_png_sequence_holds_the_back_buffer_bytes(tmp_path, tiny, gl):
         assert pixels.dtype == np.uint8 or pixels.max() <= 1.0
         got = pixels if pixels.dtype == np.uint8 else to_8bit(pixels)
         assert np.array_equal(got[..., :3], to_8bit(_fresh(scene, tiny, "lpp", t)[..., :3])), f"frame {t}"
+
+
+def test_modifier_moving_a_static_prim_every_frame_is_seen_every_frame(tmp_path, tiny, gl):
+    """A modifier that writes a new time sample to the same session-layer attribute each frame (a
+    value change on an existing spec, not a new spec) moves an unanimated box in every frame, as
+    fresh renders do: the sync must read ``ObjectsChanged``'s changed-info paths, not only resyncs."""
+    path = str(tmp_path / "still.usda")
+    stage = Usd.Stage.CreateNew(path)
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    _quad(stage, "/World/Ground", size=4.0)
+    box = UsdGeom.Cube.Define(stage, "/World/Box")
+    box.CreateSizeAttr(0.8)
+    box.AddTranslateOp().Set(Gf.Vec3d(-1.5, 0.4, 0.0))
+    box.CreateDisplayColorAttr([Gf.Vec3f(0.8, 0.1, 0.1)])
+    sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
+    sun.CreateIntensityAttr(0.3)
+    sun.AddRotateXYZOp().Set(Gf.Vec3f(-60, 20, 0))
+    stage.GetRootLayer().Save()
+
+    class Slide(StageModifier):
+        name = "test.slide"
+        description = "box slides along x, one time sample per frame"
+        writes = ("transforms",)
+
+        def modify(self, stage, time, settings):
+            op = UsdGeom.Xformable(stage.GetPrimAtPath("/World/Box")).GetOrderedXformOps()[0]
+            op.Set(Gf.Vec3d(-1.5 + 0.5 * time.GetValue(), 0.4, 0.0), time)
+
+    registry = build_registry()
+    registry.modifiers[Slide.name] = Slide()
+    order = [1, 2, 3, 4, 5]
+    frames = _frames(path, tiny, "forward", order, registry)
+    for t, (pixels, stats, _, _) in zip(order, frames):
+        assert np.array_equal(pixels, _fresh(path, tiny, "forward", t, registry)), f"frame {t}"
+        if t > 2:
+            assert not stats.full and stats.moved == 1, (t, stats)
+    assert [np.array_equal(a[0], b[0]) for a, b in zip(frames, frames[1:])] == [False] * 4  # it moved every frame

@@ -128,18 +128,18 @@ class _Changes:
             else:  # a prim added, removed, (de)activated or recomposed
                 self.resynced.add(path)
                 self.structural = True
-
-    def stale(self) -> set[Sdf.Path]:
-        """Roots of the subtrees whose tessellated geometry may be out of date."""
-        edited = {path for path, names in self.props.items() if names - {""} and not all(_moves(n) for n in names - {""})}
-        return edited | self.resynced
-        for path in notice.GetChangedInfoOnlyPaths():
+        for path in notice.GetChangedInfoOnlyPaths():  # a value or time sample set on an existing spec
             if path.IsPropertyPath():
                 self.props.setdefault(path.GetPrimPath(), set()).add(path.name)
             elif path.IsAbsoluteRootPath():
                 self.structural = True
             else:
                 self.props.setdefault(path, set()).add("")  # prim metadata (a new over, a kind, ...)
+
+    def stale(self) -> set[Sdf.Path]:
+        """Roots of the subtrees whose tessellated geometry may be out of date."""
+        edited = {path for path, names in self.props.items() if names - {""} and not all(_moves(n) for n in names - {""})}
+        return edited | self.resynced
 
 
 class _Plan:
