@@ -412,10 +412,11 @@ class StageTerrain:
     :func:`terrain_from_stage` each call, which reuses the grid while the meshes are unchanged.
 
     Edits to the stage between frames are followed through ``Usd.Notice.ObjectsChanged``: an
-    edit of a mesh, of an ancestor of one, of a prototype, of the stage's metadata, or a
-    resync that adds a mesh, marks the scan stale; anything else (another modifier's lights,
-    the foot IK's own SkelAnimation overrides, an empty ``over`` appearing for them) leaves
-    the cached terrain alone.
+    edit of a terrain mesh, of an ancestor of one, of a prototype, of the stage's metadata, a
+    resync that adds a mesh, or an edit of another mesh's ``passkit:terrain`` or metadata (it
+    may become terrain) marks the scan stale; anything else (the physics modifier moving
+    crates, another modifier's lights, the foot IK's own SkelAnimation overrides, an empty
+    ``over`` appearing for them) leaves the cached terrain alone.
     """
 
     def __init__(self, stage, cell_size: float | None = None):
@@ -426,7 +427,8 @@ class StageTerrain:
         self.cell_size = cell_size
         self._scanned = False
         self._varying = False
-        self._watched: set = set()  # every mesh prim path and its ancestors
+        self._watched: set = set()  # every terrain mesh's prim path and its ancestors
+        self._meshes: set = set()  # the other meshes: only their passkit:terrain or metadata matters
         self._ignored: set = set()  # changed paths already found not to matter
         self._static: dict = {}  # time.IsDefault() -> Terrain
         self._digest_cache: dict = {}
@@ -471,21 +473,24 @@ class StageTerrain:
             ancestors[path] = result
             return result
 
+        meshes = set()
         for prim in Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
             if not prim.IsA(UsdGeom.Mesh):
+                continue
+            flag = prim.GetAttribute("passkit:terrain")
+            terrain = bool(flag and flag.HasValue()) and (flag.ValueMightBeTimeVarying() or bool(flag.Get(Usd.TimeCode.Default()) or flag.Get(Usd.TimeCode.EarliestTime())))
+            if not terrain:
+                meshes.add(prim.GetPath())
                 continue
             path = prim.GetPath()
             while path not in watched and path != Sdf.Path.absoluteRootPath:
                 watched.add(path)
                 path = path.GetParentPath()
-            flag = prim.GetAttribute("passkit:terrain")
-            if not (flag and flag.HasValue()):
-                continue
             if flag.ValueMightBeTimeVarying():
                 varying = True
-            elif flag.Get(Usd.TimeCode.Default()) or flag.Get(Usd.TimeCode.EarliestTime()):
+            else:
                 varying = varying or any(a.ValueMightBeTimeVarying() for a in prim.GetAttributes()) or ancestors_vary(prim)
-        self._watched, self._varying, self._scanned = watched, varying, True
+        self._watched, self._meshes, self._varying, self._scanned = watched, meshes - watched, varying, True
         self._ignored = set()
         self._static = {}
 
@@ -503,7 +508,8 @@ class StageTerrain:
                 continue  # an empty (over) spec came or went: nothing composed changed
             prim_path = path.GetPrimPath()
             stale = (prim_path == Sdf.Path.absoluteRootPath or prim_path in self._watched
-                     or prim_path.pathString.startswith("/__Prototype"))
+                     or prim_path.pathString.startswith("/__Prototype")
+                     or prim_path in self._meshes and (not path.IsPropertyPath() or path.name.startswith("passkit:terrain")))
             if not stale and resync:
                 prim = stage.GetPrimAtPath(prim_path)
                 stale = bool(prim) and any(p.IsA(UsdGeom.Mesh) for p in Usd.PrimRange(prim, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
