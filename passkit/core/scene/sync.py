@@ -33,6 +33,7 @@ return at that time code (the tests compare them image by image).
 
 from __future__ import annotations
 
+import bisect
 import math
 import time as _time
 from dataclasses import dataclass, replace
@@ -129,6 +130,8 @@ class _Changes:
                 self.resynced.add(path)
                 self.structural = True
         for path in notice.GetChangedInfoOnlyPaths():  # a value or time sample set on an existing spec
+            if not notice.HasChangedFields(path):
+                continue  # an empty ``over`` came or went (a modifier's first edit of a prim): nothing composed changed
             if path.IsPropertyPath():
                 self.props.setdefault(path.GetPrimPath(), set()).add(path.name)
             elif path.IsAbsoluteRootPath():
@@ -140,6 +143,56 @@ class _Changes:
         """Roots of the subtrees whose tessellated geometry may be out of date."""
         edited = {path for path, names in self.props.items() if names - {""} and not all(_moves(n) for n in names - {""})}
         return edited | self.resynced
+
+
+class _PathIndex:
+    """Record indices by prim path, queried by subtree: the records at or below a path, or at or above it."""
+
+    def __init__(self):
+        self.by_path: dict[str, set[int]] = {}
+        self._sorted: list[str] | None = None
+
+    def add(self, path, record: int) -> None:
+        self.by_path.setdefault(str(path), set()).add(record)
+        self._sorted = None
+
+    def at_or_below(self, path: Sdf.Path) -> set[int]:
+        if self._sorted is None:
+            self._sorted = sorted(self.by_path)
+        key = str(path)
+        if key == "/":
+            return set().union(*self.by_path.values()) if self.by_path else set()
+        out: set[int] = set()
+        # prim names are [A-Za-z0-9_]: a path's descendants sort right after it, before any sibling
+        for name in self._sorted[bisect.bisect_left(self._sorted, key):]:
+            if name != key and not name.startswith(key + "/"):
+                break
+            out |= self.by_path[name]
+        return out
+
+    def at_or_above(self, path: Sdf.Path) -> set[int]:
+        out: set[int] = set()
+        while path and path != Sdf.Path.absoluteRootPath:
+            out |= self.by_path.get(str(path), set())
+            path = path.GetParentPath()
+        return out
+
+
+class _RecordIndex:
+    """Where each record's prims, materials and shadow proxy are (built once per extraction)."""
+
+    def __init__(self, records: list[_Record]):
+        self.owners, self.materials, self.proxies = _PathIndex(), _PathIndex(), _PathIndex()
+        self.owned: list[set[Sdf.Path]] = []
+        for i, record in enumerate(records):
+            owned = {p.GetPath() for p in record.prims}
+            self.owned.append(owned)
+            for path in owned:
+                self.owners.add(path, i)
+            for path in record.materials:
+                self.materials.add(path, i)
+            if record.mesh.shadow_proxy is not None:
+                self.proxies.add(record.mesh.shadow_proxy.path, i)
 
 
 class _Plan:
@@ -175,6 +228,7 @@ class SceneSync:
         self._listener = Tf.Notice.Register(Usd.Notice.ObjectsChanged, self._notice, stage)
         self._ex: _Extractor | None = None
         self._records: list[_Record] = []
+        self._record_index: _RecordIndex | None = None
         self._lights: list[tuple[Usd.Prim, Light]] = []
         self._light_varies: list[bool] = []
         self._watched: list[Usd.Prim] = []  # hidden subtrees and lights whose visibility might change
@@ -223,6 +277,7 @@ class SceneSync:
         ex.run()
         ex.finish_environment()
         self._records = [self._record(mesh, source) for mesh, source in zip(ex.meshes, ex.sources)]
+        self._record_index = None
         self._lights = list(zip(ex.light_prims, ex.lights))
         self._light_varies = [_xform_varies(p) or _attributes_vary(p) for p in ex.light_prims]
         self._watched = [p for p in [*ex.hidden, *ex.light_prims] if _visibility_varies(p)]
@@ -283,22 +338,20 @@ class SceneSync:
             known = False
             if camera is not None and camera.HasPrefix(path):
                 plan.camera = known = True
-            for i, record in enumerate(self._records):
-                owned = [p.GetPath() for p in record.prims]
-                if any(p.HasPrefix(path) for p in owned):
-                    known = True
-                    if moves:
-                        plan.moved.add(i)
-                    elif path in owned:
-                        plan.reshaped.add(i)
-                    else:
-                        return None  # an ancestor's other attribute (an inherited primvar, a binding): extract again
-                elif any(Sdf.Path(m).HasPrefix(path) or path.HasPrefix(Sdf.Path(m)) for m in record.materials):
-                    plan.restyled.add(i)
-                    known = True
-                elif record.mesh.shadow_proxy is not None and Sdf.Path(record.mesh.shadow_proxy.path).HasPrefix(path):
-                    plan.restyled.add(i)
-                    known = True
+            index = self._index()
+            owners = index.owners.at_or_below(path)
+            for i in owners:
+                known = True
+                if moves:
+                    plan.moved.add(i)
+                elif path in index.owned[i]:
+                    plan.reshaped.add(i)
+                else:
+                    return None  # an ancestor's other attribute (an inherited primvar, a binding): extract again
+            styled = (index.materials.at_or_below(path) | index.materials.at_or_above(path) | index.proxies.at_or_below(path)) - owners
+            if styled:
+                plan.restyled |= styled
+                known = True
             for light_path, i in lights.items():
                 if light_path.HasPrefix(path):
                     plan.lights.add(i)
@@ -306,6 +359,11 @@ class SceneSync:
             if not known and self._matters(prim):
                 return None
         return plan
+
+    def _index(self) -> "_RecordIndex":
+        if self._record_index is None:
+            self._record_index = _RecordIndex(self._records)
+        return self._record_index
 
     @staticmethod
     def _matters(prim: Usd.Prim) -> bool:
@@ -341,7 +399,10 @@ class SceneSync:
             elif record.mesh.skin is not None and (record.reposes or plan.repose or i in plan.moved):
                 self._repose(record)
             elif record.moves or i in plan.moved:
+                if not record.moves:  # moved by an edit (a modifier): animated from now on, out of the static caster merge
+                    record.moves = True
                 self._move(record)
+                record.mesh = self._flag(record, record.mesh)
         for i, (prim, _) in enumerate(self._lights):
             if self._light_varies[i] or i in plan.lights:
                 fresh = extract_light(prim, ex.world(prim), ex.mpu, time, ex.light_warn)
@@ -366,6 +427,7 @@ class SceneSync:
         if fresh is None:
             return False  # it no longer draws anything: the scene changes shape
         record.mesh = self._flag(record, _keep_arrays(record.mesh, fresh))
+        self._record_index = None  # its materials or shadow proxy may be others now
         self.stats.reread += 1
         return True
 
