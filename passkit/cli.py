@@ -427,6 +427,8 @@ def _bench_animated(args) -> int:
     print(f"{res['scene']}: pipeline {res['pipeline']}, profile {res['profile']}, time codes {res['time_codes'][0]:g}..{res['time_codes'][1]:g}, {res['renderer']}")
     print(f"{res['frames']} frames after the first ({res['first_frame_ms']:.0f} ms): {res['frame_ms']:.2f} ms a frame, {res['fps']:.1f} fps" + (", writing PNGs" if res["write"] else ""))
     print(f"per frame (median): modifiers {res['modifiers_ms']:.2f} ms, sync {res['sync_ms']:.2f} ms, draw {res['draw_ms']:.2f} ms, read-back {res['readback_ms']:.2f} ms")
+    if res["modifier_ms"]:
+        print("modifiers (median): " + ", ".join(f"{name} {ms:.2f} ms" for name, ms in res["modifier_ms"].items()) + f"; physics_ms {res['physics_ms']:.2f}")
     print(f"full extractions {res['full_extractions']}, meshes uploaded per frame {res['uploads_per_frame']:.2f}, GL objects alive {res['gl_objects']['first']} after the first frame, {res['gl_objects']['last']} after the last")
     if args.json_file:
         from passkit.core.image import write_text_atomic

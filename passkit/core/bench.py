@@ -163,7 +163,9 @@ def bench_animated(
 ) -> dict[str, Any]:
     """Time the sequence loop over ``times`` (default: the stage's time range), as ``passkit render --frames`` runs it.
 
-    Per frame: the stage modifiers (``modifiers_ms``), the scene sync
+    Per frame: the stage modifiers (``modifiers_ms``; each one's in
+    ``modifier_ms``, the ``physics`` modifier's also as ``physics_ms``, 0
+    when it does not run), the scene sync
     (``sync_ms``), the frame's passes until the GPU is done (``draw_ms``),
     and collecting the back buffer (``readback_ms``: the pixel-buffer copy
     started after the frame, collected after the next one is issued); with
@@ -207,7 +209,10 @@ def bench_animated(
                         writer.put(lambda target=target, pixels=pixels: image.write_display(target, pixels[..., :3], {}, fast=True))
                 pending = readback
                 full += bool(session.sync.stats.full)
-                rows.append({"modifiers_ms": session.modifiers_ms, "sync_ms": session.sync.stats.ms, "draw_ms": (t2 - t1) * 1e3, "readback_ms": collect, "uploads": session._geometry.uploads})
+                rows.append({
+                    "modifiers_ms": session.modifiers_ms, "sync_ms": session.sync.stats.ms, "draw_ms": (t2 - t1) * 1e3, "readback_ms": collect,
+                    "uploads": session._geometry.uploads, "each": dict(session.modifier_ms),
+                })
                 if index == 0:
                     first_end = _time.perf_counter()
                     counts.append(sum(session._device.live_objects().values()))
@@ -220,6 +225,8 @@ def bench_animated(
             folder.cleanup()
     steady = rows[1:]
     med = {key: statistics.median(r[key] for r in steady) for key in ("modifiers_ms", "sync_ms", "draw_ms", "readback_ms")}
+    names = sorted({name for r in steady for name in r["each"]})
+    each = {name: statistics.median(r["each"].get(name, 0.0) for r in steady) for name in names}
     frames = len(codes) - 1
     loop_s = end - first_end
     return {
@@ -229,6 +236,8 @@ def bench_animated(
         "write": write,
         "first_frame_ms": (first_end - start) * 1e3,
         **med,
+        "modifier_ms": each,
+        "physics_ms": each.get("physics", 0.0),
         "frame_ms": loop_s * 1e3 / frames,
         "fps": frames / loop_s if loop_s > 0 else float("inf"),
         "full_extractions": full,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time as time_module
 from collections.abc import Iterable
 
 from pxr import Tf, Usd
@@ -30,12 +31,18 @@ def order_modifiers(modifiers: Iterable[StageModifier]) -> list[StageModifier]:
     return ordered
 
 
-def apply_modifiers(stage: Usd.Stage, modifiers: Iterable[StageModifier], time: Usd.TimeCode, settings) -> list[str]:
-    """Run every modifier that applies, with the session layer as edit target; returns their names."""
+def apply_modifiers(stage: Usd.Stage, modifiers: Iterable[StageModifier], time: Usd.TimeCode, settings, timings: dict[str, float] | None = None) -> list[str]:
+    """Run every modifier that applies, with the session layer as edit target; returns their names.
+
+    ``timings``, when given, receives each modifier's milliseconds (``applies`` and ``modify``) by name.
+    """
     session = stage.GetSessionLayer()
     ran = []
     for mod in order_modifiers(modifiers):
+        start = time_module.perf_counter()
         if not mod.applies(stage, settings):
+            if timings is not None:
+                timings[mod.name] = (time_module.perf_counter() - start) * 1e3
             continue
         inputs = [layer for layer in stage.GetUsedLayers() if layer != session]
         before = {layer.identifier: layer.dirty for layer in inputs}
@@ -54,4 +61,6 @@ def apply_modifiers(stage: Usd.Stage, modifiers: Iterable[StageModifier], time: 
         if touched:
             raise PasskitError(f"stage modifier '{mod.name}' edited input layer {touched[0]}; modifiers may only edit the session layer")
         ran.append(mod.name)
+        if timings is not None:
+            timings[mod.name] = (time_module.perf_counter() - start) * 1e3
     return ran

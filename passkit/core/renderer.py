@@ -111,6 +111,7 @@ class Session:
         self.textures = TextureCache(int(self.profile.caps["max_texture_size"]))  # each file read once per session
         self.sync: SceneSync | None = None  # created at the first frame (it listens to the stage from then on)
         self.modifiers_ms = 0.0  # the last frame's stage modifiers
+        self.modifier_ms: dict[str, float] = {}  # and each one's share, by name
 
     def _profile(self) -> Profile:
         ref = self.profile_ref or self.info.profile or DEFAULT_PROFILE
@@ -181,7 +182,8 @@ class Session:
         """The scene at ``time``: the stage modifiers, then the scene sync (extracted once, updated after)."""
         self._same_thread("scene_at")
         start = _time.perf_counter()
-        apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings)
+        self.modifier_ms = {}
+        apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings, self.modifier_ms)
         self.modifiers_ms = (_time.perf_counter() - start) * 1e3
         if self.sync is None:
             self.sync = SceneSync(self.stage, self.camera_path(time), self.textures, self.settings["scene.default_light"])
