@@ -19,7 +19,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdRender, UsdShade
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdPhysics, UsdRender, UsdShade
 
 HERE = Path(__file__).parent
 
@@ -81,6 +81,41 @@ def plane(stage: Usd.Stage, path: str, half: float, material) -> UsdGeom.Mesh:
     mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
     UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
     return mesh
+
+
+def physics_scene(stage: Usd.Stage) -> None:
+    """A ``PhysicsScene`` with UsdPhysics' default gravity: 9.81 m/s^2 down the stage's up axis."""
+    UsdPhysics.Scene.Define(stage, "/Physics/Scene")
+
+
+def physics_material(stage: Usd.Stage, path: str, friction: float, restitution: float) -> UsdShade.Material:
+    """A material with ``PhysicsMaterialAPI`` (static = dynamic friction), to bind with the ``physics`` purpose."""
+    mat = UsdShade.Material.Define(stage, path)
+    api = UsdPhysics.MaterialAPI.Apply(mat.GetPrim())
+    api.CreateStaticFrictionAttr(friction)
+    api.CreateDynamicFrictionAttr(friction)
+    api.CreateRestitutionAttr(restitution)
+    return mat
+
+
+def collider(prim: Usd.Prim, material: UsdShade.Material, approximation: str | None = None) -> None:
+    """``CollisionAPI`` (with ``MeshCollisionAPI`` for a mesh) and a ``physics`` material binding."""
+    UsdPhysics.CollisionAPI.Apply(prim)
+    if approximation is not None:
+        UsdPhysics.MeshCollisionAPI.Apply(prim).CreateApproximationAttr(approximation)
+    UsdShade.MaterialBindingAPI.Apply(prim).Bind(material, UsdShade.Tokens.weakerThanDescendants, "physics")
+
+
+def rigid_body(prim: Usd.Prim, material: UsdShade.Material, density: float, velocity=None, approximation: str | None = "boundingCube", asleep: bool = False) -> None:
+    """A dynamic rigid body of ``density`` kg/m^3 that is its own collider; ``velocity`` in m/s at the start;
+    ``asleep``: at rest until something hits it (``physics:startsAsleep``)."""
+    body = UsdPhysics.RigidBodyAPI.Apply(prim)
+    if velocity is not None:
+        body.CreateVelocityAttr(Gf.Vec3f(*velocity))
+    if asleep:
+        body.CreateStartsAsleepAttr(True)
+    UsdPhysics.MassAPI.Apply(prim).CreateDensityAttr(density)
+    collider(prim, material, approximation)
 
 
 def point_light(stage: Usd.Stage, path: str) -> UsdLux.SphereLight:
@@ -230,6 +265,15 @@ def make_seed_scene(path: Path) -> None:
     * two walking humanoids (``stages/humanoid.py``), opted into foot IK;
     * 12 stone pillars of 24-sided cylinders with a 6-sided shadow proxy each
       (``passkit:shadowProxy``), and 16 crates;
+    * rigid-body physics (UsdPhysics, simulated by the ``physics`` modifier): the
+      crates are rigid bodies of wood (500 kg/m^3) among the pillars (static convex
+      hulls), with a four-crate tower, a six-crate pyramid, and a crate thrown at
+      the pyramid that knocks it over in the first second. The crates at rest start
+      asleep (``physics:startsAsleep``: what hits them wakes them), and the terrain's
+      collider is a 48 x 48-cell proxy of the same hills (``purpose = guide``, not
+      drawn; 4,608 triangles, at most 4 mm from the drawn surface), as a game level
+      would author them: a box resting on a triangle mesh costs Bullet about ten times
+      what it costs on a box, per overlapped triangle;
     * 3 DistantLights (the sun casts the 4-cascade shadow), 30 SphereLights with
       ``passkit:range``, a dim DomeLight;
     * a camera, RenderSettings ``iphone4s`` 480x320, time codes 1-48 at 24 fps.
@@ -268,6 +312,31 @@ def make_seed_scene(path: Path) -> None:
             x += 4.0
         s = rnd.uniform(0.4, 0.8)
         box(stage, f"/World/Crates/Crate{i}", (x, float(hills(np.array(x), np.array(z))) + s / 2, z), (s, s, s), wood)
+    physics_scene(stage)
+    timber = physics_material(stage, "/World/Looks/Physics/Wood", 0.6, 0.1)
+    soil = physics_material(stage, "/World/Looks/Physics/Soil", 0.8, 0.0)
+    proxy = make_heightfield(stage, "/World/TerrainCollider", size=24.0, cells=48, height=hills).GetPrim()
+    proxy.RemoveProperty("passkit:terrain")  # foot IK stands on the drawn tiles
+    UsdGeom.Imageable(proxy).CreatePurposeAttr(UsdGeom.Tokens.guide)
+    collider(proxy, soil, "none")
+    for i in range(12):
+        collider(stage.GetPrimAtPath(f"/World/Pillars/Pillar{i}"), soil, "convexHull")
+    crates = [*stage.GetPrimAtPath("/World/Crates").GetChildren()]
+    s = 0.5
+    x, z = 2.5, -5.0
+    y = float(hills(np.array(x), np.array(z)))
+    for level in range(4):  # a tower: stands
+        crates.append(box(stage, f"/World/Crates/Tower{level}", (x, y + s * (level + 0.5) + 0.002 * level, z), (s, s, s), wood).GetPrim())
+    x, z = -3.0, -5.0
+    y = float(hills(np.array(x), np.array(z)))
+    for level, count in enumerate((3, 2, 1)):  # a pyramid: knocked over by the thrown crate
+        for k in range(count):
+            cx = x + (k - (count - 1) / 2) * (s + 0.02)
+            crates.append(box(stage, f"/World/Crates/Pyramid{level}_{k}", (cx, y + s * (level + 0.5) + 0.002 * level, z), (s, s, s), wood).GetPrim())
+    thrown = box(stage, "/World/Crates/Thrown", (x - 3.5, y + 1.2, z), (s, s, s), wood).GetPrim()
+    for prim in crates:
+        rigid_body(prim, timber, 500.0, asleep=True)
+    rigid_body(thrown, timber, 500.0, velocity=(8.0, 1.5, 0.0))
     make_humanoid(stage, "/World/WalkerA", translate=(-0.8, 0.0, -3.0), color=(0.75, 0.42, 0.28), start=1, end=48, period=32)
     make_humanoid(stage, "/World/WalkerB", translate=(1.0, 0.0, -2.2), yaw=-20.0, color=(0.3, 0.45, 0.75), start=1, end=48, period=28, phase=0.4)
     for i, (rot, color, intensity, shadow) in enumerate([((-50, 120, 0), (1.0, 0.93, 0.8), 0.9, True), ((-25, -60, 0), (0.5, 0.6, 1.0), 0.25, False), ((-70, 200, 0), (1.0, 0.7, 0.5), 0.2, False)]):
@@ -354,6 +423,51 @@ def make_sh_demo(path: Path) -> None:
     stage.GetRootLayer().Save()
 
 
+def make_physics_demo(path: Path) -> None:
+    """``physics_demo.usda``: a leaning tower of eight crates collapsing, and a ball rolling into a wall (plugin ``physics``).
+
+    A ground plane (a static triangle-mesh collider), a tower of eight 0.4 m crates each set
+    6 cm further out than the one below (its centre of mass past the base: it topples at
+    once), a wall of nine crates, and a 0.3 m ball (rubber, restitution 0.6) rolling at
+    4 m/s into the wall; time codes 1-72 at 24 fps, a shadow-casting sun, RenderSettings
+    ``iphone4s`` 480x320 (``passkit render stages/physics_demo.usda --frames 1:72 -o demo_####.png``).
+    """
+    stage = new_stage(path, frames=(1, 72))
+    ground = material(stage, "/World/Looks/Ground", (0.45, 0.47, 0.42), 0.85)
+    wood = material(stage, "/World/Looks/Wood", (0.6, 0.4, 0.22), 0.6)
+    red = material(stage, "/World/Looks/Red", (0.75, 0.12, 0.1), 0.3, specular=(0.4, 0.4, 0.4))
+    plane(stage, "/World/Ground", 8.0, ground)
+    physics_scene(stage)
+    soil = physics_material(stage, "/World/Looks/Physics/Ground", 0.8, 0.5)
+    timber = physics_material(stage, "/World/Looks/Physics/Wood", 0.6, 0.1)
+    rubber = physics_material(stage, "/World/Looks/Physics/Rubber", 0.9, 0.6)
+    collider(stage.GetPrimAtPath("/World/Ground"), soil, "none")
+    s = 0.4
+    for level in range(8):
+        crate = box(stage, f"/World/Tower/Crate{level}", (-1.2 + 0.06 * level, s * (level + 0.5) + 0.001 * level, -0.6), (s, s, s), wood)
+        rigid_body(crate.GetPrim(), timber, 500.0)
+    for row in range(3):
+        for k in range(3):
+            crate = box(stage, f"/World/Wall/Crate{row}_{k}", (1.2 + (k - 1) * (s + 0.01), s * (row + 0.5) + 0.001 * row, -0.2), (s, s, s), wood)
+            rigid_body(crate.GetPrim(), timber, 500.0)
+    ball = UsdGeom.Sphere.Define(stage, "/World/Ball")
+    ball.CreateRadiusAttr(0.3)
+    ball.AddTranslateOp().Set(Gf.Vec3d(1.2, 0.3, 3.0))
+    UsdShade.MaterialBindingAPI.Apply(ball.GetPrim()).Bind(red)
+    rigid_body(ball.GetPrim(), rubber, 800.0, velocity=(0.0, 0.0, -4.0), approximation=None)
+    sun = UsdLux.DistantLight.Define(stage, "/World/Lights/Sun")
+    UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
+    sun.CreateIntensityAttr(0.9)
+    sun.CreateColorAttr(Gf.Vec3f(1.0, 0.95, 0.85))
+    sun.AddRotateXYZOp().Set(Gf.Vec3f(-50, 35, 0))
+    dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
+    dome.CreateIntensityAttr(0.25)
+    dome.CreateColorAttr(Gf.Vec3f(0.6, 0.7, 1.0))
+    camera(stage, "/World/Camera", (0.6, 2.6, 6.4), (0.0, 0.9, -0.4))
+    render_settings(stage, "/World/Camera", "iphone4s")
+    stage.GetRootLayer().Save()
+
+
 def main() -> None:
     make_basic(HERE / "basic.usda")
     make_seed_scene(HERE / "seed_scene.usda")
@@ -361,6 +475,7 @@ def main() -> None:
         make_lights(HERE / f"lights_{n}.usda", n)
     make_footik_demo(HERE / "footik_demo.usda")
     make_sh_demo(HERE / "sh_demo.usda")
+    make_physics_demo(HERE / "physics_demo.usda")
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ PUBLIC_MODULES = [
     "passkit", "passkit.contract", "passkit.passes", "passkit.modifiers", "passkit.hookspecs", "passkit.errors",
     "passkit.resources", "passkit.hdr", "passkit.model", "passkit.lighting", "passkit.sh", "passkit.depth",
     "passkit.color", "passkit.packing", "passkit.stage", "passkit.views", "passkit.shadows", "passkit.terrain",
-    "passkit.textures", "passkit.state", "passkit.falloff", "passkit.scaffold",
+    "passkit.textures", "passkit.state", "passkit.falloff", "passkit.scaffold", "passkit.meshes",
 ]
 
 

@@ -74,7 +74,7 @@ class _State:
 class FootIK(StageModifier):
     name = "footik"
     description = "Two-joint foot IK onto passkit:terrain meshes, as a session-layer SkelAnimation override."
-    reads = ("terrain",)
+    reads = ("terrain", "transforms")  # after the physics modifier: a moved terrain or walker is where it is now
     writes = ("skel.animation",)
     settings = (Setting("footik.enable", True, "run foot IK on SkelRoots with passkit:footik:legs", kind=bool),)
 
