@@ -20,11 +20,20 @@ None of these import ``passkit.core``; the core implements them.
 ``passkit.API_VERSION`` is the version of this plugin contract
 (``"MAJOR.MINOR"``); a plugin module declares the version it is written for
 as ``PASSKIT_API`` (docs/plugins.md).
+
+Importing passkit registers its USD schemas (``PasskitLightAPI`` and the rest,
+:mod:`passkit.schema`, ``docs/attributes.md`` section 1) with OpenUSD, which
+must happen before any stage is opened: a schema registry already built
+without them is a :class:`passkit.schema.SchemaRegistrationError`.
 """
 
 from importlib.metadata import PackageNotFoundError, version
 
 import pluggy
+
+from passkit.schema import register_schemas
+
+register_schemas()  # before any module below can open a stage
 
 from passkit.contract import Builder, Context, Geometry, ProfileView, SettingsView, Shape, Stencil
 from passkit.errors import CapabilityError, PasskitError

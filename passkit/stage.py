@@ -24,8 +24,12 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdRender
 
 from passkit.errors import PasskitError
+from passkit.schema import values
 
 log = logging.getLogger("passkit")
+
+#: The render settings' own properties (``PasskitRenderSettingsAPI``); every other ``passkit:`` attribute there is a setting.
+RENDER_SETTINGS_API = ("passkit:profile", "passkit:pipeline")
 
 _READABLE = (".usd", ".usda", ".usdc", ".usdz")
 
@@ -147,16 +151,14 @@ def read_render_settings(stage: Usd.Stage) -> RenderSettingsInfo:
     if targets:
         info.camera = str(targets[0])
 
+    for name in RENDER_SETTINGS_API:  # PasskitRenderSettingsAPI, read through the schema
+        value = values.value(prim, name)
+        setattr(info, name.split(":")[1], None if value is None else str(value))
     for attr in prim.GetAttributes():
         name = attr.GetName()
-        if not name.startswith("passkit:") or not attr.HasAuthoredValue():
+        if not name.startswith("passkit:") or name in RENDER_SETTINGS_API or not attr.HasAuthoredValue():
             continue
         value = _python_value(attr.Get())
-        if name in ("passkit:profile", "passkit:pipeline"):
-            if value is not None and not isinstance(value, str):
-                raise PasskitError(f"{prim.GetPath()}: {name} must be a string")
-            setattr(info, name.split(":")[1], value)
-            continue
         parts = name.split(":")[1:]
         if len(parts) < 2:
             raise PasskitError(

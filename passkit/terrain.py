@@ -351,6 +351,7 @@ def terrain_from_stage(stage, time=None, cell_size: float | None = None, _cache:
     from pxr import Usd, UsdGeom
 
     from passkit.core.scene.mesh import mesh_geometry
+    from passkit.schema import values
     from passkit.stage import stage_up_axis_matrix
 
     time = Usd.TimeCode.Default() if time is None else time
@@ -361,8 +362,7 @@ def terrain_from_stage(stage, time=None, cell_size: float | None = None, _cache:
     for prim in Usd.PrimRange(stage.GetPseudoRoot(), Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
         if not prim.IsA(UsdGeom.Mesh):
             continue
-        attr = prim.GetAttribute("passkit:terrain")
-        if not (attr and attr.HasValue() and attr.Get(time)):
+        if not values.value(prim, "passkit:terrain", time):
             continue
         if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible:
             continue
@@ -455,6 +455,8 @@ class StageTerrain:
     def _scan(self, stage) -> None:
         from pxr import Sdf, Usd, UsdGeom
 
+        from passkit.schema import values
+
         watched, varying, ancestors = set(), False, {}
 
         def ancestors_vary(prim) -> bool:
@@ -478,8 +480,8 @@ class StageTerrain:
             while path not in watched and path != Sdf.Path.absoluteRootPath:
                 watched.add(path)
                 path = path.GetParentPath()
-            flag = prim.GetAttribute("passkit:terrain")
-            if not (flag and flag.HasValue()):
+            flag = values.readable(prim, "passkit:terrain")  # the fallback, false, never varies
+            if flag is None:
                 continue
             if flag.ValueMightBeTimeVarying():
                 varying = True

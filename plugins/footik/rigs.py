@@ -1,7 +1,7 @@
 """The rigs foot IK drives: found once per stage, flattened into one batch for the per-frame maths.
 
 :func:`find_rigs` validates every ``UsdSkel.Root`` with ``passkit:footik:legs`` (the attributes
-are in ``docs/footik.md``) on the *reference stage* and keeps, per rig, the ``UsdSkel``
+of ``PasskitFootIKAPI``, read through the schema: ``docs/footik.md``) on the *reference stage* and keeps, per rig, the ``UsdSkel``
 skeleton query and the SkelAnimation's ``translations`` / ``rotations`` attributes, so a
 frame reads the artist's pose with three calls per rig and re-resolves nothing.
 
@@ -20,6 +20,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdSkel
 
 from passkit.errors import PasskitError
+from passkit.schema import values
 
 from .pose import JointLevels
 
@@ -28,14 +29,6 @@ ANKLE_HEIGHT = "passkit:footik:ankleHeight"
 PELVIS = "passkit:footik:pelvis"
 ALIGN_FOOT = "passkit:footik:alignFoot"
 ENABLE = "passkit:footik:enable"
-
-
-def _attr(prim: Usd.Prim, name: str, default=None):
-    attr = prim.GetAttribute(name)
-    if attr and attr.HasValue():
-        value = attr.Get()
-        return default if value is None else value
-    return default
 
 
 @dataclass
@@ -81,20 +74,20 @@ def find_rigs(ref: Usd.Stage, mpu: float) -> list[Rig]:
     rigs = []
     cache = UsdSkel.Cache()
     for prim in ref.Traverse():
-        if not prim.IsA(UsdSkel.Root) or not prim.GetAttribute(LEGS).HasAuthoredValue():
+        if not prim.IsA(UsdSkel.Root) or values.readable(prim, LEGS) is None:
             continue
-        if not _attr(prim, ENABLE, True):
+        if not values.value(prim, ENABLE):
             continue
         where = f"{prim.GetPath()}"
-        names = [str(n) for n in _attr(prim, LEGS, [])]
+        names = [str(n) for n in values.value(prim, LEGS)]
         if not names or len(names) % 3:
             raise PasskitError(f"{where}: {LEGS} must list hip, knee and ankle joints, three per leg (got {len(names)} names)")
         n_legs = len(names) // 3
-        heights = _attr(prim, ANKLE_HEIGHT, 0.0)
+        heights = values.value(prim, ANKLE_HEIGHT)
         heights = [float(heights)] * n_legs if np.ndim(heights) == 0 else [float(h) for h in heights]
         if len(heights) != n_legs:
             raise PasskitError(f"{where}: {ANKLE_HEIGHT} has {len(heights)} values for {n_legs} legs")
-        pelvis_name = _attr(prim, PELVIS, None)
+        pelvis_name = values.value(prim, PELVIS)
         cache.Populate(UsdSkel.Root(prim), Usd.PrimDefaultPredicate)
         skeletons = [p for p in Usd.PrimRange(prim) if p.IsA(UsdSkel.Skeleton)]
         for skel_prim in skeletons:
@@ -135,7 +128,7 @@ def find_rigs(ref: Usd.Stage, mpu: float) -> list[Rig]:
             rigs.append(Rig(
                 root=str(prim.GetPath()), skeleton=str(skel_prim.GetPath()), anim=str(anim.GetPrim().GetPath()),
                 query=query, parents=parents, legs=legs, pelvis=pelvis, pelvis_anim=pelvis_anim,
-                align_foot=bool(_attr(prim, ALIGN_FOOT, False)),
+                align_foot=bool(values.value(prim, ALIGN_FOOT)),
                 translations=anim.GetTranslationsAttr(), rotations=anim.GetRotationsAttr(), anim_joints=len(anim_order),
             ))
             break

@@ -36,6 +36,7 @@ from passkit import PasskitError, Setting, StageModifier, hookimpl
 from passkit.lighting import clamp_light_color, light_color
 from passkit.textures import load_texture
 from passkit.sh import irradiance, sh_basis
+from passkit.schema import values
 from passkit.stage import stage_up_axis, stage_up_axis_matrix
 
 from .projection import (
@@ -171,10 +172,10 @@ def _read_latlong(prim: Usd.Prim, time, cache: ProjectionCache) -> tuple[str, np
 
 
 def _authored_coefficients(prim: Usd.Prim, time) -> np.ndarray | None:
-    attr = prim.GetAttribute(COEFFS_ATTR)
-    if not attr or not attr.HasValue():
+    authored = values.value(prim, COEFFS_ATTR, time)
+    if authored is None:
         return None
-    value = np.asarray(attr.Get(time) or [], np.float64)
+    value = np.asarray(authored, np.float64)
     if value.shape != (9, 3):
         log.warning("%s: %s must hold 9 float3 values; ignored", prim.GetPath(), COEFFS_ATTR)
         return None
@@ -186,7 +187,7 @@ def _environment_prims(stage: Usd.Stage, time) -> list[Usd.Prim]:
     for prim in stage.Traverse():
         if str(prim.GetPath()).startswith(ROOT + "/") or str(prim.GetPath()) == ROOT:
             continue
-        if not (_is_dome(prim) or prim.HasAttribute(COEFFS_ATTR)):
+        if not (_is_dome(prim) or values.readable(prim, COEFFS_ATTR)):
             continue
         if prim.IsA(UsdGeom.Imageable):
             img = UsdGeom.Imageable(prim)
@@ -343,7 +344,7 @@ class _Watch:
 
     def refresh(self) -> None:
         """Find the environment prims again (after an edit or a structural change)."""
-        self.environments = [p for p in self.stage.Traverse() if (_is_dome(p) or p.HasAttribute(COEFFS_ATTR)) and not str(p.GetPath()).startswith(ROOT)]
+        self.environments = [p for p in self.stage.Traverse() if (_is_dome(p) or values.readable(p, COEFFS_ATTR)) and not str(p.GetPath()).startswith(ROOT)]
         self.varies = any(_varies(p) for p in self.environments)
         self.turned = any(p.HasAttribute(TURNTABLE_OP) for p in self.stage.Traverse())
         self.stale = False

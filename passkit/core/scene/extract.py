@@ -33,6 +33,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pxr import Usd, UsdGeom, UsdLux, UsdShade, UsdSkel
 
+from passkit.schema import values
 from passkit.stage import stage_meters_per_unit, stage_up_axis_matrix
 from passkit.errors import PasskitError
 
@@ -63,15 +64,6 @@ class _Warnings:
             return
         self.seen.add(key)
         log.warning(msg, *args)
-
-
-def _bool_attr(prim: Usd.Prim, name: str, time, default: bool) -> bool:
-    attr = prim.GetAttribute(name)
-    if attr and attr.HasValue():
-        v = attr.Get(time)
-        if v is not None:
-            return bool(v)
-    return default
 
 
 def _gf_to_np(m) -> np.ndarray:
@@ -259,7 +251,7 @@ class _Extractor:
         self.meshes.append(mesh)
         self.sources.append(source)
 
-    # -- SH environment (docs/attributes.md 1.4, docs/sh.md) -------------------
+    # -- SH environment (docs/attributes.md 1.2, docs/sh.md) -------------------
 
     def light_warn(self, key, msg, *args):
         if key == ("dome-texture",):
@@ -269,21 +261,18 @@ class _Extractor:
 
     def read_environment(self, prim: Usd.Prim) -> None:
         """``passkit:sh:ambient`` (float3[9], world-space radiance SH) and ``passkit:glossinessOverride`` on a Scope/Xform."""
-        sh_attr, gloss_attr = prim.GetAttribute("passkit:sh:ambient"), prim.GetAttribute("passkit:glossinessOverride")
-        if (sh_attr and sh_attr.HasValue()) or (gloss_attr and gloss_attr.HasValue()):
+        sh = values.value(prim, "passkit:sh:ambient", self.time, self.warn)
+        gloss = values.value(prim, "passkit:glossinessOverride", self.time, self.warn)
+        if sh is not None or gloss is not None:
             self.environment.append(prim)
-        attr = sh_attr
-        if attr and attr.HasValue():
-            value = np.asarray(attr.Get(self.time) or [], np.float64)
+        if sh is not None:
+            value = np.asarray(sh, np.float64)
             if value.shape == (9, 3):
                 self.sh = value if self.sh is None else self.sh + value
             else:
                 self.warn(("sh-shape", str(prim.GetPath())), "%s: passkit:sh:ambient must hold 9 float3 values; ignored", prim.GetPath())
-        attr = prim.GetAttribute("passkit:glossinessOverride")
-        if attr and attr.HasValue():
-            v = attr.Get(self.time)
-            if v is not None and float(v) > 0:
-                self.glossiness_override = float(v)
+        if gloss is not None and float(gloss) > 0:
+            self.glossiness_override = float(gloss)
 
     def finish_environment(self) -> None:
         """Dome-texture warnings when no SH environment was found; the glossiness override applied to every part."""
@@ -336,10 +325,7 @@ class _Extractor:
 
     def shadow_proxy(self, prim: Usd.Prim) -> Mesh | None:
         """The low-poly caster a mesh names with ``passkit:shadowProxy`` (drawn into shadow maps instead)."""
-        rel = prim.GetRelationship("passkit:shadowProxy")
-        if not rel:
-            return None
-        targets = rel.GetForwardedTargets()
+        targets = values.targets(prim, "passkit:shadowProxy")
         if not targets:
             return None
         target = self.stage.GetPrimAtPath(targets[0])
@@ -433,8 +419,8 @@ class _Extractor:
                 world=world,
                 uvs=geo.uvs,
                 double_sided=bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(t)),
-                casts_shadow=_bool_attr(prim, "passkit:castsShadow", t, True),
-                terrain=_bool_attr(prim, "passkit:terrain", t, False),
+                casts_shadow=bool(values.value(prim, "passkit:castsShadow", t, self.warn)),
+                terrain=bool(values.value(prim, "passkit:terrain", t, self.warn)),
                 skin=skin,
                 colors=vertex_colors(geo, streams),
                 tangents=tangents,

@@ -17,6 +17,8 @@ Rules (specified, with a worked example, in ``docs/attributes.md`` 2.5):
   classic point light: colour ``L``. Rect and disk lights emit one-sided down their local -Z with a
   cosine lobe, cylinders (axis local X, no caps) with the sine of the angle to their
   axis. ``UsdLux.ShapingAPI`` cone and focus shape any of them.
+* ``passkit:`` properties (``PasskitLightAPI``) are read through the schema
+  (:mod:`passkit.schema.values`): their fallbacks are the schema's.
 * ``range`` = ``passkit:range`` (scene units, converted to metres with
   ``metersPerUnit``), else ``max(sqrt(256 * max(colour)), 1e-3)`` metres: where an
   inverse-square light of that colour falls to 1/256 of its brightest channel.
@@ -41,11 +43,12 @@ from pxr import Usd, UsdLux
 
 from passkit.lighting import MAX_LIGHT_VALUE, clamp_light_color, light_color
 from passkit.model import Light
+from passkit.schema import properties, values
 
 RANGE_THRESHOLD = 256.0  # 1/256: one 8-bit step
 MIN_RANGE = 1e-3
 MAX_RANGE = 1e5  # metres: a light reaching farther is drawn as reaching this far
-MAX_FALLOFF_EXPONENT = 64.0  # saturate(1 - d/range)^64 is already a hard edge
+MAX_FALLOFF_EXPONENT = properties()["passkit:falloffExponent"].maximum  # 64: saturate(1 - d/range)^64 is already a hard edge
 
 
 def derived_range(color: np.ndarray) -> float:
@@ -69,15 +72,6 @@ def light_multipliers(prim: Usd.Prim, time) -> dict[str, float]:
         v = attr.Get(time) if attr else None
         out[key] = max(float(v), 0.0) if v is not None else 1.0
     return out
-
-
-def _float_attr(prim: Usd.Prim, name: str, time, default: float) -> float:
-    attr = prim.GetAttribute(name)
-    if attr and attr.HasValue():
-        v = attr.Get(time)
-        if v is not None:
-            return float(v)
-    return default
 
 
 def _get(attr, time, default: float) -> float:
@@ -198,9 +192,9 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
     if not np.isfinite(np.asarray(world, np.float64)).all():
         warn_once(("light", path), "%s: its transform is not finite; skipped", path)
         return None
-    falloff = _float_attr(prim, "passkit:falloffExponent", time, 1.0)
+    falloff = float(values.value(prim, "passkit:falloffExponent", time, warn_once))
     if not (math.isfinite(falloff) and 0.0 <= falloff <= MAX_FALLOFF_EXPONENT):
-        kept = min(max(falloff, 0.0), MAX_FALLOFF_EXPONENT) if not math.isnan(falloff) else 1.0
+        kept = min(max(falloff, 0.0), MAX_FALLOFF_EXPONENT) if not math.isnan(falloff) else float(values.fallback("passkit:falloffExponent"))
         warn_once(("light-range", path, "falloff"), "%s: passkit:falloffExponent %g is read as %g (0 to %g; docs/attributes.md 2.7)", path, falloff, kept, MAX_FALLOFF_EXPONENT)
         falloff = kept
     shadow = casts_shadow(prim, time)
@@ -218,8 +212,8 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
             normalize = bool(UsdLux.LightAPI(prim).GetNormalizeAttr().Get(time))
             color = np.minimum(color * shape.color_scale(normalize), MAX_LIGHT_VALUE).astype(np.float32)
             lobe = shape.lobe
-        attr = prim.GetAttribute("passkit:range")
-        authored = float(attr.Get(time)) * meters_per_unit if attr and attr.HasAuthoredValue() else None
+        authored = values.value(prim, "passkit:range", time, warn_once)  # no fallback: derived below
+        authored = None if authored is None else float(authored) * meters_per_unit
         if authored is not None and not (math.isfinite(authored) and MIN_RANGE <= authored <= MAX_RANGE):
             kept = min(max(authored, MIN_RANGE), MAX_RANGE) if not math.isnan(authored) else None
             warn_once(("light-range", path, "range"), "%s: passkit:range %g m is read as %s (%g to %g m; docs/attributes.md 2.7)",
