@@ -93,7 +93,7 @@ def _parser() -> argparse.ArgumentParser:
 
     c = command(
         "check",
-        "validate without rendering: the stage (OpenUSD's validators, as warnings), then the pipeline and every "
+        "validate without rendering: the stage (OpenUSD's validators and passkit's schemas, as warnings), then the pipeline and every "
         "shader program under the profile (GLSL ES 1.00 limits for iOS profiles)",
     )
     common(c)
@@ -139,6 +139,9 @@ def _parser() -> argparse.ArgumentParser:
     from passkit.matrix.command import add_parser as add_matrix_parser
 
     add_matrix_parser(sub)
+    from passkit.schema.command import add_parser as add_schema_parser
+
+    add_schema_parser(sub)
     return p
 
 
@@ -229,18 +232,23 @@ def cmd_check(args) -> int:
     from passkit.core.loadstore import api_note
     from passkit.core.usdcheck import validate_stage
     from passkit.core.validate import validate_programs
+    from passkit.schema.check import AlreadyReported, check_stage, merged
 
     session = _session(args)
-    for finding in validate_stage(session.stage):  # OpenUSD's validators: warnings, never a failure
+    findings = merged(validate_stage(session.stage), check_stage(session.stage))  # OpenUSD's validators and passkit's schemas
+    for finding in findings:  # warnings, never a failure
         logging.getLogger(PREFIX).warning("%s: %s", args.scene, finding)
     graph = session.compile()
     logger = logging.getLogger(PREFIX)
     level = logger.level
     logger.setLevel(max(level, logging.WARNING))  # the scene is read for its material variants, not rendered: no render info lines
+    reported = AlreadyReported(findings)
+    logger.addFilter(reported)
     try:
         scene = session.scene_at(session.default_time())
     finally:
         logger.setLevel(level)
+        logger.removeFilter(reported)
     count, variants = validate_programs(graph, scene)
     print(
         f"ok: pipeline '{graph.pipeline.name}' under profile '{graph.profile.name}' "
@@ -413,6 +421,12 @@ def cmd_matrix(args) -> int:
     return command(args)
 
 
+def cmd_schema(args) -> int:
+    from passkit.schema.command import command
+
+    return command(args)
+
+
 def _bench_animated(args) -> int:
     from passkit.core.bench import bench_animated
     from passkit.core.settings import parse_assignments
@@ -445,6 +459,7 @@ COMMANDS = {
     "plugins": cmd_plugins,
     "plugin": cmd_plugin,
     "bench": cmd_bench,
+    "schema": cmd_schema,
 }
 
 

@@ -34,6 +34,8 @@ from collections.abc import Callable
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
 
+from passkit.schema import apply_api
+
 # name, parent, rest position (skeleton space, metres)
 _JOINTS = [
     ("root", None, (0.0, 0.0, 0.0)),
@@ -273,14 +275,15 @@ def make_humanoid(
     UsdShade.MaterialBindingAPI.Apply(body.GetPrim()).Bind(mat)
 
     if footik:
-        prim = root.GetPrim()
         legs = []
         for side in ("L", "R"):
             legs += [joint_path(f"{side}_hip"), joint_path(f"{side}_knee"), joint_path(f"{side}_ankle")]
-        prim.CreateAttribute("passkit:footik:legs", Sdf.ValueTypeNames.TokenArray, custom=True, variability=Sdf.VariabilityUniform).Set(Vt.TokenArray(legs))
-        prim.CreateAttribute("passkit:footik:ankleHeight", Sdf.ValueTypeNames.Float, custom=True, variability=Sdf.VariabilityUniform).Set(ANKLE_HEIGHT)
-        prim.CreateAttribute("passkit:footik:pelvis", Sdf.ValueTypeNames.Token, custom=True, variability=Sdf.VariabilityUniform).Set(joint_path("pelvis"))
-        prim.CreateAttribute("passkit:footik:alignFoot", Sdf.ValueTypeNames.Bool, custom=True, variability=Sdf.VariabilityUniform).Set(bool(align_foot))
+        apply_api(root.GetPrim(), "PasskitFootIKAPI", {
+            "passkit:footik:legs": Vt.TokenArray(legs),
+            "passkit:footik:ankleHeight": ANKLE_HEIGHT,
+            "passkit:footik:pelvis": joint_path("pelvis"),
+            "passkit:footik:alignFoot": bool(align_foot),
+        })
     return {"root": path, "skeleton": str(skel.GetPath()), "animation": str(anim.GetPath()), "mesh": str(body.GetPath())}
 
 
@@ -322,7 +325,7 @@ def make_heightfield(
     mesh.CreateFaceVertexCountsAttr([4] * cells * cells)
     mesh.CreateFaceVertexIndicesAttr(faces)
     mesh.CreateExtentAttr([Gf.Vec3f(*points.min(0)), Gf.Vec3f(*points.max(0))])
-    mesh.GetPrim().CreateAttribute("passkit:terrain", Sdf.ValueTypeNames.Bool, custom=True).Set(True)
+    apply_api(mesh.GetPrim(), "PasskitTerrainAPI", {"passkit:terrain": True})
     if material is not None:
         UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
     return mesh

@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdRender, UsdShade
 
+from passkit.schema import apply_api  # passkit's API schemas (docs/attributes.md 1.2); importing passkit registers them
+
 HERE = Path(__file__).parent
 
 
@@ -95,7 +97,7 @@ def render_settings(stage: Usd.Stage, camera: str, profile: str, resolution=(480
     settings = UsdRender.Settings.Define(stage, "/Render/Settings")
     settings.CreateResolutionAttr(Gf.Vec2i(*resolution))
     settings.CreateCameraRel().SetTargets([camera])
-    settings.GetPrim().CreateAttribute("passkit:profile", Sdf.ValueTypeNames.String).Set(profile)
+    apply_api(settings.GetPrim(), "PasskitRenderSettingsAPI", {"passkit:profile": profile})
     stage.SetMetadata("renderSettingsPrimPath", "/Render/Settings")
 
 
@@ -131,7 +133,7 @@ def make_basic(path: Path) -> None:
         light.CreateColorAttr(Gf.Vec3f(*color))
         light.CreateIntensityAttr(1.5)
         light.CreateRadiusAttr(0.05)
-        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(3.5)
+        apply_api(light.GetPrim(), "PasskitLightAPI", {"passkit:range": 3.5})
         light.AddTranslateOp().Set(Gf.Vec3d(2.2 * math.cos(angle), 0.8, 2.2 * math.sin(angle)))
     dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
     dome.CreateIntensityAttr(0.15)
@@ -168,7 +170,7 @@ def make_lights(path: Path, count: int, seed: int = 7) -> None:
         hue = rnd.random()
         light.CreateColorAttr(Gf.Vec3f(*_hue(hue)))
         light.CreateIntensityAttr(1.2)
-        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(2.5)
+        apply_api(light.GetPrim(), "PasskitLightAPI", {"passkit:range": 2.5})
         light.AddTranslateOp().Set(Gf.Vec3d(rnd.uniform(-7.5, 7.5), rnd.uniform(0.3, 1.5), rnd.uniform(-7.5, 7.5)))
     camera(stage, "/World/Camera", (0.0, 11.0, 12.0), (0, 0, -0.5))
     render_settings(stage, "/World/Camera", "iphone4s")
@@ -209,7 +211,7 @@ def make_footik_demo(path: Path) -> None:
         light.CreateColorAttr(Gf.Vec3f(*color))
         light.CreateIntensityAttr(1.2)
         light.CreateRadiusAttr(0.05)
-        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(3.0)
+        apply_api(light.GetPrim(), "PasskitLightAPI", {"passkit:range": 3.0})
         light.AddTranslateOp().Set(Gf.Vec3d(*pos))
     dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
     dome.CreateIntensityAttr(0.2)
@@ -253,7 +255,7 @@ def make_seed_scene(path: Path) -> None:
         for tj in range(tiles):
             centre = (-12.0 + (ti + 0.5) * tile_size, -12.0 + (tj + 0.5) * tile_size)
             tile = make_heightfield(stage, f"/World/Terrain/Tile_{ti}_{tj}", size=tile_size, cells=20, height=hills, material=ground, center=centre)
-            tile.GetPrim().CreateAttribute("passkit:castsShadow", Sdf.ValueTypeNames.Bool, custom=True).Set(False)
+            apply_api(tile.GetPrim(), "PasskitShadowCasterAPI", {"passkit:castsShadow": False})
     for i in range(12):
         angle = 2 * math.pi * i / 12
         x, z = 6.5 * math.cos(angle), 6.5 * math.sin(angle) - 1.0
@@ -261,7 +263,7 @@ def make_seed_scene(path: Path) -> None:
         pillar = cylinder(stage, f"/World/Pillars/Pillar{i}", (x, y, z), 0.35, 2.6, 24, stone)
         proxy = cylinder(stage, f"/World/Pillars/Pillar{i}Proxy", (x, y, z), 0.35, 2.6, 6, stone)
         UsdGeom.Imageable(proxy.GetPrim()).CreatePurposeAttr(UsdGeom.Tokens.proxy)
-        pillar.GetPrim().CreateRelationship("passkit:shadowProxy", custom=True).SetTargets([proxy.GetPath()])
+        apply_api(pillar.GetPrim(), "PasskitShadowCasterAPI", {"passkit:shadowProxy": [proxy.GetPath()]})
     for i in range(16):
         x, z = rnd.uniform(-9, 9), rnd.uniform(-9, 6)
         if abs(x) < 2.0 and -4.0 < z < 3.0:
@@ -282,7 +284,7 @@ def make_seed_scene(path: Path) -> None:
         light.CreateColorAttr(Gf.Vec3f(*_hue(rnd.random())))
         light.CreateIntensityAttr(1.0)
         light.CreateRadiusAttr(0.05)
-        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(2.5)
+        apply_api(light.GetPrim(), "PasskitLightAPI", {"passkit:range": 2.5})
         x, z = rnd.uniform(-9, 9), rnd.uniform(-9, 5)
         light.AddTranslateOp().Set(Gf.Vec3d(x, float(hills(np.array(x), np.array(z))) + rnd.uniform(0.4, 1.5), z))
     dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")

@@ -7,7 +7,7 @@ bands 0 to 2; a dominant DistantLight is extracted for specular, and the SH
 is given to the material shaders as ambient diffuse irradiance. Everything
 is written to the session layer (``docs/sh.md``):
 
-* ``/passkit/Environment`` (Scope): ``passkit:sh:ambient`` (float3[9]), the
+* ``/passkit/Environment`` (Scope with ``PasskitSHAPI``): ``passkit:sh:ambient`` (float3[9]), the
   ambient radiance coefficients in passkit world space, read by extraction
   into ``Scene.sh``; ``passkit:sh:environment`` (float3[9]), the full
   environment, for reference; ``passkit:glossinessOverride`` (float).
@@ -73,6 +73,7 @@ ROOT = "/passkit"
 ENVIRONMENT = "/passkit/Environment"
 LIGHT = "/passkit/DominantLight"
 COEFFS_ATTR = "passkit:sh:coefficients"
+SH_API = "PasskitSHAPI"  # the schema of the coefficients and of what /passkit/Environment holds
 TURNTABLE_OP = "xformOp:transform:shlightTurntable"
 
 _DOME_TYPES = tuple(t for t in (getattr(UsdLux, "DomeLight", None), getattr(UsdLux, "DomeLight_1", None)) if t is not None)
@@ -424,10 +425,12 @@ class SHLightModifier(StageModifier):
 
         UsdGeom.Scope.Define(stage, ROOT)
         scope = UsdGeom.Scope.Define(stage, ENVIRONMENT).GetPrim()
+        if not scope.HasAPI(SH_API):
+            scope.ApplyAPI(SH_API)
         scope.CreateAttribute("passkit:sh:ambient", Sdf.ValueTypeNames.Float3Array, True).Set(_vec3_array(ambient))
         scope.CreateAttribute("passkit:sh:environment", Sdf.ValueTypeNames.Float3Array, True).Set(_vec3_array(env))
         gloss = float(settings["shlight.glossiness"])
-        if gloss > 0 or scope.HasAttribute("passkit:glossinessOverride"):
+        if gloss > 0 or scope.GetAttribute("passkit:glossinessOverride").HasAuthoredValue():
             scope.CreateAttribute("passkit:glossinessOverride", Sdf.ValueTypeNames.Float, True).Set(gloss)
 
         if draw_light:
