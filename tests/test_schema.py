@@ -62,7 +62,7 @@ def test_apply_api_after_import_gives_the_schema_fallback_and_documentation():
     definition = Usd.SchemaRegistry().FindAppliedAPIPrimDefinition("PasskitLightAPI")
     doc = definition.GetPropertyDefinition("passkit:range").GetDocumentation()
     assert doc.startswith("Distance at which the light's range falloff") and doc == rng.GetCustomDataByKey("userDocBrief")
-    assert passkit.schema.schema("PasskitLightAPI").property("passkit:range").doc.startswith(doc)
+    assert passkit.schema.schema("PasskitLightAPI").property_named("passkit:range").doc.startswith(doc)
 
 
 def test_only_pxr_plugin_path_loads_the_same_schemas_without_passkit():
@@ -153,7 +153,7 @@ def test_every_passkit_property_read_in_code_is_a_schema_property():
     named = set()
     for rel in readers:
         named |= set(re.findall(r'"(passkit:[A-Za-z:]+)"', (ROOT / rel).read_text()))
-    named = {n for n in named if n.count(":") >= 1 and not n.startswith(("passkit:shlight:", "passkit:post:"))}
+    named = {n for n in named if not n.startswith(("passkit:shlight:", "passkit:post:"))}  # settings, not schema properties
     assert named and named <= set(properties()), named - set(properties())
 
 
@@ -164,12 +164,8 @@ def test_the_documented_example_applies_the_schema(name):
     scope: dict = {}
     exec(compile(s.example, f"<{name} example>", "exec"), scope)
     stage = scope["stage"]
-    applied = [p for p in stage.Traverse() if p.HasAPI(name)]
-    assert applied, f"the {name} example applies it to no prim"
-    for prim in applied:
-        for prop in prim.GetAuthoredProperties():
-            if prop.GetName() in properties():
-                assert not check_stage(stage), check_stage(stage)
+    assert any(p.HasAPI(name) for p in stage.Traverse()), f"the {name} example applies it to no prim"
+    assert check_stage(stage) == []  # and authors what the schema declares, as it declares it
 
 
 # --------------------------------------------------------------------------- authoring and reading

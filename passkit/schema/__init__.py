@@ -102,7 +102,7 @@ class Schema:
     properties: tuple[SchemaProperty, ...]
     example: str
 
-    def property(self, name: str) -> SchemaProperty:
+    def property_named(self, name: str) -> SchemaProperty:
         for prop in self.properties:
             if prop.name == name:
                 return prop
@@ -198,7 +198,7 @@ def apply_api(prim: Usd.Prim, api: str, values: Mapping[str, object] | None = No
     allowed = prim.CanApplyAPI(api)
     if not allowed:
         raise PasskitError(f"{prim.GetPath()}: {allowed.whyNot}")
-    props = [declared.property(name) for name in (values or {})]
+    props = [declared.property_named(name) for name in (values or {})]
     prim.ApplyAPI(api)
     for prop in props:
         value = values[prop.name]

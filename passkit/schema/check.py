@@ -71,7 +71,7 @@ def _problems(prop: Usd.Property, spec: SchemaProperty) -> list[str]:
     times = [Usd.TimeCode.Default()] + [Usd.TimeCode(t) for t in prop.GetTimeSamples()]
     for time in times:
         value = prop.Get(time)
-        for v in (value if spec.also_accepts and hasattr(value, "__len__") else [value]):
+        for v in (value if hasattr(value, "__len__") else [value]):  # an also-read array: each element
             if v is not None and not spec.in_range(float(v)):
                 when = "" if time.IsDefault() else f" at time {time.GetValue():g}"
                 return [f"{float(v):g}{when} is outside its documented range ({spec.valid_range()})"]
