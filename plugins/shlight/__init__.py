@@ -7,7 +7,7 @@ bands 0 to 2; a dominant DistantLight is extracted for specular, and the SH
 is given to the material shaders as ambient diffuse irradiance. Everything
 is written to the session layer (``docs/sh.md``):
 
-* ``/passkit/Environment`` (Scope): ``passkit:sh:ambient`` (float3[9]), the
+* ``/passkit/Environment`` (Scope with ``PasskitSHAPI``): ``passkit:sh:ambient`` (float3[9]), the
   ambient radiance coefficients in passkit world space, read by extraction
   into ``Scene.sh``; ``passkit:sh:environment`` (float3[9]), the full
   environment, for reference; ``passkit:glossinessOverride`` (float).
@@ -36,6 +36,7 @@ from passkit import PasskitError, Setting, StageModifier, hookimpl
 from passkit.lighting import clamp_light_color, light_color
 from passkit.textures import load_texture
 from passkit.sh import irradiance, sh_basis
+from passkit.schema import values
 from passkit.stage import stage_up_axis, stage_up_axis_matrix
 
 from .projection import (
@@ -72,6 +73,7 @@ ROOT = "/passkit"
 ENVIRONMENT = "/passkit/Environment"
 LIGHT = "/passkit/DominantLight"
 COEFFS_ATTR = "passkit:sh:coefficients"
+SH_API = "PasskitSHAPI"  # the schema of the coefficients and of what /passkit/Environment holds
 TURNTABLE_OP = "xformOp:transform:shlightTurntable"
 
 _DOME_TYPES = tuple(t for t in (getattr(UsdLux, "DomeLight", None), getattr(UsdLux, "DomeLight_1", None)) if t is not None)
@@ -171,10 +173,10 @@ def _read_latlong(prim: Usd.Prim, time, cache: ProjectionCache) -> tuple[str, np
 
 
 def _authored_coefficients(prim: Usd.Prim, time) -> np.ndarray | None:
-    attr = prim.GetAttribute(COEFFS_ATTR)
-    if not attr or not attr.HasValue():
+    authored = values.value(prim, COEFFS_ATTR, time)
+    if authored is None:
         return None
-    value = np.asarray(attr.Get(time) or [], np.float64)
+    value = np.asarray(authored, np.float64)
     if value.shape != (9, 3):
         log.warning("%s: %s must hold 9 float3 values; ignored", prim.GetPath(), COEFFS_ATTR)
         return None
@@ -186,7 +188,7 @@ def _environment_prims(stage: Usd.Stage, time) -> list[Usd.Prim]:
     for prim in stage.Traverse():
         if str(prim.GetPath()).startswith(ROOT + "/") or str(prim.GetPath()) == ROOT:
             continue
-        if not (_is_dome(prim) or prim.HasAttribute(COEFFS_ATTR)):
+        if not (_is_dome(prim) or values.readable(prim, COEFFS_ATTR)):
             continue
         if prim.IsA(UsdGeom.Imageable):
             img = UsdGeom.Imageable(prim)
@@ -343,7 +345,7 @@ class _Watch:
 
     def refresh(self) -> None:
         """Find the environment prims again (after an edit or a structural change)."""
-        self.environments = [p for p in self.stage.Traverse() if (_is_dome(p) or p.HasAttribute(COEFFS_ATTR)) and not str(p.GetPath()).startswith(ROOT)]
+        self.environments = [p for p in self.stage.Traverse() if (_is_dome(p) or values.readable(p, COEFFS_ATTR)) and not str(p.GetPath()).startswith(ROOT)]
         self.varies = any(_varies(p) for p in self.environments)
         self.turned = any(p.HasAttribute(TURNTABLE_OP) for p in self.stage.Traverse())
         self.stale = False
@@ -423,10 +425,12 @@ class SHLightModifier(StageModifier):
 
         UsdGeom.Scope.Define(stage, ROOT)
         scope = UsdGeom.Scope.Define(stage, ENVIRONMENT).GetPrim()
+        if not scope.HasAPI(SH_API):
+            scope.ApplyAPI(SH_API)
         scope.CreateAttribute("passkit:sh:ambient", Sdf.ValueTypeNames.Float3Array, True).Set(_vec3_array(ambient))
         scope.CreateAttribute("passkit:sh:environment", Sdf.ValueTypeNames.Float3Array, True).Set(_vec3_array(env))
         gloss = float(settings["shlight.glossiness"])
-        if gloss > 0 or scope.HasAttribute("passkit:glossinessOverride"):
+        if gloss > 0 or scope.GetAttribute("passkit:glossinessOverride").HasAuthoredValue():
             scope.CreateAttribute("passkit:glossinessOverride", Sdf.ValueTypeNames.Float, True).Set(gloss)
 
         if draw_light:
