@@ -331,6 +331,27 @@ def test_modifier_exception_names_it(tmp_path):
         apply_modifiers(stage, [_Mod("tests.fails", action=fail)], Usd.TimeCode.Default(), {})
 
 
+@pytest.mark.parametrize("fps", [24, 240])
+def test_modifier_time_samples_land_at_the_stage_time_codes_whatever_its_time_codes_per_second(tmp_path, fps):
+    """The session layer keeps USD's default 24 time codes per second: a sample a modifier sets at T
+    through the Usd API must be read back at T, not at T * fps / 24 (the edit target's time offset)."""
+    stage = Usd.Stage.Open(str(make_stage(tmp_path)))
+    stage.SetTimeCodesPerSecond(fps)
+
+    class Stamp(StageModifier):
+        name = "tests.stamp"
+
+        def modify(self, stage, time, settings):
+            attr = stage.GetPrimAtPath("/World/Plane").CreateAttribute("tests:frame", Sdf.ValueTypeNames.Double)
+            attr.Set(time.GetValue(), time)
+
+    for t in (1, 2, 3):
+        apply_modifiers(stage, [Stamp()], Usd.TimeCode(t), {})
+    attr = stage.GetPrimAtPath("/World/Plane").GetAttribute("tests:frame")
+    assert attr.GetTimeSamples() == [1.0, 2.0, 3.0]
+    assert [attr.Get(t) for t in (1, 2, 3)] == [1.0, 2.0, 3.0]
+
+
 def test_modifier_that_does_not_apply_is_skipped(tmp_path):
     stage = Usd.Stage.Open(str(make_stage(tmp_path)))
     calls = []

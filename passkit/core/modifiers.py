@@ -37,6 +37,10 @@ def apply_modifiers(stage: Usd.Stage, modifiers: Iterable[StageModifier], time: 
     ``timings``, when given, receives each modifier's milliseconds (``applies`` and ``modify``) by name.
     """
     session = stage.GetSessionLayer()
+    if not session.HasTimeCodesPerSecond() and stage.GetTimeCodesPerSecond() != session.timeCodesPerSecond:
+        # the session layer's time codes are the stage's (its default, 24, would scale every sample a
+        # modifier writes by the ratio, with rounding); authored there it also stays the stage's rate
+        session.timeCodesPerSecond = stage.GetTimeCodesPerSecond()
     ran = []
     for mod in order_modifiers(modifiers):
         start = time_module.perf_counter()
@@ -47,7 +51,9 @@ def apply_modifiers(stage: Usd.Stage, modifiers: Iterable[StageModifier], time: 
         inputs = [layer for layer in stage.GetUsedLayers() if layer != session]
         before = {layer.identifier: layer.dirty for layer in inputs}
         try:
-            with Usd.EditContext(stage, Usd.EditTarget(session)):
+            # the session layer's own edit target carries its time offset: the stage's timeCodesPerSecond
+            # over the session layer's default 24, so a sample set at time code T lands at T
+            with Usd.EditContext(stage, stage.GetEditTargetForLocalLayer(session)):
                 mod.modify(stage, time, settings)
         except (PasskitError, Tf.ErrorException):  # a Tf error is OpenUSD failing to read the stage: the CLI names the file
             raise
