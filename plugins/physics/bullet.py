@@ -12,9 +12,10 @@ Joints (pybullet's constraints for free bodies): fixed -> ``JOINT_FIXED``,
 spherical -> ``JOINT_POINT2POINT``, revolute -> two point-to-point
 constraints on the hinge axis, :data:`HINGE_ARM` either side of the joint
 frame (two shared points leave only the rotation about the line through
-them), prismatic -> ``JOINT_PRISMATIC``, which pybullet has only between
-multibodies: bodies in a prismatic joint are made multibodies
-(``useMaximalCoordinates=False``).
+them), prismatic -> ``JOINT_PRISMATIC``. pybullet has prismatic joints, and
+joints to the world, only for multibodies: a body in any joint is made a
+single-link multibody (``useMaximalCoordinates=False``); the others are
+plain rigid bodies, cheaper to step.
 
 Friction and restitution: Bullet combines two bodies' coefficients by
 multiplying them (PhysX averages them by default); there is one friction
@@ -98,8 +99,11 @@ class BulletWorld:
 
     # -- building --------------------------------------------------------------------------
     def reset(self) -> None:
-        """Back to the start time code: the world built again from scratch (as a fresh one would be)."""
-        self._call("resetSimulation")
+        """Back to the start time code: the world built again in a new client (``resetSimulation``
+        leaves state behind: the same steps after it do not give a fresh world's poses)."""
+        if self.step or self.ids:
+            self.pb.disconnect(physicsClientId=self.client)
+            self.client = self.pb.connect(self.pb.DIRECT)
         self._call("setPhysicsEngineParameter", fixedTimeStep=self.dt, numSubSteps=0, numSolverIterations=self.iterations, deterministicOverlappingPairs=1)
         self._call("setGravity", *map(float, self.world.gravity))
         self.ids = {}
@@ -161,7 +165,7 @@ class BulletWorld:
             baseCollisionShapeIndex=collision,
             basePosition=position.tolist(),
             baseOrientation=rotation.tolist(),
-            useMaximalCoordinates=not body.slider,
+            useMaximalCoordinates=not body.jointed,
         )
         first = body.shapes[0]
         dynamics = dict(lateralFriction=first.friction, restitution=first.restitution, linearDamping=0.0, angularDamping=0.0)
@@ -184,13 +188,16 @@ class BulletWorld:
         pb = self.pb
         bodies = {b.path: b for b in self.world.bodies}
         parent, child = bodies.get(joint.body0), bodies.get(joint.body1)
-        parent_id = self.ids[joint.body0] if parent else -1
-        child_id = self.ids[joint.body1] if child else -1
+        frame0, frame1 = joint.frame0, joint.frame1
+        if parent is None:  # pybullet's constraints hang from a body; the world may only be the child
+            parent, child, frame0, frame1 = child, parent, frame1, frame0
+        parent_id = self.ids[parent.path]
+        child_id = self.ids[child.path] if child else -1
         if joint.kind == "hinge":
             points = []
             for sign in (-1.0, 1.0):
                 ends = []
-                for body, (p, q) in ((parent, joint.frame0), (child, joint.frame1)):
+                for body, (p, q) in ((parent, frame0), (child, frame1)):
                     ends.append(_to_bullet(body, p + qrotate(q, sign * HINGE_ARM * joint.axis), IDENTITY)[0])
                 points.append(ends)
             for a, b in points:
@@ -198,9 +205,9 @@ class BulletWorld:
                 self._call("changeConstraint", uid, maxForce=JOINT_MAX_FORCE)
         else:
             kind = {"fixed": pb.JOINT_FIXED, "point": pb.JOINT_POINT2POINT, "slider": pb.JOINT_PRISMATIC}[joint.kind]
-            p0, q0 = _to_bullet(parent, *joint.frame0)
-            p1, q1 = _to_bullet(child, *joint.frame1)
-            axis = joint.axis if joint.kind == "slider" else np.zeros(3)
+            p0, q0 = _to_bullet(parent, *frame0)
+            p1, q1 = _to_bullet(child, *frame1)
+            axis = qrotate(q1, joint.axis) if joint.kind == "slider" else np.zeros(3)  # pybullet: in the child's frame
             uid = self._call(
                 "createConstraint", parent_id, -1, child_id, -1, kind, axis.tolist(), p0.tolist(), p1.tolist(),
                 parentFrameOrientation=q0.tolist(), childFrameOrientation=q1.tolist(),

@@ -103,7 +103,7 @@ class Body:
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m/s, world
     angular_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))  # rad/s, world
     asleep: bool = False
-    slider: bool = False  # takes part in a prismatic joint (simulated as a multibody: see docs/physics.md)
+    jointed: bool = False  # takes part in a joint: simulated as a pybullet multibody (see passkit_physics.bullet)
 
 
 @dataclass
@@ -213,9 +213,8 @@ class _Reader:
                 if joint is not None:
                     joints.append(joint)
         for joint in joints:
-            if joint.kind == "slider":
-                for b in bodies:
-                    b.slider = b.slider or b.path in (joint.body0, joint.body1)
+            for b in bodies:
+                b.jointed = b.jointed or b.path in (joint.body0, joint.body1)
         filtered = set()
         for path, desc in [*found.get("RigidBody", []), *(item for kind in _SHAPES for item in found.get(kind, []))]:
             for other in desc.filteredCollisions:

@@ -85,7 +85,7 @@ class Physics(StageModifier):
     settings = (
         Setting("physics.enable", True, "Simulate UsdPhysics rigid bodies (false: every body where it is authored).", kind=bool),
         Setting("physics.substeps_per_second", 240, "Fixed simulation substeps per second of stage time (timeCodesPerSecond); 8 per frame at 30 fps for 240.", kind=int, minimum=1, maximum=100000),
-        Setting("physics.solver_iterations", 10, "Bullet's constraint-solver iterations per substep (more: stiffer stacks and joints, slower).", kind=int, minimum=1, maximum=1000),
+        Setting("physics.solver_iterations", 50, "Bullet's constraint-solver iterations per substep (pybullet's default; fewer: softer joints and stacks, a little faster).", kind=int, minimum=1, maximum=1000),
     )
 
     def __init__(self):
@@ -112,6 +112,7 @@ class Physics(StageModifier):
             _clear(stage, st)
             return
         if st.world is None:
+            _clear_earlier_runs(stage)
             st.world = read_world(stage, st.warn)
             st.levels = _levels(st.world)
             st.scales = np.array([b.scale for b in st.world.bodies if not b.kinematic]).reshape(-1, 4, 4)
@@ -119,7 +120,7 @@ class Physics(StageModifier):
         dynamic = [b for b in world.bodies if not b.kinematic]
         if not dynamic:
             return
-        params = (int(settings.get("physics.substeps_per_second", 240)), int(settings.get("physics.solver_iterations", 10)))
+        params = (int(settings.get("physics.substeps_per_second", 240)), int(settings.get("physics.solver_iterations", 50)))
         if params != st.params or st.sim is None:
             from .bullet import BulletWorld  # pybullet is imported here, for stages that have rigid bodies
 
@@ -195,7 +196,7 @@ def _write(stage: Usd.Stage, st: _State, dynamic: list, positions: np.ndarray, r
     A body that has not moved since the start needs no opinion (it is where it is authored);
     the first time one has, its start pose is written at every time code rendered before.
     """
-    layer = stage.GetSessionLayer()
+    layer, to_layer = stage.GetSessionLayer(), _to_layer(stage)
     worlds = st.scales @ matrix_from_pose(positions, rotations, st.world.meters_per_unit)
     for depth, level in enumerate(st.levels):
         level = [i for i in level if moved[i] or dynamic[i].path in st.authored]
@@ -210,7 +211,7 @@ def _write(stage: Usd.Stage, st: _State, dynamic: list, positions: np.ndarray, r
         local = worlds[level] @ np.linalg.inv(parents)
         with Sdf.ChangeBlock():
             for prim, matrix in zip(prims, local):
-                _sample(layer, prim.GetPath().AppendProperty(OP), time, Gf.Matrix4d(*matrix.reshape(-1).tolist()))
+                _sample(layer, to_layer, prim.GetPath().AppendProperty(OP), time, Gf.Matrix4d(*matrix.reshape(-1).tolist()))
         for i in fresh:
             _backfill(stage, st, dynamic[i], st.scales[i] @ matrix_from_pose(*st.initial_pose(i), st.world.meters_per_unit))
     st.rendered.add(time)
@@ -229,24 +230,30 @@ def _parent(st: _State, xforms: UsdGeom.XformCache, body, prim: Usd.Prim, outerm
     return matrix
 
 
-def _sample(layer: Sdf.Layer, path: Sdf.Path, time: Usd.TimeCode, value: Gf.Matrix4d) -> None:
+def _sample(layer: Sdf.Layer, to_layer: Sdf.LayerOffset, path: Sdf.Path, time: Usd.TimeCode, value: Gf.Matrix4d) -> None:
+    """``value`` at stage time ``time`` in the session layer; ``to_layer`` maps stage time codes to the
+    layer's (the stage's timeCodesPerSecond over the layer's default 24: see :func:`_to_layer`)."""
     if time.IsDefault():
         layer.GetAttributeAtPath(path).default = value
     else:
-        layer.SetTimeSample(path, time.GetValue(), value)
+        layer.SetTimeSample(path, to_layer * time.GetValue(), value)
+
+
+def _to_layer(stage: Usd.Stage) -> Sdf.LayerOffset:
+    return stage.GetEditTargetForLocalLayer(stage.GetSessionLayer()).GetMapFunction().timeOffset.GetInverse()
 
 
 def _backfill(stage: Usd.Stage, st: _State, body, world: np.ndarray) -> None:
     """A body moving for the first time: its start pose at the time codes rendered before (they showed it there)."""
     if not st.rendered:
         return
-    layer = stage.GetSessionLayer()
+    layer, to_layer = stage.GetSessionLayer(), _to_layer(stage)
     prim = stage.GetPrimAtPath(body.path)
     path = prim.GetPath().AppendProperty(OP)
     with Sdf.ChangeBlock():
         for time in st.rendered:
             parent = np.eye(4) if body.parent_reset else np.array(UsdGeom.XformCache(time).GetParentToWorldTransform(prim))
-            _sample(layer, path, time, Gf.Matrix4d(*(world @ np.linalg.inv(parent)).reshape(-1).tolist()))
+            _sample(layer, to_layer, path, time, Gf.Matrix4d(*(world @ np.linalg.inv(parent)).reshape(-1).tolist()))
 
 
 def _own_op(stage: Usd.Stage, st: _State, body) -> None:
@@ -259,6 +266,24 @@ def _own_op(stage: Usd.Stage, st: _State, body) -> None:
     st.authored[body.path] = order.default if order is not None and order.HasDefaultValue() else None
     attr = prim.CreateAttribute(OP, Sdf.ValueTypeNames.Matrix4d, custom=False)
     UsdGeom.Xformable(prim).SetXformOpOrder([UsdGeom.XformOp(attr)], body.parent_reset)
+
+
+def _clear_earlier_runs(stage: Usd.Stage) -> None:
+    """Remove the opinions another ``Physics`` instance left in this session layer (an evicted state, a
+    second registry on the same stage): the bodies must be read where they are authored, not where
+    that run left them. An ``xformOpOrder`` naming only our op is ours and goes with it."""
+    layer = stage.GetSessionLayer()
+    specs = []
+    layer.Traverse(Sdf.Path.absoluteRootPath, lambda path: specs.append(path) if path.IsPropertyPath() and path.name == OP else None)
+    if not specs:
+        return
+    with Sdf.ChangeBlock():
+        for path in specs:
+            prim = layer.GetPrimAtPath(path.GetPrimPath())
+            prim.RemoveProperty(prim.properties[OP])
+            order = prim.properties.get(UsdGeom.Tokens.xformOpOrder)
+            if order is not None and list(order.default or []) in ([OP], ["!resetXformStack!", OP]):
+                prim.RemoveProperty(order)
 
 
 def _clear(stage: Usd.Stage, st: _State) -> None:
