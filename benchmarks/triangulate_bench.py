@@ -5,7 +5,7 @@
 
 Writes ``<out>/triangulate_bench.json`` and ``<out>/triangulate_bench.md``.
 
-* **Extraction**: ``extract_scene`` of ``stages/seed_scene.usda`` (41,720 triangles, all
+* **Extraction**: ``extract_scene`` of ``stages/seed_scene.usda`` (41,852 triangles, all
   faces convex) with ``passkit.core.scene.triangulate`` and with the rule it replaced (the
   fan from every face's first corner, no checks), alternating in one process; medians
   of the thread's CPU time (``time.thread_time``: what other processes on a shared

@@ -145,9 +145,9 @@ def test_triangulate_bench_quick(tmp_path):
     run_quick("triangulate_bench", tmp_path)  # exits non-zero if the seed scene's triangles changed
     data = json.loads((tmp_path / "triangulate_bench.json").read_text())
     extraction = data["extraction"]
-    assert extraction["triangles"] == 41720
+    assert extraction["triangles"] == 41852
     table = (tmp_path / "triangulate_bench.md").read_text()
-    assert "seed_scene extraction (41,720 triangles)" in table
+    assert "seed_scene extraction (41,852 triangles)" in table
     for clock in ("cpu", "wall"):
         e = extraction[clock]
         assert e["ratio"] == pytest.approx(e["after_ms"] / e["before_ms"])
@@ -222,7 +222,7 @@ def test_run_quick(tmp_path):
     assert m["renderer"] == seed["renderer"]  # the machine line names the renderer that measured
     assert m["LP_NUM_THREADS"] == os.environ.get("LP_NUM_THREADS") and m["nproc"] == len(os.sched_getaffinity(0))
     check_bench_result(seed, profile="iphone4s", pipeline="lpp", settings={})
-    assert seed["triangles"] == 41720 and {"lpp.gbuffer", "lpp.lights", "lpp.material", "post.present"} <= set(seed["passes_ms"])
+    assert seed["triangles"] == 41852 and {"lpp.gbuffer", "lpp.lights", "lpp.material", "post.present"} <= set(seed["passes_ms"])
     internal = data["internal_resolution"]
     assert internal["360x300"] == seed and internal["480x320"]["profile"] == "iphone4s_internal480"
     small, large = (internal[k]["counters"]["lpp.lights"]["shaded_pixels"] for k in ("360x300", "480x320"))
@@ -258,7 +258,9 @@ def test_run_quick(tmp_path):
     moving = data["seed_scene_animated"]
     assert moving["frames"] == 11 and moving["time_codes"] == [1.0, 12.0]  # --quick: time codes 1..12, the first apart
     assert moving["fps"] == pytest.approx(1000.0 / moving["frame_ms"])
-    assert moving["full_extractions"] == 1 and moving["gl_objects"]["first"] == moving["gl_objects"]["last"]
+    assert moving["full_extractions"] == 1
+    # each crate the physics sets moving gets its own vertex arrays (it leaves the merged casters), once: 27 rigid bodies
+    assert moving["gl_objects"]["first"] <= moving["gl_objects"]["last"] <= moving["gl_objects"]["first"] + 27
     targets = data["targets"]
     assert [t["goal"] for t in targets] == [">= 30", ">= 30", ">= 10", "<= 2"]
     assert targets[0]["measured"] == seed["fps"] and targets[1]["measured"] == moving["fps"]
@@ -354,8 +356,14 @@ def test_sequence_bench_quick(tmp_path):
     static, animated, t = data["static"], data["animated"], data["targets"]
     assert static["fps"] == pytest.approx(1000.0 / static["frame_ms"]) and animated["fps"] == pytest.approx(1000.0 / animated["frame_ms"])
     assert animated["frames"] == 47  # the seed scene's time codes 1..48, the first frame apart
-    assert animated["gl_objects"]["first"] == animated["gl_objects"]["last"]  # residency: nothing leaks
+    still = data["animated_no_physics"]
+    assert still["gl_objects"]["first"] == still["gl_objects"]["last"]  # residency: nothing leaks
+    # with physics, each crate that starts moving gets its own vertex arrays (it leaves the merged casters), once
+    crates = 27
+    assert still["gl_objects"]["first"] <= animated["gl_objects"]["first"] <= animated["gl_objects"]["last"] <= animated["gl_objects"]["first"] + crates
     assert animated["full_extractions"] == 1 and animated["uploads_per_frame"] == 0
+    assert animated["physics_ms"] > 0 and still["physics_ms"] < animated["physics_ms"]
+    assert t["physics_fps_ratio"] == pytest.approx(animated["fps"] / still["fps"])
     # 6 and 12 frames are too close for the steady-state difference to mean anything: only its arithmetic is held
     assert data["steady_fps"] == pytest.approx((long_ - short) / (seq[str(long_)]["wall_s"] - seq[str(short)]["wall_s"]))
     assert t["sequence_vs_static"] == pytest.approx(data["steady_fps"] / static["fps"])

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from matrices import EXPECT_MRT_REFUSED, ROOT, small_stage, write_matrix
+from matrices import EXPECT_MRT_REFUSED, ROOT, SAMPLE_STAGES, small_stage, write_matrix
 
 from passkit.cli import main
 from passkit.core import image
@@ -214,7 +214,7 @@ def test_sample_matrix_new_accept_pass_then_fail_on_exposure(sample, tmp_path, c
     out = tmp_path / "run"
     assert run(sample, out, workers=2) == 1
     first = cells_of(out)
-    assert len(first) == 8 * 4 * 2
+    assert len(first) == len(SAMPLE_STAGES) * 4 * 2
     for cid, cell in first.items():
         if cell["pipeline"] == "testplugin.mrt_demo" and cell["profile"] != "desktop":
             assert (cell["outcome"], cell["capability"], cell["expected"]) == ("refused", "max_draw_buffers", True), cid
@@ -234,7 +234,7 @@ def test_sample_matrix_new_accept_pass_then_fail_on_exposure(sample, tmp_path, c
     second = cells_of(again)
     assert {c["outcome"] for c in second.values()} == {"pass", "refused"}
     ios7 = [c for c in second.values() if c["profile"] == "iphone4s_ios7" and c["outcome"] == "pass"]
-    assert len(ios7) == 8 and {c["reference_profile"] for c in ios7} == {"iphone4s"}
+    assert len(ios7) == len(SAMPLE_STAGES) and {c["reference_profile"] for c in ios7} == {"iphone4s"}
     assert all(c["flip_mean"] == 0.0 for c in second.values() if c["outcome"] == "pass")
 
     brighter = tmp_path / "brighter"
@@ -248,7 +248,8 @@ def test_sample_matrix_new_accept_pass_then_fail_on_exposure(sample, tmp_path, c
         else:  # the test plugin's pipeline has no post pass: exposure does not touch it
             assert cell["outcome"] in ("pass", "refused"), cid
     summary = json.loads((brighter / "results.json").read_text())["summary"]
-    assert summary["outcomes"]["fail"] == 32 and summary["unexpected"] == 32
+    lpp_cells = len(SAMPLE_STAGES) * 4  # every stage under the four profiles
+    assert summary["outcomes"]["fail"] == lpp_cells and summary["unexpected"] == lpp_cells
 
 
 def test_agreement_record_spares_flip_on_the_same_pixels(tmp_path, monkeypatch, gl):
@@ -494,11 +495,11 @@ def test_sigterm_stops_the_run_keeping_finished_cells(tmp_path, cli_env):
     assert proc.returncode == 143, err
     assert err.strip().splitlines()[-1].startswith("passkit: error: matrix run terminated") and "--resume" in err
     partial = json.loads((out / "results.json").read_text())
-    assert partial["summary"]["complete"] is False and 1 <= len(partial["cells"]) < 32
+    assert partial["summary"]["complete"] is False and 1 <= len(partial["cells"]) < len(SAMPLE_STAGES) * 4
     import re
 
     kept = int(re.search(r"keeps the (\d+) finished cells", err).group(1))  # the line says how far it got
     assert 1 <= kept <= len(list((out / "cells").rglob("*.json")))
     done = subprocess.run([*cmd[:-4], "--resume", str(out), "--workers", "2"], env=cli_env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 1, done.stderr  # finished: every cell new
-    assert len(outcomes(out)) == 32 and set(outcomes(out).values()) == {"new"}
+    assert len(outcomes(out)) == len(SAMPLE_STAGES) * 4 and set(outcomes(out).values()) == {"new"}

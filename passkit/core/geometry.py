@@ -475,6 +475,8 @@ class SceneGeometry:
                 gpu.release()
         for gpu in self._transient.values():
             gpu.release()
+        for key in [k for k, batch in self._merged.items() if any(id(m) not in by_id for m in batch.meshes)]:
+            self._merged.pop(key).release()  # merged from a mesh that left the scene (moved, changed): never asked for again
         self._resident, self._by_id, self._transient = live, by_id, {}
         self._frame_scene = scene
         self._meshes_scene = self._order_scene = self._corners_scene = None  # their lists hold the old copies
