@@ -93,7 +93,7 @@ def _parser() -> argparse.ArgumentParser:
 
     c = command(
         "check",
-        "validate without rendering: the stage (OpenUSD's validators, as warnings), then the pipeline and every "
+        "validate without rendering: the stage (OpenUSD's validators and passkit's schemas, as warnings), then the pipeline and every "
         "shader program under the profile (GLSL ES 1.00 limits for iOS profiles)",
     )
     common(c)
@@ -142,6 +142,9 @@ def _parser() -> argparse.ArgumentParser:
     from passkit.view.command import add_parser as add_view_parser
 
     add_view_parser(sub)
+    from passkit.schema.command import add_parser as add_schema_parser
+
+    add_schema_parser(sub)
     return p
 
 
@@ -232,18 +235,23 @@ def cmd_check(args) -> int:
     from passkit.core.loadstore import api_note
     from passkit.core.usdcheck import validate_stage
     from passkit.core.validate import validate_programs
+    from passkit.schema.check import AlreadyReported, check_stage, merged
 
     session = _session(args)
-    for finding in validate_stage(session.stage):  # OpenUSD's validators: warnings, never a failure
+    findings = merged(validate_stage(session.stage), check_stage(session.stage))  # OpenUSD's validators and passkit's schemas
+    for finding in findings:  # warnings, never a failure
         logging.getLogger(PREFIX).warning("%s: %s", args.scene, finding)
     graph = session.compile()
     logger = logging.getLogger(PREFIX)
     level = logger.level
     logger.setLevel(max(level, logging.WARNING))  # the scene is read for its material variants, not rendered: no render info lines
+    reported = AlreadyReported(findings)
+    logger.addFilter(reported)
     try:
         scene = session.scene_at(session.default_time())
     finally:
         logger.setLevel(level)
+        logger.removeFilter(reported)
     count, variants = validate_programs(graph, scene)
     print(
         f"ok: pipeline '{graph.pipeline.name}' under profile '{graph.profile.name}' "
@@ -422,6 +430,12 @@ def cmd_view(args) -> int:
     return command(args)
 
 
+def cmd_schema(args) -> int:
+    from passkit.schema.command import command
+
+    return command(args)
+
+
 def _bench_animated(args) -> int:
     from passkit.core.bench import bench_animated
     from passkit.core.settings import parse_assignments
@@ -436,6 +450,8 @@ def _bench_animated(args) -> int:
     print(f"{res['scene']}: pipeline {res['pipeline']}, profile {res['profile']}, time codes {res['time_codes'][0]:g}..{res['time_codes'][1]:g}, {res['renderer']}")
     print(f"{res['frames']} frames after the first ({res['first_frame_ms']:.0f} ms): {res['frame_ms']:.2f} ms a frame, {res['fps']:.1f} fps" + (", writing PNGs" if res["write"] else ""))
     print(f"per frame (median): modifiers {res['modifiers_ms']:.2f} ms, sync {res['sync_ms']:.2f} ms, draw {res['draw_ms']:.2f} ms, read-back {res['readback_ms']:.2f} ms")
+    if res["modifier_ms"]:
+        print("modifiers (median): " + ", ".join(f"{name} {ms:.2f} ms" for name, ms in res["modifier_ms"].items()) + f"; physics_ms {res['physics_ms']:.2f}")
     print(f"full extractions {res['full_extractions']}, meshes uploaded per frame {res['uploads_per_frame']:.2f}, GL objects alive {res['gl_objects']['first']} after the first frame, {res['gl_objects']['last']} after the last")
     if args.json_file:
         from passkit.core.image import write_text_atomic
@@ -455,6 +471,7 @@ COMMANDS = {
     "plugin": cmd_plugin,
     "bench": cmd_bench,
     "view": cmd_view,
+    "schema": cmd_schema,
 }
 
 

@@ -19,7 +19,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdRender, UsdShade
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdPhysics, UsdRender, UsdShade
+
+from passkit.schema import apply_api  # passkit's API schemas (docs/attributes.md 1.2); importing passkit registers them
 
 HERE = Path(__file__).parent
 
@@ -83,6 +85,41 @@ def plane(stage: Usd.Stage, path: str, half: float, material) -> UsdGeom.Mesh:
     return mesh
 
 
+def physics_scene(stage: Usd.Stage) -> None:
+    """A ``PhysicsScene`` with UsdPhysics' default gravity: 9.81 m/s^2 down the stage's up axis."""
+    UsdPhysics.Scene.Define(stage, "/Physics/Scene")
+
+
+def physics_material(stage: Usd.Stage, path: str, friction: float, restitution: float) -> UsdShade.Material:
+    """A material with ``PhysicsMaterialAPI`` (static = dynamic friction), to bind with the ``physics`` purpose."""
+    mat = UsdShade.Material.Define(stage, path)
+    api = UsdPhysics.MaterialAPI.Apply(mat.GetPrim())
+    api.CreateStaticFrictionAttr(friction)
+    api.CreateDynamicFrictionAttr(friction)
+    api.CreateRestitutionAttr(restitution)
+    return mat
+
+
+def collider(prim: Usd.Prim, material: UsdShade.Material, approximation: str | None = None) -> None:
+    """``CollisionAPI`` (with ``MeshCollisionAPI`` for a mesh) and a ``physics`` material binding."""
+    UsdPhysics.CollisionAPI.Apply(prim)
+    if approximation is not None:
+        UsdPhysics.MeshCollisionAPI.Apply(prim).CreateApproximationAttr(approximation)
+    UsdShade.MaterialBindingAPI.Apply(prim).Bind(material, UsdShade.Tokens.weakerThanDescendants, "physics")
+
+
+def rigid_body(prim: Usd.Prim, material: UsdShade.Material, density: float, velocity=None, approximation: str | None = "boundingCube", asleep: bool = False) -> None:
+    """A dynamic rigid body of ``density`` kg/m^3 that is its own collider; ``velocity`` in m/s at the start;
+    ``asleep``: at rest until something hits it (``physics:startsAsleep``)."""
+    body = UsdPhysics.RigidBodyAPI.Apply(prim)
+    if velocity is not None:
+        body.CreateVelocityAttr(Gf.Vec3f(*velocity))
+    if asleep:
+        body.CreateStartsAsleepAttr(True)
+    UsdPhysics.MassAPI.Apply(prim).CreateDensityAttr(density)
+    collider(prim, material, approximation)
+
+
 def point_light(stage: Usd.Stage, path: str) -> UsdLux.SphereLight:
     """A SphereLight with ``treatAsPoint``: passkit's classic point light, colour ``color * intensity``
     (without it a SphereLight's colour is scaled by its projected area, ``docs/attributes.md`` 2.5)."""
@@ -95,7 +132,7 @@ def render_settings(stage: Usd.Stage, camera: str, profile: str, resolution=(480
     settings = UsdRender.Settings.Define(stage, "/Render/Settings")
     settings.CreateResolutionAttr(Gf.Vec2i(*resolution))
     settings.CreateCameraRel().SetTargets([camera])
-    settings.GetPrim().CreateAttribute("passkit:profile", Sdf.ValueTypeNames.String).Set(profile)
+    apply_api(settings.GetPrim(), "PasskitRenderSettingsAPI", {"passkit:profile": profile})
     stage.SetMetadata("renderSettingsPrimPath", "/Render/Settings")
 
 
@@ -131,7 +168,7 @@ def make_basic(path: Path) -> None:
         light.CreateColorAttr(Gf.Vec3f(*color))
         light.CreateIntensityAttr(1.5)
         light.CreateRadiusAttr(0.05)
-        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(3.5)
+        apply_api(light.GetPrim(), "PasskitLightAPI", {"passkit:range": 3.5})
         light.AddTranslateOp().Set(Gf.Vec3d(2.2 * math.cos(angle), 0.8, 2.2 * math.sin(angle)))
     dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
     dome.CreateIntensityAttr(0.15)
@@ -168,7 +205,7 @@ def make_lights(path: Path, count: int, seed: int = 7) -> None:
         hue = rnd.random()
         light.CreateColorAttr(Gf.Vec3f(*_hue(hue)))
         light.CreateIntensityAttr(1.2)
-        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(2.5)
+        apply_api(light.GetPrim(), "PasskitLightAPI", {"passkit:range": 2.5})
         light.AddTranslateOp().Set(Gf.Vec3d(rnd.uniform(-7.5, 7.5), rnd.uniform(0.3, 1.5), rnd.uniform(-7.5, 7.5)))
     camera(stage, "/World/Camera", (0.0, 11.0, 12.0), (0, 0, -0.5))
     render_settings(stage, "/World/Camera", "iphone4s")
@@ -209,7 +246,7 @@ def make_footik_demo(path: Path) -> None:
         light.CreateColorAttr(Gf.Vec3f(*color))
         light.CreateIntensityAttr(1.2)
         light.CreateRadiusAttr(0.05)
-        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(3.0)
+        apply_api(light.GetPrim(), "PasskitLightAPI", {"passkit:range": 3.0})
         light.AddTranslateOp().Set(Gf.Vec3d(*pos))
     dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
     dome.CreateIntensityAttr(0.2)
@@ -230,6 +267,15 @@ def make_seed_scene(path: Path) -> None:
     * two walking humanoids (``stages/humanoid.py``), opted into foot IK;
     * 12 stone pillars of 24-sided cylinders with a 6-sided shadow proxy each
       (``passkit:shadowProxy``), and 16 crates;
+    * rigid-body physics (UsdPhysics, simulated by the ``physics`` modifier): the
+      crates are rigid bodies of wood (500 kg/m^3) among the pillars (static convex
+      hulls), with a four-crate tower, a six-crate pyramid, and a crate thrown at
+      the pyramid that knocks it over in the first second. The crates at rest start
+      asleep (``physics:startsAsleep``: what hits them wakes them), and the terrain's
+      collider is a 48 x 48-cell proxy of the same hills (``purpose = guide``, not
+      drawn; 4,608 triangles, at most 4 mm from the drawn surface), as a game level
+      would author them: a box resting on a triangle mesh costs Bullet about ten times
+      what it costs on a box, per overlapped triangle;
     * 3 DistantLights (the sun casts the 4-cascade shadow), 30 SphereLights with
       ``passkit:range``, a dim DomeLight;
     * a camera, RenderSettings ``iphone4s`` 480x320, time codes 1-48 at 24 fps.
@@ -253,7 +299,7 @@ def make_seed_scene(path: Path) -> None:
         for tj in range(tiles):
             centre = (-12.0 + (ti + 0.5) * tile_size, -12.0 + (tj + 0.5) * tile_size)
             tile = make_heightfield(stage, f"/World/Terrain/Tile_{ti}_{tj}", size=tile_size, cells=20, height=hills, material=ground, center=centre)
-            tile.GetPrim().CreateAttribute("passkit:castsShadow", Sdf.ValueTypeNames.Bool, custom=True).Set(False)
+            apply_api(tile.GetPrim(), "PasskitShadowCasterAPI", {"passkit:castsShadow": False})
     for i in range(12):
         angle = 2 * math.pi * i / 12
         x, z = 6.5 * math.cos(angle), 6.5 * math.sin(angle) - 1.0
@@ -261,13 +307,37 @@ def make_seed_scene(path: Path) -> None:
         pillar = cylinder(stage, f"/World/Pillars/Pillar{i}", (x, y, z), 0.35, 2.6, 24, stone)
         proxy = cylinder(stage, f"/World/Pillars/Pillar{i}Proxy", (x, y, z), 0.35, 2.6, 6, stone)
         UsdGeom.Imageable(proxy.GetPrim()).CreatePurposeAttr(UsdGeom.Tokens.proxy)
-        pillar.GetPrim().CreateRelationship("passkit:shadowProxy", custom=True).SetTargets([proxy.GetPath()])
+        apply_api(pillar.GetPrim(), "PasskitShadowCasterAPI", {"passkit:shadowProxy": [proxy.GetPath()]})
     for i in range(16):
         x, z = rnd.uniform(-9, 9), rnd.uniform(-9, 6)
         if abs(x) < 2.0 and -4.0 < z < 3.0:
             x += 4.0
         s = rnd.uniform(0.4, 0.8)
         box(stage, f"/World/Crates/Crate{i}", (x, float(hills(np.array(x), np.array(z))) + s / 2, z), (s, s, s), wood)
+    physics_scene(stage)
+    timber = physics_material(stage, "/World/Looks/Physics/Wood", 0.6, 0.1)
+    soil = physics_material(stage, "/World/Looks/Physics/Soil", 0.8, 0.0)
+    proxy = make_heightfield(stage, "/World/TerrainCollider", size=24.0, cells=48, height=hills, terrain=False).GetPrim()  # foot IK stands on the drawn tiles
+    UsdGeom.Imageable(proxy).CreatePurposeAttr(UsdGeom.Tokens.guide)
+    collider(proxy, soil, "none")
+    for i in range(12):
+        collider(stage.GetPrimAtPath(f"/World/Pillars/Pillar{i}"), soil, "convexHull")
+    crates = [*stage.GetPrimAtPath("/World/Crates").GetChildren()]
+    s = 0.5
+    x, z = 2.5, -5.0
+    y = float(hills(np.array(x), np.array(z)))
+    for level in range(4):  # a tower: stands
+        crates.append(box(stage, f"/World/Crates/Tower{level}", (x, y + s * (level + 0.5) + 0.002 * level, z), (s, s, s), wood).GetPrim())
+    x, z = -3.0, -5.0
+    y = float(hills(np.array(x), np.array(z)))
+    for level, count in enumerate((3, 2, 1)):  # a pyramid: knocked over by the thrown crate
+        for k in range(count):
+            cx = x + (k - (count - 1) / 2) * (s + 0.02)
+            crates.append(box(stage, f"/World/Crates/Pyramid{level}_{k}", (cx, y + s * (level + 0.5) + 0.002 * level, z), (s, s, s), wood).GetPrim())
+    thrown = box(stage, "/World/Crates/Thrown", (x - 3.5, y + 1.2, z), (s, s, s), wood).GetPrim()
+    for prim in crates:
+        rigid_body(prim, timber, 500.0, asleep=True)
+    rigid_body(thrown, timber, 500.0, velocity=(8.0, 1.5, 0.0))
     make_humanoid(stage, "/World/WalkerA", translate=(-0.8, 0.0, -3.0), color=(0.75, 0.42, 0.28), start=1, end=48, period=32)
     make_humanoid(stage, "/World/WalkerB", translate=(1.0, 0.0, -2.2), yaw=-20.0, color=(0.3, 0.45, 0.75), start=1, end=48, period=28, phase=0.4)
     for i, (rot, color, intensity, shadow) in enumerate([((-50, 120, 0), (1.0, 0.93, 0.8), 0.9, True), ((-25, -60, 0), (0.5, 0.6, 1.0), 0.25, False), ((-70, 200, 0), (1.0, 0.7, 0.5), 0.2, False)]):
@@ -282,7 +352,7 @@ def make_seed_scene(path: Path) -> None:
         light.CreateColorAttr(Gf.Vec3f(*_hue(rnd.random())))
         light.CreateIntensityAttr(1.0)
         light.CreateRadiusAttr(0.05)
-        light.GetPrim().CreateAttribute("passkit:range", Sdf.ValueTypeNames.Float).Set(2.5)
+        apply_api(light.GetPrim(), "PasskitLightAPI", {"passkit:range": 2.5})
         x, z = rnd.uniform(-9, 9), rnd.uniform(-9, 5)
         light.AddTranslateOp().Set(Gf.Vec3d(x, float(hills(np.array(x), np.array(z))) + rnd.uniform(0.4, 1.5), z))
     dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
@@ -354,6 +424,51 @@ def make_sh_demo(path: Path) -> None:
     stage.GetRootLayer().Save()
 
 
+def make_physics_demo(path: Path) -> None:
+    """``physics_demo.usda``: a leaning tower of eight crates collapsing, and a ball rolling into a wall (plugin ``physics``).
+
+    A ground plane (a static triangle-mesh collider), a tower of eight 0.4 m crates each set
+    6 cm further out than the one below (its centre of mass past the base: it topples at
+    once), a wall of nine crates, and a 0.3 m ball (rubber, restitution 0.6) rolling at
+    4 m/s into the wall; time codes 1-72 at 24 fps, a shadow-casting sun, RenderSettings
+    ``iphone4s`` 480x320 (``passkit render stages/physics_demo.usda --frames 1:72 -o demo_####.png``).
+    """
+    stage = new_stage(path, frames=(1, 72))
+    ground = material(stage, "/World/Looks/Ground", (0.45, 0.47, 0.42), 0.85)
+    wood = material(stage, "/World/Looks/Wood", (0.6, 0.4, 0.22), 0.6)
+    red = material(stage, "/World/Looks/Red", (0.75, 0.12, 0.1), 0.3, specular=(0.4, 0.4, 0.4))
+    plane(stage, "/World/Ground", 8.0, ground)
+    physics_scene(stage)
+    soil = physics_material(stage, "/World/Looks/Physics/Ground", 0.8, 0.5)
+    timber = physics_material(stage, "/World/Looks/Physics/Wood", 0.6, 0.1)
+    rubber = physics_material(stage, "/World/Looks/Physics/Rubber", 0.9, 0.6)
+    collider(stage.GetPrimAtPath("/World/Ground"), soil, "none")
+    s = 0.4
+    for level in range(8):
+        crate = box(stage, f"/World/Tower/Crate{level}", (-1.2 + 0.06 * level, s * (level + 0.5) + 0.001 * level, -0.6), (s, s, s), wood)
+        rigid_body(crate.GetPrim(), timber, 500.0)
+    for row in range(3):
+        for k in range(3):
+            crate = box(stage, f"/World/Wall/Crate{row}_{k}", (1.2 + (k - 1) * (s + 0.01), s * (row + 0.5) + 0.001 * row, -0.2), (s, s, s), wood)
+            rigid_body(crate.GetPrim(), timber, 500.0)
+    ball = UsdGeom.Sphere.Define(stage, "/World/Ball")
+    ball.CreateRadiusAttr(0.3)
+    ball.AddTranslateOp().Set(Gf.Vec3d(1.2, 0.3, 3.0))
+    UsdShade.MaterialBindingAPI.Apply(ball.GetPrim()).Bind(red)
+    rigid_body(ball.GetPrim(), rubber, 800.0, velocity=(0.0, 0.0, -4.0), approximation=None)
+    sun = UsdLux.DistantLight.Define(stage, "/World/Lights/Sun")
+    UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
+    sun.CreateIntensityAttr(0.9)
+    sun.CreateColorAttr(Gf.Vec3f(1.0, 0.95, 0.85))
+    sun.AddRotateXYZOp().Set(Gf.Vec3f(-50, 35, 0))
+    dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
+    dome.CreateIntensityAttr(0.25)
+    dome.CreateColorAttr(Gf.Vec3f(0.6, 0.7, 1.0))
+    camera(stage, "/World/Camera", (0.6, 2.6, 6.4), (0.0, 0.9, -0.4))
+    render_settings(stage, "/World/Camera", "iphone4s")
+    stage.GetRootLayer().Save()
+
+
 def main() -> None:
     make_basic(HERE / "basic.usda")
     make_seed_scene(HERE / "seed_scene.usda")
@@ -361,6 +476,7 @@ def main() -> None:
         make_lights(HERE / f"lights_{n}.usda", n)
     make_footik_demo(HERE / "footik_demo.usda")
     make_sh_demo(HERE / "sh_demo.usda")
+    make_physics_demo(HERE / "physics_demo.usda")
 
 
 if __name__ == "__main__":
