@@ -143,7 +143,9 @@ class ViewServer:
         if origin is not None and origin != f"http://{request.host}":
             log.warning("view: refused a WebSocket from origin %r (only the viewer's own page may connect)", origin)
             raise web.HTTPForbidden(text="passkit view: foreign Origin")
-        ws = web.WebSocketResponse(max_msg_size=MAX_MESSAGE)
+        # no permessage-deflate: frames are raw pixels on loopback, where zlib costs milliseconds a frame and
+        # buys nothing, and a compressed send runs as a task of its own that outlives a closing socket
+        ws = web.WebSocketResponse(max_msg_size=MAX_MESSAGE, compress=False)
         await ws.prepare(request)
         tab = _Tab(ws, f"{request.remote}")
         self.tabs.add(tab)
