@@ -161,7 +161,8 @@ class Geometry(Protocol):
         ...
 
     def merged(self, meshes: list[Mesh]) -> Any:
-        """Static meshes merged into one world-space batch for depth-only passes (``.draw(program)``)."""
+        """Unskinned meshes merged into one world-space batch for depth-only passes (``.draw(program)``), kept per
+        list of prim paths: the same meshes under new matrices (rigid bodies moving) rewrite its positions."""
         ...
 
 

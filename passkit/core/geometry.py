@@ -59,6 +59,10 @@ _SAMPLER_TYPES = (0x8B5E, 0x8B5F, 0x8B60, 0x8B62, 0x8DC1)  # sampler2D, 3D, Cube
 log = logging.getLogger("passkit")
 
 
+#: frames a merged caster batch is kept after it was last drawn (the camera or the casters may come back)
+MERGED_KEPT_FRAMES = 8
+
+
 def palette_joints(max_vertex_uniform_vectors: int) -> int:
     """Joints one palette holds: 3 vec4 rows each, in what the vertex budget leaves after the other uniforms.
 
@@ -423,7 +427,9 @@ class SceneGeometry:
         self._fullscreen: dict[int, moderngl.VertexArray] = {}
         self._shapes: dict[str, InstancedShape] = {}
         self.cache = UniformCache()
-        self._merged: dict[tuple[int, ...], MergedBatch] = {}
+        self._merged: dict[tuple[str, ...], MergedBatch] = {}
+        self._merged_used: dict[tuple[str, ...], int] = {}  # key -> the frame it was last drawn in
+        self._frame_count = 0
         self._order: list[GpuMesh] = []
         self._order_scene: Scene | None = None
         self._corners_scene: Scene | None = None
@@ -475,8 +481,10 @@ class SceneGeometry:
                 gpu.release()
         for gpu in self._transient.values():
             gpu.release()
-        for key in [k for k, batch in self._merged.items() if any(id(m) not in by_id for m in batch.meshes)]:
-            self._merged.pop(key).release()  # merged from a mesh that left the scene (moved, changed): never asked for again
+        self._frame_count += 1
+        for key in [k for k, used in self._merged_used.items() if used < self._frame_count - MERGED_KEPT_FRAMES]:
+            self._merged.pop(key).release()  # a caster set not drawn for a while (the camera or the casters moved on)
+            del self._merged_used[key]
         self._resident, self._by_id, self._transient = live, by_id, {}
         self._frame_scene = scene
         self._meshes_scene = self._order_scene = self._corners_scene = None  # their lists hold the old copies
@@ -512,20 +520,25 @@ class SceneGeometry:
         return self._order
 
     def merged(self, meshes: list[Mesh]) -> "MergedBatch":
-        """Static (unskinned) meshes merged into one world-space position buffer, cached per mesh list.
+        """Unskinned meshes merged into one world-space position buffer, cached per list of prim paths.
 
         For depth-only passes (shadow casters): one draw instead of one per
         mesh, which on llvmpipe costs about 0.1 ms each. Draw it with a
-        ``mesh.vert`` program whose ``u_model`` is the identity.
+        ``mesh.vert`` program whose ``u_model`` is the identity. When the same
+        meshes come back with new world matrices only (rigid bodies a modifier
+        moves), the positions are rewritten into the same buffer; new geometry
+        builds the batch again. A batch not drawn for :data:`MERGED_KEPT_FRAMES`
+        frames is released.
         """
-        key = tuple(id(m) for m in meshes)
+        key = tuple(m.path for m in meshes)
         batch = self._merged.get(key)
-        if batch is None or any(a is not b for a, b in zip(batch.meshes, meshes)):
-            if len(self._merged) > 64:  # visibility sets change as the camera moves: keep the cache bounded
-                for old in self._merged.values():
-                    old.release()
-                self._merged.clear()
+        if batch is None or not batch.holds(meshes):
+            if batch is not None:
+                batch.release()
             batch = self._merged[key] = MergedBatch(self.device, meshes)
+        elif any(a is not b for a, b in zip(batch.meshes, meshes)):
+            batch.move(meshes)
+        self._merged_used[key] = self._frame_count
         return batch
 
     def texture(self, tex: Texture, wrap: tuple[str, str] = ("repeat", "repeat")) -> moderngl.Texture:
@@ -749,23 +762,43 @@ def outside_frustum(corners: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
     return np.any(np.all(clip[..., :3] > w, axis=1) | np.all(clip[..., :3] < -w, axis=1), axis=1)
 
 
+def _world_positions(meshes: list[Mesh]) -> np.ndarray:
+    return np.concatenate([m.positions.astype(np.float64) @ m.world[:3, :3].T + m.world[:3, 3] for m in meshes]).astype(np.float32)
+
+
+def _mirrored(m: Mesh) -> bool:
+    return bool(np.linalg.det(m.world[:3, :3]) < 0)
+
+
 class MergedBatch:
-    """World-space positions of several static meshes in one vertex and index buffer (see ``SceneGeometry.merged``)."""
+    """World-space positions of several meshes in one vertex and index buffer (see ``SceneGeometry.merged``)."""
 
     def __init__(self, device: Device, meshes: list[Mesh]):
         self.meshes = list(meshes)
-        positions, indices, base = [], [], 0
+        indices, base = [], 0
         for m in meshes:
-            p = m.positions.astype(np.float64) @ m.world[:3, :3].T + m.world[:3, 3]
-            positions.append(p.astype(np.float32))
-            winding = [0, 2, 1] if np.linalg.det(m.world[:3, :3]) < 0 else [0, 1, 2]  # mirrored: keep fronts counter-clockwise
+            winding = [0, 2, 1] if _mirrored(m) else [0, 1, 2]  # mirrored: keep fronts counter-clockwise
             indices.extend(part.indices[:, winding].astype(np.uint32) + base for part in m.parts if part.indices.size)
-            base += len(p)
+            base += len(m.positions)
         self.count = int(sum(i.size for i in indices))
         self._device = device
-        self._vbo = device.buffer(np.concatenate(positions).tobytes()) if self.count else None
+        self._vbo = device.buffer(_world_positions(meshes).tobytes()) if self.count else None
         self._ibo = device.buffer(np.concatenate(indices).tobytes()) if self.count else None
         self._vaos: dict[int, moderngl.VertexArray] = {}
+
+    def holds(self, meshes: list[Mesh]) -> bool:
+        """Whether ``meshes`` are this batch's geometry (the same arrays, the same handedness) whatever their matrices."""
+        return len(meshes) == len(self.meshes) and all(
+            a.positions is b.positions and len(a.parts) == len(b.parts) and all(p.indices is q.indices for p, q in zip(a.parts, b.parts))
+            and _mirrored(a) == _mirrored(b)
+            for a, b in zip(self.meshes, meshes)
+        )
+
+    def move(self, meshes: list[Mesh]) -> None:
+        """The same geometry under new world matrices: the positions rewritten in place."""
+        self.meshes = list(meshes)
+        if self.count:
+            self._vbo.write(_world_positions(meshes).tobytes())
 
     def draw(self, program: moderngl.Program) -> int:
         if not self.count:

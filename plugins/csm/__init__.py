@@ -162,6 +162,7 @@ class ShadowMapPass(Pass):
         prog = ctx.program("depth")
         size = ctx.settings["csm.size"]
         casters, corners, merge = self.casters(scene)
+        moving = merge & np.array([m.animated for m in casters], bool)  # rigid and moving: their own batch, rewritten as they move
         depth_only = DrawState(depth_test="<", polygon_offset=(ctx.settings["csm.bias.slope"], ctx.settings["csm.bias.constant"]))
         ctx.state(depth_only)
         for cascade in cascades:
@@ -170,13 +171,16 @@ class ShadowMapPass(Pass):
                 continue
             fbo.viewport = (cascade.index * size, 0, size, size)
             prog["u_view_proj"].write(gl_matrix(cascade.light_proj @ cascade.light_view))
-            static = [m for m, keep in zip(casters, seen & merge) if keep]
+            static = [m for m, keep in zip(casters, seen & merge & ~moving) if keep]
             others = [m for m, keep in zip(casters, seen & ~merge) if keep]
             with ctx.count(f"casters_{cascade.index}"):
-                if static:  # one draw for every static caster the cascade sees
+                if static or (moving & seen).any():  # one draw for every static caster the cascade sees, one for the moving ones
                     prog["u_model"].write(IDENTITY)
                     ctx.state(depth_only, cull="back")  # merged casters are single-sided (mergeable)
-                    ctx.geometry.merged(static).draw(prog)
+                    if static:
+                        ctx.geometry.merged(static).draw(prog)
+                    if (moving & seen).any():  # all of them, so the batch is the same one each cascade and frame
+                        ctx.geometry.merged([m for m, keep in zip(casters, moving) if keep]).draw(prog)
                     ctx.state(depth_only)
                 if others:  # skinned, instanced, double-sided, cut-out or partly blended casters, through their variants
                     ctx.geometry.draw(prog, replace(scene, meshes=others), materials=False, view_proj=cascade.light_proj @ cascade.light_view)
@@ -184,15 +188,16 @@ class ShadowMapPass(Pass):
 
 
 def mergeable(mesh) -> bool:
-    """Casters the merged world-space batch can hold: static (not animated), single copy, single-sided, every part opaque.
+    """Casters a merged world-space batch can hold: unskinned, single copy, single-sided, every part opaque.
 
-    The others are drawn through ``SceneGeometry.draw``: skinned and instanced meshes
+    Static ones share the cascade's batch of what it sees; animated rigid ones (moved by their
+    xform or a modifier) share one batch of their own, whose positions are rewritten as they
+    move. The others are drawn through ``SceneGeometry.draw``: skinned and instanced meshes
     by their variants, cut-outs with their masks; its opaque pass leaves blended
     parts out, so blended surfaces cast no shadow.
     """
     return (
         mesh.skin is None
-        and not mesh.animated
         and mesh.instances is None
         and not mesh.double_sided
         and not any(p.material.masked or p.material.blended for p in mesh.parts)
