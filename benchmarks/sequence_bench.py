@@ -124,7 +124,7 @@ def markdown(res: dict) -> str:
         f"| PNG sequence, steady state ({long_} - {short} frames) | {res['steady_fps']:.1f} | {1000 / res['steady_fps']:.1f} | `passkit.render`, time codes cycling 1..{CYCLE} |",
         "",
         f"GL objects alive: {a['gl_objects']['first']} after the first frame, {a['gl_objects']['last']} after the last "
-        f"(without physics {n['gl_objects']['first']} and {n['gl_objects']['last']}: each crate the physics wakes is drawn on its own from then on); "
+        f"(without physics {n['gl_objects']['first']} and {n['gl_objects']['last']}: the crates the physics sets moving get a shadow-caster batch of their own); "
         f"{a['full_extractions']} full extraction, {a['uploads_per_frame']:.2f} mesh uploads per frame.",
         "",
         "| frames | wall s | peak RSS MB |",

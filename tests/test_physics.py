@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdPhysics, UsdShade
 
 from scenes import tiny_profile
 
@@ -357,12 +357,17 @@ def test_a_physics_sequence_renders_every_frame_as_a_fresh_render_of_its_time(tm
     stage = new_stage(end=8, path=path)
     ground(stage)
     body(stage, "/World/Box", (0.0, 1.0, 0.0), 0.6)
+    body(stage, "/World/Other", (0.8, 1.5, 0.0), 0.4)
+    sun = UsdLux.DistantLight.Define(stage, "/World/Sun")  # its shadows draw the moving boxes as one merged caster batch
+    UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
+    sun.CreateIntensityAttr(1.0)  # the schema's fallback is 50000
+    sun.AddRotateXYZOp().Set(Gf.Vec3f(-60, 30, 0))
     camera = UsdGeom.Camera.Define(stage, "/World/Cam")
     camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.8, 4.0))
     stage.GetRootLayer().Save()
 
     def frames(times):
-        session = Session(path, tiny, "forward", camera="/World/Cam")
+        session = Session(path, tiny, "lpp", camera="/World/Cam")
         graph = session.compile()
         session.prepare(graph)
         out = []
