@@ -128,6 +128,24 @@ def point_light(stage: Usd.Stage, path: str) -> UsdLux.SphereLight:
     return light
 
 
+def sun(stage: Usd.Stage, rotation) -> UsdLux.DistantLight:
+    """``/World/Lights/Sun``: a warm, shadow-casting DistantLight of intensity 0.9 turned by ``rotation`` (XYZ degrees)."""
+    light = UsdLux.DistantLight.Define(stage, "/World/Lights/Sun")
+    UsdLux.ShadowAPI.Apply(light.GetPrim()).CreateShadowEnableAttr(True)
+    light.CreateIntensityAttr(0.9)
+    light.CreateColorAttr(Gf.Vec3f(1.0, 0.95, 0.85))
+    light.AddRotateXYZOp().Set(Gf.Vec3f(*rotation))
+    return light
+
+
+def sky(stage: Usd.Stage, intensity: float) -> UsdLux.DomeLight:
+    """``/World/Lights/Sky``: a dim, pale blue DomeLight."""
+    dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
+    dome.CreateIntensityAttr(intensity)
+    dome.CreateColorAttr(Gf.Vec3f(0.6, 0.7, 1.0))
+    return dome
+
+
 def render_settings(stage: Usd.Stage, camera: str, profile: str, resolution=(480, 320)) -> None:
     settings = UsdRender.Settings.Define(stage, "/Render/Settings")
     settings.CreateResolutionAttr(Gf.Vec2i(*resolution))
@@ -236,11 +254,7 @@ def make_footik_demo(path: Path) -> None:
     ground = material(stage, "/World/Looks/Ground", (0.42, 0.5, 0.32), 0.85)
     make_heightfield(stage, "/World/Terrain", size=8.0, cells=16, material=ground)
     make_humanoid(stage, "/World/Walker", translate=(0.0, 0.0, -1.1), color=(0.75, 0.42, 0.28), start=1, end=48, period=32)
-    sun = UsdLux.DistantLight.Define(stage, "/World/Lights/Sun")
-    UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
-    sun.CreateIntensityAttr(0.9)
-    sun.CreateColorAttr(Gf.Vec3f(1.0, 0.95, 0.85))
-    sun.AddRotateXYZOp().Set(Gf.Vec3f(-55, 40, 0))
+    sun(stage, (-55, 40, 0))
     for i, (color, pos) in enumerate([((1.0, 0.55, 0.3), (1.2, 1.2, 0.6)), ((0.3, 0.6, 1.0), (-1.3, 1.0, -1.0))]):
         light = point_light(stage, f"/World/Lights/Point{i}")
         light.CreateColorAttr(Gf.Vec3f(*color))
@@ -248,9 +262,7 @@ def make_footik_demo(path: Path) -> None:
         light.CreateRadiusAttr(0.05)
         apply_api(light.GetPrim(), "PasskitLightAPI", {"passkit:range": 3.0})
         light.AddTranslateOp().Set(Gf.Vec3d(*pos))
-    dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
-    dome.CreateIntensityAttr(0.2)
-    dome.CreateColorAttr(Gf.Vec3f(0.6, 0.7, 1.0))
+    sky(stage, 0.2)
     camera(stage, "/World/Camera", (3.4, 1.3, 0.2), (0.0, 0.55, -0.1))
     render_settings(stage, "/World/Camera", "iphone4s")
     stage.GetRootLayer().Save()
@@ -456,14 +468,8 @@ def make_physics_demo(path: Path) -> None:
     ball.AddTranslateOp().Set(Gf.Vec3d(1.2, 0.3, 3.0))
     UsdShade.MaterialBindingAPI.Apply(ball.GetPrim()).Bind(red)
     rigid_body(ball.GetPrim(), rubber, 800.0, velocity=(0.0, 0.0, -4.0), approximation=None)
-    sun = UsdLux.DistantLight.Define(stage, "/World/Lights/Sun")
-    UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
-    sun.CreateIntensityAttr(0.9)
-    sun.CreateColorAttr(Gf.Vec3f(1.0, 0.95, 0.85))
-    sun.AddRotateXYZOp().Set(Gf.Vec3f(-50, 35, 0))
-    dome = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
-    dome.CreateIntensityAttr(0.25)
-    dome.CreateColorAttr(Gf.Vec3f(0.6, 0.7, 1.0))
+    sun(stage, (-50, 35, 0))
+    sky(stage, 0.25)
     camera(stage, "/World/Camera", (0.6, 2.6, 6.4), (0.0, 0.9, -0.4))
     render_settings(stage, "/World/Camera", "iphone4s")
     stage.GetRootLayer().Save()
