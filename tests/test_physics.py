@@ -335,6 +335,31 @@ def test_bad_bodies_warn_once_naming_the_prim_and_are_treated_as_documented(capl
         assert abs(world_position_m(stage, path, 24)[1] - 0.25) < 0.01
 
 
+def test_non_finite_or_degenerate_values_warn_and_never_reach_the_stage(caplog):
+    stage = new_stage(end=36)
+    ground(stage)
+    UsdPhysics.Scene(stage.GetPrimAtPath("/Physics")).CreateGravityMagnitudeAttr(float("nan"))
+    fast = body(stage, "/World/NanVelocity", (0.0, 2.0, 0.0))
+    UsdPhysics.RigidBodyAPI(fast).CreateVelocityAttr(Gf.Vec3f(float("nan"), 0.0, 0.0))
+    spin = body(stage, "/World/InfSpin", (1.0, 2.0, 0.0))
+    UsdPhysics.RigidBodyAPI(spin).CreateAngularVelocityAttr(Gf.Vec3f(float("inf"), 0.0, 0.0))
+    flat = body(stage, "/World/ZeroScale", (2.0, 2.0, 0.0))
+    UsdGeom.Xformable(flat).AddScaleOp().Set(Gf.Vec3f(0.0, 1.0, 1.0))
+    with caplog.at_level(logging.WARNING, logger="passkit"):
+        run(stage, range(1, 37))
+    text = "\n".join(r.getMessage() for r in caplog.records)
+    assert "/Physics: physics: gravity is not finite" in text
+    assert "/World/NanVelocity: physics: physics:velocity is not finite" in text
+    assert "/World/InfSpin: physics: physics:angularVelocity is not finite" in text
+    assert "/World/ZeroScale: physics: degenerate box collider" in text
+    for path in ("/World/NanVelocity", "/World/InfSpin"):  # earth's gravity, from rest: they fell onto the ground
+        assert abs(world_position_m(stage, path, 36)[1] - 0.25) < 0.01
+    layer = stage.GetSessionLayer()
+    written = [np.array(layer.QueryTimeSample(Sdf.Path(f"{p}.{OP}"), t)) for p in _body_paths(stage) if layer.GetAttributeAtPath(f"{p}.{OP}")
+               for t in layer.ListTimeSamplesForPath(Sdf.Path(f"{p}.{OP}"))]
+    assert len(written) > 20 and all(np.isfinite(m).all() for m in written)  # no non-finite matrix reaches the stage
+
+
 def test_bad_physics_is_warnings_on_the_command_line_never_a_traceback(tmp_path, tiny):
     stage = new_stage(end=3, path=str(tmp_path / "bad.usda"))
     body(stage, "/World/NoCollider", (0.0, 2.0, 0.0), collider=False)

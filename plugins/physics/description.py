@@ -43,6 +43,8 @@ DEFAULT_DENSITY = 1000.0
 #: friction and restitution of a collider with no physics material bound
 DEFAULT_FRICTION = 0.5
 DEFAULT_RESTITUTION = 0.0
+#: metres: a collider thinner than this (a zero scale, which OpenUSD's parser clamps to 1e-10) is degenerate
+MIN_SIZE = 1e-6
 #: segments of the convex hull that stands in for a cone (Bullet has no cone primitive)
 CONE_SEGMENTS = 24
 
@@ -234,11 +236,15 @@ class _Reader:
     def _gravity(self, scenes: list) -> np.ndarray:
         if len(scenes) > 1:
             self.warn(str(scenes[1][0]), "scene", f"more than one PhysicsScene; simulating every body in {scenes[0][0]}'s gravity")
+        up = UsdGeom.GetStageUpAxis(self.stage)
+        earth = np.array([0.0, 0.0, -9.81]) if up == UsdGeom.Tokens.z else np.array([0.0, -9.81, 0.0])
         if scenes:
             desc = scenes[0][1]
-            return _vec(desc.gravityDirection) * desc.gravityMagnitude * self.mpu
-        up = UsdGeom.GetStageUpAxis(self.stage)
-        return np.array([0.0, 0.0, -9.81]) if up == UsdGeom.Tokens.z else np.array([0.0, -9.81, 0.0])
+            gravity = _vec(desc.gravityDirection) * desc.gravityMagnitude * self.mpu
+            if np.all(np.isfinite(gravity)):
+                return gravity
+            self.warn(str(scenes[0][0]), "gravity", "gravity is not finite (physics:gravityDirection, physics:gravityMagnitude); using 9.81 m/s^2 down the up axis")
+        return earth
 
     def _group_filters(self, groups: list) -> set[frozenset[str]]:
         pairs = set()
@@ -283,8 +289,11 @@ class _Reader:
         )
         parent = np.array(self.xforms.GetParentToWorldTransform(prim).RemoveScaleShear()) if not body.parent_reset else np.eye(4)
         _, parent_rotation = pose_from_matrix(parent, self.mpu)
-        body.velocity = qrotate(parent_rotation, _vec(desc.linearVelocity) * self.mpu)
-        body.angular_velocity = qrotate(parent_rotation, np.radians(_vec(desc.angularVelocity)))
+        for name, authored in (("velocity", _vec(desc.linearVelocity) * self.mpu), ("angularVelocity", np.radians(_vec(desc.angularVelocity)))):
+            if not np.all(np.isfinite(authored)):
+                self.warn(path, name, f"physics:{name} is not finite; the body starts without it")
+                authored = np.zeros(3)
+            setattr(body, "velocity" if name == "velocity" else "angular_velocity", qrotate(parent_rotation, authored))
         if not body.kinematic:
             self._mass(prim, body)
         return body
@@ -384,7 +393,8 @@ class _Reader:
 
     def _checked(self, shape: Shape, body: str | None) -> list[Shape]:
         size = shape.size[: {"box": 3, "sphere": 1}.get(shape.kind, 2)]
-        if not np.all(np.isfinite(size)) or np.any(size <= 0 if shape.kind in ("box", "sphere") else size[:1] <= 0) or np.any(size < 0):
+        solid = size if shape.kind in ("box", "sphere") else size[:1]  # a capsule's or cylinder's straight part may be 0
+        if not np.all(np.isfinite(size)) or np.any(solid < MIN_SIZE) or np.any(size < 0):
             self.warn(shape.prim, "degenerate", f"degenerate {shape.kind} collider (size {', '.join(f'{s / self.mpu:g}' for s in size)}); left out")
             return []
         return [shape]

@@ -198,8 +198,11 @@ def _write(stage: Usd.Stage, st: _State, dynamic: list, positions: np.ndarray, r
     """
     layer, to_layer = stage.GetSessionLayer(), _to_layer(stage)
     worlds = st.scales @ matrix_from_pose(positions, rotations, st.world.meters_per_unit)
+    finite = np.isfinite(worlds).all(axis=(1, 2))
+    for i in (~finite).nonzero()[0]:  # Bullet blew up (absurd masses or sizes): keep what was shown, never a NaN matrix
+        st.warn(dynamic[i].path, "diverged", "the simulation of this body diverged (its pose is not finite); it stays where it was last shown")
     for depth, level in enumerate(st.levels):
-        level = [i for i in level if moved[i] or dynamic[i].path in st.authored]
+        level = [i for i in level if finite[i] and (moved[i] or dynamic[i].path in st.authored)]
         if not level:
             continue
         fresh = [i for i in level if dynamic[i].path not in st.authored]
