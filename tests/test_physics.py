@@ -450,3 +450,22 @@ def test_quaternion_helpers():
     a, b = axis_quat(np.array([0.0, 0.0, 1.0]), 0.2), axis_quat(np.array([0.0, 0.0, 1.0]), 1.0)
     assert np.allclose(qslerp(a, b, 0.5), axis_quat(np.array([0.0, 0.0, 1.0]), 0.6))
     assert np.allclose(qslerp(a, -b, 0.5), axis_quat(np.array([0.0, 0.0, 1.0]), 0.6))  # the shorter arc
+
+
+@pytest.mark.parametrize("how", ["filtered pair", "collision groups"])
+def test_filtered_bodies_pass_through_each_other(how):
+    stage = new_stage(end=36)
+    ground(stage)
+    lower = body(stage, "/World/Lower", (0.0, 0.25, 0.0), 0.5)
+    upper = body(stage, "/World/Upper", (0.0, 1.5, 0.0), 0.5)
+    if how == "filtered pair":
+        UsdPhysics.FilteredPairsAPI.Apply(upper).CreateFilteredPairsRel().SetTargets([lower.GetPath()])
+    else:
+        a, b = UsdPhysics.CollisionGroup.Define(stage, "/World/GroupA"), UsdPhysics.CollisionGroup.Define(stage, "/World/GroupB")
+        a.CreateFilteredGroupsRel().SetTargets([b.GetPath()])
+        a.GetCollidersCollectionAPI().CreateIncludesRel().SetTargets([lower.GetPath()])
+        b.GetCollidersCollectionAPI().CreateIncludesRel().SetTargets([upper.GetPath()])
+    run(stage, range(1, 37))
+    # both rest on the ground, one inside the other, instead of stacked
+    assert abs(world_position_m(stage, "/World/Upper", 36)[1] - 0.25) < 0.01
+    assert abs(world_position_m(stage, "/World/Lower", 36)[1] - 0.25) < 0.01

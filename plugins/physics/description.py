@@ -251,7 +251,9 @@ class _Reader:
         names = [str(p) for p, _ in groups]
         for path, desc in groups:
             listed = {str(p) for p in desc.filteredGroups}
-            if desc.invertFilteredGroups:
+            # the attribute itself: usd-core 26.11's parser reports invertFilteredGroups true when it is not authored
+            invert = UsdPhysics.CollisionGroup(self.stage.GetPrimAtPath(path)).GetInvertFilteredGroupsAttr().Get()
+            if invert:
                 listed = set(names) - listed
             pairs |= {frozenset((str(path), other)) for other in listed}
         return pairs
