@@ -11,6 +11,8 @@
   ``passkit:`` attributes (see ``docs/attributes.md``).
 * :func:`stage_up_axis_matrix` is the 4x4 that maps stage space to passkit
   world space (+Y up, metres).
+* :func:`prim_and_ancestors` and :func:`transform_might_vary`: a prim's chain up
+  to the root, and whether its world transform can change over time.
 """
 
 from __future__ import annotations
@@ -216,3 +218,15 @@ def stage_up_axis_matrix(stage: Usd.Stage) -> np.ndarray:
     s = stage_meters_per_unit(stage)
     scale = np.diag([s, s, s, 1.0])
     return scale @ m
+
+
+def prim_and_ancestors(prim: Usd.Prim):
+    """``prim`` and its ancestors, nearest first (the pseudo-root left out)."""
+    while prim and not prim.IsPseudoRoot():
+        yield prim
+        prim = prim.GetParent()
+
+
+def transform_might_vary(prim: Usd.Prim) -> bool:
+    """Whether ``prim``'s world transform might change over time (``TransformMightBeTimeVarying`` on it or an ancestor)."""
+    return any(p.IsA(UsdGeom.Xformable) and UsdGeom.Xformable(p).TransformMightBeTimeVarying() for p in prim_and_ancestors(prim))

@@ -80,6 +80,7 @@ class BulletWorld:
         self.world = world
         self.dt = 1.0 / substeps_per_second
         self.iterations = solver_iterations
+        self.bodies = {b.path: b for b in world.bodies}
         self.dynamic = [b for b in world.bodies if not b.kinematic]
         self.kinematic = [b for b in world.bodies if b.kinematic]
         self._com = np.array([b.com for b in self.dynamic]).reshape(-1, 3)
@@ -186,8 +187,7 @@ class BulletWorld:
 
     def _joint(self, joint: Joint) -> None:
         pb = self.pb
-        bodies = {b.path: b for b in self.world.bodies}
-        parent, child = bodies.get(joint.body0), bodies.get(joint.body1)
+        parent, child = self.bodies.get(joint.body0), self.bodies.get(joint.body1)
         frame0, frame1 = joint.frame0, joint.frame1
         if parent is None:  # pybullet's constraints hang from a body; the world may only be the child
             parent, child, frame0, frame1 = child, parent, frame1, frame0

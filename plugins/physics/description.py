@@ -31,7 +31,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel
 
 from passkit.errors import PasskitError
 from passkit.meshes import mesh_triangles
-from passkit.stage import stage_meters_per_unit
+from passkit.stage import prim_and_ancestors, stage_meters_per_unit
 
 from . import mass as mp
 from .poses import IDENTITY, Z_ONTO_AXIS, pose_from_matrix, qmul, qrotate
@@ -261,7 +261,7 @@ class _Reader:
     # -- bodies --------------------------------------------------------------------------
     def _body(self, path: str, desc, items: list) -> Body | None:
         prim = self.stage.GetPrimAtPath(path)
-        if any(p.IsA(UsdSkel.Root) for p in _chain(prim)) or prim.HasAPI(UsdSkel.BindingAPI):
+        if any(p.IsA(UsdSkel.Root) for p in prim_and_ancestors(prim)) or prim.HasAPI(UsdSkel.BindingAPI):
             self.warn(path, "skinned", "skinned characters are not simulated (the RigidBodyAPI on or above a SkelRoot's content is ignored)")
             return None
         if prim.IsInstanceProxy():
@@ -507,12 +507,6 @@ class _Reader:
             self.warn(path, "break", "breakable joints are not simulated; the joint never breaks")
         if kind == "SphericalJoint" and (math.isfinite(desc.limit.angle0) if hasattr(getattr(desc, "limit", None), "angle0") else False):
             self.warn(path, "limit", "cone limits are not simulated")
-
-
-def _chain(prim: Usd.Prim):
-    while prim and not prim.IsPseudoRoot():
-        yield prim
-        prim = prim.GetParent()
 
 
 def _cone(r: float, h: float) -> tuple[np.ndarray, np.ndarray]:

@@ -42,6 +42,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom
 
 from passkit.modifiers import StageModifier
 from passkit.passes import Setting
+from passkit.stage import transform_might_vary
 
 from .description import PhysicsWorld, Warnings, has_rigid_bodies, read_world
 from .poses import matrix_from_pose, pose_from_matrix, qslerp
@@ -61,7 +62,8 @@ class _State:
     params: tuple = ()
     cache: OrderedDict = field(default_factory=OrderedDict)  # substep count -> (positions, rotations)
     authored: dict = field(default_factory=dict)  # body path -> its session-layer xformOpOrder before ours (None: none)
-    levels: list = field(default_factory=list)  # dynamic-body indices, outermost bodies first
+    dynamic: list = field(default_factory=list)  # the world's dynamic bodies (the order of every per-body array here)
+    levels: list = field(default_factory=list)  # indices into ``dynamic``, outermost bodies first
     scales: np.ndarray | None = None  # (B, 4, 4): the dynamic bodies' scale and shear, put back on their frames
     kinematic_still: dict = field(default_factory=dict)  # kinematic body path -> its constant frame (unanimated ones)
     still_parents: dict = field(default_factory=dict)  # dynamic body path -> its parent's constant world matrix
@@ -114,10 +116,10 @@ class Physics(StageModifier):
         if st.world is None:
             _clear_earlier_runs(stage)
             st.world = read_world(stage, st.warn)
-            st.levels = _levels(st.world)
-            st.scales = np.array([b.scale for b in st.world.bodies if not b.kinematic]).reshape(-1, 4, 4)
-        world = st.world
-        dynamic = [b for b in world.bodies if not b.kinematic]
+            st.dynamic = [b for b in st.world.bodies if not b.kinematic]
+            st.levels = _levels(st.dynamic)
+            st.scales = np.array([b.scale for b in st.dynamic]).reshape(-1, 4, 4)
+        world, dynamic = st.world, st.dynamic
         if not dynamic:
             return
         params = (int(settings.get("physics.substeps_per_second", 240)), int(settings.get("physics.solver_iterations", 50)))
@@ -168,24 +170,15 @@ class Physics(StageModifier):
                 xforms = UsdGeom.XformCache(Usd.TimeCode(world.substep_time_code(step, st.params[0])))
             prim = stage.GetPrimAtPath(body.path)
             frame = pose_from_matrix(np.array(xforms.GetLocalToWorldTransform(prim).RemoveScaleShear()), world.meters_per_unit)
-            if not _transform_varies(prim):
+            if not transform_might_vary(prim):
                 st.kinematic_still[body.path] = frame
             out.append(frame)
         return out
 
 
-def _transform_varies(prim: Usd.Prim) -> bool:
-    while prim and not prim.IsPseudoRoot():
-        if prim.IsA(UsdGeom.Xformable) and UsdGeom.Xformable(prim).TransformMightBeTimeVarying():
-            return True
-        prim = prim.GetParent()
-    return False
-
-
-def _levels(world: PhysicsWorld) -> list[list[int]]:
-    """Dynamic-body indices grouped so every body comes after the dynamic bodies above it."""
-    dynamic = [b.path for b in world.bodies if not b.kinematic]
-    paths = [Sdf.Path(p) for p in dynamic]
+def _levels(dynamic: list) -> list[list[int]]:
+    """Indices into ``dynamic`` (bodies) grouped so every body comes after the dynamic bodies above it."""
+    paths = [Sdf.Path(b.path) for b in dynamic]
     depth = [sum(1 for other in paths if other != path and path.HasPrefix(other)) for path in paths]
     return [[i for i, d in enumerate(depth) if d == level] for level in range(max(depth) + 1)] if depth else []
 
@@ -228,7 +221,7 @@ def _parent(st: _State, xforms: UsdGeom.XformCache, body, prim: Usd.Prim, outerm
     if still is not None:
         return still
     matrix = np.array(xforms.GetParentToWorldTransform(prim))
-    if outermost and not _transform_varies(prim.GetParent()):
+    if outermost and not transform_might_vary(prim.GetParent()):
         st.still_parents[body.path] = matrix
     return matrix
 

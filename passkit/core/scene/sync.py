@@ -46,6 +46,7 @@ from .default_light import apply_default_light
 from .extract import GeometryMemo, Source, _Extractor, _Warnings, mesh_bounds
 from .lights import extract_light
 from passkit.model import Camera, Light, Mesh, Scene
+from passkit.stage import prim_and_ancestors, transform_might_vary
 from passkit.textures import TextureCache
 
 #: property names that move a prim (and everything below it)
@@ -58,15 +59,6 @@ def _moves(name: str) -> bool:
     return name == _XFORM or name.startswith("xformOp:")
 
 
-def _chain(prim: Usd.Prim):
-    """``prim`` and its ancestors, nearest first (the pseudo-root left out)."""
-    while prim and not prim.IsPseudoRoot():
-        yield prim
-        prim = prim.GetParent()
-
-
-def _xform_varies(prim: Usd.Prim) -> bool:
-    return any(p.IsA(UsdGeom.Xformable) and UsdGeom.Xformable(p).TransformMightBeTimeVarying() for p in _chain(prim))
 
 
 def _attributes_vary(prim: Usd.Prim) -> bool:
@@ -79,7 +71,7 @@ def _subtree_varies(prim: Usd.Prim) -> bool:
 
 
 def _visibility_varies(prim: Usd.Prim) -> bool:
-    return any(p.IsA(UsdGeom.Imageable) and UsdGeom.Imageable(p).GetVisibilityAttr().ValueMightBeTimeVarying() for p in _chain(prim))
+    return any(p.IsA(UsdGeom.Imageable) and UsdGeom.Imageable(p).GetVisibilityAttr().ValueMightBeTimeVarying() for p in prim_and_ancestors(prim))
 
 
 @dataclass(eq=False)
@@ -279,7 +271,7 @@ class SceneSync:
         self._records = [self._record(mesh, source) for mesh, source in zip(ex.meshes, ex.sources)]
         self._record_index = None
         self._lights = list(zip(ex.light_prims, ex.lights))
-        self._light_varies = [_xform_varies(p) or _attributes_vary(p) for p in ex.light_prims]
+        self._light_varies = [transform_might_vary(p) or _attributes_vary(p) for p in ex.light_prims]
         self._watched = [p for p in [*ex.hidden, *ex.light_prims] if _visibility_varies(p)]
         self._camera_varies = bool(self.camera_path) and self._camera_prim_varies()
         self._environment_varies = any(_attributes_vary(p) for p in ex.environment)
@@ -288,18 +280,18 @@ class SceneSync:
         materials = frozenset(p.material.path for p in mesh.parts if p.material.path)
         record = _Record(source, mesh, materials=materials)
         if source.kind == "native":
-            record.moves = any(_xform_varies(m) for m in source.members)
+            record.moves = any(transform_might_vary(m) for m in source.members)
             record.reshapes = any(_attributes_vary(m) for m in source.members)
         elif source.kind == "proto":  # an animated PointInstancer is extracted again (see the module doc)
-            record.rebuilds = _xform_varies(source.instancer) or _attributes_vary(source.instancer)
+            record.rebuilds = transform_might_vary(source.instancer) or _attributes_vary(source.instancer)
             record.reshapes = _attributes_vary(source.prim)
         else:
-            record.moves = _xform_varies(source.prim)
+            record.moves = transform_might_vary(source.prim)
             record.reshapes = _attributes_vary(source.prim)
             if mesh.skin is not None:
                 skel = self.stage.GetPrimAtPath(mesh.skin.skeleton)
                 anim = UsdSkel.BindingAPI(skel).GetAnimationSource()
-                record.reposes = bool(skel) and (_attributes_vary(skel) or _xform_varies(skel) or bool(anim) and _attributes_vary(anim))
+                record.reposes = bool(skel) and (_attributes_vary(skel) or transform_might_vary(skel) or bool(anim) and _attributes_vary(anim))
             proxy = mesh.shadow_proxy
             record.restyles = proxy is not None and _attributes_vary(self.stage.GetPrimAtPath(proxy.path))
         record.restyles = record.restyles or any(_subtree_varies(p) for p in map(self.stage.GetPrimAtPath, materials) if p)
@@ -316,7 +308,7 @@ class SceneSync:
 
     def _camera_prim_varies(self) -> bool:
         prim = self.stage.GetPrimAtPath(self.camera_path)
-        return bool(prim) and (_xform_varies(prim) or _attributes_vary(prim))
+        return bool(prim) and (transform_might_vary(prim) or _attributes_vary(prim))
 
     # -- incremental update ---------------------------------------------------------------
     def _plan(self, changes: _Changes) -> _Plan | None:
