@@ -1,10 +1,12 @@
 """The point-light falloff every pipeline honours: the ``lpp.falloff`` settings, resolved.
 
-Two falloffs (GLSL ``point_falloff`` in ``shaders/lighting.glsl``, numpy twin
+Two settings (GLSL ``point_falloff`` in ``shaders/lighting.glsl``, numpy twin
 :func:`passkit.lighting.point_falloff`):
 
-* ``linear`` (default): ``saturate(1 - d / range) ** exponent``, each light's
-  ``passkit:range`` and ``passkit:falloffExponent`` (``docs/attributes.md``);
+* ``linear`` (default): each light's own falloff (``Light.falloff``): Storm's
+  inverse square ``1 / d^2`` for a UsdLux light that authors neither
+  ``passkit:range`` nor ``passkit:falloffExponent``, else ``saturate(1 - d /
+  range) ** exponent`` with those (``docs/attributes.md`` 2.5);
 * ``inverse-quadratic``: ``1 / (1 + k d + k d^2)`` (``lpp.falloff.k``, per metre),
   cut to 0 where it drops below ``lpp.falloff.threshold``, at the same radius for
   every light (:func:`passkit.lighting.inverse_quadratic_radius`: 15.5 m for
@@ -22,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from passkit.lighting import inverse_quadratic_radius
+from passkit.lighting import FALLOFF_INVERSE_SQUARE, inverse_quadratic_radius
 from passkit.passes import Setting
 
 SETTINGS = (
@@ -52,8 +54,11 @@ class PointFalloff:
         return inverse_quadratic_radius(self.k, self.threshold) if self.inverse_quadratic else float(light.range)
 
     def parameter(self, light) -> float:
-        """The falloff's second number: the light's exponent (linear) or k (inverse-quadratic)."""
-        return self.k if self.inverse_quadratic else float(light.falloff_exponent)
+        """The falloff's second number: the light's exponent (linear), :data:`~passkit.lighting.FALLOFF_INVERSE_SQUARE`
+        (a light with Storm's inverse-square falloff) or k (inverse-quadratic, every light)."""
+        if self.inverse_quadratic:
+            return self.k
+        return FALLOFF_INVERSE_SQUARE if getattr(light, "falloff", "linear") == "inverse-square" else float(light.falloff_exponent)
 
 
 LINEAR = PointFalloff()

@@ -28,15 +28,36 @@ def falloff_inverse_quadratic(d, k):
     return 1.0 / (1.0 + k * d + k * d * d)
 
 
+#: the exponent-slot value that marks a light with Storm's inverse-square falloff (GLSL
+#: ``FALLOFF_INVERSE_SQUARE``): far above any linear exponent (at most 64)
+FALLOFF_INVERSE_SQUARE = 1000.0
+#: metres: the inverse-square falloff reads distances below this as this (GLSL ``INVERSE_SQUARE_MIN_D``)
+INVERSE_SQUARE_MIN_D = 1e-3
+
+
+def falloff_inverse_square(d, radius):
+    """Storm's ``1 / d^2`` (``d`` in metres, clamped to >= :data:`INVERSE_SQUARE_MIN_D`) for ``d < radius``, else 0.
+
+    The light's colour is then its intensity at 1 m (``docs/attributes.md`` 2.5); ``radius`` is where
+    ``colour / d^2`` falls to 1/256 (:func:`passkit.core.scene.lights.derived_range`).
+    """
+    d = np.asarray(d, dtype=np.float64)
+    r = np.maximum(d, INVERSE_SQUARE_MIN_D)
+    return np.where(d < radius, 1.0 / (r * r), 0.0)
+
+
 def point_falloff(d, radius, exponent_or_k, inverse_quadratic: bool = False):
     """A point light's falloff within ``radius`` (GLSL ``point_falloff``; :mod:`passkit.falloff`).
 
-    Linear: :func:`falloff_linear` ``(d, radius, exponent)``. Inverse-quadratic:
+    Linear: :func:`falloff_linear` ``(d, radius, exponent)``; an exponent of
+    :data:`FALLOFF_INVERSE_SQUARE`: :func:`falloff_inverse_square`. Inverse-quadratic (every light):
     :func:`falloff_inverse_quadratic` ``(d, k)`` for ``d < radius``, else 0.
     """
     if inverse_quadratic:
         d = np.asarray(d, dtype=np.float64)
         return np.where(d < radius, falloff_inverse_quadratic(d, exponent_or_k), 0.0)
+    if exponent_or_k >= FALLOFF_INVERSE_SQUARE:
+        return falloff_inverse_square(d, radius)
     return falloff_linear(d, radius, exponent_or_k)
 
 
@@ -73,6 +94,7 @@ def blinn_phong(n, l, v, gloss):
 def shade_point(position, normal, eye, albedo, specular, gloss, light_pos, light_color, light_range, exponent=1.0, shape=None):
     """Radiance of surface points lit by one point light, as the forward pass computes it.
 
+    ``exponent``: the linear falloff's, or :data:`FALLOFF_INVERSE_SQUARE` (:func:`point_falloff`).
     ``eye``: the camera's homogeneous eye (:attr:`passkit.model.Camera.eye`).
     ``shape``: ``(frame, shape_row)`` of a shaped light (:func:`shape_entry`'s inputs:
     the light's (3, 3) local axes in world space and its :func:`shape_row`), else ``None``.
@@ -82,7 +104,7 @@ def shade_point(position, normal, eye, albedo, specular, gloss, light_pos, light
     d = np.linalg.norm(to_light, axis=-1, keepdims=True)
     l = to_light / np.maximum(d, 1e-6)
     ndl, spec = blinn_phong(normal, l, toward_eye(eye, position), gloss)
-    att = falloff_linear(d[..., 0], light_range, exponent)
+    att = point_falloff(d[..., 0], light_range, exponent)
     if shape is not None:
         frame, row = shape
         att = att * emission_shape(-l @ np.asarray(frame, dtype=np.float64), row)  # world -> light frame
@@ -238,8 +260,8 @@ def decode_entry(rgb, a) -> tuple[np.ndarray, float, float, float]:
 #: any physical light in these units (the sun at noon is about 1e5), far below half-float infinity
 #: times the light counts a pixel sums (65504 / 1e4 would clip; a float32 scene target holds it)
 MAX_LIGHT_VALUE = 1e6
-#: exposure stops passkit reads at most (either sign): 2^64 already takes any colour past MAX_LIGHT_VALUE
-MAX_EXPOSURE = 64.0
+#: exposure stops passkit reads at most (either sign): Storm's clamp (HdStLight), and 2^50 already takes any colour past MAX_LIGHT_VALUE
+MAX_EXPOSURE = 50.0
 
 
 def light_color(prim: Usd.Prim, time) -> np.ndarray:

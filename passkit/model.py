@@ -275,7 +275,11 @@ class Light:
     ``direction`` (distant lights) is the unit vector from a surface *toward*
     the light, i.e. the light prim's +Z axis in world space (UsdLux lights
     shine down their local -Z). ``range`` (point lights) is in metres: the
-    distance where ``saturate(1 - d / range) ** falloff_exponent`` reaches 0.
+    distance where the falloff reaches 0. ``falloff`` (point lights):
+    ``"linear"``, ``saturate(1 - d / range) ** falloff_exponent`` (a light that
+    authors ``passkit:range`` or ``passkit:falloffExponent``), or
+    ``"inverse-square"``, Storm's ``1 / d^2`` (``d`` in metres; ``color`` is then
+    the intensity at 1 m) cut to 0 at ``range`` (``docs/attributes.md`` 2.5).
 
     A point light's emission may depend on direction (``shaped``): ``frame``
     holds the light's local X, Y, Z axes in world space as columns (unit,
@@ -293,6 +297,7 @@ class Light:
     position: np.ndarray | None = None  # (3,) point
     range: float = 0.0
     falloff_exponent: float = 1.0
+    falloff: Literal["linear", "inverse-square"] = "linear"
     casts_shadow: bool = False
     diffuse: float = 1.0  # UsdLux inputs:diffuse, multiplier of the diffuse term
     specular: float = 1.0  # UsdLux inputs:specular, multiplier of the specular term

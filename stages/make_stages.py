@@ -131,6 +131,7 @@ def point_light(stage: Usd.Stage, path: str) -> UsdLux.SphereLight:
 def sun(stage: Usd.Stage, rotation) -> UsdLux.DistantLight:
     """``/World/Lights/Sun``: a warm, shadow-casting DistantLight of intensity 0.9 turned by ``rotation`` (XYZ degrees)."""
     light = UsdLux.DistantLight.Define(stage, "/World/Lights/Sun")
+    light.CreateNormalizeAttr(True)  # the colour is the intensity, with no solid-angle factor (docs/attributes.md 2.5)
     UsdLux.ShadowAPI.Apply(light.GetPrim()).CreateShadowEnableAttr(True)
     light.CreateIntensityAttr(0.9)
     light.CreateColorAttr(Gf.Vec3f(1.0, 0.95, 0.85))
@@ -175,6 +176,7 @@ def make_basic(path: Path) -> None:
     box(stage, "/World/BoxB", (1.4, 0.75, -0.8), (1.0, 1.5, 1.0), glossy)
     box(stage, "/World/BoxC", (0.2, 0.3, 1.3), (0.6, 0.6, 0.6), gold)
     sun = UsdLux.DistantLight.Define(stage, "/World/Lights/Sun")
+    sun.CreateNormalizeAttr(True)  # the colour is the intensity, with no solid-angle factor (docs/attributes.md 2.5)
     UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
     sun.CreateIntensityAttr(0.8)
     sun.CreateColorAttr(Gf.Vec3f(1.0, 0.95, 0.85))
@@ -215,6 +217,7 @@ def make_lights(path: Path, count: int, seed: int = 7) -> None:
             h = 0.4 + 0.3 * ((i * 5 + j) % 4)
             box(stage, f"/World/Box_{i}_{j}", (-6 + 3 * i, h / 2, -6 + 3 * j), (0.8, h, 0.8), boxes[(i + j) % 3])
     sun = UsdLux.DistantLight.Define(stage, "/World/Lights/Sun")
+    sun.CreateNormalizeAttr(True)  # the colour is the intensity, with no solid-angle factor (docs/attributes.md 2.5)
     UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
     sun.CreateIntensityAttr(0.3)
     sun.AddRotateXYZOp().Set(Gf.Vec3f(-60, 100, 0))
@@ -354,6 +357,7 @@ def make_seed_scene(path: Path) -> None:
     make_humanoid(stage, "/World/WalkerB", translate=(1.0, 0.0, -2.2), yaw=-20.0, color=(0.3, 0.45, 0.75), start=1, end=48, period=28, phase=0.4)
     for i, (rot, color, intensity, shadow) in enumerate([((-50, 120, 0), (1.0, 0.93, 0.8), 0.9, True), ((-25, -60, 0), (0.5, 0.6, 1.0), 0.25, False), ((-70, 200, 0), (1.0, 0.7, 0.5), 0.2, False)]):
         light = UsdLux.DistantLight.Define(stage, f"/World/Lights/Sun{i}")
+        light.CreateNormalizeAttr(True)  # the colour is the intensity, with no solid-angle factor (docs/attributes.md 2.5)
         if shadow:
             UsdLux.ShadowAPI.Apply(light.GetPrim()).CreateShadowEnableAttr(True)
         light.CreateIntensityAttr(intensity)

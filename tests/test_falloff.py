@@ -118,3 +118,23 @@ def test_float32_distance_at_the_range_is_dark(gl, tmp_path, exponent):
     inputs = np.array([[[rng, rng, exponent, 0.0], [d, rng, exponent, 0.0]]], np.float32)
     out = _gpu_falloffs(gl, tmp_path, inputs)
     assert out[0, 0, 0] == 0.0 and out[0, 1, 0] == 0.0
+
+
+def test_inverse_square_by_hand():
+    """Storm's 1 / d^2 (metres), d below 1 mm read as 1 mm, 0 from the radius on; point_falloff picks it by the exponent slot."""
+    d = np.array([0.0, 5e-4, 1e-3, 0.5, 2.0, 3.999, 4.0, 10.0])
+    want = [1e6, 1e6, 1e6, 4.0, 0.25, 1 / 3.999**2, 0.0, 0.0]
+    np.testing.assert_allclose(lighting.falloff_inverse_square(d, 4.0), want, rtol=1e-12)
+    np.testing.assert_array_equal(lighting.point_falloff(d, 4.0, lighting.FALLOFF_INVERSE_SQUARE), lighting.falloff_inverse_square(d, 4.0))
+    np.testing.assert_array_equal(lighting.point_falloff(d, 4.0, 64.0), lighting.falloff_linear(d, 4.0, 64.0))  # the largest exponent stays linear
+
+
+def test_glsl_inverse_square_matches_its_twin(gl, tmp_path):
+    """The exponent slot FALLOFF_INVERSE_SQUARE selects 1 / d^2 in the shader: the twin's numbers, 0 from the radius on."""
+    inputs = _probe_inputs()
+    inputs[..., 2] = lighting.FALLOFF_INVERSE_SQUARE
+    out = _gpu_falloffs(gl, tmp_path, inputs)
+    d, radius = inputs[..., 0].astype(np.float64), inputs[..., 3].astype(np.float64)
+    want = lighting.point_falloff(d, radius, lighting.FALLOFF_INVERSE_SQUARE)
+    np.testing.assert_allclose(out[..., 2], want, rtol=2e-5)
+    assert np.all(out[..., 2][d >= radius] == 0.0) and np.all(out[..., 2][d == 0.0] == pytest.approx(1e6, rel=1e-5))

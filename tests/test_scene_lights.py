@@ -34,16 +34,31 @@ def DistantLight "Sun" (prepend apiSchemas = ["ShadowAPI"])
     uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]
 }
 def DistantLight "Default" {}
+def DistantLight "Normalized"
+{
+    float inputs:intensity = 2
+    bool inputs:normalize = 1
+    float inputs:angle = 10
+}
+def DistantLight "Wide"
+{
+    float inputs:intensity = 2
+    float inputs:angle = 180
+}
 """
     lights = by_name(lights_of(tmp_path, body))
     sun = lights["Sun"]
     assert sun.kind == "distant"
-    assert np.allclose(sun.color, [4, 2, 1])
+    solid = 2 * math.pi * (1 - math.cos(math.radians(0.53) / 2))  # Storm: the solid angle of the fallback 0.53 degrees
+    assert solid == pytest.approx(6.7204e-5, rel=1e-4)
+    np.testing.assert_allclose(sun.color, np.array([4, 2, 1]) * solid, rtol=1e-5)
+    np.testing.assert_allclose(lights["Normalized"].color, 2.0)  # normalize: L as it is, the angle unused
+    np.testing.assert_allclose(lights["Wide"].color, 2 * 2 * math.pi, rtol=1e-6)  # a hemisphere: 2 pi sr
     assert np.allclose(sun.direction, [0, 1, 0], atol=1e-6)  # light +Z rotated to +Y: shines down
     assert sun.casts_shadow  # ShadowAPI applied, shadow:enable falls back to true
     d = lights["Default"]
     assert np.allclose(d.direction, [0, 0, 1]) and not d.casts_shadow
-    assert np.allclose(d.color, 50000)  # UsdLux's own fallback intensity for DistantLight
+    np.testing.assert_allclose(d.color, 50000 * solid, rtol=1e-5)  # UsdLux's fallback intensity 50000: 3.36
     assert d.falloff_exponent == 1.0
 
 
@@ -87,10 +102,13 @@ def SphereLight "Dim"
     assert a.kind == "point" and not a.shaped
     assert np.allclose(a.position, [1, 3, -2])  # Z-up centimetres -> Y-up metres
     assert a.range == pytest.approx(2.5)  # scene units -> metres
-    assert a.falloff_exponent == 2.0 and not a.casts_shadow
+    assert a.falloff_exponent == 2.0 and not a.casts_shadow and a.falloff == "linear"  # a passkit light
     d = lights["Derived"]
-    assert np.allclose(d.color, [2, 4, 1])
-    assert d.range == pytest.approx(math.sqrt(4 * 256))  # 32 m
+    # Storm: L * pi r^2 (the fallback radius 0.5; treatAsPoint does not change it) / d_cm^2 -> times 0.01^2 per m^2
+    want = np.array([2, 4, 1]) * math.pi * 0.25 * 1e-4
+    np.testing.assert_allclose(d.color, want, rtol=1e-5)
+    assert d.falloff == "inverse-square"
+    assert d.range == pytest.approx(math.sqrt(want.max() * 256))  # where colour / d^2 falls to 1/256
     assert lights["Dim"].range == pytest.approx(1e-3)
 
 
@@ -124,11 +142,13 @@ def DomeLight "Hidden"
     assert len([r for r in caplog.records if "sky.hdr" in r.getMessage()]) == 1
 
 
-def test_area_lights_colour_is_radiance_times_projected_area(tmp_path):
-    """colour = L * A_proj / A_default (scene units, world scale included); normalize divides by the surface area."""
+def test_passkit_lights_colour_is_radiance_times_projected_area(tmp_path):
+    """A passkit light (a falloff exponent authored): colour = L * A_proj / A_default (scene units, world scale
+    included); normalize divides by the surface area."""
     body = """
 def RectLight "Rect"
 {
+    float passkit:falloffExponent = 1
     float inputs:width = 2
     float inputs:height = 0.5
     float inputs:intensity = 3
@@ -137,6 +157,7 @@ def RectLight "Rect"
 }
 def RectLight "RectNormalized"
 {
+    float passkit:falloffExponent = 1
     float inputs:width = 2
     float inputs:height = 0.5
     float inputs:intensity = 3
@@ -146,18 +167,21 @@ def RectLight "RectNormalized"
 }
 def DiskLight "Disk"
 {
+    float passkit:falloffExponent = 1
     float inputs:intensity = 2
     float3 xformOp:scale = (2, 3, 1)
     uniform token[] xformOpOrder = ["xformOp:scale"]
 }
 def CylinderLight "Cylinder"
 {
+    float passkit:falloffExponent = 1
     float inputs:length = 2
     float inputs:radius = 0.25
     float inputs:intensity = 5
 }
 def CylinderLight "CylinderNormalized"
 {
+    float passkit:falloffExponent = 1
     float inputs:length = 2
     float inputs:radius = 0.25
     float inputs:intensity = 5
@@ -165,22 +189,26 @@ def CylinderLight "CylinderNormalized"
 }
 def SphereLight "Sphere"
 {
+    float passkit:falloffExponent = 1
     float inputs:intensity = 4
     float3 xformOp:scale = (2, 2, 2)
     uniform token[] xformOpOrder = ["xformOp:scale"]
 }
 def SphereLight "SphereNormalized"
 {
+    float passkit:falloffExponent = 1
     float inputs:intensity = 4
     bool inputs:normalize = 1
 }
 def SphereLight "Point"
 {
+    float passkit:falloffExponent = 1
     float inputs:intensity = 4
     bool treatAsPoint = 1
 }
 def SphereLight "ZeroRadius"
 {
+    float passkit:falloffExponent = 1
     float inputs:intensity = 4
     float inputs:radius = 0
 }
@@ -208,11 +236,12 @@ def SphereLight "ZeroRadius"
 
 
 def test_area_light_size_in_scene_units_and_its_frame(tmp_path):
-    """A 2 x 0.5 rect light in a Z-up centimetre stage is its schema default's area (1 square unit, metersPerUnit
-    aside): colour L; its scale along its own Z changes no area; its frame is orthonormal, -Z its axis."""
+    """A 2 x 0.5 passkit rect light in a Z-up centimetre stage is its schema default's area (1 square unit,
+    metersPerUnit aside): colour L; its scale along its own Z changes no area; its frame is orthonormal, -Z its axis."""
     body = """
 def RectLight "Rect"
 {
+    float passkit:falloffExponent = 1
     float inputs:width = 2
     float inputs:height = 0.5
     float inputs:intensity = 2
@@ -295,63 +324,146 @@ def SphereLight "S" {}
 
 
 def test_the_worked_example_of_the_docs(tmp_path):
-    """docs/attributes.md 2.5: a 0.5 x 0.4 RectLight scaled (2, 1, 1) on a metre stage, and its centimetre twin."""
+    """docs/attributes.md 2.5: a 50 x 40 RectLight (scaled (2, 1, 1), which Storm does not count) on a centimetre stage."""
     from passkit import lighting
 
     body = """
 def RectLight "Rect"
 {
-    float inputs:width = 0.5
-    float inputs:height = 0.4
+    float inputs:width = 50
+    float inputs:height = 40
     float inputs:intensity = 10
     color3f inputs:color = (1, 0.8, 0.6)
-    float passkit:range = 3
     float3 xformOp:rotateXYZ = (-90, 0, 0)
     float3 xformOp:scale = (2, 1, 1)
     uniform token[] xformOpOrder = ["xformOp:rotateXYZ", "xformOp:scale"]
 }
 def RectLight "Normalized"
 {
-    float inputs:width = 0.5
-    float inputs:height = 0.4
+    float inputs:width = 50
+    float inputs:height = 40
     float inputs:intensity = 10
     color3f inputs:color = (1, 0.8, 0.6)
     bool inputs:normalize = 1
 }
-def RectLight "Derived"
-{
-    float inputs:width = 1
-    float inputs:height = 0.4
-    float inputs:intensity = 10
-}
 def SphereLight "Sphere"
 {
-    float inputs:radius = 0.1
+    float inputs:radius = 10
     float inputs:intensity = 100
 }
 def SphereLight "SphereNormalized"
 {
-    float inputs:radius = 0.1
+    float inputs:radius = 10
     float inputs:intensity = 100
     bool inputs:normalize = 1
 }
+def DistantLight "Sun"
+{
+    float inputs:angle = 1
+}
+def RectLight "Passkit"
+{
+    float inputs:width = 50
+    float inputs:height = 40
+    float inputs:intensity = 10
+    color3f inputs:color = (1, 0.8, 0.6)
+    float passkit:range = 300
+    float3 xformOp:scale = (2, 1, 1)
+    uniform token[] xformOpOrder = ["xformOp:scale"]
+}
 """
-    lights = by_name(lights_of(tmp_path, body, up="Y", mpu=1.0))
+    lights = by_name(lights_of(tmp_path, body, up="Y", mpu=0.01))
     rect = lights["Rect"]
-    np.testing.assert_allclose(rect.color, [4, 3.2, 2.4], rtol=1e-6)
-    assert rect.range == pytest.approx(3.0)
-    np.testing.assert_allclose(lights["Normalized"].color, [10, 8, 6], rtol=1e-6)
-    assert lights["Derived"].range == pytest.approx(32.0)
-    assert lights["Sphere"].color[0] == pytest.approx(4.0) and lights["SphereNormalized"].color[0] == pytest.approx(100 / math.pi)
-    # sizes count in scene units against the schema default: the same light authored in centimetres
-    cm = body.replace("= 0.5\n", "= 50\n").replace("= 0.4\n", "= 40\n").replace("width = 1\n", "width = 100\n").replace("= 0.1\n", "= 10\n")
-    (tmp_path / "cm").mkdir()
-    twin = by_name(lights_of(tmp_path / "cm", cm, up="Y", mpu=0.01))
-    np.testing.assert_allclose(twin["Rect"].color, rect.color * 1e4, rtol=1e-5)
-    np.testing.assert_allclose(twin["Normalized"].color, lights["Normalized"].color, rtol=1e-6)  # normalize: size-free
+    np.testing.assert_allclose(rect.color, [2, 1.6, 1.2], rtol=1e-5)  # 10 * 2000 cm^2 * 0.01^2
+    assert rect.falloff == "inverse-square" and rect.range == pytest.approx(math.sqrt(256 * 2))
+    exponent = lighting.FALLOFF_INVERSE_SQUARE
     shape = (rect.frame, lighting.shape_row(rect))
-    below = lighting.shade_point([0, -1, 0], [0, 1, 0], [0, 5, 5, 1], 1.0, 0.0, 1.0, rect.position, rect.color, rect.range, shape=shape)
-    np.testing.assert_allclose(below, [2.667, 2.133, 1.6], atol=1e-3)
-    off_axis = [2 * math.sin(math.radians(60)), -1.0, 0.0]  # 2 m away, 60 degrees off the axis
-    far = lighting.shade_point(off_axis, [0, 1, 0], [0, 5, 5, 1], 1.0, 0.0, 1.0, rect.position, rect.color, rect.range, shape=shape)
-    np.testing.assert_allclose(far, [0.333, 0.267, 0.2], atol=1e-3)
+    below = lighting.shade_point([0, -0.5, 0], [0, 1, 0], [0, 5, 5, 1], 1.0, 0.0, 1.0, rect.position, rect.color, rect.range, exponent, shape)
+    np.testing.assert_allclose(below, [8, 6.4, 4.8], rtol=1e-5)  # Storm: 20000 / 50^2 = 8
+    beside = lighting.shade_point([0.5, 0.001, 0], [-1, 0, 0], [0, 5, 5, 1], 1.0, 0.0, 1.0, rect.position, rect.color, rect.range, exponent, shape)
+    np.testing.assert_allclose(beside, 0.0)  # above the light's plane: outside its 90-degree cone
+    np.testing.assert_allclose(lights["Normalized"].color, [1e-3, 8e-4, 6e-4], rtol=1e-5)
+    assert lights["Sphere"].color[0] == pytest.approx(math.pi * 100 * 100 * 1e-4, rel=1e-5)
+    assert lights["SphereNormalized"].color[0] == pytest.approx(0.01, rel=1e-5)
+    assert lights["Sun"].color[0] == pytest.approx(11.96, abs=0.01)  # 50000 * 2 pi (1 - cos 0.5 deg)
+    passkit = lights["Passkit"]  # 100 x 40 scaled units: 4000 default areas, the linear falloff over 3 m
+    np.testing.assert_allclose(passkit.color, [40000, 32000, 24000], rtol=1e-5)
+    assert passkit.falloff == "linear" and passkit.range == pytest.approx(3.0) and passkit.lobe == "cosine"
+
+
+def test_storm_area_factor_per_light_type(tmp_path):
+    """Storm's A (hdSt/light.cpp) per type, hand-derived: authored sizes only, normalize = 1, metre stage."""
+    body = """
+def RectLight "Rect"
+{
+    float inputs:width = 2
+    float inputs:height = 0.5
+    float inputs:intensity = 3
+    float3 xformOp:scale = (1.5, 2, 7)
+    uniform token[] xformOpOrder = ["xformOp:scale"]
+}
+def DiskLight "Disk"
+{
+    float inputs:intensity = 2
+}
+def CylinderLight "Cylinder"
+{
+    float inputs:length = 2
+    float inputs:radius = 0.25
+    float inputs:intensity = 5
+}
+def SphereLight "Sphere"
+{
+    float inputs:intensity = 4
+    float inputs:radius = 2
+}
+def SphereLight "Point"
+{
+    float inputs:intensity = 4
+    bool treatAsPoint = 1
+}
+def CylinderLight "CylinderNormalized"
+{
+    float inputs:length = 2
+    float inputs:radius = 0.25
+    float inputs:intensity = 5
+    bool inputs:normalize = 1
+}
+def DomeLight "Dome"
+{
+    float inputs:intensity = 0.5
+    float inputs:exposure = 1
+}
+def DiskLight "Exposed"
+{
+    float inputs:radius = 1
+    float inputs:exposure = -2
+    color3f inputs:color = (1, 0.5, 0)
+}
+"""
+    lights = by_name(lights_of(tmp_path, body))
+    expect = {
+        "Rect": 3 * 2 * 0.5,  # w h, the prim's scale not counted
+        "Disk": 2 * math.pi * 0.25,  # pi r^2, fallback radius 0.5
+        "Cylinder": 5 * 2 * 0.25,  # length * radius
+        "Sphere": 4 * math.pi * 4,
+        "Point": 4 * math.pi * 0.25,  # treatAsPoint: the same pi r^2
+        "CylinderNormalized": 5.0,
+        "Dome": 1.0,  # 0.5 * 2^1, no area
+    }
+    for name, value in expect.items():
+        np.testing.assert_allclose(lights[name].color, value, rtol=1e-6, err_msg=name)
+    np.testing.assert_allclose(lights["Exposed"].color, np.array([1, 0.5, 0]) * 0.25 * math.pi, rtol=1e-6)
+    assert all(lights[n].falloff == "inverse-square" for n in ("Rect", "Disk", "Cylinder", "Sphere", "Point"))
+    # rect and disk: the half space below (Storm's 90-degree spot cutoff), no lobe; sphere and cylinder: every way
+    assert [lights[n].lobe for n in ("Rect", "Disk", "Cylinder", "Sphere")] == ["none"] * 4
+    assert lights["Rect"].cone_angle == pytest.approx(math.pi / 2) and lights["Disk"].cone_angle == pytest.approx(math.pi / 2)
+    assert lights["Cylinder"].cone_angle is None and not lights["Sphere"].shaped and lights["Rect"].shaped
+
+
+def test_storm_colour_temperature_is_its_blackbody_table():
+    """UsdLux.BlackbodyTemperatureAsRgb is Storm's own curve (hdSt/light.cpp): luminance 1, 6500 K near white."""
+    for kelvin in (1000, 2700, 6500, 10000):
+        rgb = np.asarray(UsdLux.BlackbodyTemperatureAsRgb(kelvin))
+        assert float(rgb @ [0.2126, 0.7152, 0.0722]) == pytest.approx(1.0, abs=1e-5)
+    np.testing.assert_allclose(UsdLux.BlackbodyTemperatureAsRgb(6500), [1.0, 0.942771, 0.991642] / np.dot([1.0, 0.942771, 0.991642], [0.2126, 0.7152, 0.0722]), rtol=1e-4)

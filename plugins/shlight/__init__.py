@@ -453,6 +453,7 @@ class SHLightModifier(StageModifier):
         dl.CreateColorAttr().Set(Gf.Vec3f(*map(float, color)))
         dl.CreateIntensityAttr().Set(peak)
         dl.CreateExposureAttr().Set(0.0)
+        dl.CreateNormalizeAttr().Set(True)  # the colour is the extracted one: no solid-angle factor (docs/attributes.md 2.5)
         dl.CreateDiffuseAttr().Set(float(diffuse))
         dl.CreateSpecularAttr().Set(1.0)
 

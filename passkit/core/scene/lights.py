@@ -1,28 +1,32 @@
 """UsdLux lights -> :class:`~passkit.model.Light` in passkit world space.
 
-Rules (specified, with a worked example, in ``docs/attributes.md`` 2.5):
+Rules (specified, with worked examples, in ``docs/attributes.md`` 2.5). Every light is
+weighed as Storm (OpenUSD's HdStLight) turns it into the simple light it shades with,
+unless it authors ``passkit:range`` or ``passkit:falloffExponent`` (a *passkit light*,
+the windowed falloff of "Light Pre Pass Renderer on iPhone"):
 
-* ``L`` = ``inputs:color * inputs:intensity * 2**inputs:exposure``, times
-  ``UsdLux.BlackbodyTemperatureAsRgb(inputs:colorTemperature)`` when
-  ``inputs:enableColorTemperature`` is on.
-* DistantLight: colour ``L``; ``direction`` = the light's world +Z axis, normalised.
+* ``L`` = ``inputs:color * inputs:intensity * 2**inputs:exposure`` (exposure clamped to
+  +-50 stops, as Storm does), times ``UsdLux.BlackbodyTemperatureAsRgb(inputs:colorTemperature)``
+  when ``inputs:enableColorTemperature`` is on.
+* Storm's area factor ``A`` (:func:`storm_area`), used unless ``inputs:normalize`` is on:
+  rect ``width * height``, disk and sphere ``pi radius^2``, cylinder ``length * radius``
+  (authored sizes, the prim's scale not included), distant the solid angle of
+  ``inputs:angle``, ``2 pi (1 - cos(angle / 2))``; dome 1. Colour ``L * A``.
+* DistantLight: colour ``L * A``; ``direction`` = the light's world +Z axis, normalised.
 * SphereLight, RectLight, DiskLight, CylinderLight: a point light (kind ``"point"``) at
-  the light's world origin, approximating the emitter. Colour = ``L * A / A_default``,
-  ``A`` the emitter's largest projected area (rect ``w h``, disk ``pi r^2``, cylinder
-  ``2 r length``, sphere ``pi r^2``; sizes in scene units, the prim's scale included),
-  divided by its surface area (rect ``w h``, disk ``pi r^2``, cylinder ``2 pi r length``,
-  sphere ``4 pi r^2``) when ``inputs:normalize`` is on, and ``A_default`` the projected
-  area of the same light at its schema-default size: a default-sized light has colour
-  ``L``, as in usdview. A SphereLight with ``treatAsPoint`` (or a zero radius) is the
-  classic point light: colour ``L``. Rect and disk lights emit one-sided down their local -Z with a
-  cosine lobe, cylinders (axis local X, no caps) with the sine of the angle to their
-  axis. ``UsdLux.ShapingAPI`` cone and focus shape any of them.
+  the light's world origin. Storm's lights fall off with ``1 / d^2``, ``d`` in scene units:
+  ``falloff = "inverse-square"`` and colour ``L * A * metersPerUnit^2`` (the intensity at
+  1 m), cut at ``derived_range``. Rect and disk lights emit into the half space below them
+  (a cone of ``inputs:shaping:cone:angle``, fallback 90 degrees), sphere and cylinder
+  lights every way. A passkit light keeps passkit's own rule instead (:func:`emitter`:
+  colour ``L`` times the area relative to the schema-default light's, a cosine or sine lobe,
+  the linear falloff).
 * ``passkit:`` properties (``PasskitLightAPI``) are read through the schema
   (:mod:`passkit.schema.values`): their fallbacks are the schema's.
 * ``range`` = ``passkit:range`` (scene units, converted to metres with
   ``metersPerUnit``), else ``max(sqrt(256 * max(colour)), 1e-3)`` metres: where an
   inverse-square light of that colour falls to 1/256 of its brightest channel.
-* DomeLight: constant ambient (colour only; a ``texture:file`` warns once unless the
+* DomeLight: constant ambient ``L`` (colour only; a ``texture:file`` warns once unless the
   scene has an SH environment, ``passkit:sh:ambient``, which replaces it in the shaders).
 * ``passkit:falloffExponent`` (float, default 1).
 * ``inputs:diffuse`` / ``inputs:specular`` (UsdLux multipliers, fallback 1,
@@ -79,7 +83,52 @@ def _get(attr, time, default: float) -> float:
     return default if v is None else float(v)
 
 
-# -- area lights as point lights -----------------------------------------------------------------
+# -- Storm's weights (HdStLight::_ApproximateAreaLight) -------------------------------------------
+
+
+def storm_area(prim: Usd.Prim, time) -> float:
+    """Storm's area factor of a light: what ``L`` is multiplied by when ``inputs:normalize`` is off.
+
+    The largest facing profile in square scene units, from the authored sizes (the prim's
+    transform not included): RectLight ``width * height``, DiskLight and SphereLight ``pi r^2``
+    (``treatAsPoint`` does not change it), CylinderLight ``length * radius``; DistantLight the
+    solid angle (steradians) of its ``inputs:angle`` cone, ``2 pi (1 - cos(angle / 2))``; any
+    other light 1. Returns 1 with ``inputs:normalize`` on (Storm then draws ``L`` as it is).
+    """
+    if bool(UsdLux.LightAPI(prim).GetNormalizeAttr().Get(time)):
+        return 1.0
+    if prim.IsA(UsdLux.RectLight):
+        light = UsdLux.RectLight(prim)
+        return _get(light.GetWidthAttr(), time, 1.0) * _get(light.GetHeightAttr(), time, 1.0)
+    if prim.IsA(UsdLux.DiskLight):
+        r = _get(UsdLux.DiskLight(prim).GetRadiusAttr(), time, 0.5)
+        return math.pi * r * r
+    if prim.IsA(UsdLux.SphereLight):
+        r = _get(UsdLux.SphereLight(prim).GetRadiusAttr(), time, 0.5)
+        return math.pi * r * r
+    if prim.IsA(UsdLux.CylinderLight):
+        light = UsdLux.CylinderLight(prim)
+        return _get(light.GetLengthAttr(), time, 1.0) * _get(light.GetRadiusAttr(), time, 0.5)
+    if prim.IsA(UsdLux.DistantLight):
+        angle = math.radians(_get(UsdLux.DistantLight(prim).GetAngleAttr(), time, 0.53))
+        return 2.0 * math.pi * (1.0 - math.cos(angle / 2.0))
+    return 1.0
+
+
+def is_passkit_light(prim: Usd.Prim) -> bool:
+    """Whether a light authors ``passkit:range`` or ``passkit:falloffExponent``: it keeps passkit's linear falloff and area rule."""
+    for name in ("passkit:range", "passkit:falloffExponent"):
+        attr = prim.GetAttribute(name)
+        if attr and attr.HasAuthoredValue():
+            return True
+    return False
+
+
+#: Storm's spot cutoff of rect and disk lights without an authored cone (degrees): the half space below them
+STORM_AREA_CONE = 90.0
+
+
+# -- passkit lights: area lights as point lights relative to the default size ----------------------
 
 
 #: the largest projected area of each light at its UsdLux schema-default size (square scene
@@ -180,6 +229,11 @@ def shaping(prim: Usd.Prim, time, warn_once) -> dict:
 POINT_LIKE = (UsdLux.SphereLight, UsdLux.RectLight, UsdLux.DiskLight, UsdLux.CylinderLight)
 
 
+def _scaled(color: np.ndarray, factor: float) -> np.ndarray:
+    """``color * factor`` (float32), negative and above-:data:`MAX_LIGHT_VALUE` components clamped as :func:`clamp_light_color` does."""
+    return np.clip(np.asarray(color, np.float64) * factor, 0.0, MAX_LIGHT_VALUE).astype(np.float32)
+
+
 def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, time, warn_once) -> Light | None:
     """A :class:`Light` for a supported UsdLux prim (``world``: its passkit world matrix), else ``None``."""
     path = str(prim.GetPath())
@@ -200,18 +254,27 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
     shadow = casts_shadow(prim, time)
     terms = light_multipliers(prim, time)
     if prim.IsA(UsdLux.DistantLight):
+        color = _scaled(color, storm_area(prim, time))
         d = np.asarray(world[:3, 2], np.float64)
         n = np.linalg.norm(d)
         d = d / n if n > 0 else np.array([0.0, 0.0, 1.0])
         return Light(path, "distant", color, direction=d.astype(np.float32), falloff_exponent=falloff, casts_shadow=shadow, **terms)
     if any(prim.IsA(t) for t in POINT_LIKE):
         m3 = np.asarray(world[:3, :3], np.float64)
-        shape = emitter(prim, m3 / meters_per_unit, time)  # sizes in scene units
-        lobe = "none"
-        if shape is not None:
-            normalize = bool(UsdLux.LightAPI(prim).GetNormalizeAttr().Get(time))
-            color = np.minimum(color * shape.color_scale(normalize), MAX_LIGHT_VALUE).astype(np.float32)
-            lobe = shape.lobe
+        lobe, falloff_kind = "none", "linear"
+        shaped = shaping(prim, time, warn_once)
+        if is_passkit_light(prim):
+            shape = emitter(prim, m3 / meters_per_unit, time)  # sizes in scene units
+            if shape is not None:
+                normalize = bool(UsdLux.LightAPI(prim).GetNormalizeAttr().Get(time))
+                color = _scaled(color, shape.color_scale(normalize))
+                lobe = shape.lobe
+        else:  # Storm: L * A / d^2 with d in scene units = (L * A * mpu^2) / d_metres^2
+            color = _scaled(color, storm_area(prim, time) * meters_per_unit * meters_per_unit)
+            falloff_kind = "inverse-square"
+            if (prim.IsA(UsdLux.RectLight) or prim.IsA(UsdLux.DiskLight)) and "cone_angle" not in shaped:
+                shaped["cone_angle"] = math.radians(STORM_AREA_CONE)
+                shaped["cone_softness"] = 0.0
         authored = values.value(prim, "passkit:range", time, warn_once)  # no fallback: derived below
         authored = None if authored is None else float(authored) * meters_per_unit
         if authored is not None and not (math.isfinite(authored) and MIN_RANGE <= authored <= MAX_RANGE):
@@ -222,8 +285,8 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
         rng = derived_range(color) if authored is None else authored
         pos = np.asarray(world[:3, 3], np.float32)
         return Light(
-            path, "point", color, position=pos, range=rng, falloff_exponent=falloff, casts_shadow=shadow,
-            frame=light_frame(m3), lobe=lobe, **shaping(prim, time, warn_once), **terms,
+            path, "point", color, position=pos, range=rng, falloff_exponent=falloff, falloff=falloff_kind, casts_shadow=shadow,
+            frame=light_frame(m3), lobe=lobe, **shaped, **terms,
         )
     if prim.IsA(UsdLux.DomeLight) or (hasattr(UsdLux, "DomeLight_1") and prim.IsA(UsdLux.DomeLight_1)):
         tex = prim.GetAttribute("inputs:texture:file")

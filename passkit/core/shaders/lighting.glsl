@@ -30,9 +30,20 @@ float falloff_inverse_quadratic(float d, float k) {
     return 1.0 / (1.0 + k * d + k * d * d);
 }
 
+// Storm's inverse-square falloff 1 / d^2 (d in metres, >= INVERSE_SQUARE_MIN_D; the light's colour
+// is its intensity at 1 m), 0 from `radius` on (where colour / d^2 falls to 1/256).
+#define FALLOFF_INVERSE_SQUARE 1000.0
+#define INVERSE_SQUARE_MIN_D 1e-3
+float falloff_inverse_square(float d, float radius) {
+    float r = max(d, INVERSE_SQUARE_MIN_D);
+    return d < radius ? 1.0 / (r * r) : 0.0;
+}
+
 // Point-light falloff within `radius` (passkit.core.falloff, the lpp.falloff setting): linear
-// falloff_linear(d, radius, exponent), or (FALLOFF_INVERSE_QUADRATIC) 1 / (1 + k d + k d^2) cut
-// to 0 from `radius` on, the distance where it drops below lpp.falloff.threshold.
+// falloff_linear(d, radius, exponent), Storm's inverse square for a light whose exponent slot
+// holds FALLOFF_INVERSE_SQUARE (a UsdLux light without passkit:range), or
+// (FALLOFF_INVERSE_QUADRATIC, every light) 1 / (1 + k d + k d^2) cut to 0 from `radius` on,
+// the distance where it drops below lpp.falloff.threshold.
 #ifndef FALLOFF_INVERSE_QUADRATIC
 #define FALLOFF_INVERSE_QUADRATIC 0
 #endif
@@ -40,7 +51,7 @@ float point_falloff(float d, float radius, float exponent_or_k) {
 #if FALLOFF_INVERSE_QUADRATIC
     return d < radius ? falloff_inverse_quadratic(d, exponent_or_k) : 0.0;
 #else
-    return falloff_linear(d, radius, exponent_or_k);
+    return exponent_or_k >= FALLOFF_INVERSE_SQUARE ? falloff_inverse_square(d, radius) : falloff_linear(d, radius, exponent_or_k);
 #endif
 }
 
