@@ -81,6 +81,7 @@ def write_stage(path: Path, instances: int) -> None:
     pi.CreateOrientationsAttr([Gf.Quath(*map(float, q)) for q in quats])
     pi.CreateScalesAttr([Gf.Vec3f(*map(float, s)) for s in rng.uniform(0.25, 0.45, (instances, 3))])
     sun = UsdLux.DistantLight.Define(stage, "/Sun")
+    sun.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     sun.CreateIntensityAttr(1.5)
     sun.AddRotateXYZOp().Set(Gf.Vec3f(-50, 30, 0))
     UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)

@@ -60,6 +60,7 @@ def _wrapper(asset: Path, out: Path, copies: int, tcps: float) -> Path:
 )
 {refs}def DistantLight "Sun"
 {{
+    bool inputs:normalize = 1
     float inputs:intensity = 2
     float3 xformOp:rotateXYZ = (-40, 30, 0)
     uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]

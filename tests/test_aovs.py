@@ -53,6 +53,7 @@ def aov_stage(tmp_path: Path) -> Path:
     make_stages.plane(stage, "/Ground", HALF, grey)
     make_stages.box(stage, "/Box", (0.0, 0.5, 0.0), (1.0, 1.0, 1.0), grey)
     sun = UsdLux.DistantLight.Define(stage, "/Sun")
+    sun.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
     sun.CreateIntensityAttr(1.0)
     d = np.asarray(SUN) / np.linalg.norm(SUN)

@@ -37,6 +37,7 @@ def quad_stage(tmp_path: Path, *, orthographic: bool, offsets=(0.0, 0.0), name="
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
     make_stages.plane(stage, "/Quad", 1.0, make_stages.material(stage, "/Looks/Grey", (0.6, 0.6, 0.6), 0.7))
     sun = UsdLux.DistantLight.Define(stage, "/Sun")
+    sun.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     sun.CreateIntensityAttr(1.0)  # UsdLux's fallback is 50000
     UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
     sun.AddRotateXYZOp().Set(Gf.Vec3f(-70, 15, 0))
@@ -110,6 +111,7 @@ def exposure_stage(tmp_path: Path, exposure: float) -> Path:
     sphere.CreateIntensityAttr(3.0)  # bright enough to bloom
     sphere.AddTranslateOp().Set(Gf.Vec3d(0.8, 1.2, 0.8))
     sun = UsdLux.DistantLight.Define(stage, "/Sun")
+    sun.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     sun.CreateIntensityAttr(0.8)
     sun.AddRotateXYZOp().Set(Gf.Vec3f(-50, 30, 0))
     make_stages.camera(stage, "/Cam", (3.0, 2.5, 4.0), (0.0, 0.4, 0.0))

@@ -39,6 +39,7 @@ def shadow_stage(tmp_path: Path, light_dir, *, box: bool = True, eye=EYE, name="
     if box:
         make_stages.box(stage, "/Box", (0.0, 0.5, 0.0), (1.0, 1.0, 1.0), grey)
     sun = UsdLux.DistantLight.Define(stage, "/Sun")
+    sun.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
     sun.CreateIntensityAttr(1.0)
     # UsdLux lights shine down -Z: orient +Z along the direction toward the light

@@ -30,6 +30,7 @@ def base_stage(path: Path) -> Usd.Stage:
     ground.CreateFaceVertexIndicesAttr([0, 3, 2, 1])
     ground.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     sun = UsdLux.DistantLight.Define(stage, "/Sun")
+    sun.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     sun.CreateIntensityAttr(1.2)
     sun.AddRotateXYZOp().Set(Gf.Vec3f(-55, 30, 0))
     UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)

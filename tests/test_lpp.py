@@ -293,6 +293,7 @@ def boxes_stage(tmp_path: Path, *, specular: bool, white_light_only: bool, camer
         shaped_lights(stage)
     if not white_light_only:
         sun = UsdLux.DistantLight.Define(stage, "/Lights/Sun")
+        sun.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
         if shadows:
             UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
         sun.CreateIntensityAttr(0.6)

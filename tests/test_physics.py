@@ -384,6 +384,7 @@ def test_a_physics_sequence_renders_every_frame_as_a_fresh_render_of_its_time(tm
     body(stage, "/World/Box", (0.0, 1.0, 0.0), 0.6)
     body(stage, "/World/Other", (0.8, 1.5, 0.0), 0.4)
     sun = UsdLux.DistantLight.Define(stage, "/World/Sun")  # its shadows draw the moving boxes as one merged caster batch
+    sun.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
     sun.CreateIntensityAttr(1.0)  # the schema's fallback is 50000
     sun.AddRotateXYZOp().Set(Gf.Vec3f(-60, 30, 0))

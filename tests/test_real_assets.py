@@ -59,6 +59,13 @@ def render(tmp_path: Path, stage: Path, **overrides) -> np.ndarray:
     return read_image(str(out))[0][..., :3]
 
 
+#: assets whose own lights Storm draws dim (docs/attributes.md 2.5): the brightest sRGB value they must still reach
+DIM = {
+    # one SphereLight of intensity 1 and radius 0.5, 8 units from the plane: L pi r^2 / d^2 = 0.012 (sRGB 0.09)
+    "openusd_previewsurface/testPreviewSurfaceTransform2d.usda": 0.06,
+}
+
+
 @pytest.mark.parametrize("asset", ASSETS)
 def test_real_asset_renders_lit(tmp_path, asset):
     stage = stage_path(tmp_path, asset)
@@ -66,7 +73,8 @@ def test_real_asset_renders_lit(tmp_path, asset):
     authored_lights = [light for light in scene.lights if not light.path.startswith("/passkit/")]
     px = render(tmp_path, stage)
     assert np.isfinite(px).all()
-    assert px.max() > 0.2 and (px.max(-1) > 0.05).sum() >= 4, f"{asset}: black ({px.max():.3f})"
+    floor = DIM.get(asset, 0.2)
+    assert px.max() > floor and (px.max(-1) > min(0.05, floor / 2)).sum() >= 4, f"{asset}: black ({px.max():.3f})"
     off = render(tmp_path, stage, **{"scene.default_light": "off"})
     if authored_lights:  # the stage's own lights: the default ones never joined, nothing changes
         np.testing.assert_array_equal(off, px)

@@ -552,6 +552,7 @@ def quads_stage(path: Path, light_dir, facing: float, ground: bool = False) -> P
         g.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         UsdShade.MaterialBindingAPI.Apply(g.GetPrim()).Bind(mat)
     sun = UsdLux.DistantLight.Define(stage, "/Sun")
+    sun.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     sun.CreateIntensityAttr(1.0)
     if ground:
         UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)

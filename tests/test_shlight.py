@@ -306,7 +306,7 @@ def test_usdlux_diffuse_and_specular_multipliers(tmp_path, pipeline):
         folder = tmp_path / name
         folder.mkdir()
         sun = (
-            'def DistantLight "Sun"\n{\n    float inputs:intensity = 0.8\n'
+            'def DistantLight "Sun"\n{\n    bool inputs:normalize = 1\n    float inputs:intensity = 0.8\n'
             f"    float inputs:diffuse = {d}\n    float inputs:specular = {s}\n"
             '    float3 xformOp:rotateXYZ = (-60, 20, 0)\n    uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]\n}\n'
         )

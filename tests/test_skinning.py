@@ -99,6 +99,7 @@ def lit(stage_path: Path, out: Path, hidden: tuple[str, ...] = ()) -> Path:
 )
 def DistantLight "Sun"
 {{
+    bool inputs:normalize = 1
     float inputs:intensity = 2
     float3 xformOp:rotateXYZ = (-40, 30, 0)
     uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]

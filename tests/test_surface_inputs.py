@@ -196,6 +196,7 @@ def test_cut_out_casters_let_the_light_through_their_holes(tmp_path, pipeline):
     quad(stage, "/Ground", 3.0, 0.0, grey)
     quad(stage, "/Card", 0.8, 1.5, card)
     sun = UsdLux.DistantLight.Define(stage, "/Sun")  # straight down -Z, like the camera
+    sun.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
     sun.CreateIntensityAttr(1.0)
     stage.GetRootLayer().Save()
@@ -225,6 +226,7 @@ def test_vertex_colours_interpolate_barycentrically(tmp_path, pipeline):
     mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     UsdGeom.Gprim(mesh).CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set([(1, 0, 0), (0, 1, 0), (0, 0, 1)])
     light = UsdLux.DistantLight.Define(stage, "/Key")  # along -Z onto the +Z-facing triangle: N.L = 1
+    light.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     light.CreateIntensityAttr(1.0)
     stage.GetRootLayer().Save()
     px = render(tmp_path, path, pipeline)
@@ -247,7 +249,9 @@ def test_uniform_colours_stay_per_face(tmp_path, pipeline):
     stage = ortho_stage(path)
     mesh = quad(stage, "/Strip", 1.5, 0.0, faces=2)
     UsdGeom.Gprim(mesh).CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform).Set([(1, 0, 0), (0, 1, 0)])
-    UsdLux.DistantLight.Define(stage, "/Key").CreateIntensityAttr(1.0)
+    key = UsdLux.DistantLight.Define(stage, "/Key")
+    key.CreateIntensityAttr(1.0)
+    key.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     stage.GetRootLayer().Save()
     px = render(tmp_path, path, pipeline)
     x, y = pixel_xy()
@@ -274,6 +278,7 @@ def test_normal_mapped_plane_under_a_grazing_light_matches_its_twin(tmp_path, pi
             scale=(2, 2, 2, 1), bias=(-1, -1, -1, 0))
     quad(stage, "/Plane", 1.8, 0.0, mat)
     light = UsdLux.DistantLight.Define(stage, "/Grazing")
+    light.CreateNormalizeAttr(True)  # colour = intensity (no solid-angle factor)
     light.CreateIntensityAttr(1.0)
     light.AddRotateYOp().Set(60.0)  # toward (sin 60, 0, cos 60): a grazing 60 degrees off the normal
     stage.GetRootLayer().Save()

@@ -331,7 +331,7 @@ def Mesh "C"
 def test_nan_points_render_like_the_clean_mesh(tmp_path):
     # default pipeline (light pre-pass, cascaded shadows) and the default camera, which frames
     # the scene bounds: a NaN point must change nothing, bounds included
-    sun = 'def DistantLight "Sun"\n{\n    float inputs:intensity = 1\n    float3 xformOp:rotateXYZ = (-60, 20, 0)\n    uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]\n}\n'
+    sun = 'def DistantLight "Sun"\n{\n    bool inputs:normalize = 1\n    float inputs:intensity = 1\n    float3 xformOp:rotateXYZ = (-60, 20, 0)\n    uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]\n}\n'
     profile = tiny_profile(tmp_path, inherits="iphone4s")
     images = []
     for nan_face in (False, True):

@@ -229,21 +229,31 @@ def shaping(prim: Usd.Prim, time, warn_once) -> dict:
 POINT_LIKE = (UsdLux.SphereLight, UsdLux.RectLight, UsdLux.DiskLight, UsdLux.CylinderLight)
 
 
-def _scaled(color: np.ndarray, factor: float) -> np.ndarray:
-    """``color * factor`` (float32), negative and above-:data:`MAX_LIGHT_VALUE` components clamped as :func:`clamp_light_color` does."""
-    return np.clip(np.asarray(color, np.float64) * factor, 0.0, MAX_LIGHT_VALUE).astype(np.float32)
-
-
 def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, time, warn_once) -> Light | None:
     """A :class:`Light` for a supported UsdLux prim (``world``: its passkit world matrix), else ``None``."""
     path = str(prim.GetPath())
-    color, problem = clamp_light_color(light_color(prim, time))
+    point_like = any(prim.IsA(t) for t in POINT_LIKE)
+    finite = np.isfinite(np.asarray(world, np.float64)).all()
+    m3 = np.asarray(world[:3, :3], np.float64) if finite else np.eye(3)
+    lobe, falloff_kind, factor = "none", "linear", 1.0
+    if prim.IsA(UsdLux.DistantLight):
+        factor = storm_area(prim, time)
+    elif point_like and is_passkit_light(prim):
+        shape = emitter(prim, m3 / meters_per_unit, time)  # sizes in scene units
+        if shape is not None:
+            factor = shape.color_scale(bool(UsdLux.LightAPI(prim).GetNormalizeAttr().Get(time)))
+            lobe = shape.lobe
+    elif point_like:  # Storm: L * A / d^2 with d in scene units = (L * A * mpu^2) / d_metres^2
+        factor = storm_area(prim, time) * meters_per_unit * meters_per_unit
+        falloff_kind = "inverse-square"
+    with np.errstate(over="ignore", invalid="ignore"):
+        color, problem = clamp_light_color(light_color(prim, time) * factor)
     if color is None:
         warn_once(("light", path), "%s: %s; skipped", path, problem)
         return None
     if problem:
         warn_once(("light-range", path), "%s: %s (docs/attributes.md 2.7)", path, problem)
-    if not np.isfinite(np.asarray(world, np.float64)).all():
+    if not finite:
         warn_once(("light", path), "%s: its transform is not finite; skipped", path)
         return None
     falloff = float(values.value(prim, "passkit:falloffExponent", time, warn_once))
@@ -254,24 +264,13 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
     shadow = casts_shadow(prim, time)
     terms = light_multipliers(prim, time)
     if prim.IsA(UsdLux.DistantLight):
-        color = _scaled(color, storm_area(prim, time))
         d = np.asarray(world[:3, 2], np.float64)
         n = np.linalg.norm(d)
         d = d / n if n > 0 else np.array([0.0, 0.0, 1.0])
         return Light(path, "distant", color, direction=d.astype(np.float32), falloff_exponent=falloff, casts_shadow=shadow, **terms)
-    if any(prim.IsA(t) for t in POINT_LIKE):
-        m3 = np.asarray(world[:3, :3], np.float64)
-        lobe, falloff_kind = "none", "linear"
+    if point_like:
         shaped = shaping(prim, time, warn_once)
-        if is_passkit_light(prim):
-            shape = emitter(prim, m3 / meters_per_unit, time)  # sizes in scene units
-            if shape is not None:
-                normalize = bool(UsdLux.LightAPI(prim).GetNormalizeAttr().Get(time))
-                color = _scaled(color, shape.color_scale(normalize))
-                lobe = shape.lobe
-        else:  # Storm: L * A / d^2 with d in scene units = (L * A * mpu^2) / d_metres^2
-            color = _scaled(color, storm_area(prim, time) * meters_per_unit * meters_per_unit)
-            falloff_kind = "inverse-square"
+        if falloff_kind == "inverse-square":
             if (prim.IsA(UsdLux.RectLight) or prim.IsA(UsdLux.DiskLight)) and "cone_angle" not in shaped:
                 shaped["cone_angle"] = math.radians(STORM_AREA_CONE)
                 shaped["cone_softness"] = 0.0
