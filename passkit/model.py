@@ -306,6 +306,7 @@ class Light:
     cone_angle: float | None = None  # radians, in [0, pi]
     cone_softness: float = 0.0  # in [0, 1]
     focus: float = 0.0  # >= 0
+    texture: str | None = None  # dome: the resolved inputs:texture:file (lat-long); ``frame`` is then the dome's (passkit.dome)
 
     @property
     def shaped(self) -> bool:

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PLUGIN_SOURCES = [ROOT / "plugins", ROOT / "tests" / "testplugin" / "passkit_testplugin"]
 PUBLIC_MODULES = [
     "passkit", "passkit.contract", "passkit.passes", "passkit.modifiers", "passkit.hookspecs", "passkit.errors",
-    "passkit.resources", "passkit.hdr", "passkit.model", "passkit.lighting", "passkit.sh", "passkit.depth",
+    "passkit.resources", "passkit.hdr", "passkit.model", "passkit.lighting", "passkit.sh", "passkit.dome", "passkit.depth",
     "passkit.color", "passkit.packing", "passkit.stage", "passkit.views", "passkit.shadows", "passkit.terrain",
     "passkit.textures", "passkit.state", "passkit.falloff", "passkit.scaffold", "passkit.meshes",
 ]

@@ -272,6 +272,7 @@ def test_pole_axis_and_authored_coefficients(tmp_path):
 def _render(tmp_path, stage, pipeline, name, **overrides):
     out = tmp_path / f"{name}.exr"
     profile = tiny_profile(tmp_path, 96, 64)
+    overrides = {"shlight.dome.visible": False, **overrides}  # the lighting alone: no sky behind (tests/test_dome.py)
     passkit.render(str(stage), str(out), pipeline=pipeline, profile=str(profile), overrides=overrides, **({"camera": "/Cam"} if "plane" in str(stage) else {}))
     return read_image(str(out))[0][..., :3]
 

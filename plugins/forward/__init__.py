@@ -283,7 +283,7 @@ def passkit_pipelines():
         Pipeline(
             "forward",
             (
-                "forward.depth", "csm.shadowmap", "csm.mask", "csm.blur", "csm.cascades", "forward.shade", "forward.transparent", "forward.normals",
+                "forward.depth", "csm.shadowmap", "csm.mask", "csm.blur", "csm.cascades", "forward.shade", "shlight.dome", "forward.transparent", "forward.normals",
                 "post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present",
             ),
             description="Forward reference: depth pre-pass, shadows, every light per pixel, blended surfaces back to front, then HDR post.",

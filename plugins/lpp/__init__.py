@@ -384,7 +384,7 @@ def passkit_pipelines():
     return [
         Pipeline(
             "lpp",
-            ("lpp.gbuffer", "lpp.depth_copy", "csm.shadowmap", "csm.mask", "csm.blur", "csm.cascades", "lpp.lights", "lpp.material", "forward.transparent", "post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present"),
+            ("lpp.gbuffer", "lpp.depth_copy", "csm.shadowmap", "csm.mask", "csm.blur", "csm.cascades", "lpp.lights", "lpp.material", "shlight.dome", "forward.transparent", "post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present"),
             description="Light pre-pass: G-buffer, shadows, stencil-culled light volumes into a light buffer, material pass, HDR post.",
         )
     ]

@@ -33,12 +33,15 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdLux, Vt
 
 from passkit import PasskitError, Setting, StageModifier, hookimpl
+from passkit.dome import nearest_rotation
+from passkit.dome import pole_rotation as dome_pole_rotation
 from passkit.lighting import clamp_light_color, light_color
 from passkit.textures import load_texture
 from passkit.sh import irradiance, sh_basis
 from passkit.schema import values
 from passkit.stage import stage_up_axis, stage_up_axis_matrix
 
+from .background import DomeBackground, background_uv
 from .projection import (
     LUMINANCE_WEIGHTS,
     NORMALISATION,
@@ -55,7 +58,9 @@ __all__ = [
     "LUMINANCE_WEIGHTS",
     "NORMALISATION",
     "DominantLight",
+    "DomeBackground",
     "SHLightModifier",
+    "background_uv",
     "dominant_light",
     "environment_sh",
     "irradiance",
@@ -117,28 +122,14 @@ def _gf_to_np(m) -> np.ndarray:
     return np.array(m, np.float64).T
 
 
-def _nearest_rotation(m: np.ndarray) -> np.ndarray:
-    u, _, vt = np.linalg.svd(m)
-    r = u @ vt
-    if np.linalg.det(r) < 0:  # a mirrored frame: keep it, the map is then mirrored too
-        return m / np.cbrt(abs(np.linalg.det(m)))
-    return r
-
-
 def _up_rotation(stage: Usd.Stage) -> np.ndarray:
     """Stage space -> passkit world space, rotation only (metersPerUnit removed)."""
-    return _nearest_rotation(stage_up_axis_matrix(stage)[:3, :3])
+    return nearest_rotation(stage_up_axis_matrix(stage)[:3, :3])
 
 
 def pole_rotation(prim: Usd.Prim, stage: Usd.Stage) -> np.ndarray:
-    """DomeLight_1 ``poleAxis``: rotate X by +90 degrees (dome +Y -> +Z) for ``Z``, or ``scene`` on a Z-up stage."""
-    if not (hasattr(UsdLux, "DomeLight_1") and prim.IsA(UsdLux.DomeLight_1)):
-        return np.eye(3)  # DomeLight: +Y pole, oriented by its xformOps only (OrientToStageUpAxis)
-    attr = prim.GetAttribute("poleAxis")
-    pole = str(attr.Get()) if attr and attr.Get() else "scene"
-    if pole == "Z" or (pole == "scene" and stage_up_axis(stage) == "Z"):
-        return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
-    return np.eye(3)
+    """DomeLight_1 ``poleAxis`` (:func:`passkit.dome.pole_rotation`): rotate X by +90 degrees (dome +Y -> +Z) for ``Z``, or ``scene`` on a Z-up stage."""
+    return dome_pole_rotation(prim, stage_up_axis(stage))
 
 
 def dome_frame(prim: Usd.Prim, time, xforms: UsdGeom.XformCache | None = None) -> np.ndarray:
@@ -148,7 +139,7 @@ def dome_frame(prim: Usd.Prim, time, xforms: UsdGeom.XformCache | None = None) -
     local = _gf_to_np(xforms.GetLocalToWorldTransform(prim))[:3, :3]
     if not np.isfinite(local).all():
         raise PasskitError(f"{prim.GetPath()}: the DomeLight's transform is not finite; its environment has no orientation")
-    return _up_rotation(stage) @ _nearest_rotation(local) @ pole_rotation(prim, stage)
+    return _up_rotation(stage) @ nearest_rotation(local) @ pole_rotation(prim, stage)
 
 
 def _read_latlong(prim: Usd.Prim, time, cache: ProjectionCache) -> tuple[str, np.ndarray] | None:
@@ -464,3 +455,8 @@ PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/p
 @hookimpl
 def passkit_stage_modifiers():
     return [SHLightModifier()]
+
+
+@hookimpl
+def passkit_passes():
+    return [DomeBackground]

@@ -27,7 +27,9 @@ the windowed falloff of "Light Pre Pass Renderer on iPhone"):
   ``metersPerUnit``), else ``max(sqrt(256 * max(colour)), 1e-3)`` metres: where an
   inverse-square light of that colour falls to 1/256 of its brightest channel.
 * DomeLight: constant ambient ``L`` (colour only; a ``texture:file`` warns once unless the
-  scene has an SH environment, ``passkit:sh:ambient``, which replaces it in the shaders).
+  scene has an SH environment, ``passkit:sh:ambient``, which replaces it in the shaders);
+  ``texture`` the resolved map and ``frame`` the dome's lat-long frame (:mod:`passkit.dome`),
+  for the ``shlight.dome`` background.
 * ``passkit:falloffExponent`` (float, default 1).
 * ``inputs:diffuse`` / ``inputs:specular`` (UsdLux multipliers, fallback 1,
   negative values clamped to 0) -> ``Light.diffuse`` / ``Light.specular``.
@@ -45,9 +47,11 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdLux
 
-from passkit.lighting import MAX_LIGHT_VALUE, clamp_light_color, light_color
+from passkit.dome import dome_frame
+from passkit.lighting import clamp_light_color, light_color
 from passkit.model import Light
 from passkit.schema import properties, values
+from passkit.stage import stage_up_axis
 
 RANGE_THRESHOLD = 256.0  # 1/256: one 8-bit step
 MIN_RANGE = 1e-3
@@ -289,14 +293,18 @@ def extract_light(prim: Usd.Prim, world: np.ndarray, meters_per_unit: float, tim
         )
     if prim.IsA(UsdLux.DomeLight) or (hasattr(UsdLux, "DomeLight_1") and prim.IsA(UsdLux.DomeLight_1)):
         tex = prim.GetAttribute("inputs:texture:file")
-        if tex and tex.HasAuthoredValue() and tex.Get(time) and tex.Get(time).path:
+        asset = tex.Get(time) if tex and tex.HasAuthoredValue() else None
+        texture = None
+        if asset and asset.path:
+            texture = asset.resolvedPath or asset.path
             warn_once(
                 ("dome-texture",),
                 "%s: DomeLight texture %s: no SH environment (the shlight stage modifier did not run); passkit uses only the light's colour",
                 path,
-                tex.Get(time).path,
+                asset.path,
             )
-        return Light(path, "dome", color, falloff_exponent=falloff, casts_shadow=shadow, **terms)
+        frame = dome_frame(m3, prim, stage_up_axis(prim.GetStage()))
+        return Light(path, "dome", color, falloff_exponent=falloff, casts_shadow=shadow, frame=frame, texture=texture, **terms)
     type_name = str(prim.GetTypeName()) or "LightAPI"
     if prim.IsA(UsdLux.PortalLight):
         warn_once(("light", path), "%s: PortalLight emits no light of its own (it guides a DomeLight's sampling); skipped", path)
