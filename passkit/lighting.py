@@ -50,13 +50,13 @@ def point_falloff(d, radius, exponent_or_k, inverse_quadratic: bool = False):
     """A point light's falloff within ``radius`` (GLSL ``point_falloff``; :mod:`passkit.falloff`).
 
     Linear: :func:`falloff_linear` ``(d, radius, exponent)``; an exponent of
-    :data:`FALLOFF_INVERSE_SQUARE`: :func:`falloff_inverse_square`. Inverse-quadratic (every light):
+    :data:`FALLOFF_INVERSE_SQUARE` (read as any value above half of it): :func:`falloff_inverse_square`. Inverse-quadratic (every light):
     :func:`falloff_inverse_quadratic` ``(d, k)`` for ``d < radius``, else 0.
     """
     if inverse_quadratic:
         d = np.asarray(d, dtype=np.float64)
         return np.where(d < radius, falloff_inverse_quadratic(d, exponent_or_k), 0.0)
-    if exponent_or_k >= FALLOFF_INVERSE_SQUARE:
+    if exponent_or_k > 0.5 * FALLOFF_INVERSE_SQUARE:  # as the shader reads it: above halfway (interpolated varyings)
         return falloff_inverse_square(d, radius)
     return falloff_linear(d, radius, exponent_or_k)
 

@@ -127,6 +127,8 @@ def test_inverse_square_by_hand():
     np.testing.assert_allclose(lighting.falloff_inverse_square(d, 4.0), want, rtol=1e-12)
     np.testing.assert_array_equal(lighting.point_falloff(d, 4.0, lighting.FALLOFF_INVERSE_SQUARE), lighting.falloff_inverse_square(d, 4.0))
     np.testing.assert_array_equal(lighting.point_falloff(d, 4.0, 64.0), lighting.falloff_linear(d, 4.0, 64.0))  # the largest exponent stays linear
+    # a varying interpolated between three vertices of 1000 may read 999.9999: still the inverse square
+    np.testing.assert_array_equal(lighting.point_falloff(d, 4.0, lighting.FALLOFF_INVERSE_SQUARE * (1 - 1e-6)), lighting.falloff_inverse_square(d, 4.0))
 
 
 def test_glsl_inverse_square_matches_its_twin(gl, tmp_path):

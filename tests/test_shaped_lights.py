@@ -157,6 +157,31 @@ def test_rect_and_disk_lights_emit_a_one_sided_cosine_lobe(tmp_path, pipeline, k
 
 
 @pytest.mark.parametrize("pipeline", PIPELINES)
+@pytest.mark.parametrize("kind, body, scale, storm_area, half_space", [
+    ("RectLight", "    float inputs:width = 0.5\n    float inputs:height = 0.4\n", (2, 1, 1), 0.5 * 0.4, True),  # Storm ignores the scale
+    ("DiskLight", "    float inputs:radius = 0.2\n", None, math.pi * 0.2**2, True),
+    ("SphereLight", "    float inputs:radius = 0.2\n", None, math.pi * 0.2**2, False),
+    ("CylinderLight", "    float inputs:length = 1.2\n    float inputs:radius = 0.1\n", None, 1.2 * 0.1, False),
+])
+def test_storm_lights_fall_off_with_the_inverse_square(tmp_path, pipeline, kind, body, scale, storm_area, half_space):
+    """Without passkit:range a light is Storm's: colour L * A, 1 / d^2 (metres on this metre stage), rect and disk
+    into the half space below them with no lobe, sphere and cylinder every way."""
+    light = light_prim(kind, DOWN, "    float inputs:intensity = 10\n" + body, scale=scale).replace(f"    float passkit:range = {RANGE}\n", "")
+    px, p, mask, extracted = render(tmp_path, pipeline, light, "down")
+    color = 10 * storm_area
+    assert extracted.falloff == "inverse-square" and extracted.color[0] == pytest.approx(color, rel=1e-6)
+    assert extracted.range == pytest.approx(math.sqrt(256 * color))
+    d, cos_t, _ = geometry(p)
+    want = ALBEDO * color * (cos_t / d**2)[..., None]  # N.L / d^2, no lobe
+    assert_matches(px, want, mask)
+    px_up, *_ = render(tmp_path, pipeline, light.replace(DOWN, UP), "up")
+    if half_space:  # facing up: the plane is behind it, black
+        assert np.abs(px_up[mask]).max() < 1e-3
+    else:  # every way: turning it changes nothing
+        np.testing.assert_allclose(px_up[mask], px[mask], atol=2e-3)
+
+
+@pytest.mark.parametrize("pipeline", PIPELINES)
 def test_cylinder_light_emits_the_sine_of_the_angle_to_its_axis(tmp_path, pipeline):
     # turned 30 degrees about Y: its axis (local X) is (cos 30, 0, -sin 30); length 1.2 m, radius 0.1 m
     light = light_prim("CylinderLight", "(0, 30, 0)", "    float inputs:intensity = 8\n    float inputs:length = 1.2\n    float inputs:radius = 0.1\n")

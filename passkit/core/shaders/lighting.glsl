@@ -51,7 +51,8 @@ float point_falloff(float d, float radius, float exponent_or_k) {
 #if FALLOFF_INVERSE_QUADRATIC
     return d < radius ? falloff_inverse_quadratic(d, exponent_or_k) : 0.0;
 #else
-    return exponent_or_k >= FALLOFF_INVERSE_SQUARE ? falloff_inverse_square(d, radius) : falloff_linear(d, radius, exponent_or_k);
+    // halfway: a varying interpolated between equal values may land a hair below them
+    return exponent_or_k > 0.5 * FALLOFF_INVERSE_SQUARE ? falloff_inverse_square(d, radius) : falloff_linear(d, radius, exponent_or_k);
 #endif
 }
 
