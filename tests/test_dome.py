@@ -158,3 +158,26 @@ def test_background_is_the_map_along_the_twins_directions(tmp_path, pipeline):
     assert sky.sum() > W * H / 5
     np.testing.assert_allclose(px[sky], want[sky], atol=2e-3)
     assert len({tuple(c) for c in want[sky].round(3)}) >= 4  # several blocks seen: the test can tell directions apart
+
+
+@pytest.mark.parametrize("pipeline", ["forward", "lpp"])
+def test_the_pass_costs_one_scene_load_and_store_and_nothing_when_off(pipeline):
+    """On: after the opaque shading, before forward.transparent, loading and storing the scene target; off: culled."""
+    from passkit.core.graph import compile_graph
+    from passkit.core.plugins import build_registry
+    from passkit.core.settings import resolve_settings
+
+    reg = build_registry()
+    prof = reg.profiles.resolve("iphone4s")
+    pipe = reg.pipelines[pipeline]
+    plans = {}
+    for visible in (True, False):
+        settings = resolve_settings(reg.declared_settings(), [("pipeline", pipe.settings), ("profile", prof.settings), ("test", {"shlight.dome.visible": visible})])
+        plans[visible] = compile_graph(pipe, reg.passes, prof, settings, ()).load_store()
+    names = [t.name for t in plans[True].passes]
+    assert names.index("shlight.dome") == names.index("forward.transparent") - 1
+    dome = next(t for t in plans[True].passes if t.name == "shlight.dome")
+    scene = 360 * 300 * 8  # iphone4s: the internal size, rgba16f
+    assert dome.bytes_stored == scene and dome.bytes_loaded == scene + 360 * 300 * 4  # the scene target, and the depth it samples
+    assert "shlight.dome" not in [t.name for t in plans[False].passes]
+    assert plans[True].bytes_per_frame - plans[False].bytes_per_frame == dome.bytes_loaded + dome.bytes_stored

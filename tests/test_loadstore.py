@@ -198,6 +198,7 @@ def test_lpp_figures_under_iphone4s_by_hand():
         "csm.blur": ({"shadow_mask_tmp": (DONT_CARE, STORE), "shadow_mask": (DONT_CARE, STORE)}, M + M, M + M),  # samples raw and tmp
         "lpp.lights": ({"light_buffer": (CLEAR, STORE), "depth": (LOAD, STORE)}, G + C + M + D, L + D),  # samples G-buffer, copy, mask; tests depth
         "lpp.material": ({"scene_hdr": (CLEAR, STORE), "depth": (LOAD, STORE)}, L + D, S + D),
+        "shlight.dome": ({"scene_hdr": (LOAD, STORE)}, D + S, S),  # samples depth, draws the dome over what is there
         "forward.transparent": ({"scene_hdr": (LOAD, STORE), "depth": (LOAD, DISCARD)}, A + S + D, S),  # the last depth test
         "post.bloom": ({n: (DONT_CARE, STORE) for n in ("bloom0_down", "bloom0", "bloom1_down", "bloom1", "bloom2_down", "bloom2")}, S + bloom, bloom),
         "post.present": ({BACKBUFFER: (DONT_CARE, STORE)}, S + B0, BB),
@@ -206,10 +207,10 @@ def test_lpp_figures_under_iphone4s_by_hand():
     assert [t.name for t in plan.passes] == list(expected)
     assert actions(graph) == {name: acts for name, (acts, _, _) in expected.items()}
     assert {t.name: (t.bytes_loaded, t.bytes_stored) for t in plan.passes} == {name: (lo, st) for name, (_, lo, st) in expected.items()}
-    assert plan.bytes_per_frame == sum(lo + st for _, lo, st in expected.values()) == 19_798_848
+    assert plan.bytes_per_frame == sum(lo + st for _, lo, st in expected.values()) == 19_798_848 + 360 * 300 * (4 + 2 * 8)
     by_pass = {p["name"]: p for p in graph.as_dict()["passes"]}
     assert by_pass["forward.transparent"]["bytes_loaded"] == A + S + D
-    assert graph.as_dict()["bytes_per_frame"] == 19_798_848
+    assert graph.as_dict()["bytes_per_frame"] == 19_798_848 + 360 * 300 * (4 + 2 * 8)
 
 
 def test_requesting_depth_as_an_aov_stores_it_after_its_last_test():

@@ -5,7 +5,8 @@ scene target (``SCENE``, linear HDR, before the post passes), looked up along th
 view ray turned into the dome's frame (``passkit.dome``: Storm's convention, numpy twins
 :func:`background_uv`). The first visible DomeLight with a readable ``inputs:texture:file``
 is drawn, its texels as stored: Storm's sky dome draws the map without the light's colour,
-intensity or exposure. The setting ``shlight.dome.visible`` (default on) turns it off; the
+intensity or exposure. The setting ``shlight.dome.visible`` (default on) turns it off (the pass
+then declares nothing and the graph drops it, with its load and store of the scene target); the
 pipelines list the pass after their opaque shading and before ``forward.transparent``, so
 blended surfaces land over the sky.
 """
@@ -66,6 +67,8 @@ class DomeBackground(Pass):
 
     def setup(self, builder, settings, profile):
         self.visible = bool(settings["shlight.dome.visible"])
+        if not self.visible:
+            return  # declares nothing: the graph drops the pass, and its load and store of the scene target
         depth = builder.read(SCENE_DEPTH)
         self.depth = depth
         packed = int(not format_info(builder.format_of(SCENE_DEPTH)).depth)
