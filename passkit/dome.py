@@ -44,12 +44,19 @@ def latlong_direction(uv) -> np.ndarray:
 
 
 def nearest_rotation(m) -> np.ndarray:
-    """The rotation nearest a 3x3 matrix (polar decomposition); a mirrored matrix keeps its mirror, scaled to unit determinant."""
+    """The rotation nearest a 3x3 matrix (polar decomposition); a mirrored matrix keeps its mirror, scaled to unit
+    determinant; a degenerate one (a zero scale) the nearest proper rotation; a non-finite one the identity."""
     m = np.asarray(m, np.float64)
+    if not np.isfinite(m).all():
+        return np.eye(3)
     u, _, vt = np.linalg.svd(m)
     r = u @ vt
     if np.linalg.det(r) < 0:
-        return m / np.cbrt(abs(np.linalg.det(m)))
+        det = abs(np.linalg.det(m))
+        if det > 1e-12:
+            return m / np.cbrt(det)
+        u[:, -1] = -u[:, -1]
+        r = u @ vt
     return r
 
 

@@ -11,7 +11,7 @@
 * ``browser``: a headless Debian ``chromium`` through playwright (module
   scope); ``keep_artifact`` copies a screenshot to ``$PASSKIT_ARTIFACTS``.
 * ``make_stage(tmp_path, ...)``: a small .usda (plane, SphereLight with
-  ``treatAsPoint``, camera, UsdRender.Settings prim) written into ``tmp_path``.
+  ``treatAsPoint`` and passkit's linear falloff, camera, UsdRender.Settings prim) written into ``tmp_path``.
 """
 
 from __future__ import annotations
@@ -172,8 +172,8 @@ def make_stage(
 ) -> Path:
     """Write a small lit stage and return its path.
 
-    A 4x4 m ground plane at y = 0, a SphereLight 1.5 m above it (``treatAsPoint``:
-    passkit's classic point light of colour ``intensity``), a camera at
+    A 4x4 m ground plane at y = 0, a SphereLight 1.5 m above it (``treatAsPoint`` and a
+    ``passkit:falloffExponent``: passkit's classic point light of colour ``intensity``), a camera at
     (0, 3, 5) looking down 30 degrees, and (``render_settings``) a
     ``/Render/Settings`` RenderSettings prim whose camera is that camera.
     ``settings`` become ``passkit:<ns>:<name>`` attributes (``{"post.exposure": 1.0}``),
@@ -216,9 +216,12 @@ def Xform "World"
         color3f[] primvars:displayColor = [(0.8, 0.8, 0.8)]
     }}
 
-    def SphereLight "Light"
+    def SphereLight "Light" (
+        prepend apiSchemas = ["PasskitLightAPI"]
+    )
     {{
         bool treatAsPoint = 1
+        float passkit:falloffExponent = 1
         float inputs:intensity = 5
         float inputs:radius = 0.1
         double3 xformOp:translate = (0, 1.5, 0)

@@ -63,6 +63,11 @@ def test_view_directions_and_frames():
     dome1 = stage.DefinePrim("/D1", "DomeLight_1")
     np.testing.assert_allclose(dome_frame(np.eye(3), dome1, "Z"), Z_POLE)  # poleAxis "scene" on a Z-up stage
     np.testing.assert_allclose(dome_frame(np.eye(3), dome1, "Y"), np.eye(3))
+    from passkit.dome import nearest_rotation
+    for degenerate in (np.zeros((3, 3)), np.diag([1.0, 0.0, 1.0]), np.diag([-1.0, 0.0, 1.0]), np.full((3, 3), np.nan)):
+        r = nearest_rotation(degenerate)
+        assert np.isfinite(r).all() and np.linalg.det(r) == pytest.approx(1.0), degenerate
+    np.testing.assert_allclose(nearest_rotation(np.diag([-2.0, 2.0, 2.0])), np.diag([-1.0, 1.0, 1.0]))  # a mirror stays
 
 
 def test_z_up_dome_rotated_like_the_thumbnail_generator_keeps_its_sky_up(tmp_path):
