@@ -437,6 +437,8 @@ def make_sh_demo(path: Path) -> None:
     render_settings(stage, "/World/Camera", "iphone4s")
     settings = stage.GetPrimAtPath("/Render/Settings")
     settings.CreateAttribute("passkit:shlight:turntable", Sdf.ValueTypeNames.Float).Set(15.0)
+    # the look of "Extracting dominant light from Spherical Harmonics": the model on black, its sky only lighting it
+    settings.CreateAttribute("passkit:shlight:dome:visible", Sdf.ValueTypeNames.Bool).Set(False)
     stage.GetRootLayer().Save()
 
 
