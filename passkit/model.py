@@ -105,6 +105,9 @@ class Material:
     textures: dict[str, TextureInput] = field(default_factory=dict)
     primvars: dict[str, str] = field(default_factory=dict)
     st_primvar: str = "st"
+    #: ``"preview"``: a UsdPreviewSurface (or what maps onto one); ``"simple"``: Storm's fallback
+    #: surface for geometry without a material (Lambert + Blinn-Phong of ``glossiness``, its simple lighting).
+    model: Literal["preview", "simple"] = "preview"
 
     @cached_property
     def masked(self) -> bool:

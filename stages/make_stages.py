@@ -146,11 +146,23 @@ def sky(stage: Usd.Stage, intensity: float) -> UsdLux.DomeLight:
     return dome
 
 
+#: The post look of "Light Pre Pass Renderer on iPhone", authored by every sample stage (passkit's
+#: post chain is neutral unless a stage or profile asks for a look: docs/post.md).
+LOOK = (
+    ("passkit:post:tonemap:curve", Sdf.ValueTypeNames.Token, "filmic"),
+    ("passkit:post:bloom:intensity", Sdf.ValueTypeNames.Float, 0.3),
+    ("passkit:post:photofilter:density", Sdf.ValueTypeNames.Float, 0.25),
+)
+
+
 def render_settings(stage: Usd.Stage, camera: str, profile: str, resolution=(480, 320)) -> None:
+    """``/Render/Settings``: camera, resolution, profile and the post :data:`LOOK`."""
     settings = UsdRender.Settings.Define(stage, "/Render/Settings")
     settings.CreateResolutionAttr(Gf.Vec2i(*resolution))
     settings.CreateCameraRel().SetTargets([camera])
     apply_api(settings.GetPrim(), "PasskitRenderSettingsAPI", {"passkit:profile": profile})
+    for name, type_name, value in LOOK:
+        settings.GetPrim().CreateAttribute(name, type_name).Set(value)
     stage.SetMetadata("renderSettingsPrimPath", "/Render/Settings")
 
 

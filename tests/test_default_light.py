@@ -1,4 +1,4 @@
-"""Default lighting for stages without lights: values, the setting's three modes, the one info line."""
+"""usdrecord's camera light and Storm's fallback surface: values, the setting's three modes, the one info line."""
 
 from __future__ import annotations
 
@@ -14,17 +14,16 @@ from scenes import tiny_profile
 import passkit
 from passkit.core.image import read_image
 from passkit.core.renderer import Session
-from passkit.core.scene.default_light import AMBIENT, HEADLIGHT, PATH
-from passkit.core.tonemap import luminance, post_display
-
-WARMING = np.array([236, 138, 0]) / 255
+from passkit.color import display_encode, srgb_encode
+from passkit.core.scene.default_light import CAMERA_LIGHT, PATH
+from passkit.core.scene.material import FALLBACK_AMBIENT, FALLBACK_GREY, FALLBACK_SPECULAR
 
 
 def grey_card(path: Path, *, light: bool = False, frames: bool = False, lambertian: bool = False) -> Path:
-    """A 2 x 2 grey (UsdPreviewSurface's default albedo 0.18) card facing +Z, a camera in front of it.
+    """A 2 x 2 card facing +Z, a camera in front of it.
 
-    ``lambertian``: a material with no specular (specular workflow, specularColor 0); else no
-    material (the display-colour fallback: 0.18 and the dielectric specular 0.04).
+    ``lambertian``: a UsdPreviewSurface with no specular (specular workflow, specularColor 0) and the
+    default albedo 0.18; else no material (Storm's fallback surface: 0.5 grey, specular 0.1).
     """
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
@@ -52,21 +51,35 @@ def grey_card(path: Path, *, light: bool = False, frames: bool = False, lamberti
     return path
 
 
-@pytest.mark.parametrize("gamma, want", [(2.0, 0.50), (0.0, 0.54)], ids=["iphone4s", "desktop"])
-def test_the_documented_values_read_mid_grey_after_post(gamma, want):
-    radiance = 0.18 * (HEADLIGHT + AMBIENT)
-    shown = post_display(np.full((1, 3), radiance), tint=WARMING, density=0.25, gamma=gamma)
-    assert luminance(shown)[0] == pytest.approx(want, abs=0.005)
+def test_a_bare_cube_reads_storms_value(tmp_path):
+    """Storm (usdrecord) shows a bare Cube's face toward the camera at 0.80: 0.5 grey + 0.1 specular + 0.004 ambient, sRGB."""
+    want = float(srgb_encode(FALLBACK_GREY + FALLBACK_SPECULAR + FALLBACK_AMBIENT))
+    assert want == pytest.approx(0.80, abs=0.005)  # the hand-derived value is Storm's
+    stage = Usd.Stage.CreateNew(str(tmp_path / "cube.usda"))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.Cube.Define(stage, "/Cube")
+    UsdGeom.Camera.Define(stage, "/Cam").AddTranslateOp().Set(Gf.Vec3d(0, 0, 6))
+    stage.GetRootLayer().Save()
+    for pipeline in ("forward", "lpp"):
+        out = tmp_path / f"{pipeline}.png"
+        passkit.render(str(tmp_path / "cube.usda"), str(out), profile=str(tiny_profile(tmp_path, 64, 64, inherits="desktop")), pipeline=pipeline, camera="/Cam")
+        face = read_image(str(out))[0][28:36, 28:36, :3]
+        assert face.mean() == pytest.approx(0.80, abs=0.02), pipeline
+        assert np.ptp(face) < 2 / 255  # the highlight is at the centre: head-on, as Storm's
 
 
-@pytest.mark.parametrize("profile, lambertian, want", [("iphone4s", True, 0.50), ("desktop", True, 0.54), ("iphone4s", False, 0.536)])
-def test_a_grey_card_facing_the_camera_reads_mid_grey(tmp_path, profile, lambertian, want):
-    """Lambertian: the documented mid-grey; the default material adds its 0.04 specular, the headlight on its highlight."""
+@pytest.mark.parametrize("profile, lambertian, want", [("desktop", True, 0.5), ("desktop", False, 0.604), ("iphone4s", False, 0.604)])
+def test_a_card_facing_the_camera_light(tmp_path, profile, lambertian, want):
+    """The camera light has no falloff: a Lambertian 0.18 card reads 0.18 linear (its material's albedo), the fallback
+    surface Storm's 0.5 + 0.1 + 0.004, under every profile's display encode."""
     out = tmp_path / "card.png"
-    passkit.render(str(grey_card(tmp_path / "card.usda", lambertian=lambertian)), str(out), profile=str(tiny_profile(tmp_path, 96, 64, inherits=profile)))
+    prof = tiny_profile(tmp_path, 96, 64, inherits=profile)
+    passkit.render(str(grey_card(tmp_path / "card.usda", lambertian=lambertian)), str(out), profile=str(prof))
     px = read_image(str(out))[0][..., :3]
     centre = px[24:40, 40:56].reshape(-1, 3)  # the card fills the middle of the frame
-    assert luminance(centre).mean() == pytest.approx(want, abs=0.02)
+    radiance = 0.18 if lambertian else want
+    gamma = 2.0 if profile == "iphone4s" else 0.0
+    assert centre.mean() == pytest.approx(float(display_encode(np.float64(radiance), gamma)), abs=0.02)
 
 
 def test_auto_on_and_off(tmp_path):
@@ -77,19 +90,23 @@ def test_auto_on_and_off(tmp_path):
         scene = Session(stage, "desktop", overrides={"scene.default_light": mode}).scene_at(Usd.TimeCode.Default())
         return [light.path for light in scene.lights], scene.ambient
 
-    assert lights(unlit, "auto")[0] == [PATH] and np.allclose(lights(unlit, "auto")[1], AMBIENT)
-    assert lights(lit, "auto") [0] == ["/Lamp"]  # the stage's own light: nothing added
-    assert lights(lit, "on")[0] == ["/Lamp", PATH]
-    assert lights(unlit, "off")[0] == [] and np.allclose(lights(unlit, "off")[1], 0.0)
-    headlight = Session(unlit, "desktop").scene_at(Usd.TimeCode.Default())
-    toward_eye = headlight.camera.world_position / np.linalg.norm(headlight.camera.world_position)
-    np.testing.assert_allclose(headlight.lights[0].direction, toward_eye, atol=1e-6)  # along the view, toward the eye
+    assert lights(unlit, "auto")[0] == [PATH] and np.allclose(lights(unlit, "auto")[1], 0.0)  # usdrecord adds no ambient light
+    assert lights(lit, "auto")[0] == ["/Lamp"]  # the stage's own light: nothing added
+    assert lights(lit, "on")[0] == ["/Lamp", PATH]  # usdrecord's rule: every stage
+    assert lights(unlit, "off")[0] == []
+    scene = Session(unlit, "desktop").scene_at(Usd.TimeCode.Default())
+    light = scene.lights[0]
+    assert light.kind == "point" and light.falloff_exponent == 0.0 and not light.casts_shadow
+    np.testing.assert_allclose(light.position, scene.camera.world_position, atol=1e-6)  # at the eye
+    np.testing.assert_allclose(light.color, CAMERA_LIGHT)
+    assert light.range >= 2.0 * scene.camera.far  # past every visible surface
 
 
-def test_off_renders_what_the_stage_has_black(tmp_path):
+def test_off_renders_what_the_stage_has(tmp_path):
+    """No light: only the fallback surface's constant ambient (0.004 linear) remains."""
     out = tmp_path / "off.png"
-    passkit.render(str(grey_card(tmp_path / "c.usda")), str(out), profile=str(tiny_profile(tmp_path, 48, 32)), overrides={"scene.default_light": "off"})
-    assert read_image(str(out))[0][..., :3].max() == 0.0
+    passkit.render(str(grey_card(tmp_path / "c.usda")), str(out), profile=str(tiny_profile(tmp_path, 48, 32, inherits="desktop")), overrides={"scene.default_light": "off"})
+    assert read_image(str(out))[0][..., :3].max() == pytest.approx(float(srgb_encode(FALLBACK_AMBIENT)), abs=1 / 255)
 
 
 def test_the_info_line_appears_once_for_a_sequence(tmp_path):

@@ -164,11 +164,16 @@ def test_bad_declarations_name_the_pass_framebuffer_and_attachment(kwargs, needl
 # --------------------------------------------------------------------------- the light pre-pass by hand
 
 
+#: The sample stages' post look (stages/make_stages.py LOOK): bloom is on, as in "Light Pre Pass Renderer on iPhone".
+SAMPLE_LOOK = {"post.tonemap.curve": "filmic", "post.bloom.intensity": 0.3, "post.photofilter.density": 0.25}
+
+
 def builtin_graph(pipeline: str, profile_name: str, outputs=()):
+    """The built-in pipeline's graph under a built-in profile and the sample stages' look."""
     reg = build_registry()
     prof = reg.profiles.resolve(profile_name)
     pipe = reg.pipelines[pipeline]
-    settings = resolve_settings(reg.declared_settings(), [("pipeline", pipe.settings), ("profile", prof.settings)])
+    settings = resolve_settings(reg.declared_settings(), [("pipeline", pipe.settings), ("profile", prof.settings), ("stage", SAMPLE_LOOK)])
     return compile_graph(pipe, reg.passes, prof, settings, tuple(outputs)), settings
 
 

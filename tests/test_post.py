@@ -133,18 +133,19 @@ def ramp(w=128, h=8, top=9.0):
     return x[None, :, None] * hues[np.arange(h) % len(hues)][:, None, :]
 
 
+@pytest.mark.parametrize("curve", ["filmic", "none"])
 @pytest.mark.parametrize("profile", ["iphone4s", "desktop", "iphone4"])
 @pytest.mark.parametrize("combined", [True, False])
-def test_ramp_through_tonemap_photofilter_gamma_matches_twins(tmp_path, profile, combined):
+def test_ramp_through_tonemap_photofilter_gamma_matches_twins(tmp_path, profile, combined, curve):
     image = ramp()
-    settings = {"post.combined": str(combined), "post.bloom.intensity": "0", "post.exposure": "0.5",
+    settings = {"post.combined": str(combined), "post.bloom.intensity": "0", "post.exposure": "0.5", "post.tonemap.curve": curve,
                 "post.photofilter.density": "0.6", "post.photofilter.color": "0.2,0.6,1.0"}
     session, graph, reads = run_image(tmp_path, image, profile, **settings)
     s = session.settings
     assert "post.bloom" in graph.culled  # intensity 0
     gamma = 0.0 if s["post.gamma"] == "srgb" else s["post.gamma"]
     assert gamma == {"iphone4s": 2.0, "iphone4": 2.0, "desktop": 0.0}[profile]
-    want = tonemap.post_display(stored(image, profile), exposure=0.5, bias=s["post.tonemap.bias"],
+    want = tonemap.post_display(stored(image, profile), exposure=0.5, curve=curve, bias=s["post.tonemap.bias"],
                                 tint=(0.2, 0.6, 1.0), density=0.6, gamma=gamma)
     got = reads[BACKBUFFER]
     err = np.abs(got - want).max() * 255
@@ -158,10 +159,28 @@ def test_ramp_through_tonemap_photofilter_gamma_matches_twins(tmp_path, profile,
 def test_gamma_alone_matches_twin(tmp_path, gamma):
     """Photo filter off: the tone curve and each display encode against the twins."""
     image = ramp(64, 2, 5.0)
-    _, _, reads = run_image(tmp_path, image, "iphone4s", **{"post.bloom.intensity": "0", "post.gamma": gamma, "post.photofilter.density": "0"})
+    _, _, reads = run_image(tmp_path, image, "iphone4s", **{"post.tonemap.curve": "filmic", "post.gamma": gamma})
     g = 0.0 if gamma == "srgb" else float(gamma)
     want = display_encode(tonemap.tonemap_filmic(stored(image, "iphone4s")), g)
     assert np.abs(reads[BACKBUFFER] - want).max() <= 1.0 / 255 + 1e-6
+
+
+def test_the_default_post_chain_is_neutral(tmp_path):
+    """No look authored: no bloom (culled), no photo filter, no curve: radiance in [0, 1] shows as it is, sRGB-encoded."""
+    image = ramp(64, 2, 2.0)
+    session, graph, reads = run_image(tmp_path, image, "desktop")
+    assert "post.bloom" in graph.culled
+    assert (session.settings["post.tonemap.curve"], session.settings["post.photofilter.density"]) == ("none", 0.0)
+    want = display_encode(np.clip(stored(image, "desktop"), 0.0, 1.0), 0.0)
+    assert np.abs(reads[BACKBUFFER] - want).max() <= 1.0 / 255 + 1e-6
+    assert reads[BACKBUFFER].max() == 1.0  # radiance above 1 clips, as usdrecord's 8-bit picture does
+
+
+def test_tone_curve_twin_hand_values():
+    np.testing.assert_allclose(tonemap.tone_curve([-1.0, 0.25, 1.0, 3.0]), [0.0, 0.25, 1.0, 1.0])
+    assert tonemap.tone_curve(11.2 / 2.0, 2.0, "filmic") == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="unknown tone curve 'aces'"):
+        tonemap.tone_curve(1.0, 2.0, "aces")
 
 
 # -- bloom: a single bright pixel ---------------------------------------------------------------
@@ -234,7 +253,8 @@ def test_iphone4_bloom_targets_are_range_encoded(tmp_path):
 
 
 def test_post_settings_from_the_stage_profile_and_set(tmp_path):
-    staged = make_stage(tmp_path, "staged.usda", settings={"post.bloom.threshold": 2.5, "post.combined": False, "post.tonemap.bias": 1.5},
+    staged = make_stage(tmp_path, "staged.usda", settings={"post.bloom.threshold": 2.5, "post.combined": False, "post.tonemap.bias": 1.5,
+                                                          "post.tonemap.curve": "filmic", "post.photofilter.density": 0.5},
                         extra_settings_lines=("color3f passkit:post:photofilter:color = (0.1, 0.2, 0.3)",))
     s = Session(str(staged), "iphone4s").settings
     assert s["post.bloom.threshold"] == 2.5 and s["post.combined"] is False and s["post.tonemap.bias"] == 1.5
@@ -253,7 +273,8 @@ def test_post_settings_from_the_stage_profile_and_set(tmp_path):
     passkit.render(str(staged), str(a), profile=str(profile), pipeline="forward")
     plain = make_stage(tmp_path, "plain.usda")
     passkit.render(str(plain), str(b), profile=str(profile), pipeline="forward", overrides={
-        "post.bloom.threshold": "2.5", "post.combined": "false", "post.tonemap.bias": "1.5", "post.photofilter.color": "0.1,0.2,0.3"})
+        "post.bloom.threshold": "2.5", "post.combined": "false", "post.tonemap.bias": "1.5", "post.photofilter.color": "0.1,0.2,0.3",
+        "post.tonemap.curve": "filmic", "post.photofilter.density": "0.5"})
     c = tmp_path / "c.png"
     passkit.render(str(plain), str(c), profile=str(profile), pipeline="forward")
     pa, pb, pc = (read_image(str(p))[0] for p in (a, b, c))

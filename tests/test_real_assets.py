@@ -1,5 +1,5 @@
 """Every real asset of tests/data renders as USD's own tools show it: lit by default when it authors no
-light, black with ``scene.default_light=off`` (only then), never a traceback.
+light, black with ``scene.default_light=off`` (only then; Storm's fallback surface keeps its 0.004 ambient), never a traceback.
 
 Two assets are exempt from "non-black", each for a reason the test checks: ``jointInfluences.usda``
 (OpenUSD's skinning-query error cases) has no points at all, and ``blendshapes.usda``'s planes are
@@ -19,6 +19,7 @@ from scenes import tiny_profile
 import passkit
 from passkit.core.image import read_image
 from passkit.core.renderer import Session
+from passkit.core.scene.material import FALLBACK_AMBIENT
 
 DATA = Path(__file__).parent / "data"
 PREVIEW = sorted(p.name for p in (DATA / "openusd_previewsurface").glob("testPreviewSurface*.usda") if ".geom." not in p.name)
@@ -70,8 +71,8 @@ def test_real_asset_renders_lit(tmp_path, asset):
     off = render(tmp_path, stage, **{"scene.default_light": "off"})
     if authored_lights:  # the stage's own lights: the default ones never joined, nothing changes
         np.testing.assert_array_equal(off, px)
-    else:
-        assert off.max() == 0.0, f"{asset}: not black without the default light"
+    else:  # no light: black but for Storm's fallback surface's constant ambient (0.004 linear; gamma 2.0 under iphone4s)
+        assert off.max() <= np.sqrt(FALLBACK_AMBIENT) + 1.5 / 255, f"{asset}: not black without the default light"
 
 
 def test_the_exempt_assets_are_exempt_for_their_reasons():

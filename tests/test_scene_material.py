@@ -168,8 +168,13 @@ def test_missing_texture_shared_by_many_meshes_warns_once(tmp_path, caplog):
 
 
 def test_unbound_mesh_display_color_fallback():
+    """No material: Storm's fallback surface, usdrecord's default material (0.5 grey, specular 0.1 of exponent 32, ambient 0.004)."""
     scene = extract_scene(open_stage(Path(__file__).parent / "data" / "openusd_skel_bake" / "lbs.usda"))
-    assert all(np.allclose(m.parts[0].material.diffuse_color, 0.18) for m in scene.meshes)
+    for m in scene.meshes:
+        material = m.parts[0].material
+        assert material.model == "simple" and np.allclose(material.diffuse_color, 0.5)
+        assert np.allclose(material.specular_color, 0.1) and material.glossiness == 32.0
+        assert np.allclose(material.emissive_color, (0.01 + 0.01) * 0.2)
 
 
 def test_texture_outputs_map_to_stored_channels():

@@ -292,7 +292,7 @@ def Mesh "Plain"
     assert np.allclose(m.parts[0].material.diffuse_color, 1 / 3)  # the constant: the primvar's mean
     assert m.parts[0].material.primvars == {"diffuseColor": "displayColor"}  # drawn per vertex
     assert np.allclose(m.colors[:, :3][np.argsort(m.point_indices)], np.eye(3)) and np.allclose(m.colors[:, 3], 1)
-    assert np.allclose(plain.parts[0].material.diffuse_color, 0.18)
+    assert np.allclose(plain.parts[0].material.diffuse_color, 0.5)  # Storm's fallback grey
 
 
 def test_world_matrix_and_bounds(tmp_path):

@@ -393,8 +393,9 @@ def test_render_matches_bake_skinning(tmp_path, asset, times):
         # silhouettes may move by a rasterisation rule on ties: mask pixels next to a coverage edge
         edge = covered ^ _erode(covered)
         inner = ~_dilate(edge)
-        assert diff[inner].max() < 0.05, (t, diff[inner].max())
-        assert (diff > 0.02).mean() < 0.01, (t, (diff > 0.02).mean())
+        # absolute radiance of Storm's fallback surface (0.5 grey, a 0.1 specular of exponent 32) under a sun of 2
+        assert diff[inner].max() < 0.1, (t, diff[inner].max())
+        assert (diff > 0.04).mean() < 0.01, (t, (diff > 0.04).mean())
 
 
 def _erode(m):

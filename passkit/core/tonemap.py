@@ -5,6 +5,8 @@ The display encode (gamma or sRGB) is :func:`passkit.color.display_encode`.
 * Filmic (John Hable): ``f(x) = (x (A x + C B) + D E) / (x (A x + B) + D F) - E / F`` and
   ``ldr = f(bias * hdr) / f(W)`` with A = 0.15, B = 0.50, C = 0.10, D = 0.20, E = 0.02,
   F = 0.30, W = 11.2; ``hdr`` is exposed linear radiance (radiance * 2^exposure).
+  ``post.tonemap.curve = none`` (the default) applies no curve: the exposed radiance is clipped
+  to [0, 1] (:func:`tone_curve`), as usdrecord writes Storm's colour buffer to an 8-bit image.
 * Photo filter, luminosity preserved: ``t = mix(c, c * tint, density)``,
   ``out = t * L(c) / max(L(t), 1e-5)`` with Rec.709 luminance ``L``.
 """
@@ -36,15 +38,28 @@ def photo_filter(c, tint, density: float):
     return filtered * (luminance(c) / np.maximum(luminance(filtered), 1e-5))[..., None]
 
 
-def post_grade(hdr, bias: float, tint, density: float):
-    """Tone map, then photo filter (before the display encode)."""
-    return photo_filter(tonemap_filmic(hdr, bias), tint, density)
+TONE_CURVES = ("none", "filmic")
 
 
-def post_display(radiance, *, exposure: float = 0.0, bias: float = 2.0, tint=(1.0, 1.0, 1.0), density: float = 0.0, gamma: float = 0.0):
+def tone_curve(hdr, bias: float = 2.0, curve: str = "none"):
+    """The curve ``post.tonemap.curve`` names: ``filmic`` (:func:`tonemap_filmic`) or ``none`` (clipped to [0, 1])."""
+    if curve == "filmic":
+        return tonemap_filmic(hdr, bias)
+    if curve == "none":
+        return np.clip(np.asarray(hdr, dtype=np.float64), 0.0, 1.0)
+    raise ValueError(f"unknown tone curve {curve!r}; expected one of {TONE_CURVES}")
+
+
+def post_grade(hdr, bias: float, tint, density: float, curve: str = "none"):
+    """Tone curve, then photo filter (before the display encode)."""
+    return photo_filter(tone_curve(hdr, bias, curve), tint, density)
+
+
+def post_display(radiance, *, exposure: float = 0.0, curve: str = "none", bias: float = 2.0, tint=(1.0, 1.0, 1.0), density: float = 0.0, gamma: float = 0.0):
     """Linear radiance (..., 3) -> display-encoded [0, 1], as ``post.present`` does (no bloom): gamma <= 0 is sRGB.
 
-    ``exposure`` in stops: ``post.exposure`` plus ``log2`` of the camera's exposure scale.
+    ``exposure`` in stops: ``post.exposure`` plus ``log2`` of the camera's exposure scale; ``curve``
+    is ``post.tonemap.curve``. The defaults are the post chain's: no curve, no photo filter.
     """
     hdr = np.asarray(radiance, dtype=np.float64) * 2.0**exposure
-    return display_encode(post_grade(hdr, bias, tint, density), gamma)
+    return display_encode(post_grade(hdr, bias, tint, density, curve), gamma)

@@ -1,6 +1,10 @@
-"""HDR post-processing (``passkit_post``): bloom, filmic tone mapping, photo filter, display gamma.
+"""HDR post-processing (``passkit_post``): bloom, tone curve, photo filter, display gamma.
 
-Every built-in pipeline ends with these passes (full description: ``docs/post.md``):
+Every built-in pipeline ends with these passes (full description: ``docs/post.md``). The defaults
+are neutral, as usdrecord writes Storm's picture: no bloom, no tone curve, no photo filter, only
+the exposure and the display encode. A stage or profile that wants a look authors it (the sample
+stages author the look of "Light Pre Pass Renderer on iPhone": filmic, bloom 0.3, a warming
+filter at 0.25).
 
 ``post.bloom``
     Bright pass (the part of each scene texel whose luminance is above
@@ -11,7 +15,7 @@ Every built-in pipeline ends with these passes (full description: ``docs/post.md
     when ``post.bloom.intensity`` is 0.
 ``post.present``
     The last pass, internal size -> back buffer. ``post.combined = true``
-    (default): bloom add + tone map + photo filter + display encode + bilinear
+    (default): bloom add + tone curve + photo filter + display encode + bilinear
     upsample, in one full-screen pass. ``false``: only the display encode and
     the upsample of the separate chain's result.
 ``post.bloom_add``, ``post.tonemap``, ``post.photofilter``
@@ -91,6 +95,7 @@ class PostConfig:
 
     combined: bool
     bloom: bool
+    filmic: bool  # post.tonemap.curve = filmic
     levels: int
     taps: np.ndarray
     bilinear_taps: bool
@@ -107,6 +112,7 @@ def post_config(settings, profile) -> PostConfig:
     return PostConfig(
         combined=settings["post.combined"],
         bloom=settings["post.bloom.intensity"] > 0.0,
+        filmic=settings["post.tonemap.curve"] == "filmic",
         levels=settings["post.bloom.levels"],
         taps=gaussian_taps(settings["post.bloom.radius"], bilinear),
         bilinear_taps=bilinear,
@@ -151,7 +157,7 @@ class Bloom(Pass):
     shader_dir = SHADERS
     settings = (
         Setting("post.bloom.threshold", 0.7, "Bright-pass threshold: the part of each pixel's exposed luminance above it blooms (hue kept).", kind=float, minimum=0.0),
-        Setting("post.bloom.intensity", 0.3, "Bloom added to the exposed radiance: intensity * mean of the blurred levels; 0 turns bloom off (the pass is culled).", kind=float, minimum=0.0),
+        Setting("post.bloom.intensity", 0.0, "Bloom added to the exposed radiance: intensity * mean of the blurred levels; 0 (default) turns bloom off (the pass is culled); 'Light Pre Pass Renderer on iPhone' uses 0.3.", kind=float, minimum=0.0),
         Setting("post.bloom.radius", 2.0, "Gaussian sigma in texels at every level of the chain (level l is 2^(l+1) internal pixels per texel).", kind=float, minimum=0.5, maximum=4.0),
         Setting("post.bloom.levels", 3, "Levels of the downsample chain (1/2, 1/4, 1/8, ... of the internal size).", kind=int, minimum=3, maximum=6),
         Setting("post.bloom.filter", "nearest", "Blur taps: bilinear (texel pairs merged into one filtered tap, half the taps) or nearest (one tap per texel; faster on llvmpipe, see docs/post.md).", choices=("bilinear", "nearest")),
@@ -220,7 +226,7 @@ class Bloom(Pass):
 
 class Present(Pass):
     name = "post.present"
-    description = "Last post pass, internal size -> back buffer: (combined) bloom add, filmic tone map, photo filter; display gamma; upsample."
+    description = "Last post pass, internal size -> back buffer: (combined) bloom add, tone curve, photo filter; display gamma; upsample."
     shader_dir = SHADERS
     settings = (
         Setting("post.exposure", 0.0, "Exposure in stops: radiance is multiplied by 2^exposure (and by the camera's UsdGeom exposure scale) before bloom and tone mapping.", kind=float),
@@ -231,15 +237,16 @@ class Present(Pass):
             parse=parse_gamma,
         ),
         Setting("post.combined", True, "true: bloom add, tone map, photo filter, gamma and upsample in one full-screen pass; false: bloom add, tone map and photo filter as separate passes with their own targets.", kind=bool),
+        Setting("post.tonemap.curve", "none", "Tone curve: none (default; the exposed radiance clipped to [0, 1], as usdrecord writes Storm's picture) or filmic (Hable's curve; 'Light Pre Pass Renderer on iPhone').", choices=("none", "filmic")),
         Setting("post.tonemap.bias", 2.0, "Exposure bias of the filmic curve: ldr = f(bias * hdr) / f(11.2) (Hable uses 2); white is reached at hdr = 11.2 / bias.", kind=float, minimum=1e-3),
         Setting("post.photofilter.color", WARMING_85, "Photo filter colour 'r,g,b' in [0, 1] (default: Warming Filter (85), 236,138,0 / 255).", parse=parse_color),
-        Setting("post.photofilter.density", 0.25, "Photo filter density in [0, 1] (luminosity preserved); 0 turns it off.", kind=float, minimum=0.0, maximum=1.0),
+        Setting("post.photofilter.density", 0.0, "Photo filter density in [0, 1] (luminosity preserved); 0 (default) turns it off; 'Light Pre Pass Renderer on iPhone' uses 0.25.", kind=float, minimum=0.0, maximum=1.0),
     )
 
     def setup(self, builder, settings, profile):
         self.cfg = cfg = post_config(settings, profile)
         builder.framebuffer("out", color=[BACKBUFFER], overwrite=True)
-        defines = {"COMBINED": int(cfg.combined), "BLOOM": int(cfg.bloom), "LDR_SQRT": int(cfg.ldr_sqrt)}
+        defines = {"COMBINED": int(cfg.combined), "BLOOM": int(cfg.bloom), "LDR_SQRT": int(cfg.ldr_sqrt), "FILMIC": int(cfg.filmic)}
         if cfg.combined:
             builder.read(SCENE)
             if cfg.bloom:
@@ -300,7 +307,7 @@ class BloomAdd(Pass):
 
 class ToneMap(Pass):
     name = "post.tonemap"
-    description = "(post.combined = false) Filmic tone curve, post_hdr -> post_ldr, internal size."
+    description = "(post.combined = false) The tone curve of post.tonemap.curve, post_hdr -> post_ldr, internal size."
     shader_dir = SHADERS
 
     def setup(self, builder, settings, profile):
@@ -310,7 +317,7 @@ class ToneMap(Pass):
         builder.read(HDR)
         builder.create(LDR, cfg.ldr_format, Size.internal(), view=ldr_view)
         builder.framebuffer("out", color=[LDR], overwrite=True)
-        builder.program("tonemap", "fullscreen", "tonemap", {"LDR_SQRT": int(cfg.ldr_sqrt)})
+        builder.program("tonemap", "fullscreen", "tonemap", {"LDR_SQRT": int(cfg.ldr_sqrt), "FILMIC": int(cfg.filmic)})
 
     def execute(self, ctx, scene):
         ctx.framebuffer("out").use()

@@ -1,25 +1,27 @@
-"""Default lighting for stages that author no light, as usdview and usdrecord give them.
+"""usdrecord's camera light, for stages that author no light (and, on request, for every stage).
 
-Setting ``scene.default_light``: ``auto`` (default) adds the default lights only
-when the extracted scene, after the stage modifiers, has no light at all; ``on``
-adds them to every scene; ``off`` renders what the stage has (a stage without
-lights is black).
+OpenUSD's frame recorder (``UsdAppUtilsFrameRecorder::Record``, which ``usdrecord`` and so
+the USD Working Group's thumbnails use) adds one light to every stage, lit or not: a
+``GlfSimpleLight`` at the camera's position (``w = 1``), white diffuse and specular, the
+default attenuation ``(1, 0, 0)`` (no falloff with distance), no shadow. passkit adds the same
+light as a point light at the eye, colour :data:`CAMERA_LIGHT`, whose falloff never reaches
+a visible surface (range :data:`RANGE_FAR_MULTIPLE` times the camera's far distance, exponent
+0: exactly 1 inside the range under the default ``lpp.falloff = linear``).
 
-The default lights (documented in ``docs/attributes.md``):
+The rest of usdrecord's lighting state (its scene ambient 0.01, the camera light's ambient
+0.01 and the default material's ambient 0.2, specular 0.1 and shininess 32) only reaches
+geometry without a material, which Storm shades with its fallback surface: that is
+:meth:`passkit.core.scene.material.MaterialReader.fallback` (``docs/attributes.md``).
 
-* a camera headlight: a DistantLight shining along the camera's view direction
-  (from the eye into the scene), colour :data:`HEADLIGHT` (white), no shadow;
-* a dim ambient: a constant environment of :data:`AMBIENT` (white), shaded as a
-  DomeLight's colour is.
+Setting ``scene.default_light``: ``auto`` (default) adds the camera light only when the
+extracted scene, after the stage modifiers, has no light at all; ``on`` adds it to every scene,
+as usdrecord does (the conformance harness, ``benchmarks/conformance.py``, renders so);
+``off`` renders what the stage has (a stage without lights is black but for emission).
+A lit stage keeps its own lighting by default: its author chose it.
 
-The values make a grey Lambertian surface (UsdPreviewSurface's default
-diffuse, 0.18) facing the camera read mid-grey after post: radiance
-``0.18 * (1.8 + 0.4) = 0.396`` shows as display luminance 0.50 under iphone4s
-(Hable tone map, the warming photo filter, gamma 2.0) and 0.54 under desktop
-(sRGB), measured with the numpy twin :func:`passkit.core.tonemap.post_display`
-and on the GPU (``tests/test_default_light.py`` holds both). A surface without a
-material also has UsdPreviewSurface's dielectric specular 0.04, which a flat card
-facing the headlight shows whole: 0.54 under iphone4s.
+A grey fallback surface (Storm's 0.5) facing the camera then reads
+``0.5 + 0.1 + 0.004 = 0.604`` linear, 0.80 after the sRGB encode: Storm's value for a bare
+``Cube`` (``tests/test_default_light.py``).
 """
 
 from __future__ import annotations
@@ -34,29 +36,40 @@ from passkit.model import Light, Scene
 
 log = logging.getLogger("passkit")
 
-HEADLIGHT = 1.8
-AMBIENT = 0.4
-PATH = "/passkit/DefaultHeadlight"  # the headlight's name in reports (no prim is authored)
+CAMERA_LIGHT = 1.0  # GlfSimpleLight's default diffuse and specular, white
+RANGE_FAR_MULTIPLE = 2.0  # the camera light's range in far distances: past every visible surface
+PATH = "/passkit/CameraLight"  # the camera light's name in reports (no prim is authored)
 
 SETTINGS = (
     Setting(
         "scene.default_light",
         "auto",
-        "Light a stage that authors none, as usdview does: a camera headlight (distant, 1.8) and a dim ambient (0.4). "
-        "auto: only when the scene has no light; on: always; off: render what the stage has.",
+        "Light a stage as usdrecord does: a white camera light at the eye, no falloff. "
+        "auto: only when the scene has no light; on: always, as usdrecord adds it to every stage; off: render what the stage has.",
         choices=("auto", "on", "off"),
     ),
 )
 
 
+def camera_light(scene: Scene) -> Light:
+    """usdrecord's camera light for ``scene``'s camera: a point light at the camera's position."""
+    camera = scene.camera
+    position = np.linalg.inv(camera.view)[:3, 3]
+    return Light(
+        PATH,
+        "point",
+        np.full(3, CAMERA_LIGHT, np.float32),
+        position=position.astype(np.float32),
+        range=float(max(RANGE_FAR_MULTIPLE * camera.far, 1.0)),
+        falloff_exponent=0.0,
+    )
+
+
 def apply_default_light(scene: Scene, mode: str) -> bool:
-    """Add the default lights to ``scene`` per ``mode``; True when it did (one info line says so)."""
+    """Add the camera light to ``scene`` per ``mode``; True when it did (one info line says so)."""
     if mode == "off" or (mode == "auto" and scene.lights):
         return False
-    toward_eye = np.linalg.inv(scene.camera.view)[:3, 2]  # the camera's +Z: from the scene toward the eye
-    toward_eye = toward_eye / max(float(np.linalg.norm(toward_eye)), 1e-20)
-    scene.lights.append(Light(PATH, "distant", np.full(3, HEADLIGHT, np.float32), direction=toward_eye.astype(np.float32)))
-    scene.ambient = (scene.ambient + AMBIENT).astype(np.float32)
+    scene.lights.append(camera_light(scene))
     why = "scene.default_light = on" if mode == "on" else "the stage has no light"
-    log.info("%s: %s; adding the default camera headlight and ambient (scene.default_light=off renders it unlit)", scene.source, why)
+    log.info("%s: %s; adding usdrecord's camera light (scene.default_light=off renders it unlit)", scene.source, why)
     return True

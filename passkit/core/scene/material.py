@@ -34,10 +34,13 @@ Reading rules (also in ``docs/attributes.md``):
 * Not drawn (one warning per material when authored away from their defaults):
   ``clearcoat``, ``clearcoatRoughness``, ``displacement``; ``ior`` has no effect on
   the Blinn-Phong model.
-* No material (or no usable surface): ``primvars:displayColor`` and
-  ``primvars:displayOpacity`` (constant, or per vertex as above), else grey
-  0.18; specular 0.04 (the metallic workflow default for a dielectric),
-  roughness 0.5.
+* No material (or no usable surface): Storm's fallback surface, its simple
+  lighting with usdrecord's default material (``UsdAppUtilsFrameRecorder``):
+  ``primvars:displayColor`` and ``primvars:displayOpacity`` (constant, or per
+  vertex as above), else Storm's grey 0.5, as the Lambert colour; a white
+  Blinn-Phong specular of 0.1 with shininess 32; and a constant ambient of
+  0.004 (the scene ambient 0.01 and the camera light's ambient 0.01, each times
+  the default material's ambient 0.2), carried as emission.
 """
 
 from __future__ import annotations
@@ -55,8 +58,14 @@ __all__ = ["MaterialReader", "glossiness_from_roughness", "load_texture", "srgb_
 
 log = logging.getLogger("passkit")
 
-DEFAULT_GREY = 0.18
 DIELECTRIC_SPECULAR = 0.04
+#: Storm's fallback surface (``hdSt`` mesh shader's colour without displayColor, and usdrecord's
+#: default material: ``GlfSimpleMaterial`` ambient 0.2, specular 0.1, shininess 32).
+FALLBACK_GREY = 0.5
+FALLBACK_SPECULAR = 0.1
+FALLBACK_SHININESS = 32.0
+#: usdrecord's scene ambient (0.01) plus its camera light's ambient (0.01), times the material's 0.2.
+FALLBACK_AMBIENT = (0.01 + 0.01) * 0.2
 
 # UsdPreviewSurface defaults (UsdPreviewSurface specification, v2.5).
 PREVIEW_DEFAULTS = {
@@ -237,17 +246,19 @@ class MaterialReader:
         return _Input(value, key=("constant", key))
 
     def fallback(self, geom_prim: Usd.Prim) -> Material:
-        color = self._primvar_input(geom_prim, "displayColor", np.full(3, DEFAULT_GREY, np.float32), scalar=False)
+        """Storm's fallback surface for ``geom_prim`` (module docstring): display colour, usdrecord's default material."""
+        color = self._primvar_input(geom_prim, "displayColor", np.full(3, FALLBACK_GREY, np.float32), scalar=False)
         opacity = self._primvar_input(geom_prim, "displayOpacity", 1.0, scalar=True)
         key = ("<fallback>", color.key, opacity.key)
         if key not in self._materials:
             self._materials[key] = Material(
                 path="",
                 diffuse_color=np.asarray(color.value, np.float32),
-                specular_color=np.full(3, DIELECTRIC_SPECULAR, np.float32),
-                emissive_color=np.zeros(3, np.float32),
+                specular_color=np.full(3, FALLBACK_SPECULAR, np.float32),
+                emissive_color=np.full(3, FALLBACK_AMBIENT, np.float32),
                 roughness=0.5,
-                glossiness=glossiness_from_roughness(0.5),
+                glossiness=FALLBACK_SHININESS,
+                model="simple",
                 opacity=float(opacity.value),
                 base_color=np.asarray(color.value, np.float32),
                 primvars={k: v.primvar for k, v in (("diffuseColor", color), ("opacity", opacity)) if v.primvar},

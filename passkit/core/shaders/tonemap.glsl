@@ -6,6 +6,8 @@
 // A = 0.15 (shoulder strength), B = 0.50 (linear strength), C = 0.10 (linear angle),
 // D = 0.20 (toe strength), E = 0.02 (toe numerator), F = 0.30 (toe denominator), W = 11.2 (white point).
 // The result reaches 1 at hdr = W / bias and is clipped there by the display encode.
+// post.tonemap.curve = none (FILMIC 0, the default): no curve, the exposed radiance clipped to [0, 1], as
+// usdrecord (Storm) writes its colour buffer to an 8-bit image.
 //
 // Photo filter (the classic "Photo Filter" adjustment, "Preserve Luminosity" on):
 //   filtered = mix(c, c * tint, density)                          (multiply by the filter colour, at density)
@@ -39,7 +41,20 @@ vec3 photo_filter(vec3 c, vec3 tint, float density) {
     return filtered * (luminance(c) / max(luminance(filtered), 1e-5));
 }
 
-// The whole grade before the display encode: tone map, then photo filter.
+#ifndef FILMIC
+#define FILMIC 0
+#endif
+
+// The tone curve post.tonemap.curve names: filmic (FILMIC 1), or none (clipped to [0, 1], nothing else).
+vec3 tone_curve(vec3 hdr, float bias) {
+#if FILMIC
+    return tonemap_filmic(hdr, bias);
+#else
+    return clamp(hdr, 0.0, 1.0);
+#endif
+}
+
+// The whole grade before the display encode: tone curve, then photo filter.
 vec3 post_grade(vec3 hdr, float bias, vec3 tint, float density) {
-    return photo_filter(tonemap_filmic(hdr, bias), tint, density);
+    return photo_filter(tone_curve(hdr, bias), tint, density);
 }

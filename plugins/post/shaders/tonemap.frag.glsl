@@ -1,4 +1,4 @@
-// tonemap.frag.glsl (separate mode): filmic tone curve, at the internal size.
+// tonemap.frag.glsl (separate mode): the tone curve of post.tonemap.curve, at the internal size.
 #include "post.glsl"
 
 VARYING vec2 v_uv;
@@ -7,5 +7,5 @@ uniform float u_decode;
 uniform float u_bias;
 
 void main() {
-    FRAG_COLOR = vec4(ldr_store(tonemap_filmic(TEXTURE2D(u_hdr, v_uv).rgb * u_decode, u_bias)), 1.0);
+    FRAG_COLOR = vec4(ldr_store(tone_curve(TEXTURE2D(u_hdr, v_uv).rgb * u_decode, u_bias)), 1.0);
 }
