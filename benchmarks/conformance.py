@@ -19,9 +19,12 @@ Each (asset, pipeline) renders in its own process (``passkit render`` with
 scene.default_light=on``: usdrecord adds its camera light to every stage, and
 ``--frame`` the wrapper's ``startTimeCode``, 0.0 when none is authored, which
 is the time usdrecord records) under a timeout, so a crash or a hang is an
-outcome, not the end of the run. The render writes an EXR holding two AOVs:
-``backbuffer``, the 8-bit display image, and ``depth``, the depth buffer, whose
-texels below 1 are passkit's coverage (passkit's display image has no alpha).
+outcome, not the end of the run. The render writes an EXR holding the linear
+scene radiance and two AOVs: ``backbuffer``, the 8-bit display image, and
+``depth``, the depth buffer. passkit's display image has no alpha; its
+coverage is where the depth is below 1 or the radiance above 0
+(:func:`read_render`).
+
 
 Outcomes: ``rendered``; ``refused`` (passkit exited with its one ``passkit:
 error:`` line: bad input or a capability); ``crashed`` (any other exit, with
@@ -30,9 +33,9 @@ the last line of stderr); ``timeout``. For a rendered asset:
 * ``iou``: silhouette intersection over union of passkit's coverage and the
   thumbnail's alpha (>= 0.5), the thumbnail resized to the render size;
 * ``flip``: the mean of the LDR-FLIP error map (``passkit.matrix.compare``,
-  67 pixels per degree) of passkit's picture against the thumbnail, each
-  composited over black (the thumbnail's colour times its alpha, passkit's
-  times its coverage);
+  67 pixels per degree) of passkit's picture against the thumbnail composited
+  over black (its colour times its alpha); passkit's display image is opaque
+  on a black background, so it is compared as it is, halos and all;
 * ``ms``: wall-clock milliseconds of the ``passkit render`` call in the child
   process (stage opening, graph, GL set-up, frame, file), not Python's start-up.
 
@@ -91,7 +94,10 @@ class ThumbnailCamera:
     ``position`` is the camera's translate; on a Z-up stage a ``rotateX 90``
     follows it (so it looks along +Y). ``clipping`` is (near, far) as the
     generator computes them (from the distance and the box, not from the
-    position). ``bounds`` is the world box (min, max) it framed.
+    position). ``bounds`` is the world box (min, max) it framed; ``empty``:
+    that box is empty (no default-purpose geometry at time 0), and the
+    numbers are what the generator's arithmetic gives for an empty box
+    (``GfRange3d``'s +/-FLT_MAX corners): a camera Storm draws nothing through.
     """
 
     z_up: bool
@@ -99,6 +105,7 @@ class ThumbnailCamera:
     clipping: tuple[float, float]
     bounds: tuple[tuple[float, float, float], tuple[float, float, float]]
     distance: float
+    empty: bool = False
 
 
 def framing_distance(size_x: float, size_v: float, focal_mm: float = 50.0, aperture_mm: float = APERTURE_MM) -> float:
@@ -142,7 +149,7 @@ def thumbnail_camera(stage, focal_mm: float = 50.0) -> ThumbnailCamera:
     near = max((distance + lo[axis]) * 0.5, 0.0000001)
     far = (distance + hi[axis]) * 2.0
     return ThumbnailCamera(z_up, tuple(float(x) for x in position), (float(near), float(far)),
-                           (tuple(float(x) for x in lo), tuple(float(x) for x in hi)), float(distance))
+                           (tuple(float(x) for x in lo), tuple(float(x) for x in hi)), float(distance), bool(box.IsEmpty()))
 
 
 def write_wrapper(asset: Path, folder: Path) -> tuple[Path, ThumbnailCamera]:
@@ -288,7 +295,15 @@ def read_thumbnail(path: Path, size: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def read_render(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(display RGB in [0, 1], coverage bool) of the harness's EXR: its ``backbuffer`` and ``depth`` layers."""
+    """(display RGB in [0, 1], coverage bool) of the harness's EXR.
+
+    The picture is the ``backbuffer`` layer (the 8-bit display image, opaque, on
+    passkit's black background: already "over black"). Coverage is where
+    anything was drawn: the ``depth`` layer below 1 (opaque surfaces) or the
+    beauty layer's linear scene radiance above 0 (blended surfaces, which
+    write no depth, over the scene target cleared to 0; before any post
+    processing, so no bloom halo counts), as Storm's alpha covers both.
+    """
     import OpenImageIO as oiio
 
     buf = oiio.ImageBuf(str(path))
@@ -300,7 +315,8 @@ def read_render(path: Path) -> tuple[np.ndarray, np.ndarray]:
     rgb = np.stack([pixels[..., names.index(f"backbuffer.{c}")] for c in "RGB"], axis=-1)
     rgb = np.round(np.clip(rgb, 0.0, 1.0) * 255.0) / 255.0  # the 8-bit values, back from half floats
     depth = pixels[..., names.index("depth.Z")]
-    return rgb.astype(np.float32), depth < 1.0
+    radiance = np.stack([pixels[..., names.index(c)] for c in "RGB"], axis=-1)
+    return rgb.astype(np.float32), (depth < 1.0) | (radiance.max(axis=-1) > 0.0)
 
 
 def silhouette_iou(coverage: np.ndarray, alpha: np.ndarray) -> float:
@@ -322,14 +338,13 @@ def compare_render(record: dict[str, Any], thumbnail: Path, work: Path, size: in
     rgb, coverage = read_render(work / "render.exr")
     if rgb.shape[:2] != ref_rgb.shape[:2]:
         raise RuntimeError(f"render is {rgb.shape[1]}x{rgb.shape[0]}, expected {size}x{size}")
-    over_black = rgb * coverage[..., None]
-    cmp = compare.compare(over_black, ref_rgb, Tolerance())
+    cmp = compare.compare(rgb, ref_rgb, Tolerance())
     record["iou"] = silhouette_iou(coverage, alpha)
     record["flip"] = cmp.flip_mean
     record["coverage"] = float(coverage.mean())
     record["storm_coverage"] = float((alpha >= ALPHA_CUT).mean())
     image.write_display(str(work / "storm.png"), ref_rgb, {})
-    image.write_display(str(work / "passkit.png"), over_black, {})
+    image.write_display(str(work / "passkit.png"), rgb, {})
     image.write_display(str(work / "flip.png"), compare.heatmap(cmp), {"passkit:image": "FLIP error, magma"})
     return record
 
@@ -362,16 +377,33 @@ def _percentile(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
 
 
+def has_geometry(record: dict[str, Any]) -> bool:
+    """Whether the asset has default-purpose geometry at time 0 (unknown, when its camera was never built: yes)."""
+    camera = record.get("camera") or {}
+    if "empty" in camera:
+        return not camera["empty"]
+    bounds = camera.get("bounds")
+    return not bounds or bounds[0][0] <= bounds[1][0]  # an empty GfRange3d has min > max
+
+
+
 def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
-    """Counts per outcome; over the rendered assets: the share with IoU >= :data:`IOU_BAR`, FLIP median, p90, count within :data:`FLIP_BAR`."""
+    """Counts per outcome and of the assets with geometry; over those: how many reach IoU >= :data:`IOU_BAR`
+    (the share counts every asset with geometry, a refused or crashed one as missing the bar); over those
+    rendered: FLIP median, 90th percentile, and how many are within :data:`FLIP_BAR`."""
     outcomes = ("rendered", "refused", "crashed", "timeout")
-    rendered = [r for r in records if r["outcome"] == "rendered" and r.get("flip") is not None]
+    geometry = [r for r in records if has_geometry(r)]
+    rendered = [r for r in geometry if r["outcome"] == "rendered" and r.get("flip") is not None]
     flips = [r["flip"] for r in rendered]
+    at_bar = sum(r["iou"] >= IOU_BAR for r in rendered)
     return {
         "assets": len(records),
         "outcomes": {o: sum(r["outcome"] == o for r in records) for o in outcomes},
-        "iou_at_bar": sum(r["iou"] >= IOU_BAR for r in rendered),
-        "iou_share": (sum(r["iou"] >= IOU_BAR for r in rendered) / len(rendered)) if rendered else None,
+        "with_geometry": len(geometry),
+        "rendered_with_geometry": len(rendered),
+        "iou_at_bar": at_bar,
+        "iou_share": at_bar / len(geometry) if geometry else None,
+
         "flip_median": _percentile(flips, 50),
         "flip_p90": _percentile(flips, 90),
         "flip_within": sum(f <= FLIP_BAR for f in flips),
@@ -423,7 +455,21 @@ def run(corpus: Path, out: Path, *, pipelines: Sequence[str] = PIPELINES, only: 
     return doc
 
 
+def rebuild(out: Path) -> dict[str, Any]:
+    """Re-read ``out/conformance.json``, recompute each pipeline's summary, rewrite it and ``out/index.html``."""
+    from conformance_report import write_html
+
+    out = Path(out)
+    doc = json.loads((out / "conformance.json").read_text())
+    for part in doc["pipelines"].values():
+        part["summary"] = summarize(part["assets"])
+    (out / "conformance.json").write_text(json.dumps(_finite(doc), indent=1) + "\n")
+    write_html(out, doc)
+    return doc
+
+
 def _profile_size(profile: Path, fallback: int) -> int:
+
     """The back-buffer width of a profile (a TOML path or a name), through passkit's resolver."""
     from passkit.core.plugins import build_registry
 
@@ -477,7 +523,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--size", type=int, default=DEFAULT_SIZE, help=f"square render size (default {DEFAULT_SIZE})")
     parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, help=f"seconds per render (default {DEFAULT_TIMEOUT:g})")
     parser.add_argument("--markdown", type=Path, help="also write the tables as Markdown to this file (docs/conformance.md's generated part)")
+    parser.add_argument("--report-only", action="store_true", help="render nothing: rebuild the summaries, index.html and --markdown from DIR/conformance.json")
     args = parser.parse_args(argv)
+    if args.report_only:
+        doc = rebuild(args.out)
+        if args.markdown:
+            from conformance_report import update_markdown
+
+            update_markdown(args.markdown, doc)
+        return 0
     if not args.corpus.is_dir():
         parser.error(f"{args.corpus}: not a folder")
 
