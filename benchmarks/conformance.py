@@ -162,7 +162,7 @@ def write_wrapper(asset: Path, folder: Path) -> tuple[Path, ThumbnailCamera]:
     sublayer (by absolute path), and ``model:drawMode = "default"`` over the
     asset's default prim.
     """
-    from pxr import Gf, Sdf, Usd, UsdGeom
+    from pxr import Gf, Usd, UsdGeom
 
     subject = Usd.Stage.Open(str(asset))
     if subject is None:
@@ -238,7 +238,8 @@ def _child(asset: str, folder: str, pipeline: str, profile: str) -> int:
     return code
 
 
-def render_asset(asset: Path, work: Path, pipeline: str, profile: Path, timeout: float, python: str | None = None) -> dict[str, Any]:
+def render_asset(asset: Path, work: Path, pipeline: str, profile: str | Path, timeout: float, python: str | None = None) -> dict[str, Any]:
+
     """Render one asset in a child process; the record of what happened (no comparison yet).
 
     ``outcome``: ``rendered`` (exit 0 and an EXR), ``refused`` (exit 2 or 3 with a
@@ -426,16 +427,18 @@ def run(corpus: Path, out: Path, *, pipelines: Sequence[str] = PIPELINES, only: 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     assets = find_assets(corpus, only)
-    profile_path = Path(profile) if profile else write_profile(out, size)
-    size = _profile_size(profile_path, size)
-    doc: dict[str, Any] = {"corpus": str(corpus), "size": size, "profile": str(profile_path), "pipelines": {}}
+    profile_ref = str(profile) if profile else str(write_profile(out, size))
+    if profile_ref.lower().endswith(".toml"):  # a file: absolute, as the children run elsewhere; else a profile name
+        profile_ref = str(Path(profile_ref).resolve())
+    size = _profile_size(profile_ref, size)
+    doc: dict[str, Any] = {"corpus": str(corpus), "size": size, "profile": profile_ref, "pipelines": {}}
     total, done = len(assets) * len(pipelines), 0
     with tempfile.TemporaryDirectory(prefix="passkit-conformance-") as scratch:
         for pipeline in pipelines:
             records = []
             for index, (name, asset, thumb) in enumerate(assets):
                 work = Path(scratch) / pipeline / f"{index:04d}"
-                record = {"name": name, **render_asset(asset, work, pipeline, profile_path.resolve(), timeout, python)}
+                record = {"name": name, **render_asset(asset, work, pipeline, profile_ref, timeout, python)}
                 if record["outcome"] == "rendered":
                     try:
                         compare_render(record, thumb, work, size)
@@ -468,9 +471,9 @@ def rebuild(out: Path) -> dict[str, Any]:
     return doc
 
 
-def _profile_size(profile: Path, fallback: int) -> int:
-
-    """The back-buffer width of a profile (a TOML path or a name), through passkit's resolver."""
+def _profile_size(profile: str, fallback: int) -> int:
+    """The back-buffer width of a profile (a TOML path or a name), through passkit's resolver; ``fallback`` when it
+    does not resolve (the renders then refuse it, each with passkit's line)."""
     from passkit.core.plugins import build_registry
 
     try:

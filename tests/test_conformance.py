@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import stat
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Usd, UsdGeom
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -108,6 +107,13 @@ def test_outputs(run):
         for r in part["assets"]:
             iou = "" if r.get("iou") is None else f"{r['iou']:.3f}"
             assert f"| `{r['name']}` | " in table and (not iou or f"| {iou} |" in table)
+
+
+def test_report_only_rebuilds_the_same_summaries(run):
+    out, doc = run
+    again = conformance.rebuild(out)  # what --report-only does
+    assert {p: part["summary"] for p, part in again["pipelines"].items()} == {p: part["summary"] for p, part in doc["pipelines"].items()}
+    assert (out / "index.html").is_file()
 
 
 def test_markdown_is_replaced_in_place(tmp_path, run):
