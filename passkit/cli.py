@@ -83,8 +83,9 @@ def _parser() -> argparse.ArgumentParser:
     camera_help = "camera prim path (default: the render settings' camera, else the stage's only camera, else a camera framing the scene)"
     r.add_argument("--camera", metavar="PRIM", help=camera_help)
     when = r.add_mutually_exclusive_group()
-    when.add_argument("--frame", type=float, metavar="T", help="time code (default: the stage's start time code, else USD's default time code)")
+    when.add_argument("--frame", type=float, metavar="T", help="time code (default: the stage's startTimeCode, 0 when none is authored, as usdrecord)")
     when.add_argument("--frames", metavar="A:B[:S]", help="time codes A to B inclusive, step S (default 1)")
+    when.add_argument("--default-time", action="store_true", help="render USD's default time code (values without time samples; usdrecord's --defaultTime)")
     r.add_argument(
         "--aov", action="append", default=[], metavar="NAME",
         help="also write graph resource NAME (OUT.NAME.png beside OUT; a layer of an .exr); repeatable",
@@ -223,6 +224,7 @@ def cmd_render(args) -> int:
             times=times,
             aovs=args.aov,
             save_modified=args.save_modified,
+            default_time=args.default_time,
             overrides=parse_assignments(args.sets),
             progress=_progress(),
         )

@@ -40,6 +40,7 @@ import numpy as np
 from passkit.core.device import Device
 from passkit.core.glext import set_texture_wrap
 from passkit.model import Material, Mesh, Scene, Texture, gl_matrix
+from passkit.core.scene.transforms import normal_matrices, normal_matrix  # noqa: F401 (normal_matrix: this module's API)
 from passkit.core.shading import BASE, MATERIAL_UNIT_BASE, Variant, constant_uniforms, material_variant, variant_defines
 from passkit.errors import CapabilityError
 
@@ -81,21 +82,10 @@ def attach_variants(program: moderngl.Program, factory: Callable[[dict[str, Any]
     program.extra = extra
 
 
-def normal_matrix(model: np.ndarray) -> np.ndarray:
-    """The inverse transpose of ``model``'s 3x3 part; zeros where it is singular (a copy scaled to nothing,
-    drawn as degenerate triangles: nothing). Extraction leaves such meshes out with a warning; this keeps a
-    sequence frame whose animated scale passes through zero from failing."""
-    m = np.asarray(model, dtype=np.float64)[:3, :3]
-    try:
-        return np.linalg.inv(m).T
-    except np.linalg.LinAlgError:
-        return np.zeros((3, 3))
-
-
 def instance_rows(worlds: np.ndarray) -> np.ndarray:
     """(N, 25) float32 instance-buffer rows: the model matrix's 4 columns, then the normal matrix's 3."""
     m = np.asarray(worlds, np.float64)
-    n = np.linalg.inv(m[:, :3, :3]).transpose(0, 2, 1)
+    n = normal_matrices(m)
     return np.concatenate([m.transpose(0, 2, 1).reshape(len(m), 16), n.transpose(0, 2, 1).reshape(len(m), 9)], axis=1).astype(np.float32)
 
 

@@ -143,9 +143,10 @@ class Session:
 
     # -- frames ------------------------------------------------------------------------
     def default_time(self) -> Usd.TimeCode:
-        if self.stage.HasAuthoredTimeCodeRange():
-            return Usd.TimeCode(self.stage.GetStartTimeCode())
-        return Usd.TimeCode.Default()
+        """The time rendered when none is asked for: the stage's ``startTimeCode`` (0.0 when none is authored;
+        time samples clamp to the first), as usdrecord records it (``UsdAppUtils.framesArgs``). USD's
+        ``Usd.TimeCode.Default()`` is only rendered when asked for (``--default-time``, ``render(default_time=True)``)."""
+        return Usd.TimeCode(self.stage.GetStartTimeCode())
 
     def _same_thread(self, what: str) -> None:
         """A session (its stage, sync and GL objects) belongs to the thread that made it: one session per thread."""
@@ -286,11 +287,13 @@ def render(
     progress=None,
     registry: Registry | None = None,
     save_modified: str | None = None,
+    default_time: bool = False,
 ) -> RenderResult:
     """Render ``scene_path`` to ``output`` (default: ``<stem>.png`` in the current folder).
 
-    ``times`` are USD time codes (None: the stage's start time code, or the
-    default time if it has no time range). ``camera``: a camera prim path, or a
+    ``times`` are USD time codes (None: the stage's ``startTimeCode``, 0.0 when
+    none is authored, as usdrecord does); ``default_time``: render USD's
+    ``Usd.TimeCode.Default()`` instead (usdrecord's ``--defaultTime``; not with ``times``). ``camera``: a camera prim path, or a
     :class:`passkit.model.Camera` to render through (:class:`Session`). Returns the written paths and each
     frame's :class:`FrameReport`. Files appear atomically or not at all.
 
@@ -299,12 +302,17 @@ def render(
     exported, flattened, to that file (atomically; never the input file).
     """
     _check_save_modified(scene_path, save_modified)
+    if default_time and times:
+        raise PasskitError(f"{scene_path}: default_time renders USD's default time code alone; leave out times")
     session = Session(scene_path, profile, pipeline, camera, dict(overrides or {}), registry)
     output = output or str(Path(scene_path).with_suffix(".png").name)
     kind = _check_output(output, session.profile)
     outputs = [*aovs, *([SCENE] if kind == "exr" else [])]
     graph = session.compile(list(dict.fromkeys(outputs)))
-    time_codes = [Usd.TimeCode(t) for t in times] if times else [session.default_time()]
+    if default_time:
+        time_codes = [Usd.TimeCode.Default()]
+    else:
+        time_codes = [Usd.TimeCode(t) for t in times] if times else [session.default_time()]
     paths = output_paths(output, [None if tc.IsDefault() else tc.GetValue() for tc in time_codes])
     session.prepare(graph)
     reports = []

@@ -46,6 +46,7 @@ from .material import MaterialReader
 from .mesh import Geometry, material_subsets, mesh_geometry, vertex_tangents
 from passkit.model import Light, Material, Mesh, MeshPart, Scene
 from .skinning import SkinningReader
+from .transforms import normal_matrix
 from passkit.textures import TextureCache
 
 log = logging.getLogger("passkit")
@@ -403,7 +404,7 @@ class _Extractor:
         if skinned is not None:
             skin, world = skinned
         if not drawable_transform(world):
-            self.warn(("singular", str(prim.GetPath())), "%s: its world transform is singular or not finite (a zero scale?); not drawn", prim.GetPath())
+            self.warn(("singular", str(prim.GetPath())), "%s: its world transform is singular (it collapses the mesh to a line or a point: a zero scale?) or not finite; not drawn", prim.GetPath())
             return None
         if geo.uvs is not None:
             self.warn_black_wrap(prim, parts, geo.uvs)
@@ -428,13 +429,15 @@ class _Extractor:
 
 
 def drawable_transform(world: np.ndarray) -> bool:
-    """A world matrix a mesh can be drawn under: finite, with an invertible 3x3 part (normals need its inverse)."""
+    """A world matrix a mesh can be drawn under: finite, with a 3x3 part of rank 2 or 3 (a surface is left).
+
+    A rank-2 part (a shear or scale flattening the mesh onto a plane) is drawn as Storm draws it, its normals the
+    plane's (:func:`passkit.core.scene.transforms.normal_matrices`); rank 1 or 0 leaves a line or a point, nothing to see.
+    """
     m = np.asarray(world, np.float64)
     if not np.isfinite(m).all():
         return False
-    det = abs(float(np.linalg.det(m[:3, :3])))
-    scale = float(np.abs(m[:3, :3]).max())
-    return scale > 0.0 and det > 1e-12 * scale**3
+    return bool(np.abs(normal_matrix(m)).max() > 0.0)
 
 
 def _part_triangles(geo: Geometry, subsets: list[np.ndarray]) -> list[np.ndarray]:
@@ -473,7 +476,7 @@ def _mesh_geometry(prim: Usd.Prim, time, warn, st: str = "st", primvars: tuple[s
     mesh = UsdGeom.Mesh(prim)
     scheme = mesh.GetSubdivisionSchemeAttr().Get(time)
     if scheme and scheme != UsdGeom.Tokens.none:
-        warn(("subdiv",), "%s: subdivision surfaces (%s) are rendered as their control cage", prim.GetPath(), scheme)
+        warn(("subdiv",), "%s: subdivision surfaces (%s) are rendered as their control cage with computed normals (as Storm at its lowest complexity)", prim.GetPath(), scheme)
     return mesh_geometry(mesh, time, warn, st, primvars)
 
 

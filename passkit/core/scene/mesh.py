@@ -10,9 +10,13 @@ Rules (also in ``docs/attributes.md``):
   mesh. ``orientation = "leftHanded"`` flips the winding so every triangle is
   counter-clockwise seen from its front; ``Geometry.tri_face`` keeps each
   triangle's USD face.
-* Normals: ``primvars:normals`` if authored, else ``normals``, with any
+* Points: a float3 array, as Storm reads them (:func:`read_points`); another
+  value type draws nothing of the mesh, with one warning.
+* Normals (:func:`read_normals`, Storm's rule): a polygonal mesh's
+  ``primvars:normals`` if authored, else ``normals`` (a float3 array), with any
   interpolation (constant, uniform, vertex/varying, faceVarying; indexed
-  primvars are flattened). Without authored normals, each USD point gets the
+  primvars are flattened); a subdivision mesh's authored normals are not used.
+  Without authored normals, each USD point gets the
   area-weighted mean of the normals of the triangles using it (smooth shading
   across every face sharing the point).
 * UVs: ``primvars:st``, else the first ``texCoord2f[]`` primvar, any interpolation.
@@ -26,7 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Sdf, Usd, UsdGeom, Vt
 
 from .triangulate import triangulate
 
@@ -53,26 +57,85 @@ class Attr:
     interpolation: str
 
 
+def _rows(value, is_array: bool) -> np.ndarray | None:
+    """A primvar value as (N, C) float32 rows: an array's elements, or one row for a single (non-array) value;
+    None for a value that is not numbers (strings, tokens, assets)."""
+    try:
+        arr = np.asarray(value, np.float32)
+    except (TypeError, ValueError):
+        return None
+    if arr.dtype.kind not in "fiub":
+        return None
+    if not is_array:
+        return arr.reshape(1, -1)
+    return arr.reshape(len(arr), -1) if arr.ndim else arr.reshape(1, 1)
+
+
 def _primvar(prim: Usd.Prim, name: str, time) -> Attr | None:
     pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
     if not pv or not pv.HasValue():
         return None
     value = pv.ComputeFlattened(time)
-    if value is None or len(value) == 0:
+    if value is None:
         return None
-    arr = np.asarray(value, np.float32)
-    return Attr(arr.reshape(len(arr), -1), str(pv.GetInterpolation()))
+    arr = _rows(value, pv.GetTypeName().isArray)
+    if arr is None or len(arr) == 0:
+        return None
+    return Attr(arr, str(pv.GetInterpolation()))
 
 
-def read_normals(mesh: UsdGeom.Mesh, time) -> Attr | None:
-    """``primvars:normals`` (preferred) or ``normals``."""
+def polygonal(mesh: UsdGeom.Mesh, time) -> bool:
+    """Whether ``mesh`` is a polygon mesh (``subdivisionScheme = "none"``); USD's fallback is ``catmullClark``."""
+    return mesh.GetSubdivisionSchemeAttr().Get(time) == UsdGeom.Tokens.none
+
+
+def read_points(mesh: UsdGeom.Mesh, time, warn=None) -> np.ndarray | None:
+    """``points`` as (V, 3) float32, read as Storm reads them: a float3 array (``point3f[]``, ``float3[]``,
+    ``normal3f[]``, ``color3f[]``, ``vector3f[]``). Any other value type (``double3[]``, a single ``point3f``,
+    ``int[]``) is no points (None; one warning naming the prim and the type): Storm draws nothing of that mesh."""
+    value = mesh.GetPointsAttr().Get(time)
+    if value is None:
+        return None
+    if not isinstance(value, Vt.Vec3fArray):
+        if warn is not None:
+            where = mesh.GetPath()
+            warn(("points type", str(where)), "%s: points hold %s, not a float3 array (point3f[]); not drawn, as in Storm", where, _type_of(value))
+        return None
+    return np.asarray(value, np.float32).reshape(-1, 3)
+
+
+def _type_of(value) -> str:
+    """The USD value type name of ``value`` (``double3[]``, ``int``) for a message, else its Python type."""
+    name = Sdf.GetValueTypeNameForValue(value)
+    return str(name) if name else type(value).__name__
+
+
+def read_normals(mesh: UsdGeom.Mesh, time, warn=None) -> Attr | None:
+    """Authored normals, read as Storm reads them (``UsdImagingMeshAdapter``): none on a subdivision mesh (only a
+    polygonal one uses authored normals); else ``primvars:normals`` (preferred; a 3-vector array of any float type,
+    any interpolation, indexed ones flattened) or ``normals``, which Storm takes only as a float3 array (``normal3f[]``,
+    ``point3f[]``, ``float3[]``, ``color3f[]``, ``vector3f[]``). Anything else (``double3[]``, a single vector,
+    ``int``) is no normals: computed instead, with one warning naming the prim and the type."""
+    if not polygonal(mesh, time):
+        return None
+    where = mesh.GetPath()
     attr = _primvar(mesh.GetPrim(), "normals", time)
     if attr is not None:
-        return attr
+        if attr.values.shape[1] == 3:
+            return attr
+        if warn is not None:
+            warn(("normals type", str(where)), "%s: primvars:normals has %d components per value, not 3; computing normals", where, attr.values.shape[1])
+        return None
     n_attr = mesh.GetNormalsAttr()
     if n_attr and n_attr.HasValue():
         value = n_attr.Get(time)
-        if value is not None and len(value):
+        if value is None:
+            return None
+        if not isinstance(value, Vt.Vec3fArray):
+            if warn is not None:
+                warn(("normals type", str(where)), "%s: normals hold %s, not a float3 array (normal3f[]); computing normals, as Storm does", where, _type_of(value))
+            return None
+        if len(value):
             return Attr(np.asarray(value, np.float32).reshape(-1, 3), str(mesh.GetNormalsInterpolation()))
     return None
 
@@ -337,7 +400,7 @@ def mesh_geometry(mesh: UsdGeom.Mesh, time, warn=None, st: str = "st", primvars:
     """
     prim = mesh.GetPrim()
     where = str(prim.GetPath())
-    points = mesh.GetPointsAttr().Get(time)
+    points = read_points(mesh, time, warn)
     counts = mesh.GetFaceVertexCountsAttr().Get(time)
     indices = mesh.GetFaceVertexIndicesAttr().Get(time)
     if points is None or counts is None or indices is None:
@@ -348,7 +411,7 @@ def mesh_geometry(mesh: UsdGeom.Mesh, time, warn=None, st: str = "st", primvars:
         np.asarray(points),
         np.asarray(counts),
         np.asarray(indices),
-        normals=read_normals(mesh, time),
+        normals=read_normals(mesh, time, warn),
         uvs=read_uvs(prim, time, st),
         extra={name: _primvar(prim, name, time) for name in primvars},
         left_handed=(orientation == UsdGeom.Tokens.leftHanded),

@@ -1,0 +1,44 @@
+"""Normal matrices for every world matrix a mesh can be drawn under, singular ones included (numpy).
+
+Conventions: column-vector 4x4 matrices (``passkit.model``: ``world @ [p, 1]``); a normal ``n`` goes to
+``N @ n``, normalised by the shaders afterwards (``mesh.vert.glsl`` passes ``u_normal_matrix * a_normal``,
+``material.glsl`` normalises), so a normal matrix's overall scale is free.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: a 3x3 part whose |det| is at most this times its largest entry cubed is singular (rank < 3)
+SINGULAR_DET = 1e-12
+
+
+def normal_matrices(models: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) normal matrices of (N, 4, 4) column-vector model matrices: the inverse transpose of each 3x3
+    part, where that is invertible; else its cofactor matrix scaled to a largest entry of 1.
+
+    The cofactor matrix is the inverse transpose times the determinant, so it is defined for singular matrices
+    too: a matrix of rank 2 (a shear or scale that flattens the mesh onto a plane) maps every normal onto that
+    plane's normal, as the flattened surface has; rank 1 or 0 (a line, a point: no surface left) gives zeros.
+    The shaders normalise the transformed normal, so the scale is free. Rows ``C[i] = A[j] x A[k]``.
+    """
+    a = np.asarray(models, np.float64)[:, :3, :3]
+    cof = np.stack([np.cross(a[:, 1], a[:, 2]), np.cross(a[:, 2], a[:, 0]), np.cross(a[:, 0], a[:, 1])], axis=1)
+    det = np.einsum("nj,nj->n", a[:, 0], cof[:, 0])
+    scale = np.abs(a).max(axis=(1, 2))
+    invertible = np.isfinite(det) & (np.abs(det) > SINGULAR_DET * scale**3) & (scale > 0.0)
+    out = np.zeros_like(cof)
+    out[invertible] = cof[invertible] / det[invertible, None, None]
+    rest = ~invertible & np.isfinite(cof).all(axis=(1, 2))
+    size = np.abs(cof[rest]).max(axis=(1, 2))
+    keep = size > 1e-300
+    rows = np.flatnonzero(rest)[keep]
+    out[rows] = cof[rows] / size[keep, None, None]
+    return out
+
+
+def normal_matrix(model: np.ndarray) -> np.ndarray:
+    """The normal matrix of one model matrix (:func:`normal_matrices`): the inverse transpose of its 3x3 part, the
+    flattening plane's normal for a singular one of rank 2, zeros for rank 1 or 0 (a copy scaled to nothing, drawn as
+    degenerate triangles: nothing; a sequence frame whose animated scale passes through zero does not fail)."""
+    return normal_matrices(np.asarray(model, np.float64)[None])[0]
