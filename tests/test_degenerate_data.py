@@ -109,9 +109,35 @@ def test_zero_scale_mesh_is_not_drawn(tmp_path, gl, caplog):
     assert sum("/World/Flat" in w and "singular" in w for w in warnings) == 1
 
 
-def test_a_singular_matrix_has_a_zero_normal_matrix():
-    np.testing.assert_array_equal(normal_matrix(np.diag([0.0, 0.0, 0.0, 1.0])), np.zeros((3, 3)))
+def test_normal_matrix_inverse_transpose_or_the_flattening_planes_normal():
+    np.testing.assert_array_equal(normal_matrix(np.diag([0.0, 0.0, 0.0, 1.0])), np.zeros((3, 3)))  # a point
+    np.testing.assert_array_equal(normal_matrix(np.diag([3.0, 0.0, 0.0, 1.0])), np.zeros((3, 3)))  # a line
     np.testing.assert_allclose(normal_matrix(np.diag([2.0, 4.0, 0.5, 1.0])), np.diag([0.5, 0.25, 2.0]))
+    shear = np.eye(4)
+    shear[0, 1] = 2.0  # x += 2y
+    np.testing.assert_allclose(normal_matrix(shear), np.linalg.inv(shear[:3, :3]).T)
+    # rank 2, flattened onto z = 0: every normal with a z component goes to +-z (cofactor, largest entry 1)
+    np.testing.assert_allclose(normal_matrix(np.diag([2.0, 4.0, 0.0, 1.0])), np.diag([0.0, 0.0, 1.0]))
+    # weird_matrix_transform.usda's rows (USD row vectors; this is its column-vector transpose): rank 2, the
+    # plane spanned by its columns; normal matrix rows are multiples of that plane's normal (1, -2, 1)
+    weird = np.array([[1, 2, 3, 4], [5, 6, 7, 8], [9, 10, 11, 12], [13, 14, 15, 1]], np.float64).T
+    n = normal_matrix(weird)
+    assert np.abs(n).max() == pytest.approx(1.0)
+    plane = np.array([1.0, -2.0, 1.0]) / np.sqrt(6.0)
+    for column in n.T:  # the image of each axis normal
+        assert np.linalg.norm(np.cross(column, plane)) < 1e-9
+    assert np.linalg.matrix_rank(n) == 1
+
+
+def test_sheared_flat_mesh_is_drawn_with_the_planes_normal(tmp_path, gl, caplog):
+    """A scale of zero along one axis (rank 2) leaves a surface: drawn (as Storm draws it), lit by the plane's normal."""
+    def edit(stage):
+        _quad(stage, "/World/Flat").AddScaleOp().Set(Gf.Vec3f(1, 0, 1))
+
+    scene, warnings = _render(tmp_path, edit, caplog)
+    flat = next(m for m in scene.meshes if m.path == "/World/Flat")
+    np.testing.assert_allclose(np.abs(normal_matrix(flat.world) @ [0, 1, 0]), [0, 1, 0])
+    assert not [w for w in warnings if "/World/Flat" in w]
 
 
 NO_GL = """

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -343,3 +344,100 @@ def test_build_geometry_rejects_bad_indices():
 
     with pytest.raises(PasskitError, match="/Bad"):
         build_geometry(np.zeros((3, 3)), [3], [0, 1, 7], where="/Bad")
+
+
+# --------------------------------------------------------------------------- points and normals as Storm reads them
+
+SCHEMA_TESTS = Path(__file__).resolve().parent / "data" / "usdwg_schema_tests"
+
+
+def _warnings(caplog) -> list[str]:
+    return [r.getMessage() for r in caplog.records if r.name == "passkit" and r.levelno >= logging.WARNING]
+
+
+def test_normals_of_every_type_in_normals_types_read_as_storm(caplog):
+    """usd-wg's normalsTypes.usda: 17 catmullClark cubes whose ``normals`` are float3 / double3 / int / single
+    values. Storm uses no authored normals on a subdivision mesh: every cube gets the computed ones (the cube
+    without normals, "empty"), one warning for the subdivision meshes, and nothing crashes."""
+    with caplog.at_level(logging.WARNING, logger="passkit"):
+        scene = extract_scene(open_stage(SCHEMA_TESTS / "normalsTypes.usda"))
+    assert len(scene.meshes) == 17
+    empty = next(m for m in scene.meshes if m.path == "/World/empty")
+    for mesh in scene.meshes:
+        np.testing.assert_allclose(mesh.normals, empty.normals, atol=1e-6, err_msg=mesh.path)
+    corner = np.abs(empty.normals)  # smooth: each cube corner's normal is its diagonal
+    np.testing.assert_allclose(corner, 1 / np.sqrt(3), atol=1e-6)
+    warnings = _warnings(caplog)
+    assert len(warnings) == 1 and "control cage" in warnings[0], warnings
+
+
+POLY_QUAD = """
+def Mesh "Q"
+{
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(0,0,0), (1,0,0), (1,1,0), (0,1,0)]
+    uniform token subdivisionScheme = "none"
+    %s
+}
+"""
+
+
+@pytest.mark.parametrize("decl, used", [
+    ('normal3f[] normals = [(0,1,1), (0,1,1), (0,1,1), (0,1,1)]', True),
+    ('color3f[] normals = [(0,1,1), (0,1,1), (0,1,1), (0,1,1)] (interpolation = "faceVarying")', True),
+    ('point3f[] normals = [(0,1,1)] (interpolation = "uniform")', True),
+    ('double3[] primvars:normals = [(0,1,1)] (interpolation = "constant")', True),  # a primvar: any float type
+    ('double3[] normals = [(0,1,1), (0,1,1), (0,1,1), (0,1,1)]', False),
+    ('normal3f normals = (0, 1, 1)', False),
+    ('int normals = 7', False),
+    ('double[] normals = [0.1, 1.1, 2.1, 3.1]', False),
+    ('float2[] primvars:normals = [(0,1), (0,1), (0,1), (0,1)] (interpolation = "vertex")', False),
+], ids=["normal3f[]", "color3f[]-faceVarying", "point3f[]-uniform", "primvar-double3[]", "double3[]", "normal3f", "int", "double[]", "primvar-float2[]"])
+def test_polygonal_normals_are_read_when_storm_reads_them(tmp_path, caplog, decl, used):
+    """A polygonal mesh's ``normals`` count only as a float3 array (``UsdImagingMeshAdapter`` reads a VtVec3fArray);
+    anything else is computed instead (the face's +Z) with one warning naming the prim and what it holds."""
+    with caplog.at_level(logging.WARNING, logger="passkit"):
+        (mesh,) = scene_of(tmp_path, POLY_QUAD % decl).meshes
+    expected = [0, 1 / np.sqrt(2), 1 / np.sqrt(2)] if used else [0, 0, 1]
+    np.testing.assert_allclose(mesh.normals, np.broadcast_to(expected, mesh.normals.shape), atol=1e-6)
+    warnings = _warnings(caplog)
+    if used:
+        assert warnings == []
+    else:
+        assert len(warnings) == 1 and warnings[0].startswith("/Q: ") and "normals" in warnings[0], warnings
+
+
+def test_subdivision_mesh_ignores_its_authored_normals(tmp_path):
+    (mesh,) = scene_of(tmp_path, (POLY_QUAD % 'normal3f[] normals = [(0,1,0), (0,1,0), (0,1,0), (0,1,0)]').replace('"none"', '"catmullClark"')).meshes
+    np.testing.assert_allclose(mesh.normals, np.broadcast_to([0, 0, 1], mesh.normals.shape), atol=1e-6)
+
+
+def test_points_of_every_type_in_points_types_draw_what_storm_draws(caplog):
+    """usd-wg's pointsTypes.usda: Storm reads ``points`` as a VtVec3fArray, so only the four float3-array cubes
+    are drawn; every other mesh (double3[], int[], a single point3f, none) is left out, with one warning each
+    naming the prim and the type it holds (none for the mesh without points)."""
+    with caplog.at_level(logging.WARNING, logger="passkit"):
+        scene = extract_scene(open_stage(SCHEMA_TESTS / "pointsTypes.usda"))
+    assert sorted(m.path for m in scene.meshes) == sorted(f"/World/{n}" for n in ("point3fArray", "float3Array", "color3fArray", "normal3fArray"))
+    for mesh in scene.meshes:
+        assert mesh.triangle_count == 12
+        np.testing.assert_allclose(mesh.local_bounds, [[-0.5, -0.5, -0.5], [0.5, 0.5, 0.5]])
+    warnings = [w for w in _warnings(caplog) if "points hold" in w]
+    skipped = {"intArray": "int[]", "point3f": "float3", "float3": "float3", "color3f": "float3", "normal3f": "float3", "int": "int",
+               "point3dArray": "double3[]", "floatdArray": "double3[]", "color3dArray": "double3[]", "normal3dArray": "double3[]", "doubleArray": "double[]"}
+    assert len(warnings) == len(skipped), warnings
+    for name, held in skipped.items():
+        assert sum(w.startswith(f"/World/{name}: points hold {held},") for w in warnings) == 1, (name, warnings)
+
+
+@pytest.mark.parametrize("stem", ["normalsTypes", "pointsTypes", "weird_matrix_transform"])
+@pytest.mark.parametrize("pipeline", ["forward", "lpp"])
+def test_schema_test_files_cover_what_storm_covers(tmp_path, gl, stem, pipeline):
+    """Through the corpus's thumbnail camera, the drawn pixels of each file against its Storm thumbnail's alpha:
+    silhouette IoU >= 0.95 at 128x128 (measured 0.986, 0.973, 0.969; the weird matrix's sheared sliver included)."""
+    from scenes import drawn_mask, silhouette_iou, thumbnail_wrapper, tiny_profile
+
+    wrapper = thumbnail_wrapper(SCHEMA_TESTS / f"{stem}.usda", tmp_path)
+    drawn = drawn_mask(wrapper, tiny_profile(tmp_path, 128, 128), "/ThumbnailGenerator/MainCamera", pipeline)
+    assert silhouette_iou(drawn, SCHEMA_TESTS / "thumbnails" / f"{stem}.png") >= 0.95
