@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import OpenImageIO as oiio
 import pytest
 
@@ -203,6 +204,57 @@ def test_bench_json(cli, stage, tmp_path):
     assert 0 <= sum(data["passes_cpu_ms"].values()) <= data["cpu_ms"] * 1.05 + 0.1
     assert "(CPU" in stdout
     assert data["frames"] == 2 and data["profile"] == TINY_PROFILE
+
+
+# --------------------------------------------------------------------------- usdrecord's time rule
+
+CESIUM_MAN = Path(__file__).resolve().parent / "data" / "cesium_man" / "CesiumMan.usdz"
+
+
+def _pixels_and_time(path: Path):
+    buf = oiio.ImageBuf(str(path))
+    return buf.get_pixels(oiio.FLOAT), buf.spec().get_string_attribute("passkit:time")
+
+
+def test_without_frame_a_stage_without_time_range_renders_its_first_sample(cli, tmp_path):
+    """usdrecord records the stage's startTimeCode, 0 when none is authored (samples hold their first value
+    before it): a layer sublayering CesiumMan authors no time range, and shows the walk's first sample (time 1),
+    not the rest pose of USD's default time, which only --default-time asks for."""
+    wrapper = tmp_path / "wrapper.usda"
+    wrapper.write_text(f'#usda 1.0\n(\n    subLayers = [@{CESIUM_MAN}@]\n)\n')
+    common = ("--profile", TINY_PROFILE, "--pipeline", "forward")
+    ok(cli("render", wrapper, *common, "-o", tmp_path / "start.png"))
+    ok(cli("render", wrapper, *common, "--frame", 1, "-o", tmp_path / "first.png"))
+    ok(cli("render", wrapper, *common, "--default-time", "-o", tmp_path / "default.png"))
+    start, start_time = _pixels_and_time(tmp_path / "start.png")
+    first, _ = _pixels_and_time(tmp_path / "first.png")
+    default, default_time = _pixels_and_time(tmp_path / "default.png")
+    assert (start_time, default_time) == ("0", "default")
+    assert (start.max(-1) > 0.05).mean() > 0.02  # the figure is there
+    np.testing.assert_array_equal(start, first)
+    assert (np.abs(start - default).max(-1) > 0.1).mean() > 0.01  # the rest pose is another picture
+
+
+def test_without_frame_the_authored_start_time_code_is_rendered(tmp_path):
+    """startTimeCode = 10: the time rendered is 10 (the Python render() too); default_time=True renders the default."""
+    import passkit
+
+    stage = make_stage(tmp_path)
+    text = stage.read_text().replace("    upAxis = \"Y\"\n", "    upAxis = \"Y\"\n    startTimeCode = 10\n    endTimeCode = 20\n")
+    text = text.replace("double3 xformOp:translate = (0, 1.5, 0)", "double3 xformOp:translate.timeSamples = {0: (-1.5, 0.2, 0), 10: (1.5, 0.2, 0)}")
+    stage.write_text(text)
+    profile = str(Path(__file__).resolve().parent / "testplugin" / "passkit_testplugin" / "testplugin_tiny.toml")
+    runs = {}
+    for name, kwargs in (("start", {}), ("ten", {"times": [10]}), ("zero", {"times": [0]}), ("default", {"default_time": True})):
+        passkit.render(str(stage), str(tmp_path / f"{name}.png"), profile=profile, pipeline="forward", **kwargs)
+        runs[name] = _pixels_and_time(tmp_path / f"{name}.png")
+    assert [runs[n][1] for n in ("start", "ten", "zero", "default")] == ["10", "10", "0", "default"]
+    np.testing.assert_array_equal(runs["start"][0], runs["ten"][0])
+    assert np.abs(runs["start"][0] - runs["zero"][0]).max() > 0.1  # the light moved: the time matters
+
+
+def test_default_time_and_frames_exclude_each_other(cli, stage):
+    error(cli("render", stage, "--profile", TINY_PROFILE, "--default-time", "--frame", "1"), 2, "--default-time", "--frame")
 
 
 # --------------------------------------------------------------------------- exit 2: bad input
