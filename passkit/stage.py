@@ -7,6 +7,9 @@
 * Composition problems USD itself tolerates (an unresolvable sublayer,
   reference or payload) are *not* errors: USD skips the arc and so do we, with
   one ``passkit`` warning per problem (the same thing usdview / usdrecord do).
+* :func:`usd_diagnostics`: OpenUSD's own diagnostics (Tf warnings, errors,
+  statuses) while a block runs become ``passkit`` log lines, one per problem;
+  nothing reaches stderr raw.
 * :func:`read_render_settings` reads the ``UsdRender.Settings`` prim and its
   ``passkit:`` attributes (see ``docs/attributes.md``).
 * :func:`stage_up_axis_matrix` is the 4x4 that maps stage space to passkit
@@ -17,13 +20,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import re
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdRender
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdRender, UsdUtils
 
 from passkit.errors import PasskitError
 from passkit.schema import values
@@ -59,11 +65,13 @@ def tf_error_line(err: Exception) -> str:
     return tf_message(_error_text(err))
 
 
-def open_stage(path: str | os.PathLike) -> Usd.Stage:
+def open_stage(path: str | os.PathLike, seen: set[str] | None = None) -> Usd.Stage:
     """Open a USD stage read-only-in-spirit (no layer is ever saved).
 
     Raises :class:`PasskitError` naming the file if it is missing, not a file,
-    not a USD format, or malformed.
+    not a USD format, or malformed. Each composition error is one warning; OpenUSD's
+    own diagnostics while opening become ``passkit`` lines too (:func:`usd_diagnostics`,
+    ``seen`` its memory of lines already given), never raw Tf output.
     """
     path = os.fspath(path)
     if not os.path.exists(path):
@@ -74,15 +82,77 @@ def open_stage(path: str | os.PathLike) -> Usd.Stage:
         raise PasskitError(f"{path}: file is not readable")
     if not path.lower().endswith(_READABLE):
         raise PasskitError(f"{path}: not a USD file (expected .usd, .usda, .usdc or .usdz)")
-    try:
-        stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
-    except Tf.ErrorException as err:
-        raise PasskitError(f"{path}: cannot open USD stage: {tf_error_line(err)}") from None
-    if stage is None:
-        raise PasskitError(f"{path}: cannot open USD stage")
-    for err in stage.GetCompositionErrors():
-        log.warning("%s: %s", path, str(err).strip().splitlines()[0])
+    seen = set() if seen is None else seen
+    with usd_diagnostics(path, seen):
+        try:
+            stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
+        except Tf.ErrorException as err:
+            raise PasskitError(f"{path}: cannot open USD stage: {tf_error_line(err)}") from None
+        if stage is None:
+            raise PasskitError(f"{path}: cannot open USD stage")
+        for err in stage.GetCompositionErrors():  # OpenUSD's _ReportErrors warnings say the same: given once
+            _report(logging.WARNING, f"{path}: {_one_line(str(err))}", seen)
     return stage
+
+
+# ---------------------------------------------------------------------------
+# OpenUSD's diagnostics as passkit lines
+# ---------------------------------------------------------------------------
+
+_diagnostics_lock = threading.Lock()
+_diagnostics: list = [None, 0]  # the CoalescingDiagnosticDelegate while any usd_diagnostics block runs, and how many do
+
+#: "(instantiating stage on stage @a.usda@ <0x55..>)": the stage's address, different per stage opened
+_STAGE_SUFFIX = re.compile(r"\s*\((?:instantiating|recomposing) stage on stage @[^@]*@ <0x[0-9a-fA-F]+>\)\s*$")
+#: "In </World/R>: ": the prim a composition error is at, which its message names again ("introduced by @a@</World/R>")
+_PRIM_PREFIX = re.compile(r"^In <[^>]*>: ")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _report(level: int, message: str, seen: set[str]) -> None:
+    if message in seen:
+        return
+    seen.add(message)
+    log.log(level, "%s", message)
+
+
+@contextlib.contextmanager
+def usd_diagnostics(where: str, seen: set[str] | None = None):
+    """OpenUSD's diagnostics posted while the block runs become ``passkit`` log lines, none printed raw.
+
+    A ``UsdUtils.CoalescingDiagnosticDelegate`` (Tf's delegates take every diagnostic, from any thread, and Tf
+    prints nothing itself while one exists) collects them; when the block ends each becomes one line naming
+    ``where``: Tf warnings and errors that were not raised as ``Tf.ErrorException`` a warning
+    (``where: OpenUSD: message``), Tf statuses an info line. A composition error (posted by
+    ``UsdStage::_ReportErrors`` whenever a stage of the layer is opened, a plugin's own included) reads as
+    :func:`open_stage` reports it (``where: message``), without the stage's address, so the same problem is one
+    line. ``seen`` remembers the lines given (a :class:`passkit.core.renderer.Session` keeps one for its stage):
+    each is given once. Blocks nest; the innermost one to end reports what was posted so far.
+    """
+    seen = set() if seen is None else seen
+    with _diagnostics_lock:
+        if _diagnostics[1] == 0:
+            _diagnostics[0] = UsdUtils.CoalescingDiagnosticDelegate()
+        _diagnostics[1] += 1
+    try:
+        yield
+    finally:
+        with _diagnostics_lock:
+            items = _diagnostics[0].TakeUncoalescedDiagnostics()
+            _diagnostics[1] -= 1
+            if _diagnostics[1] == 0:
+                _diagnostics[0] = None
+        for item in items:
+            text = _STAGE_SUFFIX.sub("", _one_line(item.commentary))
+            if item.sourceFunction.endswith("_ReportErrors"):
+                _report(logging.WARNING, f"{where}: {_PRIM_PREFIX.sub('', text)}", seen)
+            elif item.diagnosticCode == Tf.TF_DIAGNOSTIC_STATUS_TYPE:
+                _report(logging.INFO, f"{where}: OpenUSD: {text}", seen)
+            else:
+                _report(logging.WARNING, f"{where}: OpenUSD: {text}", seen)
 
 
 # ---------------------------------------------------------------------------

@@ -257,6 +257,22 @@ def test_default_time_and_frames_exclude_each_other(cli, stage):
     error(cli("render", stage, "--profile", TINY_PROFILE, "--default-time", "--frame", "1"), 2, "--default-time", "--frame")
 
 
+def test_composition_errors_reach_stderr_as_one_passkit_line_each(cli, tmp_path):
+    """A missing sublayer and a missing reference: OpenUSD reports each whenever the layer is opened (passkit's
+    open, a stage modifier's own), passkit once, in its own form; no raw Tf line."""
+    stage = make_stage(tmp_path)
+    text = stage.read_text().replace('    upAxis = "Y"\n', '    upAxis = "Y"\n    subLayers = [@missing_layer.usda@]\n')
+    text = text.replace('def Xform "World"\n{\n', 'def Xform "World"\n{\n    def Xform "Ref" (\n        references = @missing_ref.usda@\n    )\n    {\n    }\n\n', 1)
+    stage.write_text(text)
+    proc = cli("render", stage, "--profile", TINY_PROFILE, "--pipeline", "forward", "-o", tmp_path / "out.png")
+    ok(proc)
+    lines = proc.stderr.splitlines()
+    assert lines and all(line.startswith("passkit: ") for line in lines), proc.stderr
+    assert sum("missing_layer.usda" in line for line in lines) == 1, proc.stderr
+    assert sum("missing_ref.usda" in line for line in lines) == 1, proc.stderr
+    assert all(line.startswith("passkit: warning: ") for line in lines if "missing_" in line)
+
+
 # --------------------------------------------------------------------------- exit 2: bad input
 
 

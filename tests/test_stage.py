@@ -73,6 +73,62 @@ def test_unresolvable_sublayer_warns_and_opens(caplog):
     assert any("sublayer" in m and "axis.usda" in m for m in msgs)
 
 
+COMPOSITION_ERRORS = """#usda 1.0
+(
+    subLayers = [@missing_layer.usda@]
+)
+def Xform "World"
+{
+    def Cube "C"
+    {
+    }
+    def Xform "R" (
+        references = @missing_ref.usda@
+    )
+    {
+    }
+}
+"""
+
+
+def test_composition_errors_are_one_warning_each_and_nothing_raw(tmp_path, caplog, capfd):
+    """OpenUSD posts each composition error as a Tf warning too (UsdStage::_ReportErrors, at every open of the
+    layer): passkit says each once, in its own line, and OpenUSD prints nothing to stderr."""
+    path = _write(tmp_path, "broken.usda", COMPOSITION_ERRORS)
+    with caplog.at_level(logging.INFO, logger="passkit"):
+        open_stage(path)
+    err = capfd.readouterr().err
+    assert err == ""
+    msgs = [r.getMessage() for r in caplog.records if r.name == "passkit"]
+    assert len(msgs) == 2, msgs
+    assert sum("missing_layer.usda" in m for m in msgs) == 1 and sum("missing_ref.usda" in m for m in msgs) == 1
+    assert all(m.startswith(f"{path}: ") and "0x" not in m for m in msgs)
+
+
+def test_usd_diagnostics_become_passkit_lines_once(caplog, capfd):
+    from pxr import Tf
+
+    from passkit.stage import usd_diagnostics
+
+    seen: set[str] = set()
+    with caplog.at_level(logging.INFO, logger="passkit"):
+        with usd_diagnostics("scene.usda", seen):
+            Tf.Warn("a warning from OpenUSD")
+            Tf.Warn("a warning from OpenUSD")
+            with usd_diagnostics("scene.usda", seen):  # nested: the inner block reports what came so far
+                Tf.Status("a status from OpenUSD")
+        with usd_diagnostics("scene.usda", seen):
+            Tf.Warn("a warning from OpenUSD")  # given already
+    assert capfd.readouterr().err == ""
+    records = [(r.levelno, r.getMessage()) for r in caplog.records if r.name == "passkit"]
+    assert records == [
+        (logging.WARNING, "scene.usda: OpenUSD: a warning from OpenUSD"),
+        (logging.INFO, "scene.usda: OpenUSD: a status from OpenUSD"),
+    ]
+    Tf.Warn("outside any block")  # Tf prints it again once no block runs
+    assert "outside any block" in capfd.readouterr().err
+
+
 RENDER_SETTINGS = """#usda 1.0
 (
     renderSettingsPrimPath = "/Render/Second"

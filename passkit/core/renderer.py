@@ -41,7 +41,7 @@ from passkit.model import Camera
 from passkit.core.scene.sync import SceneSync
 from passkit.textures import TextureCache
 from passkit.core.settings import Settings, resolve_settings
-from passkit.stage import open_stage, read_render_settings
+from passkit.stage import open_stage, read_render_settings, usd_diagnostics
 from passkit.core.writer import FrameWriter
 from passkit.errors import CapabilityError, Interrupted, PasskitError, Terminated
 
@@ -101,10 +101,12 @@ class Session:
 
     def __post_init__(self):
         self.registry = self.registry or build_registry()
+        self.usd_seen: set[str] = set()  # OpenUSD's diagnostics already given as passkit lines (usd_diagnostics)
         if self.stage is None:
-            self.stage = open_stage(self.scene_path)
+            self.stage = open_stage(self.scene_path, self.usd_seen)
         self._thread = threading.get_ident()
-        self.info = read_render_settings(self.stage)
+        with usd_diagnostics(self.scene_path, self.usd_seen):
+            self.info = read_render_settings(self.stage)
         self.profile = self._profile()
         self.pipeline = self._pipeline()
         self.settings = self._settings()
@@ -192,13 +194,14 @@ class Session:
         """The scene at ``time``: the stage modifiers, then the scene sync (extracted once, updated after),
         seen through :attr:`camera` when that is a :class:`Camera`."""
         self._same_thread("scene_at")
-        start = _time.perf_counter()
-        self.modifier_ms = {}
-        apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings, self.modifier_ms)
-        self.modifiers_ms = (_time.perf_counter() - start) * 1e3
-        if self.sync is None:
-            self.sync = SceneSync(self.stage, self.camera_path(time), self.textures, self.settings["scene.default_light"])
-        scene = self.sync.scene_at(time)
+        with usd_diagnostics(self.scene_path, self.usd_seen):  # OpenUSD's diagnostics while reading: passkit lines
+            start = _time.perf_counter()
+            self.modifier_ms = {}
+            apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings, self.modifier_ms)
+            self.modifiers_ms = (_time.perf_counter() - start) * 1e3
+            if self.sync is None:
+                self.sync = SceneSync(self.stage, self.camera_path(time), self.textures, self.settings["scene.default_light"])
+            scene = self.sync.scene_at(time)
         return replace(scene, camera=self.camera) if isinstance(self.camera, Camera) else scene
 
     def take_scene(self, other: "Session") -> bool:
