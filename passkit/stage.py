@@ -217,6 +217,11 @@ def read_render_settings(stage: Usd.Stage) -> RenderSettingsInfo:
     res_attr = rs.GetResolutionAttr()
     if res_attr and res_attr.HasAuthoredValue():
         r = res_attr.Get()
+        if r is None or int(r[0]) <= 0 or int(r[1]) <= 0:
+            shown = "no value" if r is None else f"{int(r[0])}x{int(r[1])}"
+            raise PasskitError(
+                f"{stage.GetRootLayer().identifier}: {res_attr.GetPath()} is {shown}; a resolution is width and height in pixels, each at least 1"
+            )
         info.resolution = (int(r[0]), int(r[1]))
 
     targets = rs.GetCameraRel().GetForwardedTargets() if rs.GetCameraRel() else []

@@ -289,6 +289,16 @@ def test_malformed_usda(cli, tmp_path):
     assert not (tmp_path / "x.png").exists()
 
 
+@pytest.mark.parametrize("resolution", [(0, 0), (-64, 48), (64, 0)])
+def test_non_positive_render_settings_resolution_is_refused(cli, tmp_path, resolution):
+    """One line naming the attribute and its value, exit 2, no file (never a GL error from a 0x0 target)."""
+    stage = make_stage(tmp_path, resolution=resolution)
+    out = tmp_path / "x.png"
+    line = error(cli("render", stage, "--pipeline", "forward", "-o", out), 2, str(stage), "/Render/Settings.resolution", f"{resolution[0]}x{resolution[1]}")
+    assert "moderngl" not in line
+    assert not out.exists()
+
+
 def test_unknown_profile(cli, stage):
     error(cli("check", stage, "--profile", "iphone5"), 2, "unknown profile 'iphone5'")
     error(cli("profiles", "show", "iphone5"), 2, "unknown profile 'iphone5'")

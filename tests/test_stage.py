@@ -170,6 +170,12 @@ def test_render_settings_from_metadata_path(tmp_path):
     }
 
 
+def test_render_settings_resolution_must_be_positive(tmp_path):
+    path = _write(tmp_path, "zero.usda", RENDER_SETTINGS.replace("(320, 240)", "(320, -1)"))
+    with pytest.raises(PasskitError, match=r"/Render/Second\.resolution is 320x-1; .*at least 1"):
+        read_render_settings(open_stage(path))
+
+
 def test_render_settings_first_prim_without_metadata(tmp_path):
     text = RENDER_SETTINGS.replace('renderSettingsPrimPath = "/Render/Second"', "")
     info = read_render_settings(open_stage(_write(tmp_path, "rs.usda", text)))
