@@ -233,6 +233,23 @@ def cmd_render(args) -> int:
     return 0
 
 
+class _RestatedByFindings(logging.Filter):
+    """Drops OpenUSD's diagnostics (``passkit.stage.usd_diagnostics``: ``...: OpenUSD: ...``) that name a prim a
+    validator finding names: reading the scene for ``check`` makes UsdShade say again what its validator said
+    ("Found material bindings on prim at path (/World/Ball) but MaterialBindingAPI is not applied")."""
+
+    def __init__(self, findings):
+        super().__init__()
+        sites = {site.strip() for f in findings for site in f.site.split(",")}
+        self.prims = tuple(site.split(".")[0] for site in sites if site.startswith("/"))
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        if ": OpenUSD: " not in message:
+            return True
+        return not any(f"{p})" in message or f"{p}>" in message or f"{p} " in message or message.endswith(p) for p in self.prims)
+
+
 def cmd_check(args) -> int:
     from passkit.core.loadstore import api_note
     from passkit.core.usdcheck import validate_stage
@@ -248,12 +265,15 @@ def cmd_check(args) -> int:
     level = logger.level
     logger.setLevel(max(level, logging.WARNING))  # the scene is read for its material variants, not rendered: no render info lines
     reported = AlreadyReported(findings)
+    restated = _RestatedByFindings(findings)
     logger.addFilter(reported)
+    logger.addFilter(restated)
     try:
         scene = session.scene_at(session.default_time())
     finally:
         logger.setLevel(level)
         logger.removeFilter(reported)
+        logger.removeFilter(restated)
     count, variants = validate_programs(graph, scene)
     print(
         f"ok: pipeline '{graph.pipeline.name}' under profile '{graph.profile.name}' "
