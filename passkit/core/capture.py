@@ -62,7 +62,7 @@ def capture(
     camera: str | None = None,
     registry: Registry | None = None,
 ) -> Capture:
-    """Render ``scene`` at time code ``frame`` (None: the stage's default time) into a :class:`Capture`.
+    """Render ``scene`` at time code ``frame`` (None: the stage's startTimeCode, 0 when none, as usdrecord) into a :class:`Capture`.
 
     Bad input raises :class:`~passkit.errors.PasskitError` as everywhere; only
     a :class:`~passkit.errors.CapabilityError` becomes ``refused``.

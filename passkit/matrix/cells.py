@@ -1,7 +1,7 @@
 """Cells: the matrix expanded, one (scene, profile, pipeline, variant, frame) each.
 
 A cell's id is ``<scene stem>/<profile name>/<pipeline>/<variant>/<frame>``
-(frame ``default`` for the scene's default time). Expansion order is scenes
+(frame ``default`` for the scene's startTimeCode, 0 when none, as usdrecord). Expansion order is scenes
 (as listed, globs sorted) x profiles x pipelines x variants x frames, so the
 frames of one (scene, profile, pipeline, variant) are neighbours and share
 one prepared renderer in a worker. ``--only`` globs match ids; ``--shard I/N``

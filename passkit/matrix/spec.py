@@ -100,7 +100,7 @@ class MatrixSpec:
     scenes: list[SceneEntry]
     profiles: list[Profile]
     pipelines: list[str] | None  # None: each scene's own pipeline
-    frames: list[float | None]  # None: the scene's default time
+    frames: list[float | None]  # None: the scene's startTimeCode (0 when none), as usdrecord
     references: Path
     variants: dict[str, dict[str, Any]]
     tolerance: Tolerance

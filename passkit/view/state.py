@@ -65,7 +65,7 @@ class ViewState:
     aov: str = ""  # a graph resource shown instead of the back buffer; "" the back buffer
     camera: str = ""  # a stage camera's prim path; "" the free camera (orbit)
     orbit: Orbit = Orbit()
-    time: float | None = None  # time code; None when the stage has no time range (its default time)
+    time: float | None = None  # time code; None when the stage has no time range (its startTimeCode, 0)
     settings: tuple[tuple[str, Any], ...] = ()  # the page's setting overrides, sorted by key
 
     def overrides(self) -> dict[str, Any]:
