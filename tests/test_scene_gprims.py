@@ -659,3 +659,27 @@ def test_mirrored_single_sided_caster_facing_the_light_shadows(tmp_path):
     mirror(stage, "/Single", "/Double")
     double, single = shadow_behind_quads(stage, tmp_path)  # mirrored in place: the single-sided quad is now at x = +0.7
     assert double < 0.1 and single < 0.1
+
+
+def test_points_and_widths_of_other_types_warn_or_read_as_storm_does(tmp_path, caplog):
+    """Curves and Points take ``points`` only as a float3 array (Storm's ``GetPoints``): an ``int`` or ``double3[]``
+    draws nothing, one warning naming the prim and the type; a single (non-array) ``widths`` value is constant."""
+    path = tmp_path / "types.usda"
+    path.write_text(
+        '#usda 1.0\n(\n    upAxis = "Y"\n    metersPerUnit = 1\n)\n'
+        'def BasisCurves "IntCurve"\n{\n    int[] curveVertexCounts = [4]\n    int points = 7\n    float widths = 0.1\n}\n'
+        'def BasisCurves "DoubleCurve"\n{\n    int[] curveVertexCounts = [4]\n    double3[] points = [(0,0,0), (1,0,0), (1,1,0), (0,1,0)]\n'
+        '    float[] widths = [0.1]\n}\n'
+        'def BasisCurves "ScalarWidth"\n{\n    uniform token type = "linear"\n    int[] curveVertexCounts = [2]\n'
+        '    point3f[] points = [(0,0,0), (1,0,0)]\n    float widths = 0.1\n}\n'
+        'def Points "DoublePoints"\n{\n    double3[] points = [(0,0,0)]\n}\n'
+    )
+    with caplog.at_level(logging.WARNING, logger="passkit"):
+        scene = extract_scene(Usd.Stage.Open(str(path)))
+    assert [m.path for m in scene.meshes] == ["/ScalarWidth"]
+    tube = scene.meshes[0]
+    np.testing.assert_allclose(np.linalg.norm(tube.positions[:, 1:], axis=1).max(), 0.05, atol=1e-4)  # the 0.1 constant width
+    warnings = [r.getMessage() for r in caplog.records if r.name == "passkit" and r.levelno >= logging.WARNING]
+    for prim, held in (("IntCurve", "int"), ("DoubleCurve", "double3[]"), ("DoublePoints", "double3[]")):
+        assert sum(w.startswith(f"/{prim}: points hold {held},") for w in warnings) == 1, warnings
+    assert len(warnings) == 3, warnings

@@ -52,7 +52,7 @@ from typing import Callable
 import numpy as np
 from pxr import Usd, UsdGeom
 
-from .mesh import Attr, Geometry, _primvar, build_geometry
+from .mesh import Attr, Geometry, _primvar, _rows, build_geometry, read_points
 
 #: segments around the spine of cylinders and cones (flat-sided silhouettes)
 ROUND_SEGMENTS = 32
@@ -404,10 +404,12 @@ def _widths(prim: Usd.Prim, time, warn: Warn, per: dict[str, int], points: np.nd
     """
     attr = _primvar(prim, "widths", time)
     if attr is None:
-        raw = prim.GetAttribute("widths").Get(time)
-        if raw is not None and len(raw):
+        widths = prim.GetAttribute("widths")
+        raw = widths.Get(time)
+        rows = None if raw is None else _rows(raw, widths.GetTypeName().isArray)
+        if rows is not None and rows.size:
             interp = str(UsdGeom.Curves(prim).GetWidthsInterpolation() if prim.IsA(UsdGeom.Curves) else UsdGeom.Points(prim).GetWidthsInterpolation())
-            attr = Attr(np.asarray(raw, np.float32).reshape(-1, 1), interp)
+            attr = Attr(rows.reshape(-1, 1), interp)
     fallback = FALLBACK_WIDTH * float(np.linalg.norm(np.ptp(points, axis=0)))
     path = str(prim.GetPath())
     if attr is None:
@@ -601,9 +603,11 @@ def curves_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
     """
     path = str(prim.GetPath())
     schema = UsdGeom.BasisCurves(prim)
-    points = schema.GetPointsAttr().Get(time)
+    points = read_points(schema, time, warn)
+    if points is None and schema.GetPointsAttr().HasValue():
+        return _empty()  # points of a type Storm does not read: read_points warned
     counts = schema.GetCurveVertexCountsAttr().Get(time)
-    points = np.zeros((0, 3)) if points is None else np.asarray(points, np.float64).reshape(-1, 3)
+    points = np.zeros((0, 3)) if points is None else points.astype(np.float64)
     counts = np.zeros(0, np.int64) if counts is None else np.asarray(counts, np.int64).reshape(-1)
     if len(points) == 0 or len(counts) == 0:
         warn(("curves", path), "%s: BasisCurves has no points or curveVertexCounts; not drawn", path)
@@ -685,8 +689,10 @@ def points_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
     constant or per point (vertex / varying).
     """
     path = str(prim.GetPath())
-    raw = UsdGeom.Points(prim).GetPointsAttr().Get(time)
-    points = np.zeros((0, 3)) if raw is None else np.asarray(raw, np.float64).reshape(-1, 3)
+    raw = read_points(UsdGeom.Points(prim), time, warn)
+    if raw is None and UsdGeom.Points(prim).GetPointsAttr().HasValue():
+        return _empty()  # points of a type Storm does not read: read_points warned
+    points = np.zeros((0, 3)) if raw is None else raw.astype(np.float64)
     if len(points) == 0:
         warn(("points", path), "%s: Points has no points; not drawn", path)
         return _empty()

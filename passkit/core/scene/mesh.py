@@ -89,10 +89,11 @@ def polygonal(mesh: UsdGeom.Mesh, time) -> bool:
     return mesh.GetSubdivisionSchemeAttr().Get(time) == UsdGeom.Tokens.none
 
 
-def read_points(mesh: UsdGeom.Mesh, time, warn=None) -> np.ndarray | None:
-    """``points`` as (V, 3) float32, read as Storm reads them: a float3 array (``point3f[]``, ``float3[]``,
-    ``normal3f[]``, ``color3f[]``, ``vector3f[]``). Any other value type (``double3[]``, a single ``point3f``,
-    ``int[]``) is no points (None; one warning naming the prim and the type): Storm draws nothing of that mesh."""
+def read_points(mesh: UsdGeom.PointBased, time, warn=None) -> np.ndarray | None:
+    """``points`` of a Mesh, BasisCurves or Points as (V, 3) float32, read as Storm reads them
+    (``UsdImagingGprimAdapter::GetPoints``): a float3 array (``point3f[]``, ``float3[]``, ``normal3f[]``,
+    ``color3f[]``, ``vector3f[]``). Any other value type (``double3[]``, a single ``point3f``, ``int[]``) is no
+    points (None; one warning naming the prim and the type): Storm draws nothing of that prim."""
     value = mesh.GetPointsAttr().Get(time)
     if value is None:
         return None
