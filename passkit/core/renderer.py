@@ -41,7 +41,7 @@ from passkit.model import Camera
 from passkit.core.scene.sync import SceneSync
 from passkit.textures import TextureCache
 from passkit.core.settings import Settings, resolve_settings
-from passkit.stage import open_stage, read_render_settings
+from passkit.stage import open_stage, read_render_settings, usd_diagnostics
 from passkit.core.writer import FrameWriter
 from passkit.errors import CapabilityError, Interrupted, PasskitError, Terminated
 
@@ -101,10 +101,12 @@ class Session:
 
     def __post_init__(self):
         self.registry = self.registry or build_registry()
+        self.usd_seen: set[str] = set()  # OpenUSD's diagnostics already given as passkit lines (usd_diagnostics)
         if self.stage is None:
-            self.stage = open_stage(self.scene_path)
+            self.stage = open_stage(self.scene_path, self.usd_seen)
         self._thread = threading.get_ident()
-        self.info = read_render_settings(self.stage)
+        with usd_diagnostics(self.scene_path, self.usd_seen):
+            self.info = read_render_settings(self.stage)
         self.profile = self._profile()
         self.pipeline = self._pipeline()
         self.settings = self._settings()
@@ -143,9 +145,10 @@ class Session:
 
     # -- frames ------------------------------------------------------------------------
     def default_time(self) -> Usd.TimeCode:
-        if self.stage.HasAuthoredTimeCodeRange():
-            return Usd.TimeCode(self.stage.GetStartTimeCode())
-        return Usd.TimeCode.Default()
+        """The time rendered when none is asked for: the stage's ``startTimeCode`` (0.0 when none is authored;
+        time samples clamp to the first), as usdrecord records it (``UsdAppUtils.framesArgs``). USD's
+        ``Usd.TimeCode.Default()`` is only rendered when asked for (``--default-time``, ``render(default_time=True)``)."""
+        return Usd.TimeCode(self.stage.GetStartTimeCode())
 
     def _same_thread(self, what: str) -> None:
         """A session (its stage, sync and GL objects) belongs to the thread that made it: one session per thread."""
@@ -191,13 +194,14 @@ class Session:
         """The scene at ``time``: the stage modifiers, then the scene sync (extracted once, updated after),
         seen through :attr:`camera` when that is a :class:`Camera`."""
         self._same_thread("scene_at")
-        start = _time.perf_counter()
-        self.modifier_ms = {}
-        apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings, self.modifier_ms)
-        self.modifiers_ms = (_time.perf_counter() - start) * 1e3
-        if self.sync is None:
-            self.sync = SceneSync(self.stage, self.camera_path(time), self.textures, self.settings["scene.default_light"])
-        scene = self.sync.scene_at(time)
+        with usd_diagnostics(self.scene_path, self.usd_seen):  # OpenUSD's diagnostics while reading: passkit lines
+            start = _time.perf_counter()
+            self.modifier_ms = {}
+            apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings, self.modifier_ms)
+            self.modifiers_ms = (_time.perf_counter() - start) * 1e3
+            if self.sync is None:
+                self.sync = SceneSync(self.stage, self.camera_path(time), self.textures, self.settings["scene.default_light"])
+            scene = self.sync.scene_at(time)
         return replace(scene, camera=self.camera) if isinstance(self.camera, Camera) else scene
 
     def take_scene(self, other: "Session") -> bool:
@@ -286,11 +290,13 @@ def render(
     progress=None,
     registry: Registry | None = None,
     save_modified: str | None = None,
+    default_time: bool = False,
 ) -> RenderResult:
     """Render ``scene_path`` to ``output`` (default: ``<stem>.png`` in the current folder).
 
-    ``times`` are USD time codes (None: the stage's start time code, or the
-    default time if it has no time range). ``camera``: a camera prim path, or a
+    ``times`` are USD time codes (None: the stage's ``startTimeCode``, 0.0 when
+    none is authored, as usdrecord does); ``default_time``: render USD's
+    ``Usd.TimeCode.Default()`` instead (usdrecord's ``--defaultTime``; not with ``times``). ``camera``: a camera prim path, or a
     :class:`passkit.model.Camera` to render through (:class:`Session`). Returns the written paths and each
     frame's :class:`FrameReport`. Files appear atomically or not at all.
 
@@ -299,12 +305,17 @@ def render(
     exported, flattened, to that file (atomically; never the input file).
     """
     _check_save_modified(scene_path, save_modified)
+    if default_time and times:
+        raise PasskitError(f"{scene_path}: default_time renders USD's default time code alone; leave out times")
     session = Session(scene_path, profile, pipeline, camera, dict(overrides or {}), registry)
     output = output or str(Path(scene_path).with_suffix(".png").name)
     kind = _check_output(output, session.profile)
     outputs = [*aovs, *([SCENE] if kind == "exr" else [])]
     graph = session.compile(list(dict.fromkeys(outputs)))
-    time_codes = [Usd.TimeCode(t) for t in times] if times else [session.default_time()]
+    if default_time:
+        time_codes = [Usd.TimeCode.Default()]
+    else:
+        time_codes = [Usd.TimeCode(t) for t in times] if times else [session.default_time()]
     paths = output_paths(output, [None if tc.IsDefault() else tc.GetValue() for tc in time_codes])
     session.prepare(graph)
     reports = []
