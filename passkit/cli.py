@@ -83,8 +83,9 @@ def _parser() -> argparse.ArgumentParser:
     camera_help = "camera prim path (default: the render settings' camera, else the stage's only camera, else a camera framing the scene)"
     r.add_argument("--camera", metavar="PRIM", help=camera_help)
     when = r.add_mutually_exclusive_group()
-    when.add_argument("--frame", type=float, metavar="T", help="time code (default: the stage's start time code, else USD's default time code)")
+    when.add_argument("--frame", type=float, metavar="T", help="time code (default: the stage's startTimeCode, 0 when none is authored, as usdrecord)")
     when.add_argument("--frames", metavar="A:B[:S]", help="time codes A to B inclusive, step S (default 1)")
+    when.add_argument("--default-time", action="store_true", help="render USD's default time code (values without time samples; usdrecord's --defaultTime)")
     r.add_argument(
         "--aov", action="append", default=[], metavar="NAME",
         help="also write graph resource NAME (OUT.NAME.png beside OUT; a layer of an .exr); repeatable",
@@ -223,12 +224,30 @@ def cmd_render(args) -> int:
             times=times,
             aovs=args.aov,
             save_modified=args.save_modified,
+            default_time=args.default_time,
             overrides=parse_assignments(args.sets),
             progress=_progress(),
         )
     for path in result.outputs:
         print(path)
     return 0
+
+
+class _RestatedByFindings(logging.Filter):
+    """Drops OpenUSD's diagnostics (``passkit.stage.usd_diagnostics``: ``...: OpenUSD: ...``) that name a prim a
+    validator finding names: reading the scene for ``check`` makes UsdShade say again what its validator said
+    ("Found material bindings on prim at path (/World/Ball) but MaterialBindingAPI is not applied")."""
+
+    def __init__(self, findings):
+        super().__init__()
+        sites = {site.strip() for f in findings for site in f.site.split(",")}
+        self.prims = tuple(site.split(".")[0] for site in sites if site.startswith("/"))
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        if ": OpenUSD: " not in message:
+            return True
+        return not any(f"{p})" in message or f"{p}>" in message or f"{p} " in message or message.endswith(p) for p in self.prims)
 
 
 def cmd_check(args) -> int:
@@ -246,12 +265,15 @@ def cmd_check(args) -> int:
     level = logger.level
     logger.setLevel(max(level, logging.WARNING))  # the scene is read for its material variants, not rendered: no render info lines
     reported = AlreadyReported(findings)
+    restated = _RestatedByFindings(findings)
     logger.addFilter(reported)
+    logger.addFilter(restated)
     try:
         scene = session.scene_at(session.default_time())
     finally:
         logger.setLevel(level)
         logger.removeFilter(reported)
+        logger.removeFilter(restated)
     count, variants = validate_programs(graph, scene)
     print(
         f"ok: pipeline '{graph.pipeline.name}' under profile '{graph.profile.name}' "
