@@ -37,14 +37,16 @@ SIZE = 128  # the vendored thumbnails' size: no resampling at compare time
 # until its numbers are measured and written here.
 #                                                            lpp: (outcome, IoU >=, FLIP <=)   forward: (...)
 BOUNDS = {
-    "test_assets/RelationshipEncapsulationTests/InternalReferenceTest.usda": {"lpp": ("rendered", 0.986, 0.772), "forward": ("rendered", 0.986, 0.772)},
+    # its SphereLights (radius 5, intensity 30 and 1) weighed as Storm does: L pi r^2 / d^2 (was a white blob, FLIP 0.762)
+    "test_assets/RelationshipEncapsulationTests/InternalReferenceTest.usda": {"lpp": ("rendered", 0.987, 0.030), "forward": ("rendered", 0.987, 0.031)},
     "test_assets/TextureCoordinateTest/TextureCoordinateTest.usda": {"lpp": ("rendered", 0.990, 0.854), "forward": ("rendered", 0.990, 0.854)},
     "test_assets/USDZ/RiggedSimple/RiggedSimple.usdz": {"lpp": ("rendered", 0.989, 0.452), "forward": ("rendered", 0.989, 0.452)},
     "test_assets/schemaTests/usdGeom/meshes/normals_types/normalsTypes.usda": {"lpp": ("crashed", None, None), "forward": ("crashed", None, None)},
     "test_assets/schemaTests/usdGeom/meshes/points_types/pointsTypes.usda": {"lpp": ("refused", None, None), "forward": ("refused", None, None)},
     "test_assets/schemaTests/usdGeom/meshes/singleSided/singleSided.usda": {"lpp": ("rendered", 0.490, 0.314), "forward": ("rendered", 0.490, 0.314)},
     "test_assets/schemaTests/usdGeom/primitives/cube.usda": {"lpp": ("rendered", 0.990, 0.567), "forward": ("rendered", 0.990, 0.567)},
-    "test_assets/schemaTests/usdGeom/transforms/weird_matrix_transform.usda": {"lpp": ("rendered", 0.006, 0.019), "forward": ("rendered", 0.006, 0.019)},
+    # re-measured after the sheared sliver is drawn (IoU 0.969, FLIP 0.021 / 0.020)
+    "test_assets/schemaTests/usdGeom/transforms/weird_matrix_transform.usda": {"lpp": ("rendered", 0.959, 0.031), "forward": ("rendered", 0.959, 0.030)},
 }
 
 RANK = {"rendered": 3, "refused": 2, "crashed": 1, "timeout": 0}
