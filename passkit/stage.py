@@ -7,6 +7,8 @@
 * Composition problems USD itself tolerates (an unresolvable sublayer,
   reference or payload) are *not* errors: USD skips the arc and so do we, with
   one ``passkit`` warning per problem (the same thing usdview / usdrecord do).
+* ``.mtlx`` sublayers, references and payloads compose through MaterialX
+  conversions (:mod:`passkit.mtlx.compose`, ``docs/materialx.md``).
 * :func:`read_render_settings` reads the ``UsdRender.Settings`` prim and its
   ``passkit:`` attributes (see ``docs/attributes.md``).
 * :func:`stage_up_axis_matrix` is the 4x4 that maps stage space to passkit
@@ -74,12 +76,20 @@ def open_stage(path: str | os.PathLike) -> Usd.Stage:
         raise PasskitError(f"{path}: file is not readable")
     if not path.lower().endswith(_READABLE):
         raise PasskitError(f"{path}: not a USD file (expected .usd, .usda, .usdc or .usdz)")
+    from passkit.mtlx import compose as mtlx
+
+    try:
+        held = mtlx.prepare(path)  # .mtlx arcs repointed at converted layers (docs/materialx.md)
+    except Tf.ErrorException:
+        held = []  # the root layer does not open: Stage.Open says why
     try:
         stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
     except Tf.ErrorException as err:
         raise PasskitError(f"{path}: cannot open USD stage: {tf_error_line(err)}") from None
     if stage is None:
         raise PasskitError(f"{path}: cannot open USD stage")
+    mtlx.repoint_stage(stage)
+    del held
     for err in stage.GetCompositionErrors():
         log.warning("%s: %s", path, str(err).strip().splitlines()[0])
     return stage

@@ -5,7 +5,9 @@ Reading rules (also in ``docs/attributes.md``):
 * The material is the one ``UsdShade.MaterialBindingAPI.ComputeBoundMaterial``
   returns for the ``preview`` purpose (which falls back to all-purpose
   bindings). Its universal ``surface`` output must lead to a
-  ``UsdPreviewSurface`` shader; any other surface shader warns once per shader
+  ``UsdPreviewSurface`` shader, or a MaterialX surface (``ND_standard_surface_surfaceshader``,
+  ``open_pbr_surface``, ``gltf_pbr``, ``ND_UsdPreviewSurface_surfaceshader``: the ``mtlx``
+  surface output first, :mod:`passkit.mtlx.surface`, ``docs/materialx.md``); any other surface shader warns once per shader
   id and is treated as a material without a surface (display colour fallback).
 * Each input is read from the source it is connected to (following material
   interface inputs), else its authored value, else the UsdPreviewSurface
@@ -49,6 +51,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
 from passkit.model import TEXTURE_INPUTS, WRAP_MODES, Material, TextureInput
+from passkit.mtlx import surface as mtlx_surface
 from passkit.textures import TextureCache, load_texture, srgb_to_linear
 
 __all__ = ["MaterialReader", "glossiness_from_roughness", "load_texture", "srgb_to_linear"]
@@ -255,11 +258,11 @@ class MaterialReader:
         return self._materials[key]
 
     def _surface_shader(self, material: UsdShade.Material) -> UsdShade.Shader | None:
-        shader = material.ComputeSurfaceSource()[0]
+        shader = material.ComputeSurfaceSource("mtlx")[0]  # the mtlx render context first, as Storm, else the universal one
         if not shader:
             return None
         shader_id = shader.GetShaderId()
-        if shader_id != "UsdPreviewSurface":
+        if shader_id != "UsdPreviewSurface" and not mtlx_surface.is_surface(shader_id):
             self._warn_once(
                 ("shader", shader_id),
                 "material %s: surface shader %s is not UsdPreviewSurface; using the display colour",
@@ -277,9 +280,12 @@ class MaterialReader:
             return self.fallback(geom_prim)
         t = self.time
         path = str(material.GetPath())
-        inputs = {name: self._input(shader, name, geom_prim, path) for name in TEXTURE_INPUTS}
-        use_specular = bool(int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
-        threshold = float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0)
+        if mtlx_surface.is_surface(shader.GetShaderId()):  # MaterialX ND_* surfaces: docs/materialx.md
+            inputs, use_specular, threshold = mtlx_surface.read_inputs(self, shader, geom_prim, path)
+        else:
+            inputs = {name: self._input(shader, name, geom_prim, path) for name in TEXTURE_INPUTS}
+            use_specular = bool(int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
+            threshold = float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0)
         threshold = max(threshold, 0.0) if math.isfinite(threshold) else 0.0
         # every value the Material is made of: one object per distinct material, across time codes too
         key = (path, use_specular, threshold, *(inputs[n].key for n in TEXTURE_INPUTS))

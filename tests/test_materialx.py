@@ -1,0 +1,242 @@
+"""MaterialX on usd-core: ``.mtlx`` arcs compose through converted layers, and ND_* surfaces render with their look.
+
+Stages look straight down -Z at a quad through ``test_surface_inputs``'s orthographic camera,
+lit head-on by one distant light of intensity 1: a surface without a specular lobe is then its
+base colour (``test_uniform_colours_stay_per_face`` pins that convention for UsdPreviewSurface).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import Sdf, Usd, UsdLux, UsdShade
+from test_surface_inputs import W, H, ortho_stage, pixel_xy, quad, render, write_png
+
+from passkit.core.scene.material import MaterialReader
+from passkit.stage import open_stage
+
+DATA = Path(__file__).parent / "data" / "materialx"
+PIPELINES = ["lpp", "forward"]
+
+
+def mtlx_stage(tmp_path: Path, mtlx: str, material: str, name: str = "stage") -> Path:
+    """A quad bound to ``/Looks/<material>``, where ``/Looks`` references the copied ``mtlx``'s materials (a relative arc)."""
+    shutil.copy(DATA / mtlx, tmp_path / mtlx)
+    path = tmp_path / f"{name}.usda"
+    stage = ortho_stage(path)
+    stage.DefinePrim("/Looks", "Scope")
+    mesh = quad(stage, "/Quad", 1.0, 0.0)
+    UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).GetDirectBindingRel().SetTargets([f"/Looks/{material}"])
+    UsdLux.DistantLight.Define(stage, "/Key").CreateIntensityAttr(1.0)  # straight down -Z, like the camera
+    stage.GetRootLayer().Save()
+    del stage  # the arc is authored on the layer alone: a plain Usd stage would try (and fail) to compose it
+    layer = Sdf.Layer.FindOrOpen(str(path))
+    layer.GetPrimAtPath(Sdf.Path("/Looks")).referenceList.Prepend(Sdf.Reference(f"./{mtlx}", "/MaterialX/Materials"))
+    layer.Save()
+    return path
+
+
+def material_of(path: Path, prim: str = "/Quad", caplog=None):
+    stage = open_stage(path)
+    return MaterialReader().for_prim(stage.GetPrimAtPath(prim))
+
+
+def inside(px: np.ndarray) -> np.ndarray:
+    x, y = pixel_xy()
+    return px[(np.abs(x) < 0.8) & (np.abs(y) < 0.8)]
+
+
+# --------------------------------------------------------------------------- composition
+
+
+def test_the_mtlx_reference_composes_without_errors_and_binds_its_shader(tmp_path):
+    path = mtlx_stage(tmp_path, "surfaces.mtlx", "M_standard")
+    stage = open_stage(path)
+    assert stage.GetCompositionErrors() == []
+    material = UsdShade.MaterialBindingAPI(stage.GetPrimAtPath("/Quad")).ComputeBoundMaterial()[0]
+    shader = material.ComputeSurfaceSource("mtlx")[0]
+    assert shader.GetShaderId() == "ND_standard_surface_surfaceshader"
+    assert shader.GetPath() == Sdf.Path("/Looks/M_standard/ND_standard_surface_surfaceshader")
+    # the file on disk is untouched: still the .mtlx arc
+    assert "surfaces.mtlx" in path.read_text()
+
+
+def test_a_stage_without_mtlx_never_imports_materialx(tmp_path):
+    path = tmp_path / "plain.usda"
+    plain = ortho_stage(path)
+    plain.GetRootLayer().Save()
+    code = f"import sys; from passkit.stage import open_stage; open_stage({str(path)!r}); print('MaterialX' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "False"
+    mpath = mtlx_stage(tmp_path, "surfaces.mtlx", "M_standard")
+    code = f"import sys; from passkit.stage import open_stage; open_stage({str(mpath)!r}); print('MaterialX' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "True"
+
+
+def test_a_variant_switch_changes_the_material(tmp_path):
+    shutil.copy(DATA / "surfaces.mtlx", tmp_path / "surfaces.mtlx")
+    path = tmp_path / "variants.usda"
+    stage = ortho_stage(path)
+    quad(stage, "/Quad", 1.0, 0.0)
+    prim = stage.GetPrimAtPath("/Quad")
+    vset = prim.GetVariantSets().AddVariantSet("look")
+    for name, material in (("standard", "M_standard"), ("gltf", "M_gltf")):
+        vset.AddVariant(name)
+        vset.SetVariantSelection(name)
+        with vset.GetVariantEditContext():
+            looks = stage.DefinePrim("/Quad/Looks", "Scope")
+            looks.GetReferences().AddReference("./surfaces.mtlx", "/MaterialX/Materials")
+            UsdShade.MaterialBindingAPI.Apply(prim).GetDirectBindingRel().SetTargets([f"/Quad/Looks/{material}"])
+    vset.SetVariantSelection("standard")
+    stage.GetRootLayer().Save()
+
+    stage = open_stage(path)
+    first = MaterialReader().for_prim(stage.GetPrimAtPath("/Quad"))
+    np.testing.assert_allclose(first.diffuse_color, [0.4, 0.2, 0.1], atol=1e-6)
+    stage.GetPrimAtPath("/Quad").GetVariantSet("look").SetVariantSelection("gltf")
+    assert stage.GetCompositionErrors() == []
+    second = MaterialReader().for_prim(stage.GetPrimAtPath("/Quad"))
+    assert second.path == "/Quad/Looks/M_gltf"
+    np.testing.assert_allclose(second.diffuse_color, [0.1, 0.3, 0.7], atol=1e-6)
+
+
+def test_a_malformed_mtlx_warns_once_naming_file_and_line_and_still_renders(tmp_path):
+    path = mtlx_stage(tmp_path, "malformed.mtlx", "M_broken")
+    out = tmp_path / "out.png"
+    proc = subprocess.run([sys.executable, "-m", "passkit", "render", str(path), "-o", str(out), "--camera", "/Cam"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    warnings = [ln for ln in lines if "malformed.mtlx" in ln]
+    assert len(warnings) == 1, lines
+    assert warnings[0].startswith("passkit: warning:") and f"{tmp_path / 'malformed.mtlx'}:5" in warnings[0]
+    assert not any("Cannot determine file format" in ln for ln in lines), lines
+    assert out.exists()
+
+
+# --------------------------------------------------------------------------- surfaces against closed forms
+
+
+@pytest.mark.parametrize("pipeline", PIPELINES)
+@pytest.mark.parametrize(
+    "material, base",
+    [
+        ("M_standard", (0.4, 0.2, 0.1)),  # base 0.5 * base_color (0.8, 0.4, 0.2)
+        ("M_openpbr", (0.2, 0.5, 0.3)),
+        ("M_gltf", (0.1, 0.3, 0.7)),
+    ],
+)
+def test_a_constant_surface_under_one_light_is_its_base_colour(tmp_path, pipeline, material, base):
+    path = mtlx_stage(tmp_path, "surfaces.mtlx", material)
+    px = inside(render(tmp_path, path, pipeline))
+    assert len(px) > 500
+    np.testing.assert_allclose(px, np.broadcast_to(base, px.shape), rtol=0.01, atol=0.002)
+
+
+def test_inline_nd_networks_read_as_the_converted_mtlx(tmp_path):
+    """The same shader authored in the stage (info:id = ND_*) gives the same surface as the .mtlx."""
+    from_mtlx = material_of(mtlx_stage(tmp_path, "surfaces.mtlx", "M_standard"))
+    path = tmp_path / "inline.usda"
+    stage = ortho_stage(path)
+    material = UsdShade.Material.Define(stage, "/Looks/M")
+    shader = UsdShade.Shader.Define(stage, "/Looks/M/S")
+    shader.CreateIdAttr("ND_standard_surface_surfaceshader")
+    shader.CreateInput("base", Sdf.ValueTypeNames.Float).Set(0.5)
+    shader.CreateInput("base_color", Sdf.ValueTypeNames.Color3f).Set((0.8, 0.4, 0.2))
+    shader.CreateInput("specular", Sdf.ValueTypeNames.Float).Set(0.0)
+    material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+    quad(stage, "/Quad", 1.0, 0.0, material)
+    stage.GetRootLayer().Save()
+    inline = material_of(path)
+    for field in ("diffuse_color", "specular_color", "emissive_color"):
+        np.testing.assert_allclose(getattr(inline, field), getattr(from_mtlx, field))
+    assert (inline.roughness, inline.metallic, inline.opacity, inline.use_specular_workflow) == (
+        from_mtlx.roughness, from_mtlx.metallic, from_mtlx.opacity, from_mtlx.use_specular_workflow)
+
+
+def test_standard_surface_mapping_of_emission_transmission_and_specular(tmp_path):
+    path = tmp_path / "inline.usda"
+    stage = ortho_stage(path)
+    material = UsdShade.Material.Define(stage, "/Looks/M")
+    shader = UsdShade.Shader.Define(stage, "/Looks/M/S")
+    shader.CreateIdAttr("ND_standard_surface_surfaceshader")
+    values = {"base_color": (1.0, 1.0, 1.0), "emission": 2.0, "emission_color": (0.1, 0.2, 0.3), "transmission": 0.5,
+              "transmission_color": (0.2, 0.4, 0.6), "specular_IOR": 2.0, "specular_roughness": 0.7}
+    for name, value in values.items():
+        shader.CreateInput(name, Sdf.ValueTypeNames.Color3f if isinstance(value, tuple) else Sdf.ValueTypeNames.Float).Set(value)
+    material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+    quad(stage, "/Quad", 1.0, 0.0, material)
+    stage.GetRootLayer().Save()
+    m = material_of(path)
+    np.testing.assert_allclose(m.diffuse_color, [0.5] * 3, atol=1e-6)  # base 1 * base_color 1 * (1 - transmission)
+    np.testing.assert_allclose(m.emissive_color, [0.2, 0.4, 0.6], atol=1e-6)
+    assert m.opacity == pytest.approx(1 - 0.5 * 0.4) and m.blended
+    assert m.use_specular_workflow
+    np.testing.assert_allclose(m.specular_color, [(1 / 3) ** 2] * 3, atol=1e-6)  # ((2 - 1) / (2 + 1))**2
+    assert m.roughness == pytest.approx(0.7)
+
+
+# --------------------------------------------------------------------------- nodes
+
+
+def test_an_image_through_multiply_and_add_is_a_texture_with_scale_and_bias(tmp_path):
+    ramp = np.zeros((4, 8, 3))
+    ramp[..., 0] = np.linspace(0, 1, 8)[None, :]
+    ramp[..., 1] = 0.5
+    write_png(tmp_path / "ramp.png", ramp)
+    m = material_of(mtlx_stage(tmp_path, "graph.mtlx", "M_graph"))
+    tex = m.textures["diffuseColor"]
+    assert tex.wrap == ("clamp", "mirror") and tex.channels == "rgb"
+    from passkit.textures import read_image
+
+    decoded = read_image(str(tmp_path / "ramp.png"), "sRGB").pixels
+    np.testing.assert_allclose(tex.texture.pixels, decoded * 0.5 + np.array([0.1, 0.2, 0.3], np.float32), atol=1e-6)
+    assert m.roughness == pytest.approx(0.8 * 0.25 + 0.2 * 0.75)  # mix(fg = constant 0.8, bg 0.2, 0.25)
+    assert m.metallic == pytest.approx(1.0)  # clamp(1.7) to [0, 1]
+
+
+def test_an_unknown_node_and_a_missing_texture_each_warn_once_and_render(tmp_path, caplog):
+    for material, want in (("M_noise", (0.8, 0.8, 0.8)), ("M_missing", (0.25, 0.5, 0.75))):
+        path = mtlx_stage(tmp_path, "graph.mtlx", material, name=material)
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger="passkit"):
+            px = inside(render(tmp_path, path, "forward", name=material))
+        ours = [r.getMessage() for r in caplog.records if r.name == "passkit"]
+        assert len(ours) == 1, ours
+        assert ("noise" in ours[0] and "nearest constant" in ours[0]) if material == "M_noise" else ("no_such_file.png" in ours[0])
+        # the nearest constant: the input's default (0.8 base colour) / the image's default; 0.04 specular on top
+        np.testing.assert_allclose(px.mean(axis=0), np.asarray(want) + 0.04, atol=0.02)
+
+
+def test_normalmap_bakes_two_in_minus_one_with_its_scale(tmp_path):
+    flat = np.full((2, 2, 3), [0.75, 0.5, 1.0])
+    file = write_png(tmp_path / "n.png", flat)
+    path = tmp_path / "inline.usda"
+    stage = ortho_stage(path)
+    material = UsdShade.Material.Define(stage, "/Looks/M")
+    graph = UsdShade.NodeGraph.Define(stage, "/Looks/M/NG")
+    img = UsdShade.Shader.Define(stage, "/Looks/M/NG/img")
+    img.CreateIdAttr("ND_image_vector3")
+    img.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(str(file))
+    nm = UsdShade.Shader.Define(stage, "/Looks/M/NG/nm")
+    nm.CreateIdAttr("ND_normalmap_float")
+    nm.CreateInput("in", Sdf.ValueTypeNames.Float3).ConnectToSource(img.CreateOutput("out", Sdf.ValueTypeNames.Float3))
+    nm.CreateInput("scale", Sdf.ValueTypeNames.Float).Set(0.5)
+    out = graph.CreateOutput("n", Sdf.ValueTypeNames.Float3)
+    out.ConnectToSource(nm.CreateOutput("out", Sdf.ValueTypeNames.Float3))
+    shader = UsdShade.Shader.Define(stage, "/Looks/M/S")
+    shader.CreateIdAttr("ND_standard_surface_surfaceshader")
+    shader.CreateInput("normal", Sdf.ValueTypeNames.Float3).ConnectToSource(out)
+    material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+    quad(stage, "/Quad", 1.0, 0.0, material)
+    stage.GetRootLayer().Save()
+    m = material_of(path)
+    texel = m.textures["normal"].texture.pixels[0, 0]
+    raw = np.round(np.array([0.75, 0.5, 1.0]) * 255) / 255
+    np.testing.assert_allclose(texel, [(2 * raw[0] - 1) * 0.5, (2 * raw[1] - 1) * 0.5, 2 * raw[2] - 1], atol=1e-6)
