@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pxr import Sdf, Usd, UsdLux, UsdShade
-from test_surface_inputs import W, H, ortho_stage, pixel_xy, quad, render, write_png
+from scenes import tiny_profile
+from test_surface_inputs import H, W, ortho_stage, pixel_xy, quad, render, write_png
 
 from passkit.core.scene.material import MaterialReader
 from passkit.stage import open_stage
@@ -240,3 +241,66 @@ def test_normalmap_bakes_two_in_minus_one_with_its_scale(tmp_path):
     texel = m.textures["normal"].texture.pixels[0, 0]
     raw = np.round(np.array([0.75, 0.5, 1.0]) * 255) / 255
     np.testing.assert_allclose(texel, [(2 * raw[0] - 1) * 0.5, (2 * raw[1] - 1) * 0.5, 2 * raw[2] - 1], atol=1e-6)
+
+
+# --------------------------------------------------------------------------- profiles
+
+
+def _textured_pair(tmp_path: Path) -> tuple[Path, Path]:
+    """The same six textures on a UsdPreviewSurface and on a standard_surface (inline ND_image networks)."""
+    files = {name: write_png(tmp_path / f"{name}.png", np.full((4, 1100, 3), 0.1 * (i + 1))) for i, name in enumerate(["base", "metal", "rough", "emit", "opacity", "normal"])}
+    preview_path, mtlx_path = tmp_path / "preview.usda", tmp_path / "mtlx.usda"
+    for path, kind in ((preview_path, "preview"), (mtlx_path, "mtlx")):
+        stage = ortho_stage(path)
+        material = UsdShade.Material.Define(stage, "/Looks/Heavy")
+        shader = UsdShade.Shader.Define(stage, "/Looks/Heavy/S")
+        if kind == "preview":
+            shader.CreateIdAttr("UsdPreviewSurface")
+            names = {"base": "diffuseColor", "metal": "metallic", "rough": "roughness", "emit": "emissiveColor", "opacity": "opacity", "normal": "normal"}
+            for key, name in names.items():
+                tex = UsdShade.Shader.Define(stage, f"/Looks/Heavy/T_{key}")
+                tex.CreateIdAttr("UsdUVTexture")
+                tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(str(files[key]))
+                if key == "normal":
+                    tex.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set((2, 2, 2, 1))
+                    tex.CreateInput("bias", Sdf.ValueTypeNames.Float4).Set((-1, -1, -1, 0))
+                colour = name in ("diffuseColor", "emissiveColor", "normal")
+                out = tex.CreateOutput("rgb" if colour else "r", Sdf.ValueTypeNames.Float3 if colour else Sdf.ValueTypeNames.Float)
+                shader.CreateInput(name, Sdf.ValueTypeNames.Color3f if colour else Sdf.ValueTypeNames.Float).ConnectToSource(out)
+            material.CreateSurfaceOutput().ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+        else:
+            shader.CreateIdAttr("ND_standard_surface_surfaceshader")
+            names = {"base": "base_color", "metal": "metalness", "rough": "specular_roughness", "emit": "emission_color", "opacity": "opacity", "normal": "normal"}
+            shader.CreateInput("emission", Sdf.ValueTypeNames.Float).Set(1.0)
+            for key, name in names.items():
+                node_type = {"metal": "float", "rough": "float", "normal": "vector3"}.get(key, "color3")
+                img = UsdShade.Shader.Define(stage, f"/Looks/Heavy/I_{key}")
+                img.CreateIdAttr(f"ND_image_{node_type}")
+                img.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(str(files[key]))
+                sdf = {"float": Sdf.ValueTypeNames.Float, "vector3": Sdf.ValueTypeNames.Float3, "color3": Sdf.ValueTypeNames.Color3f}[node_type]
+                out = img.CreateOutput("out", sdf)
+                if key == "normal":
+                    nm = UsdShade.Shader.Define(stage, "/Looks/Heavy/NM")
+                    nm.CreateIdAttr("ND_normalmap_float")
+                    nm.CreateInput("in", sdf).ConnectToSource(out)
+                    out = nm.CreateOutput("out", sdf)
+                shader.CreateInput(name, sdf).ConnectToSource(out)
+            material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+        quad(stage, "/Plane", 1.8, 0.0, material)
+        stage.GetRootLayer().Save()
+    return preview_path, mtlx_path
+
+
+def test_check_reports_a_materialx_material_over_the_profile_as_a_usdpreviewsurface(tmp_path):
+    """Six textures of 1100 x 4 under 4 texture units and max_texture_size 1024: `passkit check` says the same for both
+    (OpenUSD's own validators, which check also runs, differ: they are left out)."""
+    preview_path, mtlx_path = _textured_pair(tmp_path)
+    profile = tiny_profile(tmp_path, 16, 16, inherits="iphone4s", extra="[caps]\nmax_texture_units = 4\nmax_texture_size = 1024")
+    outputs = []
+    for path in (preview_path, mtlx_path):
+        proc = subprocess.run([sys.executable, "-m", "passkit", "check", str(path), "--profile", str(profile), "--pipeline", "lpp"], capture_output=True, text=True)
+        ours = [ln for ln in proc.stderr.replace(str(path), "STAGE").splitlines() if "usdShadeValidators" not in ln]
+        outputs.append((proc.returncode, proc.stdout.replace(str(path), "STAGE"), sorted(ours)))
+    assert outputs[0] == outputs[1]
+    assert outputs[1][0] == 0 and "ok: pipeline 'lpp'" in outputs[1][1]
+    assert sum("larger than the profile's max_texture_size 1024" in ln for ln in outputs[1][2]) == 6, outputs[1]

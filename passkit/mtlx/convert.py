@@ -107,7 +107,11 @@ def _floats(text: str) -> list[float]:
 
 def _value(elem, mx_type: str, base_dir: str):
     """The USD value of a MaterialX input's value string (``None`` when it has none or cannot be read)."""
-    text = elem.getResolvedValueString() if mx_type == "filename" else elem.getValueString()
+    text = elem.getValueString()
+    if mx_type == "filename" and text and not os.path.isabs(text):
+        # the fileprefix of the element and its ancestors (getResolvedValueString's rule; it costs ~5 ms a call
+        # with the standard libraries attached)
+        text = elem.getActiveFilePrefix() + text
     if text == "" and mx_type != "string":
         return None
     try:

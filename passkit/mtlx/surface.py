@@ -41,6 +41,10 @@ _SURFACE_IDS = (
     "ND_UsdPreviewSurface_surfaceshader",
 )
 
+#: the surfaces whose ``normal`` is a UsdPreviewSurface normal (the texture's own scale and bias map it to [-1, 1]);
+#: every other MaterialX surface reads it through a ``normalmap`` node, which always does
+PREVIEW_IDS = ("UsdPreviewSurface", "ND_UsdPreviewSurface_surfaceshader")
+
 #: MaterialX colour spaces (and UsdUVTexture's names) read as sRGB-encoded; every other one is linear (``raw``)
 _SRGB_SPACES = ("srgb_texture", "sRGB", "g22_rec709", "srgb_displayp3")
 #: MaterialX address modes -> passkit wrap modes (``constant`` draws black outside [0, 1], not the node's ``default``)

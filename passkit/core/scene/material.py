@@ -311,7 +311,7 @@ class MaterialReader:
         else:
             textures.pop("metallic", None)
         normal = textures.get("normal")
-        if normal is not None and np.all(normal.texture.pixels >= 0):
+        if normal is not None and np.all(normal.texture.pixels >= 0) and shader.GetShaderId() in mtlx_surface.PREVIEW_IDS:
             self._warn_once(
                 ("normal-range", path),
                 "material %s: the normal map %s holds no negative values: UsdPreviewSurface expects a tangent-space normal in "

@@ -1,0 +1,82 @@
+"""The cost of MaterialX conversion when opening a stage, measured in one run.
+
+    python benchmarks/mtlx_bench.py CHESS_SET [--repeat N]
+
+``CHESS_SET`` is ``full_assets/OpenChessSet/chess_set.usda`` of a usd-wg/assets
+checkout (its 7 pieces' ``.mtlx`` references, 21 meshes). Each case runs in a
+fresh process (the layer registry and the conversion cache start empty, as for
+``passkit render``), ``--repeat`` times (default 5), and reports the median
+wall-clock milliseconds of opening the stage (Python start-up and ``import
+pxr`` excluded):
+
+* ``chess set, no conversion``: ``Usd.Stage.Open`` alone (the ``.mtlx`` arcs
+  fail; the materials are missing);
+* ``chess set, with conversion``: :func:`passkit.stage.open_stage` (the walk,
+  MaterialX's import and standard libraries, 7 documents converted);
+* ``plain stage, Usd.Stage.Open`` / ``plain stage, open_stage``: a stage
+  without ``.mtlx`` (``stages/lights_3.usda``), which pays the walk over its
+  arcs only; whether MaterialX got imported is reported.
+
+Writes ``benchmarks/results/mtlx_bench.json`` and prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_CHILD = """
+import os, sys, time
+from pxr import Usd, Tf
+import passkit.stage
+path, mode = sys.argv[1], sys.argv[2]
+begin = time.perf_counter()
+if mode == "usd":
+    stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
+else:
+    stage = passkit.stage.open_stage(path)
+ms = (time.perf_counter() - begin) * 1e3
+print(ms, int("MaterialX" in sys.modules), len(stage.GetCompositionErrors()))
+"""
+
+
+def measure(path: Path, mode: str, repeat: int) -> dict:
+    runs, imported, errors = [], 0, 0
+    for _ in range(repeat):
+        proc = subprocess.run([sys.executable, "-c", _CHILD, str(path), mode], capture_output=True, text=True, check=True)
+        ms, mx, errs = proc.stdout.split()
+        runs.append(float(ms))
+        imported, errors = int(mx), int(errs)
+    return {"median_ms": statistics.median(runs), "runs_ms": runs, "materialx_imported": bool(imported), "composition_errors": errors}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("chess_set", type=Path)
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args(argv)
+    plain = ROOT / "stages" / "lights_3.usda"
+    cases = {
+        "chess set, no conversion": (args.chess_set, "usd"),
+        "chess set, with conversion": (args.chess_set, "passkit"),
+        "plain stage, Usd.Stage.Open": (plain, "usd"),
+        "plain stage, open_stage": (plain, "passkit"),
+    }
+    results = {name: measure(path, mode, args.repeat) for name, (path, mode) in cases.items()}
+    out = ROOT / "benchmarks" / "results" / "mtlx_bench.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    print("| case | median ms | MaterialX imported | composition errors |\n|---|---:|---|---:|")
+    for name, r in results.items():
+        print(f"| {name} | {r['median_ms']:.1f} | {'yes' if r['materialx_imported'] else 'no'} | {r['composition_errors']} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
