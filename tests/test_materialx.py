@@ -304,3 +304,18 @@ def test_check_reports_a_materialx_material_over_the_profile_as_a_usdpreviewsurf
     assert outputs[0] == outputs[1]
     assert outputs[1][0] == 0 and "ok: pipeline 'lpp'" in outputs[1][1]
     assert sum("larger than the profile's max_texture_size 1024" in ln for ln in outputs[1][2]) == 6, outputs[1]
+
+
+def test_an_internal_reference_beside_mtlx_arcs_does_not_stop_the_conversion(tmp_path, capfd):
+    """A layer whose arcs include an internal reference (an empty asset path) has its .mtlx arcs repointed before
+    the stage opens: OpenUSD never reports the .mtlx arc as failing."""
+    path = mtlx_stage(tmp_path, "surfaces.mtlx", "M_openpbr")
+    layer = Sdf.Layer.FindOrOpen(str(path))
+    Sdf.CreatePrimInLayer(layer, "/Other").referenceList.Prepend(Sdf.Reference("", "/Looks"))
+    layer.Save()
+    del layer
+    capfd.readouterr()
+    stage = open_stage(path)
+    assert "Cannot determine file format" not in capfd.readouterr().err
+    assert stage.GetCompositionErrors() == []
+    np.testing.assert_allclose(MaterialReader().for_prim(stage.GetPrimAtPath("/Quad")).diffuse_color, [0.2, 0.5, 0.3], atol=1e-6)

@@ -33,7 +33,7 @@ from __future__ import annotations
 import logging
 import os
 
-from pxr import Ar, Sdf, Usd
+from pxr import Ar, Sdf, Tf, Usd
 
 log = logging.getLogger("passkit")
 
@@ -46,9 +46,14 @@ def _is_mtlx(asset: str) -> bool:
 
 
 def _resolve(layer: Sdf.Layer, asset: str) -> str:
-    """``asset`` (as authored in ``layer``) resolved to a file path, or ``""``."""
-    anchored = Sdf.ComputeAssetPathRelativeToLayer(layer, asset) if not layer.anonymous else asset
-    resolved = Ar.GetResolver().Resolve(anchored)
+    """``asset`` (as authored in ``layer``) resolved to a file path, or ``""`` (an empty or unresolvable path)."""
+    if not asset:
+        return ""
+    try:
+        anchored = Sdf.ComputeAssetPathRelativeToLayer(layer, asset) if not layer.anonymous else asset
+        resolved = Ar.GetResolver().Resolve(anchored)
+    except Tf.ErrorException:
+        return ""
     return str(resolved) if resolved else ""
 
 
