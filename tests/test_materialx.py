@@ -319,3 +319,25 @@ def test_an_internal_reference_beside_mtlx_arcs_does_not_stop_the_conversion(tmp
     assert "Cannot determine file format" not in capfd.readouterr().err
     assert stage.GetCompositionErrors() == []
     np.testing.assert_allclose(MaterialReader().for_prim(stage.GetPrimAtPath("/Quad")).diffuse_color, [0.2, 0.5, 0.3], atol=1e-6)
+
+
+def test_a_geompropvalue_base_colour_is_drawn_per_vertex(tmp_path):
+    """base_color from a primvar (base 1, the default): the display-colour path, per vertex."""
+    path = tmp_path / "primvar.usda"
+    stage = ortho_stage(path)
+    material = UsdShade.Material.Define(stage, "/Looks/M")
+    reader = UsdShade.Shader.Define(stage, "/Looks/M/pv")
+    reader.CreateIdAttr("ND_geompropvalue_color3")
+    reader.CreateInput("geomprop", Sdf.ValueTypeNames.String).Set("tint")
+    shader = UsdShade.Shader.Define(stage, "/Looks/M/S")
+    shader.CreateIdAttr("ND_standard_surface_surfaceshader")
+    shader.CreateInput("base_color", Sdf.ValueTypeNames.Color3f).ConnectToSource(reader.CreateOutput("out", Sdf.ValueTypeNames.Color3f))
+    material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+    mesh = quad(stage, "/Quad", 1.0, 0.0, material)
+    from pxr import UsdGeom
+
+    UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("tint", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex).Set([(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 1)])
+    stage.GetRootLayer().Save()
+    m = material_of(path)
+    assert m.primvars == {"diffuseColor": "tint"}
+    np.testing.assert_allclose(m.base_color, [0.5, 0.5, 0.5], atol=1e-6)  # the constant is the mean

@@ -323,6 +323,11 @@ class _Graph:
         return loaded[1] if loaded is not None else tex.default
 
     def _binary(self, cat, a, b, n):
+        identity = {"multiply": 1.0, "add": 0.0, "subtract": 0.0, "divide": 1.0}.get(cat)
+        if identity is not None and isinstance(b, Const) and np.all(b.v == identity) and not isinstance(a, Const):
+            return a if n is None or _channels(a) == n else _pick(a, [0] * n) if _channels(a) == 1 else a
+        if identity is not None and cat == "multiply" and isinstance(a, Const) and np.all(a.v == 1.0) and not isinstance(b, Const):
+            return b if n is None or _channels(b) == n else _pick(b, [0] * n) if _channels(b) == 1 else b
         if isinstance(a, Const) and isinstance(b, Const):
             m = n or max(len(a.v), len(b.v))
             x, y = _resize(a.v, m), _resize(b.v, m)
