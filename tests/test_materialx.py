@@ -341,3 +341,58 @@ def test_a_geompropvalue_base_colour_is_drawn_per_vertex(tmp_path):
     m = material_of(path)
     assert m.primvars == {"diffuseColor": "tint"}
     np.testing.assert_allclose(m.base_color, [0.5, 0.5, 0.5], atol=1e-6)  # the constant is the mean
+
+
+# --------------------------------------------------------------------------- a textured chess piece against Storm
+
+KNIGHT = DATA / "knight"
+THUMB = 128
+
+
+def _render_knight(tmp_path: Path, variant: str | None = None, folder: Path = KNIGHT) -> tuple[np.ndarray, np.ndarray]:
+    """(display RGB over black, coverage) of the Knight through the thumbnail camera, as the conformance harness renders it."""
+    import OpenImageIO as oiio
+
+    import passkit
+
+    stage = folder / "thumbnail.usda"
+    if variant is not None:
+        stage = tmp_path / f"knight_{variant}.usda"
+        stage.write_text(f'#usda 1.0\n(\n    subLayers = [@{KNIGHT / "thumbnail.usda"}@]\n)\nover "Knight" (\n    variants = {{ string shadingVariant = "{variant}" }}\n)\n{{\n}}\n')
+    out = tmp_path / f"knight_{variant}.exr"
+    profile = tiny_profile(tmp_path, THUMB, THUMB, inherits="desktop")
+    passkit.render(str(stage), str(out), profile=str(profile), pipeline="forward", camera="/ThumbnailGenerator/MainCamera",
+                   overrides={"scene.default_light": "on"}, aovs=["backbuffer", "depth"], times=[0.0])
+    buf = oiio.ImageBuf(str(out))
+    names = list(buf.spec().channelnames)
+    px = buf.get_pixels(oiio.FLOAT).reshape(THUMB, THUMB, -1)
+    rgb = np.clip(np.stack([px[..., names.index(f"backbuffer.{c}")] for c in "RGB"], -1), 0, 1)
+    coverage = px[..., names.index("depth.Z")] < 1.0
+    return rgb * coverage[..., None], coverage
+
+
+def test_the_textured_knight_is_within_a_flip_bound_of_storms_thumbnail_and_its_variants_differ(tmp_path):
+    """The Knight's Black look (marble base colour, roughness and normal maps from its .mtlx) against Storm's
+    thumbnail (FLIP 0.169 here when written, 0.326 without its .mtlx: the display-colour fallback), and its White
+    variant: Storm's two looks differ by their base colour textures, whose means are 0.03 and 0.19."""
+    import OpenImageIO as oiio
+
+    from passkit.matrix import compare
+    from passkit.matrix.spec import Tolerance
+
+    black, coverage = _render_knight(tmp_path)
+    thumb = oiio.ImageBuf(str(KNIGHT / "thumbnails" / "Knight.png")).get_pixels(oiio.FLOAT)
+    storm = np.clip(thumb[..., :3], 0, 1)  # associated alpha: already over black
+    alpha = thumb[..., 3]
+    iou = np.logical_and(coverage, alpha >= 0.5).sum() / np.logical_or(coverage, alpha >= 0.5).sum()
+    assert iou > 0.97
+    flip = compare.compare(black.astype(np.float32), storm.astype(np.float32), Tolerance()).flip_mean
+    assert flip < 0.25, flip
+    bare = tmp_path / "bare"
+    shutil.copytree(KNIGHT, bare)
+    (bare / "Knight_mat.mtlx").unlink()  # the look as usd-core showed it without a .mtlx reader
+    fallback, _ = _render_knight(tmp_path, folder=bare)
+    assert compare.compare(fallback.astype(np.float32), storm.astype(np.float32), Tolerance()).flip_mean > 1.5 * flip
+    white, _ = _render_knight(tmp_path, "White")
+    lum = lambda im: float((im[coverage] @ [0.2126, 0.7152, 0.0722]).mean())  # noqa: E731
+    assert lum(white) > 1.5 * lum(black)  # 0.49 and 0.23 when written
