@@ -1,23 +1,27 @@
 """The cost of MaterialX conversion when opening a stage, measured in one run.
 
-    python benchmarks/mtlx_bench.py CHESS_SET [--repeat N]
+    python benchmarks/mtlx_bench.py [CHESS_SET] [--repeat N] [--out DIR] [--quick]
 
 ``CHESS_SET`` is ``full_assets/OpenChessSet/chess_set.usda`` of a usd-wg/assets
-checkout (its 7 pieces' ``.mtlx`` references, 21 meshes). Each case runs in a
+checkout (its 7 pieces' ``.mtlx`` references, 21 meshes); without it, the Knight
+vendored in ``tests/data/materialx/knight``. ``--quick`` (the test) measures once. Each case runs in a
 fresh process (the layer registry and the conversion cache start empty, as for
 ``passkit render``), ``--repeat`` times (default 5), and reports the median
 wall-clock milliseconds of opening the stage (Python start-up and ``import
 pxr`` excluded):
 
-* ``chess set, no conversion``: ``Usd.Stage.Open`` alone (the ``.mtlx`` arcs
-  fail; the materials are missing);
-* ``chess set, with conversion``: :func:`passkit.stage.open_stage` (the walk,
+* ``no conversion``: ``Usd.Stage.Open`` alone (the ``.mtlx`` arcs fail; the
+  materials are missing);
+* ``with conversion``: :func:`passkit.stage.open_stage` (the walk,
   MaterialX's import and standard libraries, 7 documents converted);
 * ``plain stage, Usd.Stage.Open`` / ``plain stage, open_stage``: a stage
   without ``.mtlx`` (``stages/lights_3.usda``), which pays the walk over its
-  arcs only; whether MaterialX got imported is reported.
+  arcs only; whether MaterialX got imported is reported. ``plain stage, the
+  .mtlx walk alone`` times just what ``open_stage`` adds for MaterialX (the
+  compose module's import, the walk before opening, the pass after), the stage
+  already open.
 
-Writes ``benchmarks/results/mtlx_bench.json`` and prints a Markdown table.
+Writes ``DIR/mtlx_bench.json`` (default ``benchmarks/results``) and prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -39,6 +43,12 @@ path, mode = sys.argv[1], sys.argv[2]
 begin = time.perf_counter()
 if mode == "usd":
     stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
+elif mode == "walk":  # what open_stage adds for MaterialX: the compose module, the walk before opening, the pass after
+    stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
+    begin = time.perf_counter()
+    from passkit.mtlx import compose
+    held = compose.prepare(path)
+    compose.repoint_stage(stage)
 else:
     stage = passkit.stage.open_stage(path)
 ms = (time.perf_counter() - begin) * 1e3
@@ -58,20 +68,25 @@ def measure(path: Path, mode: str, repeat: int) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("chess_set", type=Path)
+    parser.add_argument("chess_set", type=Path, nargs="?", default=ROOT / "tests" / "data" / "materialx" / "knight" / "Knight.usd")
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    parser.add_argument("--quick", action="store_true", help="measure each case once")
     args = parser.parse_args(argv)
+    if args.quick:
+        args.repeat = 1
     plain = ROOT / "stages" / "lights_3.usda"
     cases = {
-        "chess set, no conversion": (args.chess_set, "usd"),
-        "chess set, with conversion": (args.chess_set, "passkit"),
+        "no conversion": (args.chess_set, "usd"),
+        "with conversion": (args.chess_set, "passkit"),
         "plain stage, Usd.Stage.Open": (plain, "usd"),
         "plain stage, open_stage": (plain, "passkit"),
+        "plain stage, the .mtlx walk alone": (plain, "walk"),
     }
     results = {name: measure(path, mode, args.repeat) for name, (path, mode) in cases.items()}
-    out = ROOT / "benchmarks" / "results" / "mtlx_bench.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2) + "\n")
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "mtlx_bench.json").write_text(json.dumps({"stage": str(args.chess_set), "repeat": args.repeat, "cases": results}, indent=2) + "\n")
+    print(f"{args.chess_set}, median of {args.repeat} fresh processes")
     print("| case | median ms | MaterialX imported | composition errors |\n|---|---:|---|---:|")
     for name, r in results.items():
         print(f"| {name} | {r['median_ms']:.1f} | {'yes' if r['materialx_imported'] else 'no'} | {r['composition_errors']} |")

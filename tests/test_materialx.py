@@ -396,3 +396,53 @@ def test_the_textured_knight_is_within_a_flip_bound_of_storms_thumbnail_and_its_
     white, _ = _render_knight(tmp_path, "White")
     lum = lambda im: float((im[coverage] @ [0.2126, 0.7152, 0.0722]).mean())  # noqa: E731
     assert lum(white) > 1.5 * lum(black)  # 0.49 and 0.23 when written
+
+
+def test_tiledimage_is_a_repeating_linear_texture_with_its_tiling_as_the_st_affine(tmp_path):
+    file = write_png(tmp_path / "lin.png", np.full((2, 2, 3), 0.5))
+    path = tmp_path / "tiled.usda"
+    stage = ortho_stage(path)
+    material = UsdShade.Material.Define(stage, "/Looks/M")
+    img = UsdShade.Shader.Define(stage, "/Looks/M/img")
+    img.CreateIdAttr("ND_tiledimage_color3")
+    file_input = img.CreateInput("file", Sdf.ValueTypeNames.Asset)
+    file_input.Set(str(file))
+    file_input.GetAttr().SetColorSpace("lin_rec709")
+    img.CreateInput("uvtiling", Sdf.ValueTypeNames.Float2).Set((3.0, 2.0))
+    img.CreateInput("uvoffset", Sdf.ValueTypeNames.Float2).Set((0.5, 0.25))
+    shader = UsdShade.Shader.Define(stage, "/Looks/M/S")
+    shader.CreateIdAttr("ND_open_pbr_surface_surfaceshader")
+    shader.CreateInput("base_color", Sdf.ValueTypeNames.Color3f).ConnectToSource(img.CreateOutput("out", Sdf.ValueTypeNames.Color3f))
+    material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+    quad(stage, "/Quad", 1.0, 0.0, material)
+    stage.GetRootLayer().Save()
+    tex = material_of(path).textures["diffuseColor"]
+    assert tex.wrap == ("repeat", "repeat")
+    np.testing.assert_allclose(tex.st, [[3.0, 0.0, -0.5], [0.0, 2.0, -0.25]])  # st * uvtiling - uvoffset
+    np.testing.assert_allclose(tex.texture.pixels, np.round(0.5 * 255) / 255, atol=1e-6)  # linear: not decoded from sRGB
+
+
+def test_save_modified_writes_the_converted_materials(tmp_path):
+    import passkit
+    from pxr import Usd
+
+    path = mtlx_stage(tmp_path, "surfaces.mtlx", "M_gltf")
+    saved = tmp_path / "saved.usda"
+    passkit.render(str(path), str(tmp_path / "o.png"), profile=str(tiny_profile(tmp_path, 32, 32)), camera="/Cam", save_modified=str(saved))
+    text = saved.read_text()
+    assert ".mtlx" not in text and "ND_gltf_pbr_surfaceshader" in text
+    stage = Usd.Stage.Open(str(saved))  # composes on its own, without passkit
+    assert UsdShade.MaterialBindingAPI(stage.GetPrimAtPath("/Quad")).ComputeBoundMaterial()[0].GetPath() == Sdf.Path("/Looks/M_gltf")
+    assert "surfaces.mtlx" in path.read_text()  # the input stays as it was
+
+
+def test_mtlx_bench_quick(tmp_path):
+    import json
+
+    root = Path(__file__).resolve().parents[1]
+    subprocess.run([sys.executable, str(root / "benchmarks" / "mtlx_bench.py"), "--quick", "--out", str(tmp_path)], check=True, capture_output=True)
+    cases = json.loads((tmp_path / "mtlx_bench.json").read_text())["cases"]
+    assert cases["with conversion"]["materialx_imported"] and cases["with conversion"]["composition_errors"] == 0
+    assert cases["no conversion"]["composition_errors"] > 0 and not cases["no conversion"]["materialx_imported"]
+    assert not cases["plain stage, open_stage"]["materialx_imported"]
+    assert all(c["median_ms"] > 0 for c in cases.values())
