@@ -446,3 +446,15 @@ def test_mtlx_bench_quick(tmp_path):
     assert cases["no conversion"]["composition_errors"] > 0 and not cases["no conversion"]["materialx_imported"]
     assert not cases["plain stage, open_stage"]["materialx_imported"]
     assert all(c["median_ms"] > 0 for c in cases.values())
+
+
+def test_check_leaves_out_the_findings_that_only_usd_core_without_usdmtlx_makes(tmp_path):
+    """No MissingReferenceValidator finding for the converted layer, no ShaderSdrCompliance one for ND_* ids;
+    a finding of the same validators about anything else still comes through."""
+    from passkit.mtlx.compose import mtlx_artifact
+
+    proc = subprocess.run([sys.executable, "-m", "passkit", "check", str(KNIGHT / "Knight.usd")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "anon:" not in proc.stderr and "shaderId 'ND_" not in proc.stderr
+    assert not mtlx_artifact("usdShadeValidators:ShaderSdrCompliance", "shaderId 'MyShader' specified on shader prim </S> not found in sdrRegistry.")
+    assert not mtlx_artifact("usdUtilsValidators:MissingReferenceValidator", "Found unresolvable external dependency '/tmp/missing.usda'.")

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 from pxr import Tf, Usd, UsdValidation
 
+from passkit.mtlx.compose import mtlx_artifact
 from passkit.stage import tf_message
 
 #: Registered validators passkit does not run, and why.
@@ -66,6 +67,7 @@ def validate_stage(stage: Usd.Stage) -> list[Finding]:
             trap.ClearWarnings()
             trap.ClearStatuses()
         found = [Finding(name, _sites(e), " ".join(e.GetMessage().split())) for e in errors if not e.HasNoError()]
+        found = [f for f in found if not mtlx_artifact(f.validator, f.message)]  # docs/usd_validation.md
         findings += sorted(found, key=lambda f: (f.site, f.message))  # prims are validated in parallel
     return findings
 

@@ -41,6 +41,21 @@ log = logging.getLogger("passkit")
 _CONVERTED: dict[tuple[str, float], Sdf.Layer] = {}
 
 
+def mtlx_artifact(validator: str, message: str) -> bool:
+    """Whether a ``passkit check`` validator finding is an artifact of usd-core having no ``usdMtlx`` (left out).
+
+    ``MissingReferenceValidator`` cannot resolve the anonymous layer a ``.mtlx`` arc
+    now names, and ``ShaderSdrCompliance`` finds no MaterialX nodedef (``ND_*``) in
+    usd-core's shader registry, which has no MaterialX discovery plugin; OpenUSD
+    built with usdMtlx reports neither.
+    """
+    if validator == "usdUtilsValidators:MissingReferenceValidator":
+        return "'anon:" in message and ".mtlx" in message
+    if validator == "usdShadeValidators:ShaderSdrCompliance":
+        return "shaderId 'ND_" in message and "not found in sdrRegistry" in message
+    return False
+
+
 def _is_mtlx(asset: str) -> bool:
     return asset.lower().split("[", 1)[0].endswith(".mtlx") or asset.lower().endswith(".mtlx]")
 
