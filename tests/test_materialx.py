@@ -44,7 +44,7 @@ def mtlx_stage(tmp_path: Path, mtlx: str, material: str, name: str = "stage") ->
     return path
 
 
-def material_of(path: Path, prim: str = "/Quad", caplog=None):
+def material_of(path: Path, prim: str = "/Quad"):
     stage = open_stage(path)
     return MaterialReader().for_prim(stage.GetPrimAtPath(prim))
 
@@ -458,3 +458,29 @@ def test_check_leaves_out_the_findings_that_only_usd_core_without_usdmtlx_makes(
     assert "anon:" not in proc.stderr and "shaderId 'ND_" not in proc.stderr
     assert not mtlx_artifact("usdShadeValidators:ShaderSdrCompliance", "shaderId 'MyShader' specified on shader prim </S> not found in sdrRegistry.")
     assert not mtlx_artifact("usdUtilsValidators:MissingReferenceValidator", "Found unresolvable external dependency '/tmp/missing.usda'.")
+
+
+def test_odd_networks_warn_and_fall_back_never_crash(tmp_path, caplog):
+    path = mtlx_stage(tmp_path, "odd.mtlx", "M")
+    with caplog.at_level(logging.WARNING, logger="passkit"):
+        m = material_of(path)
+    np.testing.assert_allclose(m.emissive_color, [0.0, 0.0, 0.0])  # emission 0 (the default) times the combine
+    np.testing.assert_allclose(m.base_color, [0.8, 0.8, 0.8])  # the custom node: the input's default
+    ours = [r.getMessage() for r in caplog.records if r.name == "passkit"]
+    assert any("/Looks/M/NG_a/t" in w and "ND_mything_color3" in w for w in ours), ours
+    assert not any("Traceback" in w for w in ours)
+    # the unknown shader's material has no surface: the display-colour fallback
+    stage = open_stage(path)
+    shader = UsdShade.Material(stage.GetPrimAtPath("/Looks/MU")).ComputeSurfaceSource("mtlx")[0]
+    assert not shader
+
+
+def test_separate_and_combine_of_constants_are_a_constant(tmp_path):
+    from passkit.mtlx.surface import Const, _Graph
+
+    path = mtlx_stage(tmp_path, "odd.mtlx", "M")
+    stage = open_stage(path)
+    shader = UsdShade.Shader(stage.GetPrimAtPath("/Looks/M/ND_standard_surface_surfaceshader"))
+    value = _Graph(MaterialReader(), shader, "/Looks/M").input(shader, "emission_color", (1.0, 1.0, 1.0))
+    assert isinstance(value, Const)
+    np.testing.assert_allclose(value.v, [0.7, 0.6, 0.5])

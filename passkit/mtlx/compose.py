@@ -87,6 +87,11 @@ def converted_layer(path: str) -> Sdf.Layer:
             layer = to_layer(path)
         except MtlxError as err:
             log.warning("%s; its materials are skipped", err)
+            layer = None
+        except Exception as err:  # noqa: BLE001 - a document the conversion cannot lay out: its materials are skipped, never a crash
+            log.warning("%s: cannot convert the MaterialX document (%s: %s); its materials are skipped", path, type(err).__name__, err)
+            layer = None
+        if layer is None:
             layer = Sdf.Layer.CreateAnonymous(os.path.basename(path) + ".unreadable.usda")
             for prim in ("/MaterialX", "/MaterialX/Materials"):  # usdMtlx's roots, empty: the arcs still resolve
                 Sdf.CreatePrimInLayer(layer, prim).specifier = Sdf.SpecifierDef

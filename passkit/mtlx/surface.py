@@ -486,8 +486,17 @@ def read_inputs(reader, shader: UsdShade.Shader, geom_prim, material: str):
     """``(inputs, use_specular_workflow, opacity_threshold)`` of a MaterialX surface, in the form MaterialReader.read takes.
 
     ``inputs`` maps every name of :data:`passkit.model.TEXTURE_INPUTS` to a
-    resolved input (constant, texture or primvar).
+    resolved input (constant, texture or primvar). A network this module fails
+    on (a bug, or data no rule foresaw) is one warning and the surface's defaults.
     """
+    try:
+        return _read_inputs(reader, shader, geom_prim, material)
+    except Exception as err:  # noqa: BLE001 - never a crash for a material
+        reader._warn_once(("mtlx-failed", material), "material %s: passkit cannot read its MaterialX network (%s: %s); using the surface's defaults", material, type(err).__name__, err)
+        return {n: _to_input(None, geom_prim, n, None) for n in ("diffuseColor", "metallic", "roughness", "specularColor", "emissiveColor", "opacity", "normal", "occlusion")}, False, 0.0
+
+
+def _read_inputs(reader, shader: UsdShade.Shader, geom_prim, material: str):
     from passkit.core.scene.material import PREVIEW_DEFAULTS
 
     g = _Graph(reader, shader, material)
