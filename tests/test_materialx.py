@@ -484,3 +484,18 @@ def test_separate_and_combine_of_constants_are_a_constant(tmp_path):
     value = _Graph(MaterialReader(), shader, "/Looks/M").input(shader, "emission_color", (1.0, 1.0, 1.0))
     assert isinstance(value, Const)
     np.testing.assert_allclose(value.v, [0.7, 0.6, 0.5])
+
+
+def test_subsurface_is_drawn_as_diffuse_of_its_colour(tmp_path):
+    path = tmp_path / "sss.usda"
+    stage = ortho_stage(path)
+    material = UsdShade.Material.Define(stage, "/Looks/M")
+    shader = UsdShade.Shader.Define(stage, "/Looks/M/S")
+    shader.CreateIdAttr("ND_standard_surface_surfaceshader")
+    shader.CreateInput("base_color", Sdf.ValueTypeNames.Color3f).Set((0.2, 0.2, 0.2))
+    shader.CreateInput("subsurface", Sdf.ValueTypeNames.Float).Set(0.25)
+    shader.CreateInput("subsurface_color", Sdf.ValueTypeNames.Color3f).Set((1.0, 0.6, 0.2))
+    material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+    quad(stage, "/Quad", 1.0, 0.0, material)
+    stage.GetRootLayer().Save()
+    np.testing.assert_allclose(material_of(path).base_color, [0.2 * 0.75 + 0.25, 0.2 * 0.75 + 0.15, 0.2 * 0.75 + 0.05], atol=1e-6)

@@ -463,14 +463,16 @@ SURFACES = {
         "roughness": ("specular_roughness", 0.2), "specular": ("specular", 1.0), "specular_color": ("specular_color", (1.0, 1.0, 1.0)),
         "ior": ("specular_IOR", 1.5), "emission": ("emission", 0.0), "emission_color": ("emission_color", (1.0, 1.0, 1.0)),
         "opacity": ("opacity", (1.0, 1.0, 1.0)), "transmission": ("transmission", 0.0), "transmission_color": ("transmission_color", (1.0, 1.0, 1.0)), "normal": ("normal", None),
-        "undrawn": {"coat": 0.0, "sheen": 0.0, "subsurface": 0.0, "thin_film_thickness": 0.0, "specular_anisotropy": 0.0, "diffuse_roughness": 0.0},
+        "subsurface": ("subsurface", 0.0), "subsurface_color": ("subsurface_color", (1.0, 1.0, 1.0)),
+        "undrawn": {"coat": 0.0, "sheen": 0.0, "thin_film_thickness": 0.0, "specular_anisotropy": 0.0, "diffuse_roughness": 0.0},
     },
     "ND_open_pbr_surface_surfaceshader": {
         "base": ("base_weight", 1.0), "base_color": ("base_color", (0.8, 0.8, 0.8)), "metallic": ("base_metalness", 0.0),
         "roughness": ("specular_roughness", 0.3), "specular": ("specular_weight", 1.0), "specular_color": ("specular_color", (1.0, 1.0, 1.0)),
         "ior": ("specular_ior", 1.5), "emission": ("emission_luminance", 0.0), "emission_color": ("emission_color", (1.0, 1.0, 1.0)),
         "opacity": ("geometry_opacity", 1.0), "transmission": ("transmission_weight", 0.0), "transmission_color": ("transmission_color", (1.0, 1.0, 1.0)), "normal": ("geometry_normal", None),
-        "undrawn": {"coat_weight": 0.0, "fuzz_weight": 0.0, "subsurface_weight": 0.0, "thin_film_weight": 0.0, "specular_roughness_anisotropy": 0.0, "base_diffuse_roughness": 0.0},
+        "subsurface": ("subsurface_weight", 0.0), "subsurface_color": ("subsurface_color", (0.8, 0.8, 0.8)),
+        "undrawn": {"coat_weight": 0.0, "fuzz_weight": 0.0, "thin_film_weight": 0.0, "specular_roughness_anisotropy": 0.0, "base_diffuse_roughness": 0.0},
     },
     "ND_gltf_pbr_surfaceshader": {
         "base": None, "base_color": ("base_color", (1.0, 1.0, 1.0)), "metallic": ("metallic", 1.0),
@@ -521,6 +523,8 @@ def _read_inputs(reader, shader: UsdShade.Shader, geom_prim, material: str):
     base_color = get("base_color", 3)
     base = get("base", 1)
     diffuse = base_color if base is None else g._binary_lenient("multiply", base, base_color, 3)
+    if "subsurface" in table:
+        diffuse = _subsurface(g, shader, table, diffuse, get("subsurface", 1), material)
     metallic = get("metallic", 1)
     roughness = get("roughness", 1)
     specular, spec_color, ior = get("specular", 1), get("specular_color", 3), get("ior", 1)
@@ -577,6 +581,36 @@ def _read_inputs(reader, shader: UsdShade.Shader, geom_prim, material: str):
         "emissiveColor": emission, "opacity": opacity, "normal": normal, "occlusion": occlusion,
     }
     return {n: _to_input(g, geom_prim, n, values[n]) for n in values}, use_specular, threshold
+
+
+def _source(shader: UsdShade.Shader, name: str):
+    """The attribute an input's value comes from (its connection followed), to tell two inputs that read the same output."""
+    inp = shader.GetInput(name)
+    attrs = inp.GetValueProducingAttributes(False) if inp else []
+    return attrs[0].GetPath() if attrs else None
+
+
+def _subsurface(g: _Graph, shader: UsdShade.Shader, table: dict, diffuse, weight, material: str):
+    """Subsurface drawn as diffuse reflection of its colour: ``lerp(diffuse, subsurface_color, weight)``.
+
+    When the subsurface colour reads the same output as the base colour (the
+    OpenChessSet's marble) and the base weight is 1, the diffuse colour is
+    unchanged whatever the weight; a textured weight otherwise counts as its mean.
+    """
+    if isinstance(weight, Const) and float(weight.v[0]) <= 0.0:
+        return diffuse
+    color_name, default = table["subsurface_color"]
+    base_weight = table.get("base")
+    same = _source(shader, color_name) is not None and _source(shader, color_name) == _source(shader, table["base_color"][0])
+    if same and (base_weight is None or _const(g.input(shader, base_weight[0], (base_weight[1],)), 1.0) == 1.0):
+        return diffuse
+    color = g.input(shader, color_name, np.asarray(default, np.float32))
+    amount = weight if isinstance(weight, Const) else g._mean(weight, 1)
+    try:
+        return g._mix(color, diffuse, amount, 3)
+    except _Unsupported as why:
+        g.warn(("mtlx-subsurface", material), "material %s: its subsurface colour %s; drawn as the nearest constant", material, why.args[0])
+        return why.args[1] if why.args[1] is not None else diffuse
 
 
 def _const(v, default: float) -> float:
