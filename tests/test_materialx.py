@@ -499,3 +499,37 @@ def test_subsurface_is_drawn_as_diffuse_of_its_colour(tmp_path):
     quad(stage, "/Quad", 1.0, 0.0, material)
     stage.GetRootLayer().Save()
     np.testing.assert_allclose(material_of(path).base_color, [0.2 * 0.75 + 0.25, 0.2 * 0.75 + 0.15, 0.2 * 0.75 + 0.05], atol=1e-6)
+
+
+def test_gltf_texture_nodes_feed_gltf_pbr(tmp_path):
+    """gltf_colorimage's colour times its factor, gltf_image's factor, gltf_normalmap's 2 * in - 1."""
+    colour = write_png(tmp_path / "c.png", np.full((2, 2, 3), [0.5, 0.5, 0.5]))
+    normal = write_png(tmp_path / "n.png", np.full((2, 2, 3), [0.5, 0.5, 1.0]))
+    path = tmp_path / "gltf.usda"
+    stage = ortho_stage(path)
+    material = UsdShade.Material.Define(stage, "/Looks/M")
+    shader = UsdShade.Shader.Define(stage, "/Looks/M/S")
+    shader.CreateIdAttr("ND_gltf_pbr_surfaceshader")
+    ci = UsdShade.Shader.Define(stage, "/Looks/M/ci")
+    ci.CreateIdAttr("ND_gltf_colorimage")
+    ci.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(str(colour))
+    ci.CreateInput("color", Sdf.ValueTypeNames.Color4f).Set((0.5, 1.0, 1.0, 1.0))
+    shader.CreateInput("base_color", Sdf.ValueTypeNames.Color3f).ConnectToSource(ci.CreateOutput("outcolor", Sdf.ValueTypeNames.Color3f))
+    gi = UsdShade.Shader.Define(stage, "/Looks/M/gi")
+    gi.CreateIdAttr("ND_gltf_image_float_float_1_0")
+    gi.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(str(colour))
+    gi.CreateInput("factor", Sdf.ValueTypeNames.Float).Set(0.5)
+    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).ConnectToSource(gi.CreateOutput("out", Sdf.ValueTypeNames.Float))
+    nm = UsdShade.Shader.Define(stage, "/Looks/M/nm")
+    nm.CreateIdAttr("ND_gltf_normalmap_vector3_1_0")
+    nm.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(str(normal))
+    shader.CreateInput("normal", Sdf.ValueTypeNames.Float3).ConnectToSource(nm.CreateOutput("out", Sdf.ValueTypeNames.Float3))
+    shader.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(0.0)
+    material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+    quad(stage, "/Quad", 1.0, 0.0, material)
+    stage.GetRootLayer().Save()
+    m = material_of(path)
+    grey = np.round(0.5 * 255) / 255  # raw: no colour space authored
+    np.testing.assert_allclose(m.textures["diffuseColor"].texture.pixels[0, 0], [grey * 0.5, grey, grey], atol=1e-6)
+    assert m.roughness == pytest.approx(grey * 0.5, abs=1e-6)
+    np.testing.assert_allclose(m.textures["normal"].texture.pixels[0, 0], [2 * grey - 1, 2 * grey - 1, 1.0], atol=1e-6)

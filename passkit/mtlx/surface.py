@@ -13,7 +13,8 @@ Node graphs are evaluated (:class:`_Graph`) to one of
   ``mix``/``clamp``/``min``/``max``/``extract``/``combine*``/``convert``/``dot``
   of constants),
 * a texture: ``image``/``tiledimage`` (file, colour space, address modes,
-  ``default``; ``tiledimage``'s tiling and offset as a texture-coordinate affine)
+  ``default``; ``tiledimage``'s tiling and offset as a texture-coordinate affine),
+  ``gltf_image``/``gltf_colorimage``/``gltf_normalmap`` (identity transform only)
   followed by affine arithmetic (multiply/add/subtract/divide by constants, mix
   with a constant, ``extract``/``convert`` channel picks, ``normalmap``'s
   ``2 * in - 1`` with its ``scale`` on x and y) baked as the texture's scale and bias,
@@ -130,6 +131,7 @@ def _pick(v, idx: list[int]):
 
 #: node categories evaluated; the nodedef name is ND_<category>_<types>
 _CATEGORIES = (
+    "gltf_colorimage", "gltf_normalmap", "gltf_image",
     "geompropvalueuniform", "geompropvalue", "tiledimage", "image", "texcoord", "normalmap", "constant",
     "multiply", "add", "subtract", "divide", "mix", "clamp", "min", "max", "extract", "separate2", "separate3",
     "separate4", "combine2", "combine3", "combine4", "convert", "dot", "swizzle",
@@ -139,7 +141,7 @@ _CATEGORIES = (
 def category(shader_id: str) -> str:
     """The MaterialX node category of a nodedef name (``ND_image_color3`` -> ``image``), ``""`` if not one passkit evaluates."""
     for cat in _CATEGORIES:
-        if shader_id.startswith(f"ND_{cat}_"):
+        if shader_id.startswith(f"ND_{cat}_") or shader_id == f"ND_{cat}":
             return cat
     return ""
 
@@ -209,6 +211,8 @@ class _Graph:
             return self.input(node, "in", fallback, d)
         if cat in ("image", "tiledimage"):
             return self._image(node, cat, n or 3)
+        if cat in ("gltf_image", "gltf_colorimage", "gltf_normalmap"):
+            return self._gltf_image(node, cat, output, n, d)
         if cat == "texcoord":
             return Primvar("st", np.zeros(2, np.float32))
         if cat in ("geompropvalue", "geompropvalueuniform"):
@@ -294,6 +298,36 @@ class _Graph:
             raise _Unsupported("reads texture coordinates that are not a texcoord or geompropvalue", Const(dv))
         pick = tuple(range(n)) if n > 1 else (0,)
         return Tex(node, asset, color_space, pick, np.ones(n, np.float32), np.zeros(n, np.float32), wrap, st, st_primvar, dv)
+
+    def _gltf_image(self, node, cat, output, n, d):
+        """MaterialX's glTF texture nodes: an image (its ``factor``, or ``color`` times ``geomcolor``), or a normal map.
+
+        Only their identity texture transform is evaluated (``scale`` 1, ``rotate`` 0, ``offset`` 0).
+        """
+        scale = np.asarray(self._raw(node, "scale", (1.0, 1.0)), np.float64).reshape(-1)
+        offset = np.asarray(self._raw(node, "offset", (0.0, 0.0)), np.float64).reshape(-1)
+        rotate = float(self._raw(node, "rotate", 0.0) or 0.0)
+        if cat == "gltf_normalmap":
+            tex = self._image(node, "image", 3)
+        elif cat == "gltf_colorimage":
+            tex = self._image(node, "image", 4)
+        else:
+            tex = self._image(node, "image", n or 3)
+        if not (np.allclose(scale, 1) and np.allclose(offset, 0) and rotate == 0):
+            raise _Unsupported("has a texture transform", self._mean(tex, n) if not isinstance(tex, Const) else tex)
+        if cat == "gltf_normalmap":
+            if isinstance(tex, Const):
+                v = _resize(tex.v, 3) * 2 - 1
+                return Const((v / max(float(np.linalg.norm(v)), 1e-8)).astype(np.float32))
+            return replace(tex.affine(2.0, -1.0), normal_map=True)
+        if cat == "gltf_image":
+            factor = self.input(node, "factor", np.ones(n or 3, np.float32), d)
+            return self._binary("multiply", tex, factor, n)
+        color = self.input(node, "color", np.ones(4, np.float32), d)
+        geomcolor = self.input(node, "geomcolor", np.ones(4, np.float32), d)
+        tint = self._binary("multiply", color, geomcolor, 4)
+        tex = self._binary("multiply", tex, tint, 4)
+        return _pick(tex, [0, 1, 2] if output != "outa" else [3])
 
     def _normalmap(self, node, d):
         x = self.input(node, "in", np.array([0.5, 0.5, 1.0], np.float32), d)
