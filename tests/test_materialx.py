@@ -533,3 +533,14 @@ def test_gltf_texture_nodes_feed_gltf_pbr(tmp_path):
     np.testing.assert_allclose(m.textures["diffuseColor"].texture.pixels[0, 0], [grey * 0.5, grey, grey], atol=1e-6)
     assert m.roughness == pytest.approx(grey * 0.5, abs=1e-6)
     np.testing.assert_allclose(m.textures["normal"].texture.pixels[0, 0], [2 * grey - 1, 2 * grey - 1, 1.0], atol=1e-6)
+
+
+def test_without_materialx_installed_the_mtlx_is_one_warning(tmp_path):
+    path = mtlx_stage(tmp_path, "surfaces.mtlx", "M_standard")
+    code = ("import sys, logging; sys.modules['MaterialX'] = None; logging.basicConfig(format='%(message)s')\n"
+            f"from passkit.stage import open_stage; s = open_stage({str(path)!r}); print(len(s.GetCompositionErrors()))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "0"
+    lines = [ln for ln in proc.stderr.splitlines() if "surfaces.mtlx" in ln]
+    assert len(lines) == 1 and "pip install 'materialx>=1.39'" in lines[0], proc.stderr

@@ -81,8 +81,11 @@ def converted_layer(path: str) -> Sdf.Layer:
     key = (os.path.abspath(path), stamp)
     layer = _CONVERTED.get(key)
     if layer is None:
-        from passkit.mtlx.convert import MtlxError, to_layer
-
+        try:
+            from passkit.mtlx.convert import MtlxError, to_layer
+        except ImportError as err:  # an environment installed before materialx became a dependency
+            log.warning("%s: cannot read MaterialX documents (%s; pip install 'materialx>=1.39'); its materials are skipped", path, err)
+            return _empty_layer(path, key)
         try:
             layer = to_layer(path)
         except MtlxError as err:
@@ -92,11 +95,18 @@ def converted_layer(path: str) -> Sdf.Layer:
             log.warning("%s: cannot convert the MaterialX document (%s: %s); its materials are skipped", path, type(err).__name__, err)
             layer = None
         if layer is None:
-            layer = Sdf.Layer.CreateAnonymous(os.path.basename(path) + ".unreadable.usda")
-            for prim in ("/MaterialX", "/MaterialX/Materials"):  # usdMtlx's roots, empty: the arcs still resolve
-                Sdf.CreatePrimInLayer(layer, prim).specifier = Sdf.SpecifierDef
-            layer.defaultPrim = "MaterialX"
+            return _empty_layer(path, key)
         _CONVERTED[key] = layer
+    return layer
+
+
+def _empty_layer(path: str, key) -> Sdf.Layer:
+    """The layer an unreadable ``.mtlx``'s arcs are repointed at: usdMtlx's roots, empty, so the arcs still resolve."""
+    layer = Sdf.Layer.CreateAnonymous(os.path.basename(path) + ".unreadable.usda")
+    for prim in ("/MaterialX", "/MaterialX/Materials"):
+        Sdf.CreatePrimInLayer(layer, prim).specifier = Sdf.SpecifierDef
+    layer.defaultPrim = "MaterialX"
+    _CONVERTED[key] = layer
     return layer
 
 
