@@ -8,7 +8,6 @@ base colour (``test_uniform_colours_stay_per_face`` pins that convention for Usd
 from __future__ import annotations
 
 import logging
-import os
 import shutil
 import subprocess
 import sys
@@ -18,7 +17,7 @@ import numpy as np
 import pytest
 from pxr import Sdf, Usd, UsdLux, UsdShade
 from scenes import tiny_profile
-from test_surface_inputs import H, W, ortho_stage, pixel_xy, quad, render, write_png
+from test_surface_inputs import ortho_stage, pixel_xy, quad, render, write_png
 
 from passkit.core.scene.material import MaterialReader
 from passkit.stage import open_stage

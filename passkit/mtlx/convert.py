@@ -32,7 +32,7 @@ import os
 import re
 
 import MaterialX as mx
-from pxr import Sdf, Usd, UsdShade
+from pxr import Sdf, Tf, Usd, UsdShade
 
 _SDF_TYPES = {
     "float": Sdf.ValueTypeNames.Float,
@@ -98,7 +98,7 @@ def read_document(path: str) -> mx.Document:
 
 def _name(element) -> str:
     """A MaterialX name as a USD prim name (MaterialX names are already identifiers; ':' is not)."""
-    return Sdf.Path.MakeValidIdentifier(element.getName()) if hasattr(Sdf.Path, "MakeValidIdentifier") else re.sub(r"\W", "_", element.getName())
+    return Tf.MakeValidIdentifier(element.getName())
 
 
 def _floats(text: str) -> list[float]:

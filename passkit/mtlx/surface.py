@@ -672,15 +672,15 @@ def _to_input(g: _Graph, geom_prim, name: str, value):
         fb = float(value.fallback[0]) if scalar else _resize(value.fallback, 3)
         return g.reader._primvar_input(geom_prim, value.name, fb, scalar, per_vertex=name in ("diffuseColor", "opacity"))
     if isinstance(value, Tex):
-        tex = value if scalar or len(value.pick) == 3 else _pick(value, [0, 0, 0] if len(value.pick) == 1 else [0, 1, 2])
-        if scalar:
+        if scalar:  # a scalar input takes the first channel; a colour one three (a grey value repeated)
             tex = _pick(value, [0])
+        else:
+            tex = value if len(value.pick) == 3 else _pick(value, [0, 0, 0] if len(value.pick) == 1 else [0, 1, 2])
         fallback = float(tex.default[0] * tex.scale[0] + tex.bias[0]) if scalar else (tex.default[:3] * tex.scale[:3] + tex.bias[:3]).astype(np.float32)
         loaded = g.load(tex)
         if loaded is None:
             return _Input(fallback, key=None)
         (texture, swizzle), mean = loaded
-        st = tex.st
-        tin = TextureInput(texture=texture, channels=swizzle, wrap=tex.wrap, st=st, st_primvar=tex.st_primvar)
+        tin = TextureInput(texture=texture, channels=swizzle, wrap=tex.wrap, st=tex.st, st_primvar=tex.st_primvar)
         return _Input(float(mean[0]) if scalar else _resize(mean, 3), texture=tin, key=None)
     return _Input(default, key=None)
