@@ -1,8 +1,9 @@
 """MaterialX on usd-core: ``.mtlx`` arcs compose through converted layers, and ND_* surfaces render with their look.
 
 Stages look straight down -Z at a quad through ``test_surface_inputs``'s orthographic camera,
-lit head-on by one distant light of intensity 1: a surface without a specular lobe is then its
-base colour (``test_uniform_colours_stay_per_face`` pins that convention for UsdPreviewSurface).
+lit head-on by one distant light of intensity 1: a UsdPreviewSurface without specular is then its
+diffuse colour (``test_uniform_colours_stay_per_face`` pins that convention), and a MaterialX
+surface its base colour over pi, as Storm draws it (``passkit.mtlx.surface.STORM_DIFFUSE``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from test_surface_inputs import ortho_stage, pixel_xy, quad, render, write_png
 
 from passkit.core.scene.material import MaterialReader
 from passkit.stage import open_stage
+
+PI = np.pi
 
 DATA = Path(__file__).parent / "data" / "materialx"
 PIPELINES = ["lpp", "forward"]
@@ -99,12 +102,12 @@ def test_a_variant_switch_changes_the_material(tmp_path):
 
     stage = open_stage(path)
     first = MaterialReader().for_prim(stage.GetPrimAtPath("/Quad"))
-    np.testing.assert_allclose(first.diffuse_color, [0.4, 0.2, 0.1], atol=1e-6)
+    np.testing.assert_allclose(first.diffuse_color, np.array([0.4, 0.2, 0.1]) / PI, atol=1e-6)
     stage.GetPrimAtPath("/Quad").GetVariantSet("look").SetVariantSelection("gltf")
     assert stage.GetCompositionErrors() == []
     second = MaterialReader().for_prim(stage.GetPrimAtPath("/Quad"))
     assert second.path == "/Quad/Looks/M_gltf"
-    np.testing.assert_allclose(second.diffuse_color, [0.1, 0.3, 0.7], atol=1e-6)
+    np.testing.assert_allclose(second.diffuse_color, np.array([0.1, 0.3, 0.7]) / PI, atol=1e-6)
 
 
 def test_a_malformed_mtlx_warns_once_naming_file_and_line_and_still_renders(tmp_path):
@@ -132,11 +135,11 @@ def test_a_malformed_mtlx_warns_once_naming_file_and_line_and_still_renders(tmp_
         ("M_gltf", (0.1, 0.3, 0.7)),
     ],
 )
-def test_a_constant_surface_under_one_light_is_its_base_colour(tmp_path, pipeline, material, base):
+def test_a_constant_surface_under_one_light_is_its_base_colour_over_pi(tmp_path, pipeline, material, base):
     path = mtlx_stage(tmp_path, "surfaces.mtlx", material)
     px = inside(render(tmp_path, path, pipeline))
     assert len(px) > 500
-    np.testing.assert_allclose(px, np.broadcast_to(base, px.shape), rtol=0.01, atol=0.002)
+    np.testing.assert_allclose(px, np.broadcast_to(np.asarray(base) / PI, px.shape), rtol=0.01, atol=0.002)
 
 
 def test_inline_nd_networks_read_as_the_converted_mtlx(tmp_path):
@@ -174,7 +177,7 @@ def test_standard_surface_mapping_of_emission_transmission_and_specular(tmp_path
     quad(stage, "/Quad", 1.0, 0.0, material)
     stage.GetRootLayer().Save()
     m = material_of(path)
-    np.testing.assert_allclose(m.diffuse_color, [0.5] * 3, atol=1e-6)  # base 1 * base_color 1 * (1 - transmission)
+    np.testing.assert_allclose(m.diffuse_color, [0.5 / PI] * 3, atol=1e-6)  # base 1 * base_color 1 * (1 - transmission) / pi
     np.testing.assert_allclose(m.emissive_color, [0.2, 0.4, 0.6], atol=1e-6)
     assert m.opacity == pytest.approx(1 - 0.5 * 0.4) and m.blended
     assert m.use_specular_workflow
@@ -196,7 +199,7 @@ def test_an_image_through_multiply_and_add_is_a_texture_with_scale_and_bias(tmp_
     from passkit.textures import read_image
 
     decoded = read_image(str(tmp_path / "ramp.png"), "sRGB").pixels
-    np.testing.assert_allclose(tex.texture.pixels, decoded * 0.5 + np.array([0.1, 0.2, 0.3], np.float32), atol=1e-6)
+    np.testing.assert_allclose(tex.texture.pixels, (decoded * 0.5 + np.array([0.1, 0.2, 0.3], np.float32)) / PI, atol=1e-6)
     assert m.roughness == pytest.approx(0.8 * 0.25 + 0.2 * 0.75)  # mix(fg = constant 0.8, bg 0.2, 0.25)
     assert m.metallic == pytest.approx(1.0)  # clamp(1.7) to [0, 1]
 
@@ -210,8 +213,8 @@ def test_an_unknown_node_and_a_missing_texture_each_warn_once_and_render(tmp_pat
         ours = [r.getMessage() for r in caplog.records if r.name == "passkit"]
         assert len(ours) == 1, ours
         assert ("noise" in ours[0] and "nearest constant" in ours[0]) if material == "M_noise" else ("no_such_file.png" in ours[0])
-        # the nearest constant: the input's default (0.8 base colour) / the image's default; 0.04 specular on top
-        np.testing.assert_allclose(px.mean(axis=0), np.asarray(want) + 0.04, atol=0.02)
+        # the nearest constant: the input's default (0.8 base colour) / the image's default, over pi; 0.04 specular on top
+        np.testing.assert_allclose(px.mean(axis=0), np.asarray(want) / PI + 0.04, atol=0.01)
 
 
 def test_normalmap_bakes_two_in_minus_one_with_its_scale(tmp_path):
@@ -317,11 +320,11 @@ def test_an_internal_reference_beside_mtlx_arcs_does_not_stop_the_conversion(tmp
     stage = open_stage(path)
     assert "Cannot determine file format" not in capfd.readouterr().err
     assert stage.GetCompositionErrors() == []
-    np.testing.assert_allclose(MaterialReader().for_prim(stage.GetPrimAtPath("/Quad")).diffuse_color, [0.2, 0.5, 0.3], atol=1e-6)
+    np.testing.assert_allclose(MaterialReader().for_prim(stage.GetPrimAtPath("/Quad")).diffuse_color, np.array([0.2, 0.5, 0.3]) / PI, atol=1e-6)
 
 
 def test_a_geompropvalue_base_colour_is_drawn_per_vertex(tmp_path):
-    """base_color from a primvar (base 1, the default): the display-colour path, per vertex."""
+    """base_color from a primvar (base 1, the default): the display-colour path, per vertex, as authored (no 1/pi)."""
     path = tmp_path / "primvar.usda"
     stage = ortho_stage(path)
     material = UsdShade.Material.Define(stage, "/Looks/M")
@@ -372,7 +375,7 @@ def _render_knight(tmp_path: Path, variant: str | None = None, folder: Path = KN
 
 def test_the_textured_knight_is_within_a_flip_bound_of_storms_thumbnail_and_its_variants_differ(tmp_path):
     """The Knight's Black look (marble base colour, roughness and normal maps from its .mtlx) against Storm's
-    thumbnail (FLIP 0.169 here when written, 0.326 without its .mtlx: the display-colour fallback), and its White
+    thumbnail (FLIP 0.031 here when written, 0.353 without its .mtlx: the display-colour fallback), and its White
     variant: Storm's two looks differ by their base colour textures, whose means are 0.03 and 0.19."""
     import OpenImageIO as oiio
 
@@ -386,15 +389,15 @@ def test_the_textured_knight_is_within_a_flip_bound_of_storms_thumbnail_and_its_
     iou = np.logical_and(coverage, alpha >= 0.5).sum() / np.logical_or(coverage, alpha >= 0.5).sum()
     assert iou > 0.97
     flip = compare.compare(black.astype(np.float32), storm.astype(np.float32), Tolerance()).flip_mean
-    assert flip < 0.25, flip
+    assert flip < 0.06, flip
     bare = tmp_path / "bare"
     shutil.copytree(KNIGHT, bare)
     (bare / "Knight_mat.mtlx").unlink()  # the look as usd-core showed it without a .mtlx reader
     fallback, _ = _render_knight(tmp_path, folder=bare)
-    assert compare.compare(fallback.astype(np.float32), storm.astype(np.float32), Tolerance()).flip_mean > 1.5 * flip
+    assert compare.compare(fallback.astype(np.float32), storm.astype(np.float32), Tolerance()).flip_mean > 4 * flip
     white, _ = _render_knight(tmp_path, "White")
     lum = lambda im: float((im[coverage] @ [0.2126, 0.7152, 0.0722]).mean())  # noqa: E731
-    assert lum(white) > 1.5 * lum(black)  # 0.49 and 0.23 when written
+    assert lum(white) > 2 * lum(black)  # 0.227 and 0.086 when written
 
 
 def test_tiledimage_is_a_repeating_linear_texture_with_its_tiling_as_the_st_affine(tmp_path):
@@ -418,7 +421,7 @@ def test_tiledimage_is_a_repeating_linear_texture_with_its_tiling_as_the_st_affi
     tex = material_of(path).textures["diffuseColor"]
     assert tex.wrap == ("repeat", "repeat")
     np.testing.assert_allclose(tex.st, [[3.0, 0.0, -0.5], [0.0, 2.0, -0.25]])  # st * uvtiling - uvoffset
-    np.testing.assert_allclose(tex.texture.pixels, np.round(0.5 * 255) / 255, atol=1e-6)  # linear: not decoded from sRGB
+    np.testing.assert_allclose(tex.texture.pixels, np.round(0.5 * 255) / 255 / PI, atol=1e-6)  # linear: not decoded from sRGB
 
 
 def test_save_modified_writes_the_converted_materials(tmp_path):
@@ -464,7 +467,7 @@ def test_odd_networks_warn_and_fall_back_never_crash(tmp_path, caplog):
     with caplog.at_level(logging.WARNING, logger="passkit"):
         m = material_of(path)
     np.testing.assert_allclose(m.emissive_color, [0.0, 0.0, 0.0])  # emission 0 (the default) times the combine
-    np.testing.assert_allclose(m.base_color, [0.8, 0.8, 0.8])  # the custom node: the input's default
+    np.testing.assert_allclose(m.base_color, np.array([0.8, 0.8, 0.8]) / PI, atol=1e-6)  # the custom node: the input's default
     ours = [r.getMessage() for r in caplog.records if r.name == "passkit"]
     assert any("/Looks/M/NG_a/t" in w and "ND_mything_color3" in w for w in ours), ours
     assert not any("Traceback" in w for w in ours)
@@ -497,7 +500,7 @@ def test_subsurface_is_drawn_as_diffuse_of_its_colour(tmp_path):
     material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
     quad(stage, "/Quad", 1.0, 0.0, material)
     stage.GetRootLayer().Save()
-    np.testing.assert_allclose(material_of(path).base_color, [0.2 * 0.75 + 0.25, 0.2 * 0.75 + 0.15, 0.2 * 0.75 + 0.05], atol=1e-6)
+    np.testing.assert_allclose(material_of(path).base_color, np.array([0.2 * 0.75 + 0.25, 0.2 * 0.75 + 0.15, 0.2 * 0.75 + 0.05]) / PI, atol=1e-6)
 
 
 def test_gltf_texture_nodes_feed_gltf_pbr(tmp_path):
@@ -529,7 +532,7 @@ def test_gltf_texture_nodes_feed_gltf_pbr(tmp_path):
     stage.GetRootLayer().Save()
     m = material_of(path)
     grey = np.round(0.5 * 255) / 255  # raw: no colour space authored
-    np.testing.assert_allclose(m.textures["diffuseColor"].texture.pixels[0, 0], [grey * 0.5, grey, grey], atol=1e-6)
+    np.testing.assert_allclose(m.textures["diffuseColor"].texture.pixels[0, 0], np.array([grey * 0.5, grey, grey]) / PI, atol=1e-6)
     assert m.roughness == pytest.approx(grey * 0.5, abs=1e-6)
     np.testing.assert_allclose(m.textures["normal"].texture.pixels[0, 0], [2 * grey - 1, 2 * grey - 1, 1.0], atol=1e-6)
 

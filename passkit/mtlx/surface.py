@@ -5,7 +5,8 @@ MaterialX nodedef name, whether they come from a converted ``.mtlx``
 (:mod:`passkit.mtlx.convert`) or are authored inline in the stage. The table
 :data:`SURFACES` (documented per input in ``docs/materialx.md``) maps each
 supported surface nodedef onto :data:`passkit.model.TEXTURE_INPUTS` plus the
-workflow and opacity threshold; defaults are the nodedefs' (MaterialX 1.39).
+workflow and opacity threshold; defaults are the nodedefs' (MaterialX 1.39). The
+diffuse colour is scaled by :data:`STORM_DIFFUSE` (1/pi), as Storm draws MaterialX surfaces.
 
 Node graphs are evaluated (:class:`_Graph`) to one of
 
@@ -51,6 +52,14 @@ _SRGB_SPACES = ("srgb_texture", "sRGB", "g22_rec709", "srgb_displayp3")
 #: MaterialX address modes -> passkit wrap modes (``constant`` draws black outside [0, 1], not the node's ``default``)
 _ADDRESS = {"periodic": "repeat", "clamp": "clamp", "mirror": "mirror", "constant": "black"}
 _CHANNELS = {"float": 1, "integer": 1, "boolean": 1, "vector2": 2, "color3": 3, "vector3": 3, "color4": 4, "vector4": 4}
+
+
+#: The diffuse response of a MaterialX surface relative to a UsdPreviewSurface's under the same light.
+#: Storm hands its light intensities to MaterialX's generated lighting as they are
+#: (``hdSt/materialXShaderGen.cpp``), and MaterialX's diffuse BSDFs divide by pi, so Storm draws a
+#: MaterialX surface's diffuse term 1/pi of what its UsdPreviewSurface (``albedo * light * N.L``)
+#: draws; passkit scales the base colour to match (docs/materialx.md, "Against Storm").
+STORM_DIFFUSE = 1.0 / np.pi
 
 
 def is_surface(shader_id: str) -> bool:
@@ -539,6 +548,7 @@ def _read_inputs(reader, shader: UsdShade.Shader, geom_prim, material: str):
     shader_id = shader.GetShaderId()
     if shader_id == "ND_UsdPreviewSurface_surfaceshader":
         values = {name: g.input(shader, name, np.asarray(PREVIEW_DEFAULTS[name], np.float32).reshape(-1)) for name in PREVIEW_DEFAULTS if name not in ("useSpecularWorkflow", "opacityThreshold")}
+        values["diffuseColor"] = _storm_diffuse(g, values["diffuseColor"])
         use_specular = bool(int(_const(g.input(shader, "useSpecularWorkflow", (0.0,)), 0.0)))
         threshold = max(_const(g.input(shader, "opacityThreshold", (0.0,)), 0.0), 0.0)
         for name in ("clearcoat", "clearcoatRoughness", "displacement"):
@@ -611,7 +621,7 @@ def _read_inputs(reader, shader: UsdShade.Shader, geom_prim, material: str):
         normal = None
     occlusion = get("occlusion", 1) if "occlusion" in table else None
     values = {
-        "diffuseColor": diffuse, "metallic": metallic, "roughness": roughness, "specularColor": specular_color,
+        "diffuseColor": _storm_diffuse(g, diffuse), "metallic": metallic, "roughness": roughness, "specularColor": specular_color,
         "emissiveColor": emission, "opacity": opacity, "normal": normal, "occlusion": occlusion,
     }
     return {n: _to_input(g, geom_prim, n, values[n]) for n in values}, use_specular, threshold
@@ -645,6 +655,13 @@ def _subsurface(g: _Graph, shader: UsdShade.Shader, table: dict, diffuse, weight
     except _Unsupported as why:
         g.warn(("mtlx-subsurface", material), "material %s: its subsurface colour %s; drawn as the nearest constant", material, why.args[0])
         return why.args[1] if why.args[1] is not None else diffuse
+
+
+def _storm_diffuse(g: _Graph, diffuse):
+    """The base colour times :data:`STORM_DIFFUSE` (a constant, or a texture's scale); a primvar colour is drawn as authored."""
+    if diffuse is None or isinstance(diffuse, Primvar):
+        return diffuse
+    return g._binary_lenient("multiply", diffuse, Const(np.array([STORM_DIFFUSE], np.float32)), 3)
 
 
 def _const(v, default: float) -> float:
