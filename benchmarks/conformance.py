@@ -15,10 +15,11 @@ range), written in a temporary folder: the asset is never edited, nothing is
 written beside it.
 
 Each (asset, pipeline) renders in its own process (``passkit render`` with
-``--camera /ThumbnailGenerator/MainCamera``, a square profile, ``--set
-scene.default_light=on``: usdrecord adds its camera light to every stage, and
-``--frame`` the wrapper's ``startTimeCode``, 0.0 when none is authored, which
-is the time usdrecord records) under a timeout, so a crash or a hang is an
+``--camera /ThumbnailGenerator/MainCamera``, a square profile and
+:data:`USDRECORD_SETTINGS`: usdrecord's camera light on every stage and Storm's
+10-segment round solids; no ``--frame``, so passkit's own time rule picks the
+wrapper's ``startTimeCode``, 0.0 when none is authored, the time usdrecord
+records) under a timeout, so a crash or a hang is an
 outcome, not the end of the run. The render writes an EXR holding the linear
 scene radiance and two AOVs: ``backbuffer``, the 8-bit display image, and
 ``depth``, the depth buffer. passkit's display image has no alpha; its
@@ -76,6 +77,10 @@ WRAPPER_METERS_PER_UNIT = 0.01
 PIPELINES = ("lpp", "forward")
 DEFAULT_SIZE = 256
 DEFAULT_TIMEOUT = 120.0
+#: What usdrecord does that passkit does only when asked: its camera light on every stage, and the
+#: round solids at usdImaging 24.08's 10 segments. The time needs no setting: passkit renders the
+#: stage's startTimeCode (0.0 when none is authored) without --frame, as usdrecord does.
+USDRECORD_SETTINGS = ("scene.default_light=on", "scene.tessellation=storm")
 #: The silhouette bar: IoU at or above this counts as the same silhouette.
 IOU_BAR = 0.97
 #: The colour bar: FLIP mean at or below this counts as "within".
@@ -228,8 +233,9 @@ def _child(asset: str, folder: str, pipeline: str, profile: str) -> int:
     from passkit import cli
 
     argv = ["render", str(wrapper), "-o", str(work / "render.exr"), "--aov", "backbuffer", "--aov", "depth",
-            "--camera", CAMERA_PATH, "--profile", profile, "--pipeline", pipeline,
-            "--set", "scene.default_light=on", "--frame", repr(start)]
+            "--camera", CAMERA_PATH, "--profile", profile, "--pipeline", pipeline]
+    for setting in USDRECORD_SETTINGS:
+        argv += ["--set", setting]
     (work / "child.json").write_text(json.dumps({"time": start, "camera": rule.__dict__, "argv": argv}))
     begin = time.perf_counter()
     code = cli.main(argv)

@@ -275,10 +275,44 @@ def test_caps_are_flat_with_their_own_vertices(tmp_path):
         rim = (np.abs(mesh.positions[:, 2] - z) < 1e-6) & (np.linalg.norm(mesh.positions[:, :2], axis=1) > 0.999)
         cap = rim & np.all(np.abs(mesh.normals - [0, 0, z]) < 1e-6, axis=1)
         side = rim & (np.abs(mesh.normals[:, 2] - z) > 0.1)
-        assert cap.sum() > gprims.ROUND_SEGMENTS and side.sum() > gprims.ROUND_SEGMENTS, path  # the rim twice: cap and side normals
+        assert cap.sum() > gprims.FINE.round and side.sum() > gprims.FINE.round, path  # the rim twice: cap and side normals
     cone = m["/Cone"]
     side = cone.normals[:, 2] > 0.1
     assert np.allclose(cone.normals[side][:, 2], 1 / math.sqrt(5), atol=1e-6)  # slope normal (h, r) / |.| for r = 1, h = 2
+
+
+
+def test_storm_tessellation_has_usdimagings_segment_counts(tmp_path):
+    """scene.tessellation = storm: OpenUSD 24.08's adapters' 10 segments around, a sphere's 10 latitude steps (rings at
+    every 18 degrees, the equator among them), 4 per capsule hemisphere; the default fine density is finer."""
+
+    def build(stage):
+        UsdGeom.Sphere.Define(stage, "/Sphere")
+        UsdGeom.Cylinder.Define(stage, "/Cyl")
+        UsdGeom.Capsule.Define(stage, "/Cap")
+
+    stage_path = tmp_path / "solids.usda"
+    stage = Usd.Stage.CreateNew(str(stage_path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    build(stage)
+    stage.GetRootLayer().Save()
+
+    def rings(positions, axis):  # distinct heights along the spine, and distinct angles about it
+        across = [i for i in range(3) if i != axis]
+        angles = np.round(np.degrees(np.arctan2(positions[:, across[1]], positions[:, across[0]])), 3) % 360
+        on_spine = np.linalg.norm(positions[:, across], axis=1) < 1e-6
+        return np.unique(np.round(positions[:, axis], 5)), np.unique(angles[~on_spine])
+
+    storm = {m.path: m for m in extract_scene(Usd.Stage.Open(str(stage_path)), tessellation="storm").meshes}
+    fine = {m.path: m for m in extract_scene(Usd.Stage.Open(str(stage_path))).meshes}
+    heights, angles = rings(storm["/Sphere"].positions, 2)  # poles on Z
+    assert len(angles) == 10 and len(heights) == 11  # 10 latitude steps: 9 rings and the two poles
+    np.testing.assert_allclose(np.sort(heights), np.sin(np.radians(np.arange(-90, 91, 18))), atol=1e-5)
+    assert len(rings(storm["/Cyl"].positions, 2)[1]) == 10
+    cap_heights, cap_angles = rings(storm["/Cap"].positions, 2)
+    assert len(cap_angles) == 10 and len(cap_heights) == 2 * (4 + 1)  # each hemisphere: 4 steps, 5 rows (pole and rim)
+    assert len(rings(fine["/Sphere"].positions, 2)[1]) == gprims.FINE.sphere and len(rings(fine["/Cyl"].positions, 2)[1]) == gprims.FINE.round
+    assert gprims.STORM.sphere < gprims.FINE.sphere  # the default draws the finer silhouette
 
 
 # --------------------------------------------------------------------------- curves and points

@@ -200,20 +200,20 @@ class Session:
             apply_modifiers(self.stage, self.registry.modifiers.values(), time, self.settings, self.modifier_ms)
             self.modifiers_ms = (_time.perf_counter() - start) * 1e3
             if self.sync is None:
-                self.sync = SceneSync(self.stage, self.camera_path(time), self.textures, self.settings["scene.default_light"])
+                self.sync = SceneSync(self.stage, self.camera_path(time), self.textures, self.settings["scene.default_light"], self.settings["scene.tessellation"])
             scene = self.sync.scene_at(time)
         return replace(scene, camera=self.camera) if isinstance(self.camera, Camera) else scene
 
     def take_scene(self, other: "Session") -> bool:
         """Take over ``other``'s extracted scene (its sync and texture cache) when this session would extract the
-        same one: the same stage object, camera argument, ``scene.default_light`` and texture size limit. True when
+        same one: the same stage object, camera argument, ``scene.default_light``, ``scene.tessellation`` and texture size limit. True when
         taken (``other`` keeps no sync; close it as usual). A session with other settings or another pipeline then
         starts without extracting the stage again (``passkit view`` does this when a setting changes)."""
         self._same_thread("take_scene")
         same = (
             other.sync is not None and self.sync is None and other.stage is self.stage
             and _camera_key(other.camera) == _camera_key(self.camera)
-            and other.settings["scene.default_light"] == self.settings["scene.default_light"]
+            and all(other.settings[key] == self.settings[key] for key in ("scene.default_light", "scene.tessellation"))
             and other.profile.caps["max_texture_size"] == self.profile.caps["max_texture_size"]
         )
         if same:

@@ -8,7 +8,7 @@ Traversal rules (also in ``docs/attributes.md``):
   skipped. Gprims and lights whose computed ``purpose`` is ``proxy`` or
   ``guide`` are skipped (``default`` and ``render`` are drawn).
 * Every drawn prim becomes a :class:`Mesh` through one table from schema
-  class to tessellator (``_GEOMETRY``): ``UsdGeom.Mesh`` (subdivision meshes
+  class to tessellator (:func:`_geometry_table`): ``UsdGeom.Mesh`` (subdivision meshes
   as their control cage, with one warning), and the gprims of
   :mod:`passkit.core.scene.gprims`: Cube, Sphere, Cylinder, Cylinder_1, Cone,
   Capsule, Capsule_1, Plane, BasisCurves (tubes) and Points (spheres). A
@@ -40,7 +40,7 @@ from passkit.errors import PasskitError
 from .camera import authored_camera, default_camera
 from .default_light import apply_default_light
 from .lights import extract_light
-from .gprims import TESSELLATORS, Tessellator, tessellator_for
+from .gprims import Tessellator, tessellator_for, tessellators
 from .instancing import instance_transforms
 from .material import MaterialReader
 from .mesh import Geometry, material_subsets, mesh_geometry, vertex_tangents
@@ -116,9 +116,15 @@ class GeometryMemo:
             del self._entries[path]
 
 
+def _geometry_table(density: str) -> dict[type, Tessellator]:
+    """Schema class -> tessellator at the ``scene.tessellation`` density (``UsdGeom.Mesh`` first)."""
+    return {UsdGeom.Mesh: _mesh_geometry, **tessellators(density)}
+
+
 class _Extractor:
-    def __init__(self, stage: Usd.Stage, time, textures: TextureCache | None = None, warn=None, memo: GeometryMemo | None = None):
+    def __init__(self, stage: Usd.Stage, time, textures: TextureCache | None = None, warn=None, memo: GeometryMemo | None = None, tessellation: str = "fine"):
         self.stage = stage
+        self.geometry_table = _geometry_table(tessellation)
         self.warn = warn or _Warnings()
         self.memo = memo
         self.materials = MaterialReader(time, self.warn, textures)
@@ -174,7 +180,7 @@ class _Extractor:
                     continue
             if prim.IsA(UsdGeom.Gprim) and prim.HasAPI(UsdLux.LightAPI):
                 self.warn(("light", str(prim.GetPath())), "%s: lights on geometry (MeshLightAPI) are not supported; drawn as geometry only", prim.GetPath())
-            tessellate = tessellator_for(prim, _GEOMETRY)
+            tessellate = tessellator_for(prim, self.geometry_table)
             if tessellate is not None:
                 self.add_mesh(prim, tessellate)
             elif prim.IsA(UsdGeom.PointInstancer):
@@ -226,7 +232,7 @@ class _Extractor:
                 self.add_instancer(prim, placed @ local)
                 it.PruneChildren()
                 continue
-            tessellate = tessellator_for(prim, _GEOMETRY)
+            tessellate = tessellator_for(prim, self.geometry_table)
             if tessellate is None or img.ComputePurpose() in _SKIP_PURPOSES:
                 continue
             mesh = self.build_mesh(prim, tessellate)
@@ -241,7 +247,7 @@ class _Extractor:
         with every instance's world matrix, so they share one GPU upload and draw instanced."""
         for group in self._native.values():
             meshes, prims = [m for m, _ in group], [p for _, p in group]
-            tessellate = tessellator_for(prims[0], _GEOMETRY)
+            tessellate = tessellator_for(prims[0], self.geometry_table)
             if len(group) == 1:
                 self.append(meshes[0], Source(prims[0], tessellate))
             else:
@@ -480,10 +486,6 @@ def _mesh_geometry(prim: Usd.Prim, time, warn, st: str = "st", primvars: tuple[s
     return mesh_geometry(mesh, time, warn, st, primvars)
 
 
-#: schema class -> tessellator, for every prim type drawn (the first class a prim is wins)
-_GEOMETRY: dict[type, Tessellator] = {UsdGeom.Mesh: _mesh_geometry, **TESSELLATORS}
-
-
 def _silently_skipped(prim: Usd.Prim) -> bool:
     """Boundables that draw nothing by themselves (containers, skeletons, cameras)."""
     return (
@@ -510,6 +512,7 @@ def extract_scene(
     camera_path: str | None = None,
     textures: TextureCache | None = None,
     default_light: str = "auto",
+    tessellation: str = "fine",
 ) -> Scene:
     """Extract meshes, materials, lights and the camera of ``stage`` at ``time``.
 
@@ -518,11 +521,12 @@ def extract_scene(
     :mod:`passkit.core.scene.camera`). ``textures`` is the session's texture
     cache (each file read once however many frames are extracted); without it
     this extraction reads its own. ``default_light`` is the ``scene.default_light``
-    setting (:mod:`passkit.core.scene.default_light`).
+    setting (:mod:`passkit.core.scene.default_light`), ``tessellation`` the
+    ``scene.tessellation`` setting (:mod:`passkit.core.scene.gprims`).
     """
     if not isinstance(time, Usd.TimeCode):
         time = Usd.TimeCode(float(time))
-    ex = _Extractor(stage, time, textures)
+    ex = _Extractor(stage, time, textures, tessellation=tessellation)
     if camera_path:
         camera = authored_camera(stage, str(camera_path), ex.to_world, ex.mpu, time)
     ex.run()

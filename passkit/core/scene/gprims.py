@@ -27,7 +27,10 @@ Rules (also in ``docs/attributes.md`` 2.3a):
   ``u = angle / 2 pi`` about the spine from the ``u`` axis (seam vertices
   doubled), ``v`` = arc length from the bottom pole along the profile over
   its total; Cube: 0..1 on each face; Plane: 0..1 along width and length.
-* **Density** (:data:`ROUND_SEGMENTS`, :data:`SPHERE_SEGMENTS`): a chord
+* **Density** (:class:`Density`; setting ``scene.tessellation``): ``fine`` (default,
+  :data:`FINE`) or ``storm`` (:data:`STORM`: OpenUSD 24.08's ``usdImaging`` sphere,
+  cylinder, cone and capsule adapters, 10 segments around, a sphere's 10 latitude
+  steps, 4 per capsule hemisphere, the silhouettes usdrecord draws). ``fine``: a chord
   spanning angle ``a`` of a circle ``R`` pixels in radius falls
   ``R (1 - cos(a / 2))`` inside it. A shape filling a 480x320 image has
   ``R <= 160``; a silhouette within 1 pixel needs ``a <= 12.8`` degrees.
@@ -47,17 +50,46 @@ Rules (also in ``docs/attributes.md`` 2.3a):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 from typing import Callable
 
 import numpy as np
 from pxr import Usd, UsdGeom
 
+from passkit.passes import Setting
+
 from .mesh import Attr, Geometry, _primvar, _rows, build_geometry, read_points
 
-#: segments around the spine of cylinders and cones (flat-sided silhouettes)
-ROUND_SEGMENTS = 32
-#: segments around spheres and capsules; latitude steps are half of it over 180 degrees
-SPHERE_SEGMENTS = 48
+
+@dataclass(frozen=True)
+class Density:
+    """Segments of the round solids.
+
+    ``round``: around the spine of cylinders and cones; ``sphere``: around spheres and capsules;
+    ``rows``: latitude steps over a sphere's 180 degrees; ``cap_rows``: over a capsule hemisphere's 90.
+    """
+
+    round: int
+    sphere: int
+    rows: int
+    cap_rows: int
+
+
+#: passkit's own density: within a pixel of the true silhouette at 480x320 (module docstring)
+FINE = Density(round=32, sphere=48, rows=24, cap_rows=12)
+#: OpenUSD 24.08's usdImaging adapters (numRadial 10; sphere numAxial 10; capsule numCapAxial 4)
+STORM = Density(round=10, sphere=10, rows=10, cap_rows=4)
+DENSITIES = {"fine": FINE, "storm": STORM}
+
+SETTINGS = (
+    Setting(
+        "scene.tessellation",
+        "fine",
+        "Segments of Sphere, Cylinder, Cone and Capsule: fine (within a pixel of the true surface) or storm "
+        "(the 10 segments around of OpenUSD 24.08's usdImaging, the silhouettes usdrecord draws).",
+        choices=tuple(DENSITIES),
+    ),
+)
 #: most triangles one BasisCurves or Points prim may produce before it is drawn coarser (then skipped)
 MAX_PRIM_TRIANGLES = 2_000_000
 #: width of curves and points without usable widths, as a fraction of their points' bounding-box diagonal
@@ -142,12 +174,12 @@ class _Strip:
     nz: np.ndarray
 
 
-def _arc(cz: float, radius: float, lat0: float, lat1: float) -> _Strip:
-    """A meridian arc of the sphere centred ``cz`` on the spine, in latitude steps of at most 180 / (:data:`SPHERE_SEGMENTS` / 2) degrees.
+def _arc(cz: float, radius: float, lat0: float, lat1: float, rows: int) -> _Strip:
+    """A meridian arc of the sphere centred ``cz`` on the spine, in latitude steps of at most 180 / ``rows`` degrees.
 
     An arc crossing the equator gets a row there, so the widest ring is exact.
     """
-    step = np.pi / (SPHERE_SEGMENTS // 2)
+    step = np.pi / rows
     stops = [lat0, 0.0, lat1] if lat0 < 0 < lat1 else [lat0, lat1]
     pieces = [np.linspace(a, b, max(1, int(np.ceil((b - a) / step - 1e-9))) + 1) for a, b in zip(stops, stops[1:])]
     lat = np.concatenate([pieces[0]] + [p[1:] for p in pieces[1:]])
@@ -203,15 +235,15 @@ def _lathe(strips: list[_Strip], segments: int, frame: np.ndarray) -> Geometry:
     return _geometry(p, n, np.concatenate(triangles), np.concatenate(uvs))
 
 
-def sphere_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
-    """``UsdGeom.Sphere``: :data:`SPHERE_SEGMENTS` x half as many latitude steps, poles on Z."""
+def sphere_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
+    """``UsdGeom.Sphere``: ``density.sphere`` segments x ``density.rows`` latitude steps, poles on Z."""
     size = _sizes(prim, time, warn, ("radius",))
     if size is None:
         return _empty()
-    return _lathe([_arc(0.0, size["radius"], -np.pi / 2, np.pi / 2)], SPHERE_SEGMENTS, np.eye(3))
+    return _lathe([_arc(0.0, size["radius"], -np.pi / 2, np.pi / 2, density.rows)], density.sphere, np.eye(3))
 
 
-def _capsule(prim, time, warn, bottom: str, top: str) -> Geometry:
+def _capsule(prim, time, warn, bottom: str, top: str, density: Density) -> Geometry:
     size = _sizes(prim, time, warn, (bottom, top) if bottom != top else (bottom,), ("height",))
     if size is None:
         return _empty()
@@ -220,38 +252,39 @@ def _capsule(prim, time, warn, bottom: str, top: str) -> Geometry:
         lat = float(np.arcsin((rb - rt) / h))
     else:  # one sphere holds the other (or equal spheres at height 0): the larger alone
         lat = np.pi / 2 * float(np.sign(rb - rt))
-    lower, upper = _arc(-h / 2, rb, -np.pi / 2, lat), _arc(h / 2, rt, lat, np.pi / 2)
+    rows = 2 * density.cap_rows  # _arc's steps over 180 degrees
+    lower, upper = _arc(-h / 2, rb, -np.pi / 2, lat, rows), _arc(h / 2, rt, lat, np.pi / 2, rows)
     joined = _Strip(*(np.concatenate([getattr(lower, f), getattr(upper, f)]) for f in ("r", "z", "nr", "nz")))
-    return _lathe([joined], SPHERE_SEGMENTS, _axis(prim, time))
+    return _lathe([joined], density.sphere, _axis(prim, time))
 
 
-def capsule_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
+def capsule_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
     """``UsdGeom.Capsule``: a cylinder of ``height`` between two hemispheres of ``radius``."""
-    return _capsule(prim, time, warn, "radius", "radius")
+    return _capsule(prim, time, warn, "radius", "radius", density)
 
 
-def capsule1_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
+def capsule1_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
     """``UsdGeom.Capsule_1``: spheres of ``radiusBottom`` / ``radiusTop`` at ``-+height/2`` and their tangent cone."""
-    return _capsule(prim, time, warn, "radiusBottom", "radiusTop")
+    return _capsule(prim, time, warn, "radiusBottom", "radiusTop", density)
 
 
-def _frustum(prim, time, rb: float, rt: float, h: float) -> Geometry:
-    """Closed conical frustum: flat caps (own vertices) and a smooth side, :data:`ROUND_SEGMENTS` around."""
+def _frustum(prim, time, rb: float, rt: float, h: float, density: Density) -> Geometry:
+    """Closed conical frustum: flat caps (own vertices) and a smooth side, ``density.round`` segments around."""
     strips = [
         _line(0.0, -h / 2, rb, -h / 2, (0.0, -1.0)),
         _line(rb, -h / 2, rt, h / 2, (h, rb - rt)),
         _line(rt, h / 2, 0.0, h / 2, (0.0, 1.0)),
     ]
-    return _lathe(strips, ROUND_SEGMENTS, _axis(prim, time))
+    return _lathe(strips, density.round, _axis(prim, time))
 
 
-def cylinder_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
+def cylinder_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
     """``UsdGeom.Cylinder``: ``radius``, ``height`` along ``axis``, capped."""
     size = _sizes(prim, time, warn, ("radius", "height"))
-    return _empty() if size is None else _frustum(prim, time, size["radius"], size["radius"], size["height"])
+    return _empty() if size is None else _frustum(prim, time, size["radius"], size["radius"], size["height"], density)
 
 
-def cylinder1_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
+def cylinder1_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
     """``UsdGeom.Cylinder_1``: ``radiusBottom`` at ``-height/2``, ``radiusTop`` at ``+height/2`` (either may be 0)."""
     size = _sizes(prim, time, warn, ("height",), ("radiusBottom", "radiusTop"))
     if size is None:
@@ -259,13 +292,13 @@ def cylinder1_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
     if size["radiusBottom"] == 0 and size["radiusTop"] == 0:
         warn(("gprim-size", str(prim.GetPath())), "%s: Cylinder_1 radiusBottom and radiusTop are both 0; not drawn", prim.GetPath())
         return _empty()
-    return _frustum(prim, time, size["radiusBottom"], size["radiusTop"], size["height"])
+    return _frustum(prim, time, size["radiusBottom"], size["radiusTop"], size["height"], density)
 
 
-def cone_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
+def cone_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
     """``UsdGeom.Cone``: base of ``radius`` at ``-height/2``, apex at ``+height/2``."""
     size = _sizes(prim, time, warn, ("radius", "height"))
-    return _empty() if size is None else _frustum(prim, time, size["radius"], 0.0, size["height"])
+    return _empty() if size is None else _frustum(prim, time, size["radius"], 0.0, size["height"], density)
 
 
 # ---------------------------------------------------------------------------
@@ -734,6 +767,18 @@ TESSELLATORS: dict[type, Tessellator] = {
     UsdGeom.BasisCurves: curves_geometry,
     UsdGeom.Points: points_geometry,
 }
+
+
+#: the tessellators that take a :class:`Density`
+_ROUND = (UsdGeom.Sphere, UsdGeom.Cylinder, UsdGeom.Cylinder_1, UsdGeom.Cone, UsdGeom.Capsule, UsdGeom.Capsule_1)
+
+
+def tessellators(density: str = "fine") -> dict[type, Tessellator]:
+    """:data:`TESSELLATORS` with the round solids at the ``scene.tessellation`` density named ``density``."""
+    if density == "fine":
+        return TESSELLATORS
+    chosen = DENSITIES[density]
+    return {schema: partial(fn, density=chosen) if schema in _ROUND else fn for schema, fn in TESSELLATORS.items()}
 
 
 def tessellator_for(prim: Usd.Prim, table: dict[type, Tessellator] = TESSELLATORS) -> Tessellator | None:

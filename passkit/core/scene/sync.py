@@ -202,14 +202,15 @@ class _Plan:
 class SceneSync:
     """One stage's scene over time: :meth:`scene_at` per time code; :meth:`close` when done.
 
-    ``camera_path``, ``textures`` and ``default_light`` as for
+    ``camera_path``, ``textures``, ``default_light`` and ``tessellation`` as for
     :func:`passkit.core.scene.extract.extract_scene`. The sync listens to the
     stage's ``ObjectsChanged`` notices from its creation on; the stage
     modifiers run before each :meth:`scene_at`, so their edits are seen.
     """
 
-    def __init__(self, stage: Usd.Stage, camera_path: str | None = None, textures: TextureCache | None = None, default_light: str = "auto"):
+    def __init__(self, stage: Usd.Stage, camera_path: str | None = None, textures: TextureCache | None = None, default_light: str = "auto", tessellation: str = "fine"):
         self.stage = stage
+        self.tessellation = tessellation
         self.camera_path = str(camera_path) if camera_path else None
         self.textures = textures if textures is not None else TextureCache()
         self.default_light = default_light
@@ -263,7 +264,7 @@ class SceneSync:
             if record.reshapes:
                 self._memo.drop(str(record.source.prim.GetPath()))
         self.stats.full = True
-        ex = self._ex = _Extractor(self.stage, time, self.textures, self._warn, self._memo)
+        ex = self._ex = _Extractor(self.stage, time, self.textures, self._warn, self._memo, self.tessellation)
         if self.camera_path:
             self._camera = authored_camera(self.stage, self.camera_path, ex.to_world, ex.mpu, time)
         ex.run()
