@@ -10,6 +10,8 @@
 * :func:`usd_diagnostics`: OpenUSD's own diagnostics (Tf warnings, errors,
   statuses) while a block runs become ``passkit`` log lines, one per problem;
   nothing reaches stderr raw.
+* ``.mtlx`` sublayers, references and payloads compose through MaterialX
+  conversions (:mod:`passkit.mtlx.compose`, ``docs/materialx.md``).
 * :func:`read_render_settings` reads the ``UsdRender.Settings`` prim and its
   ``passkit:`` attributes (see ``docs/attributes.md``).
 * :func:`stage_up_axis_matrix` is the 4x4 that maps stage space to passkit
@@ -82,14 +84,22 @@ def open_stage(path: str | os.PathLike, seen: set[str] | None = None) -> Usd.Sta
         raise PasskitError(f"{path}: file is not readable")
     if not path.lower().endswith(_READABLE):
         raise PasskitError(f"{path}: not a USD file (expected .usd, .usda, .usdc or .usdz)")
+    from passkit.mtlx import compose as mtlx
+
     seen = set() if seen is None else seen
     with usd_diagnostics(path, seen):
+        try:
+            held = mtlx.prepare(path)  # .mtlx arcs repointed at converted layers (docs/materialx.md)
+        except Tf.ErrorException:
+            held = []  # the root layer does not open: Stage.Open says why
         try:
             stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
         except Tf.ErrorException as err:
             raise PasskitError(f"{path}: cannot open USD stage: {tf_error_line(err)}") from None
         if stage is None:
             raise PasskitError(f"{path}: cannot open USD stage")
+        mtlx.repoint_stage(stage)
+        del held
         for err in stage.GetCompositionErrors():  # OpenUSD's _ReportErrors warnings say the same: given once
             _report(logging.WARNING, f"{path}: {_one_line(str(err))}", seen)
     return stage
