@@ -142,7 +142,13 @@ class Shape(Protocol):
 
 @runtime_checkable
 class Geometry(Protocol):
-    """The frame's scene geometry on the GPU (``ctx.geometry``), drawn through ``mesh.vert`` programs."""
+    """The frame's scene geometry on the GPU (``ctx.geometry``), drawn through ``mesh.vert`` programs.
+
+    ``cull_back_faces`` is the ``scene.cull_back_faces`` setting: ``draw`` culls the back faces of
+    single-sided meshes only when it is true (both faces are drawn otherwise, as usdrecord draws them).
+    """
+
+    cull_back_faces: bool
 
     def draw(self, program: moderngl.Program, scene: Scene, *, materials: bool = True, view_proj: np.ndarray | None = None) -> int:
         """Every opaque and masked part, frustum-culled by ``view_proj`` (world -> clip); the draw calls issued."""

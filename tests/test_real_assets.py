@@ -3,7 +3,8 @@ light, black with ``scene.default_light=off`` (only then), never a traceback.
 
 Two assets are exempt from "non-black", each for a reason the test checks: ``jointInfluences.usda``
 (OpenUSD's skinning-query error cases) has no points at all, and ``blendshapes.usda``'s planes are
-single-sided and face away from the default framing camera, which culls it per ``doubleSided``.
+single-sided and face away from the default framing camera: their back faces are drawn, as usdrecord draws
+them, but keep their own normal (``doubleSided = 0``), so the camera headlight leaves them dark.
 """
 
 from __future__ import annotations
@@ -84,4 +85,4 @@ def test_the_exempt_assets_are_exempt_for_their_reasons():
         assert not plane.double_sided
         normal = plane.world[:3, :3] @ plane.normals[0]
         toward_eye = scene.camera.world_position - plane.world_bounds.mean(axis=0)
-        assert normal @ toward_eye < 0  # its front faces away from the framing camera: culled
+        assert normal @ toward_eye < 0  # its front faces away from the framing camera: a back face, unlit by the headlight

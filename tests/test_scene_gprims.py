@@ -568,13 +568,16 @@ def quads_stage(path: Path, light_dir, facing: float, ground: bool = False) -> P
 
 
 @pytest.mark.parametrize("pipeline", ["lpp", "forward"])
-def test_double_sided_quad_seen_from_behind_is_drawn_and_lit_by_its_facing_normal(tmp_path, pipeline):
-    """Quads facing +Z seen from -Z, lit from the camera's side: the single-sided one is culled, the double-sided one
-    shades as if its normal were -Z (Lambert: 0.5 * cos), in the G-buffer + material passes and in forward shading."""
+@pytest.mark.parametrize("cull", [False, True], ids=["both-faces", "cull-back-faces"])
+def test_double_sided_quad_seen_from_behind_is_drawn_and_lit_by_its_facing_normal(tmp_path, pipeline, cull):
+    """Quads facing +Z seen from -Z, lit from the camera's side: the double-sided one shades as if its normal were -Z
+    (Lambert: 0.5 * cos), in the G-buffer + material passes and in forward shading. The single-sided one is drawn
+    (as usdrecord draws it) with its own normal, facing away from the light: black; ``scene.cull_back_faces`` culls it."""
     light = np.array([0.3, 0.2, -1.0])
     stage = quads_stage(tmp_path / "quads.usda", light, facing=1.0)
     out = tmp_path / "quads.exr"
-    passkit.render(str(stage), str(out), pipeline=pipeline, profile=str(tiny_profile(tmp_path)), camera="/Cam", aovs=["depth"] + (["normals"] if pipeline == "forward" else []))
+    passkit.render(str(stage), str(out), pipeline=pipeline, profile=str(tiny_profile(tmp_path)), camera="/Cam", aovs=["depth"] + (["normals"] if pipeline == "forward" else []),
+                   overrides={"scene.cull_back_faces": cull})
     px, spec = read_image(str(out))
     rgb = px[..., :3]
     h, w = rgb.shape[:2]
@@ -585,21 +588,22 @@ def test_double_sided_quad_seen_from_behind_is_drawn_and_lit_by_its_facing_norma
     assert np.all(single < 1e-3)
     names = list(spec.channelnames)
     depth = px[..., names.index("depth.Z")]
-    assert np.all(depth[h // 2 - 3 : h // 2 + 3, w // 2 + 14 : w // 2 + 20] == 1.0)  # not in the depth pass either
+    single_depth = depth[h // 2 - 3 : h // 2 + 3, w // 2 + 14 : w // 2 + 20]
+    assert np.all(single_depth == 1.0) if cull else np.all(single_depth < 1.0)  # culled from the depth pass too
     assert np.all(depth[h // 2 - 3 : h // 2 + 3, w // 2 - 20 : w // 2 - 14] < 1.0)
     if pipeline == "forward":
         n = px[..., [names.index(f"normals.{c}") for c in "RGB"]][h // 2, w // 2 - 17]
         assert np.allclose(n, [0, 0, -1], atol=1e-2)  # the facing normal
 
 
-def shadow_behind_quads(stage: Path, tmp_path: Path) -> tuple[float, float]:
+def shadow_behind_quads(stage: Path, tmp_path: Path, **settings) -> tuple[float, float]:
     """lpp + csm from a camera at (0, 4, 3): (largest shadow-mask value on the floor behind the double-sided quad,
     smallest behind the single-sided one)."""
     layer = Usd.Stage.Open(str(stage))
     cam = layer.GetPrimAtPath("/Cam")
     cam.GetAttribute("xformOp:transform").Set(Gf.Matrix4d().SetLookAt(Gf.Vec3d(0, 4, 3), Gf.Vec3d(0, 0, -2), Gf.Vec3d(0, 1, 0)).GetInverse())
     layer.GetRootLayer().Save()
-    session = Session(str(stage), str(tiny_profile(tmp_path)), "lpp", "/Cam")
+    session = Session(str(stage), str(tiny_profile(tmp_path)), "lpp", "/Cam", overrides=settings)
     graph = session.compile(["shadow_mask", "depth"])
     session.prepare(graph)
     scene = session.scene_at(session.default_time())
@@ -619,13 +623,16 @@ def shadow_behind_quads(stage: Path, tmp_path: Path) -> tuple[float, float]:
     return float(mask[behind_double].max()), float(mask[behind_single].min())
 
 
-def test_double_sided_caster_shadows_from_behind_single_sided_does_not(tmp_path):
-    """csm: single-sided casters go into the merged batch with back faces culled; double-sided ones are drawn unculled.
+def test_both_faces_cast_shadows_single_sided_culled_on_request(tmp_path):
+    """csm: every caster casts with both faces, as in Storm's shadow pass; with ``scene.cull_back_faces`` the merged
+    batch of single-sided casters culls back faces, double-sided ones are drawn unculled.
 
-    The quads face -Z, away from a sun at +Z, above a floor at z = -2: only the double-sided one shadows it.
+    The quads face -Z, away from a sun at +Z, above a floor at z = -2.
     """
     stage = quads_stage(tmp_path / "casters.usda", (0.0, 0.0, 1.0), facing=-1.0, ground=True)
     double, single = shadow_behind_quads(stage, tmp_path)
+    assert double < 0.1 and single < 0.1
+    double, single = shadow_behind_quads(stage, tmp_path, **{"scene.cull_back_faces": True})
     assert double < 0.1 and single > 0.9
 
 

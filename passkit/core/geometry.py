@@ -40,6 +40,7 @@ import numpy as np
 from passkit.core.device import Device
 from passkit.core.glext import set_texture_wrap
 from passkit.model import Material, Mesh, Scene, Texture, gl_matrix
+from passkit.core.sides import flips_back_normal, mesh_cull
 from passkit.core.shading import BASE, MATERIAL_UNIT_BASE, Variant, constant_uniforms, material_variant, variant_defines
 from passkit.errors import CapabilityError
 
@@ -57,6 +58,7 @@ _NOT_PER_PASS = ("u_palette", "u_model", "u_normal_matrix")
 _SAMPLER_TYPES = (0x8B5E, 0x8B5F, 0x8B60, 0x8B62, 0x8DC1)  # sampler2D, 3D, Cube, 2DShadow, 2DArray
 
 log = logging.getLogger("passkit")
+_FLIP_BYTES = {False: np.float32(0.0).tobytes(), True: np.float32(1.0).tobytes()}
 
 
 #: frames a merged caster batch is kept after it was last drawn (the camera or the casters may come back)
@@ -413,8 +415,9 @@ class SceneGeometry:
     ``uploads`` counts the meshes uploaded since.
     """
 
-    def __init__(self, device: Device):
+    def __init__(self, device: Device, cull_back_faces: bool = False):
         self.device = device
+        self.cull_back_faces = cull_back_faces  # scene.cull_back_faces (passkit.core.sides)
         self._resident: dict[tuple[str, int], GpuMesh] = {}
         self._by_id: dict[int, GpuMesh] = {}  # the frame's meshes (by object) -> their copies
         self._transient: dict[int, GpuMesh] = {}  # meshes drawn this frame that are not in the frame's scene
@@ -584,10 +587,13 @@ class SceneGeometry:
         world box lies wholly outside the view frustum are skipped (and, on the
         per-draw instancing path, each copy whose box does).
 
-        Single-sided meshes are drawn with back faces culled (counter-clockwise
-        front faces, after the extraction fixed ``leftHanded`` winding; clockwise
-        for copies whose world matrix mirrors, so the front stays the front and
-        ``gl_FrontFacing`` stays true there, as in Hydra).
+        Both faces of every mesh are drawn, as usdrecord draws them; with
+        ``scene.cull_back_faces`` the back faces of single-sided meshes are culled
+        (:mod:`passkit.core.sides`). Front faces are counter-clockwise, after the
+        extraction fixed ``leftHanded`` winding; clockwise for copies whose world
+        matrix mirrors, so the front stays the front and ``gl_FrontFacing`` stays
+        true there, as in Hydra. ``u_flip_back`` tells the shader whether a back
+        face's normal turns toward the viewer (double-sided meshes only).
         """
         meshes = self.by_material(scene) if view_proj is None else self.visible(scene, view_proj)
         return self._draw(program, [(gpu, None) for gpu in meshes], "surface" if materials else "clip", False, view_proj)
@@ -628,7 +634,8 @@ class SceneGeometry:
         current = None
         mirrored = False
         for gpu, copy in items:
-            state.cull_for_mesh(None if gpu.mesh.double_sided else "back")  # the material decides
+            state.cull_for_mesh(mesh_cull(gpu.mesh.double_sided, self.cull_back_faces))
+            flip_back = _FLIP_BYTES[flips_back_normal(gpu.mesh.double_sided)]
             instanced = gpu.instanced and copy is None
             copies = [(gpu.transform_uniforms, gpu.mirrored)]
             if gpu.mesh.instances is not None and copy is not None:  # one copy (sorted blended draws)
@@ -657,6 +664,8 @@ class SceneGeometry:
                     if bound != (id(part.material), id(variant)):
                         self.bind_material(prog, part.material, variant, uniforms)
                         bound = (id(part.material), id(variant))
+                    if "u_flip_back" in uniforms:
+                        uniforms["u_flip_back"].write(flip_back)
                     if batch.palette is not None and "u_palette" in uniforms:
                         uniforms["u_palette"].write(batch.palette)
                     if instanced:

@@ -27,6 +27,7 @@ from passkit.hookspecs import API_VERSION
 from passkit.core.loadstore import SETTINGS as LOADSTORE_SETTINGS
 from passkit.core.profile import ProfileRegistry
 from passkit.core.scene.default_light import SETTINGS as DEFAULT_LIGHT_SETTINGS
+from passkit.core.sides import SETTINGS as SIDES_SETTINGS
 from passkit.errors import PasskitError
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
@@ -40,7 +41,7 @@ class CoreSettings:
 
     name = "scene"
     description = "Scene extraction and graph execution (passkit core)."
-    settings = (*DEFAULT_LIGHT_SETTINGS, *LOADSTORE_SETTINGS)
+    settings = (*DEFAULT_LIGHT_SETTINGS, *SIDES_SETTINGS, *LOADSTORE_SETTINGS)
 
 
 @dataclass

@@ -176,7 +176,9 @@ class ShadowMapPass(Pass):
             with ctx.count(f"casters_{cascade.index}"):
                 if static or (moving & seen).any():  # one draw for every static caster the cascade sees, one for the moving ones
                     prog["u_model"].write(IDENTITY)
-                    ctx.state(depth_only, cull="back")  # merged casters are single-sided (mergeable)
+                    # merged casters are single-sided (mergeable): both faces cast, as in Storm's shadow pass, unless
+                    # scene.cull_back_faces (docs/attributes.md "Back faces")
+                    ctx.state(depth_only, cull="back" if ctx.geometry.cull_back_faces else None)
                     if static:
                         ctx.geometry.merged(static).draw(prog)
                     if (moving & seen).any():  # all of them, so the batch is the same one each cascade and frame

@@ -34,6 +34,7 @@ uniform vec3 u_diffuse;
 uniform vec3 u_specular;
 uniform vec3 u_emissive;
 uniform float u_gloss;
+uniform float u_flip_back;     // 1: a back face's normal turns toward the viewer (doubleSided; passkit.core.sides)
 #if MAT_PARAMS
 uniform vec4 u_mat_params;     // metallic, roughness, opacity, opacityThreshold
 uniform float u_mat_occlusion;
@@ -90,7 +91,8 @@ void material_clip() {
 }
 
 // The shading normal: the geometric one, perturbed by a normal map, flipped toward the viewer on
-// back faces (double-sided meshes: the back of a surface faces the other way everywhere).
+// back faces of double-sided meshes (u_flip_back); a single-sided mesh's back face keeps its normal,
+// as Storm shades it (passkit.core.sides).
 vec3 material_normal() {
     vec3 n = normalize(v_normal);
 #if MAT_TANGENTS && defined(MAT_NORMAL_TEX)
@@ -100,7 +102,7 @@ vec3 material_normal() {
     vec3 m = mat_texel(u_mat_tex[MAT_NORMAL_TEX], MAT_NORMAL_UV, MAT_NORMAL_BORDER).MAT_NORMAL_SWZ;
     n = normalize(t * m.x + b * m.y + n * m.z);
 #endif
-    return gl_FrontFacing ? n : -n;
+    return (gl_FrontFacing || u_flip_back < 0.5) ? n : -n;
 }
 
 Surface material_surface() {
