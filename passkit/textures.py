@@ -7,8 +7,11 @@ Rules (also in ``docs/attributes.md``):
   ``float32``, bottom row first (the layout OpenGL uploads, so USD ``st``
   samples them without a flip).
 * ``sourceColorSpace``: ``raw`` (no decode), ``sRGB`` (decode the colour
-  channels), ``auto`` (decode 8-bit images only). Alpha (the 2nd channel of 2,
-  the 4th of 4) is never decoded.
+  channels), ``auto`` as Storm resolves it (Hio's ``IsColorSpaceSRGB``): a PNG's
+  gamma hint when it states linear (1.0) or sRGB (1 / 2.2), else sRGB for 8-bit
+  images of 3 or 4 channels only, so one- and two-channel 8-bit images
+  (roughness, occlusion, grey maps) and anything deeper read raw. Alpha (the 2nd
+  channel of 2, the 4th of 4) is never decoded.
 * A side larger than the profile's ``max_texture_size`` is downscaled (one
   warning naming the file) so the longer side equals it, keeping the aspect.
 * ``scale`` / ``bias`` of the UsdUVTexture are applied to the decoded values
@@ -40,6 +43,31 @@ def srgb_to_linear(x: np.ndarray) -> np.ndarray:
     """The sRGB transfer function, inverted (IEC 61966-2-1)."""
     x = np.asarray(x, np.float32)
     return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def auto_is_srgb(channels: int, eight_bit: bool, gamma: float = 0.0) -> bool:
+    """Whether ``sourceColorSpace = auto`` decodes an image as sRGB, as Storm decides (Hio's ``IsColorSpaceSRGB``).
+
+    ``gamma`` is a PNG's display gamma as OpenImageIO reports it (``oiio:Gamma``,
+    2.2 for a gAMA chunk of 1 / 2.2; 0 when none): 1 is linear, 2.2 sRGB;
+    otherwise (none, or another value) 8-bit images of 3 or 4 channels are sRGB.
+    """
+    if gamma > 0.0:
+        if abs(gamma - 1.0) < 0.1 * 2.2:  # Hio compares the encoding exponent (1 / gamma) within 0.1
+            return False
+        if abs(1.0 / gamma - 1.0 / 2.2) < 0.1:
+            return True
+    return eight_bit and channels in (3, 4)
+
+
+def png_gamma(spec) -> float:
+    """A PNG's gAMA hint as a display gamma (2.2, or 1.0 where OpenImageIO names the file linear); 0 for none or another format."""
+    if str(spec.getattribute("oiio:SourceFileFormat") or "").lower() != "png":
+        return 0.0
+    gamma = spec.getattribute("oiio:Gamma")
+    if gamma:
+        return float(gamma)
+    return 1.0 if str(spec.getattribute("oiio:ColorSpace") or "").lower().startswith("lin") else 0.0
 
 
 def _read_image_bytes_to_file(resolved: str) -> str | None:
@@ -99,6 +127,7 @@ def read_image(resolved: str, color_space: str = "auto", display: str | None = N
             log.warning("texture %s: cannot decode%s", name, why)
             return None
         wrap_meta = str(spec.getattribute("wrapmodes") or "")
+        gamma = png_gamma(spec)
     finally:
         if tmp is not None:
             try:
@@ -109,8 +138,7 @@ def read_image(resolved: str, color_space: str = "auto", display: str | None = N
         pixels = pixels[:, :, None]
     pixels = pixels[..., :4]
     c = pixels.shape[2]
-    eight_bit = spec.format.basetype == oiio.UINT8
-    if color_space == "sRGB" or (color_space not in ("raw", "sRGB") and eight_bit):
+    if color_space == "sRGB" or (color_space not in ("raw", "sRGB") and auto_is_srgb(c, spec.format.basetype == oiio.UINT8, gamma)):
         n_color = 1 if c == 2 else min(c, 3)
         pixels = pixels.copy()
         pixels[..., :n_color] = srgb_to_linear(pixels[..., :n_color])

@@ -134,7 +134,7 @@ def material_variant(material: Material, mesh: Mesh, usage: str, units: int) -> 
         defines[f"{prefix}_TEX"] = keys.index(tex.key())
         defines[f"{prefix}_SWZ"] = tex.channels
         defines[f"{prefix}_UV"] = _UV_SETS[set_of[name]]
-        defines[f"{prefix}_BORDER"] = f"vec2({float(tex.wrap[0] == 'black'):.1f}, {float(tex.wrap[1] == 'black'):.1f})"
+        defines[f"{prefix}_BORDER"] = border_define(tex)
     if textures:
         defines["MAT_TEXTURES"] = len(textures)
     if sets:
@@ -222,8 +222,14 @@ def st_transform(st: np.ndarray, affine: np.ndarray | None) -> np.ndarray:
     return st @ a[:, :2].T + a[:, 2]
 
 
+def border_define(tex: TextureInput) -> str:
+    """``MAT_<INPUT>_BORDER``: the texture's width and height in texels on the axes whose wrap is ``black``, else 0."""
+    h, w = tex.texture.pixels.shape[:2]
+    return f"vec2({float(w if tex.wrap[0] == 'black' else 0):.1f}, {float(h if tex.wrap[1] == 'black' else 0):.1f})"
+
+
 def _wrap_index(i: np.ndarray, size: int, mode: str) -> np.ndarray:
-    """Texel indices through a wrap mode, as GL applies it to each bilinear tap (``black``: clamp, zeroed by the shader)."""
+    """Texel indices through a wrap mode, as GL applies it to each bilinear tap (``black``: clamp, weighted by the shader)."""
     if mode == "repeat":
         return np.mod(i, size)
     if mode == "mirror":
@@ -237,25 +243,25 @@ def sample(tex: TextureInput, st: np.ndarray) -> np.ndarray:
 
     The twin of ``mat_texel`` for magnified textures (mip level 0, ``GL_LINEAR``):
     taps at ``floor(uv * size - 0.5)`` and the next texel, each wrapped; ``black``
-    reads 0 where ``uv`` lies outside [0, 1] on its axis.
+    is a transparent black border (GL's clamp-to-border, as Storm samples it):
+    the clamped read times ``clip(min(uv, 1 - uv) * size + 0.5, 0, 1)`` on its
+    axis, the weight of the footprint's taps inside the image.
     """
     uv = st_transform(st, tex.st)
     pixels = tex.texture.pixels
     h, w = pixels.shape[:2]
-    taps, weights, outside = [], [], np.zeros(len(uv), bool)
+    taps, weights, keep = [], [], np.ones(len(uv))
     for axis, (mode, size) in enumerate(zip(tex.wrap, (w, h))):
         x = uv[:, axis] * size - 0.5
         i0 = np.floor(x)
         taps.append((_wrap_index(i0.astype(np.int64), size, mode), _wrap_index(i0.astype(np.int64) + 1, size, mode)))
         weights.append(x - i0)
         if mode == "black":
-            outside |= (uv[:, axis] < 0) | (uv[:, axis] > 1)
+            keep *= np.clip(np.minimum(uv[:, axis], 1.0 - uv[:, axis]) * size + 0.5, 0.0, 1.0)
     (u0, u1), (v0, v1) = taps
     fu, fv = (f[:, None] for f in weights)
     texels = (pixels[v0, u0] * (1 - fu) + pixels[v0, u1] * fu) * (1 - fv) + (pixels[v1, u0] * (1 - fu) + pixels[v1, u1] * fu) * fv
-    picked = texels[:, ["rgba".index(c) for c in tex.channels]]
-    picked[outside] = 0.0
-    return picked
+    return texels[:, ["rgba".index(c) for c in tex.channels]] * keep[:, None]
 
 
 def surface(material: Material, *, base=None, metallic=None, specular=None, roughness=None, emissive=None, opacity=None, occlusion=None) -> dict[str, np.ndarray]:

@@ -50,6 +50,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdShade
 
 from passkit.model import TEXTURE_INPUTS, WRAP_MODES, Material, TextureInput
 from passkit.textures import TextureCache, load_texture, srgb_to_linear
+from passkit.core.shading import sample
 
 __all__ = ["MaterialReader", "glossiness_from_roughness", "load_texture", "srgb_to_linear"]
 
@@ -411,6 +412,13 @@ class MaterialReader:
         if channels is None:  # the alpha of an image without alpha: UsdUVTexture gives 1
             return _Input(1.0 if scalar else np.ones(3, np.float32), key=None)
         wrap = tuple(self._wrap(tex, axis, image.wrap, material) for axis in ("S", "T"))
+        if _value_source(tex, "st", t) is None or _value_source(tex, "st", t)[0] != "output":
+            # Storm reads a texture whose st connects to nothing at st = (0, 0) (hdSt's codegen: no sampler
+            # coordinates), whatever value is authored: one texel blend through the wrap modes, a constant
+            tin = TextureInput(texture=texture, channels=channels, wrap=wrap)
+            at_origin = sample(tin, np.zeros((1, 2)))[0].astype(np.float64)
+            value = float(at_origin[0]) if scalar else _vec3(at_origin)
+            return _Input(value, key=("st-origin", resolved, channels, wrap, round(value, 6) if scalar else tuple(np.round(value, 6))))
         st_primvar, st = self._st(tex)
         sampled = texture.pixels[..., ["rgba".index(c) for c in channels]]
         mean = sampled.reshape(-1, len(channels)).astype(np.float64).mean(axis=0)

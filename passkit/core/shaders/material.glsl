@@ -6,7 +6,8 @@
 // textures or primvars does. A variant adds, by define (material_features.glsl):
 //   MAT_<INPUT>_TEX  sampler slot of u_mat_tex holding the input's texture, with
 //   MAT_<INPUT>_SWZ  the channels it reads, MAT_<INPUT>_UV its texture coordinates and
-//   MAT_<INPUT>_BORDER (1, 1) per axis whose wrap mode is black (outside [0, 1] reads 0);
+//   MAT_<INPUT>_BORDER the texture's size in texels on each axis whose wrap mode is black, else 0
+//   (mat_texel: a transparent black border, as Storm's clamp-to-border);
 //   INPUT in DIFFUSE EMISSIVE SPECULAR METALNESS ROUGHNESS OPACITY NORMAL OCCLUSION;
 //   MAT_VERTEX_COLOR / MAT_VERTEX_OPACITY  diffuseColor / opacity from v_color;
 //   MAT_PER_PIXEL_METALLIC  the metallic workflow evaluated per pixel (base or metallic varies);
@@ -53,11 +54,15 @@ struct Surface {
     vec3 normal;     // world-space unit shading normal, facing the viewer's side
 };
 
-// A texel that reads 0 outside [0, 1] on the axes of `border` (the "black" wrap mode).
+// A texel through the "black" wrap mode on the axes where `border` holds the texture's size in texels
+// (0 elsewhere): GL's clamp-to-border with a transparent black border, as Storm samples it (the
+// sampler clamps to the edge; the weight of the in-range taps of the bilinear footprint scales it:
+// clamp(min(uv, 1 - uv) * size + 0.5, 0, 1) per axis, so the border fades in over the outer half texel
+// and reads 0 from half a texel outside [0, 1] on). numpy twin: passkit.core.shading.sample.
 vec4 mat_texel(sampler2D s, vec2 uv, vec2 border) {
-    vec2 outside = vec2(greaterThan(uv, vec2(1.0))) + vec2(lessThan(uv, vec2(0.0)));
-    float keep = 1.0 - max(outside.x * border.x, outside.y * border.y);
-    return TEXTURE2D(s, uv) * keep;
+    vec2 edge = clamp(min(uv, 1.0 - uv) * border + 0.5, 0.0, 1.0);
+    vec2 keep = mix(vec2(1.0), edge, vec2(greaterThan(border, vec2(0.0))));
+    return TEXTURE2D(s, uv) * (keep.x * keep.y);
 }
 
 // The Blinn-Phong exponent of a UsdPreviewSurface roughness (twin: glossiness_from_roughness).
