@@ -71,11 +71,14 @@ class TextureInput:
 
 @dataclass(eq=False)
 class Material:
-    """A UsdPreviewSurface reduced to the Lambert + Blinn-Phong model.
+    """A UsdPreviewSurface's inputs, and what Storm derives from them.
 
-    ``diffuse_color`` and ``specular_color`` are the *derived* Lambert albedo and
-    Blinn-Phong specular colour of the constant inputs (metallic workflow:
-    ``specular = lerp(0.04, base, metallic)``, ``diffuse = base * (1 - metallic)``);
+    ``diffuse_color``, ``specular_color`` and ``f90`` are the *derived* diffuse
+    albedo and specular colours at normal (F0) and grazing (F90) incidence of the
+    constant inputs, as Storm's previewSurface derives them (metallic workflow,
+    with ``R = (1 - ior) / (1 + ior)`` and ``spec = lerp(1, base, metallic)``:
+    ``F0 = lerp(R^2 spec, spec, metallic)``, ``F90 = spec``, ``diffuse = base * (1 - metallic)``;
+    specular workflow: ``F0 = specularColor``, ``F90 = 1``, ``diffuse = base``);
     ``base_color``, ``metallic`` and ``use_specular_workflow`` keep the authored
     values the shader needs when a texture or a primvar varies them per pixel.
     ``glossiness`` is the Blinn-Phong exponent ``n`` derived from ``roughness``
@@ -102,6 +105,10 @@ class Material:
     use_specular_workflow: bool = False
     opacity_threshold: float = 0.0
     occlusion: float = 1.0
+    f90: np.ndarray | None = None  # (3,) specular colour at grazing incidence (None: 1, the specular workflow's)
+    ior: float = 1.5
+    clearcoat: float = 0.0
+    clearcoat_roughness: float = 0.01
     textures: dict[str, TextureInput] = field(default_factory=dict)
     primvars: dict[str, str] = field(default_factory=dict)
     st_primvar: str = "st"

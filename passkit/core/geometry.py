@@ -7,8 +7,8 @@ space), ``a_uv`` (vec2, the texture coordinates); meshes with primvar colours
 or normal-mapped materials add ``a_color`` / ``a_tangent`` (vec4 each) in a
 second buffer. Attributes a program does not use are skipped. Per draw it
 sets ``u_model`` (object -> world) and ``u_normal_matrix`` (inverse-transpose
-of its upper 3x3), and the material of each part: the four constants
-``u_diffuse``, ``u_specular``, ``u_emissive``, ``u_gloss``, plus what the
+of its upper 3x3), and the material of each part: the constants
+``u_diffuse``, ``u_specular``, ``u_emissive``, ``u_surface``, ``u_f90``, plus what the
 part's material variant binds (:mod:`passkit.core.shading`: textures on units
 ``MATERIAL_UNIT_BASE`` and up, ``u_mat_params``, ``u_mat_st``).
 

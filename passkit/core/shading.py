@@ -6,7 +6,8 @@ in *variants*, one per set of defines (``material_features.glsl``,
 mesh, and the ``MAT_*`` features of :func:`material_variant` from the material.
 A material without textures, per-vertex primvars, cut-out or occlusion has no
 feature and draws with the base variant, the program as declared, reading only
-``u_diffuse``, ``u_specular``, ``u_emissive`` and ``u_gloss``.
+``u_diffuse``, ``u_specular``, ``u_emissive``, ``u_surface`` and ``u_f90``
+(:func:`constant_uniforms`).
 
 Usages (what a pass draws the material for):
 
@@ -199,15 +200,22 @@ def scene_variants(scene, units: int, caps) -> list[dict[str, object]]:
 
 
 def constant_uniforms(material: Material, variant: Variant) -> list[tuple[str, bytes]]:
-    """The four constants every variant reads (``u_diffuse`` is the base colour under per-pixel metallic)."""
+    """The constants every variant reads (``u_diffuse`` is the base colour under per-pixel metallic; material.glsl)."""
     per_pixel = any(k == "MAT_PER_PIXEL_METALLIC" for k, _ in variant.defines)
     diffuse = material.base_color if per_pixel and material.base_color is not None else material.diffuse_color
+    f90 = np.ones(3, np.float32) if material.f90 is None else np.asarray(material.f90, np.float32)
     return [
         ("u_diffuse", np.asarray(diffuse, np.float32).tobytes()),
         ("u_specular", np.asarray(material.specular_color, np.float32).tobytes()),
         ("u_emissive", np.asarray(material.emissive_color, np.float32).tobytes()),
-        ("u_gloss", np.float32(material.glossiness).tobytes()),
+        ("u_surface", np.array([material.glossiness, material.roughness, material.clearcoat, material.clearcoat_roughness], np.float32).tobytes()),
+        ("u_f90", np.array([*f90, coat_f0(material.ior)], np.float32).tobytes()),
     ]
+
+
+def coat_f0(ior: float) -> float:
+    """``((1 - ior) / (1 + ior))^2``: the metallic workflow's dielectric F0 and the clearcoat's (0.04 at ior 1.5)."""
+    return ((1.0 - ior) / (1.0 + ior)) ** 2 if ior != -1.0 else 1.0
 
 
 # --------------------------------------------------------------------------- numpy twin
@@ -267,7 +275,9 @@ def sample(tex: TextureInput, st: np.ndarray) -> np.ndarray:
 def surface(material: Material, *, base=None, metallic=None, specular=None, roughness=None, emissive=None, opacity=None, occlusion=None) -> dict[str, np.ndarray]:
     """The shader's ``Surface`` from per-pixel input values (each (N, C) or None for the constant).
 
-    Numpy twin of ``material_surface()`` in ``material.glsl``, normal aside.
+    Numpy twin of ``material_surface()`` in ``material.glsl``, normal aside: ``diffuse``,
+    ``specular`` (F0), ``f90``, ``emissive``, ``roughness``, ``gloss``, ``coat``, ``opacity``,
+    ``occlusion``.
     """
     from passkit.core.scene.material import glossiness_from_roughness
 
@@ -275,17 +285,27 @@ def surface(material: Material, *, base=None, metallic=None, specular=None, roug
     if material.use_specular_workflow:
         diffuse = b if base is not None else np.asarray(material.diffuse_color, np.float64).reshape(1, 3)
         spec = np.asarray(material.specular_color if specular is None else specular, np.float64).reshape(-1, 3)
+        f90 = np.ones((1, 3))
+    elif base is None and metallic is None:  # the constants, as the material derived them
+        diffuse = np.asarray(material.diffuse_color, np.float64).reshape(1, 3)
+        spec = np.asarray(material.specular_color, np.float64).reshape(1, 3)
+        f90 = np.ones((1, 3)) if material.f90 is None else np.asarray(material.f90, np.float64).reshape(1, 3)
     else:
         m = np.asarray(material.metallic if metallic is None else metallic, np.float64).reshape(-1, 1)
+        r2 = coat_f0(material.ior)
+        f90 = 1.0 + (b - 1.0) * m
         diffuse = b * (1 - m)
-        spec = 0.04 * (1 - m) + b * m
-    r = None if roughness is None else np.asarray(roughness, np.float64).reshape(-1)
-    gloss = np.array([material.glossiness]) if r is None else np.array([glossiness_from_roughness(x) for x in r])
+        spec = r2 * f90 + (f90 - r2 * f90) * m
+    r = np.asarray(material.roughness if roughness is None else roughness, np.float64).reshape(-1)
+    gloss = np.array([material.glossiness]) if roughness is None else np.array([glossiness_from_roughness(x) for x in r])
     return {
         "diffuse": diffuse,
         "specular": spec,
+        "f90": f90,
         "emissive": np.asarray(material.emissive_color if emissive is None else emissive, np.float64).reshape(-1, 3),
+        "roughness": r,
         "gloss": gloss,
+        "coat": (float(material.clearcoat), float(material.clearcoat_roughness), coat_f0(material.ior)),
         "opacity": np.asarray(material.opacity if opacity is None else opacity, np.float64).reshape(-1),
         "occlusion": np.asarray(material.occlusion if occlusion is None else occlusion, np.float64).reshape(-1),
     }

@@ -30,11 +30,13 @@ from passkit.shadows import ATLAS, LOOKUP, compare_mode, lookup_defines, shadow_
 from passkit.shadows import MASK as SHADOW_MASK
 from passkit.falloff import LINEAR, PointFalloff
 from passkit.falloff import SETTINGS as FALLOFF_SETTINGS
+from passkit import surface_model
+from passkit.surface_model import SETTINGS as SURFACE_SETTINGS
 
 SHADERS = Path(__file__).parent / "shaders"
-#: fragment uniform vectors the forward shader uses besides the light arrays (4 material constants,
+#: fragment uniform vectors the forward shader uses besides the light arrays (5 material constants, u_flip_back,
 #: 2 material-variant parameters, u_eye, u_base, u_output_scale, u_light_count, u_sh[7] of sh.glsl, u_inv_size)
-RESERVED_FRAGMENT_VECTORS = 18
+RESERVED_FRAGMENT_VECTORS = 20
 #: the transparent variant's extra: the atlas lookup (u_shadow_world_to_atlas 4, u_shadow_tile, u_atlas_size)
 #: instead of the mask's u_inv_size
 TRANSPARENT_EXTRA_VECTORS = 5
@@ -109,7 +111,7 @@ class ForwardShade(Pass):
     name = "forward.shade"
     description = "All lights per pixel into the linear scene target, depth-tested against the pre-pass."
     shader_dir = SHADERS
-    settings = FALLOFF_SETTINGS  # shared with lpp.lights: passkit.falloff
+    settings = (*FALLOFF_SETTINGS, *SURFACE_SETTINGS)  # shared with lpp: passkit.falloff, passkit.surface_model
 
     def setup(self, builder, settings, profile):
         self.falloff = PointFalloff.from_settings(settings)
@@ -122,7 +124,8 @@ class ForwardShade(Pass):
         vectors = profile.caps["max_fragment_uniform_vectors"]
         self.max_lights = {False: lights_per_batch(vectors), True: lights_per_batch(vectors, VECTORS_PER_SHAPED_LIGHT)}
         for shaped, name in ((False, "shade"), (True, "shade_shaped")):
-            builder.program(name, "mesh", "forward", {"MAX_LIGHTS": self.max_lights[shaped], "SHADOWS": int(self.shadows), "SHAPED": int(shaped), **self.falloff.defines()})
+            builder.program(name, "mesh", "forward", {"MAX_LIGHTS": self.max_lights[shaped], "SHADOWS": int(self.shadows), "SHAPED": int(shaped),
+                                                       **self.falloff.defines(), **surface_model.defines(settings)})
 
     def execute(self, ctx, scene):
         fbo = ctx.framebuffer("main")
@@ -167,14 +170,14 @@ class ForwardTransparent(Pass):
     name = "forward.transparent"
     description = "Blended surfaces over the scene target, back to front, premultiplied over."
     shader_dir = SHADERS
-    settings = FALLOFF_SETTINGS  # shared with lpp.lights: passkit.falloff
+    settings = (*FALLOFF_SETTINGS, *SURFACE_SETTINGS)  # shared with lpp: passkit.falloff, passkit.surface_model
 
     def setup(self, builder, settings, profile):
         self.falloff = PointFalloff.from_settings(settings)
         builder.write(SCENE)
         builder.framebuffer("over", color=[SCENE], depth="depth", depth_writes=False)
         self.shadows = shadows_enabled(settings)
-        defines = {"TRANSPARENT": 1, "SHADOWS": int(self.shadows), **self.falloff.defines()}
+        defines = {"TRANSPARENT": 1, "SHADOWS": int(self.shadows), **self.falloff.defines(), **surface_model.defines(settings)}
         if self.shadows:
             self.compare = compare_mode(settings, profile, self.name)
             builder.read(ATLAS, compare=self.compare == "hardware")

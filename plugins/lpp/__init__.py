@@ -25,6 +25,8 @@ import numpy as np
 from passkit import SCENE, SCENE_DEPTH, CapabilityError, Encoding, Pass, Pipeline, Setting, Size, hookimpl, scene_encoding, scene_format
 from passkit.depth import projection_uniforms
 from passkit.falloff import SETTINGS as FALLOFF_SETTINGS
+from passkit import surface_model
+from passkit.surface_model import SETTINGS as SURFACE_SETTINGS
 from passkit.falloff import PointFalloff
 from passkit.lighting import encode_entry, light_entries, shape_entry
 from passkit.model import gl_matrix
@@ -128,6 +130,7 @@ class GBufferPass(Pass):
     settings = (
         Setting("lpp.gbuffer.layout", "auto", "G-buffer layout: depth (normal + gloss, depth texture), packed (linear depth + encoded normal + gloss in rgba16f), auto (depth when the profile has depth textures).", choices=("auto", "depth", "packed")),
         Setting("lpp.gbuffer.precision", 0, "Bits per channel of the depth layout's normal target: 8, 16, or 0 for 16 when the profile has half-float targets.", kind=int, choices=(0, 8, 16)),
+        *SURFACE_SETTINGS,  # shared with forward and the other lpp passes: passkit.surface_model
     )
 
     def setup(self, builder, settings, profile):
@@ -136,7 +139,7 @@ class GBufferPass(Pass):
         builder.create(DEPTH, self.layout.depth_format, Size.internal(), view="depth")
         builder.framebuffer("gbuffer", color=[GBUFFER], depth=DEPTH, clear=True)
         builder.provide(SCENE_DEPTH, GBUFFER if self.layout.packed else DEPTH)  # linear depth in R, or window depth
-        builder.program("gbuffer", "mesh", "gbuffer", self.layout.defines())
+        builder.program("gbuffer", "mesh", "gbuffer", {**self.layout.defines(), **surface_model.defines(settings)})
 
     def execute(self, ctx, scene):
         fbo = ctx.framebuffer("gbuffer")
@@ -178,6 +181,7 @@ class LightsPass(Pass):
     settings = (
         Setting("lpp.stencil", "simple", "Point-light culling: simple (mark the volume in the stencil with a minimal shader, then light), full (mark with the full lighting shader, the slower variant 'Light Pre Pass Renderer on iPhone' measured), off (volumes without stencil).", choices=("simple", "full", "off")),
         *FALLOFF_SETTINGS,  # shared with forward: passkit.falloff
+        *SURFACE_SETTINGS,
     )
 
     def setup(self, builder, settings, profile):
@@ -196,7 +200,7 @@ class LightsPass(Pass):
         self.shadows = shadows_enabled(settings)
         if self.shadows:
             builder.read(SHADOW_MASK)
-        defines = {**self.layout.defines(), **self.falloff.defines()}
+        defines = {**self.layout.defines(), **self.falloff.defines(), **surface_model.defines(settings)}
         builder.program("directional", "fullscreen", "light_directional", {**defines, "SHADOWS": int(self.shadows), "MAX_DIRECTIONAL": MAX_DIRECTIONAL})
         # shaped lights (area lobes, ShapingAPI) take a variant with two more vec4 per volume;
         # a frame without any keeps the classic program
@@ -345,13 +349,14 @@ class MaterialPass(Pass):
     name = "lpp.material"
     description = "Geometry again: albedo x light buffer + specular x chroma, emissive, ambient, into the scene target."
     shader_dir = SHADERS
+    settings = SURFACE_SETTINGS
 
     def setup(self, builder, settings, profile):
         fmt, _ = scene_format(profile)
         builder.read(LIGHT_BUFFER)
         builder.create(SCENE, fmt, Size.internal(), view="radiance", encoding=scene_encoding(profile))
         builder.framebuffer("scene", color=[SCENE], depth=DEPTH, depth_writes=False, clear=[SCENE])
-        builder.program("material", "mesh", "material")
+        builder.program("material", "mesh", "material", surface_model.defines(settings))
 
     def execute(self, ctx, scene):
         fbo = ctx.framebuffer("scene")
@@ -366,6 +371,7 @@ class MaterialPass(Pass):
         ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
         ctx.set(prog, "u_spec_chroma", specular_chroma(scene.lights))
         ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
+        ctx.set(prog, "u_eye", scene.camera.eye)
         ctx.bind(prog, "u_light_buffer", LIGHT_BUFFER, 1, filter="nearest")
         ctx.state(depth_test="<=")
         ctx.geometry.draw(prog, scene, view_proj=proj @ view)

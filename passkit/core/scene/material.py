@@ -1,4 +1,4 @@
-"""UsdShade materials -> :class:`~passkit.model.Material` (Lambert + Blinn-Phong).
+"""UsdShade materials -> :class:`~passkit.model.Material` (UsdPreviewSurface inputs and what Storm derives from them).
 
 Reading rules (also in ``docs/attributes.md``):
 
@@ -22,18 +22,19 @@ Reading rules (also in ``docs/attributes.md``):
   bind the texture draws, see ``docs/attributes.md``); a texture that cannot be
   read warns once naming the file and the material and the input takes the
   UsdUVTexture's ``fallback``.
-* Metallic workflow (``useSpecularWorkflow = 0``, the default):
-  ``specular = lerp(0.04, base, metallic)`` and ``diffuse = base * (1 - metallic)``,
-  per pixel when a texture or primvar varies either. Specular workflow:
-  ``specular = specularColor``.
+* Metallic workflow (``useSpecularWorkflow = 0``, the default), as Storm derives it
+  (:func:`passkit.preview.workflow`): ``spec = lerp(1, base, metallic)``,
+  ``F0 = lerp(R^2 spec, spec, metallic)`` with ``R = (1 - ior) / (1 + ior)``,
+  ``F90 = spec``, ``diffuse = base * (1 - metallic)``, per pixel when a texture or
+  primvar varies either. Specular workflow: ``F0 = specularColor``, ``F90 = 1``.
 * ``glossiness = glossiness_from_roughness(roughness)`` (per pixel with a
-  roughness texture).
-* ``occlusion`` scales the ambient term only; ``normal`` is a tangent-space
-  normal (the texture's scale/bias must map it to [-1, 1], as the specification
-  says; an 8-bit normal map with none warns).
-* Not drawn (one warning per material when authored away from their defaults):
-  ``clearcoat``, ``clearcoatRoughness``, ``displacement``; ``ior`` has no effect on
-  the Blinn-Phong model.
+  roughness texture): the exponent of the Blinn-Phong model (``surface.model``).
+* ``occlusion`` scales every lobe (the ambient only under the Blinn-Phong model);
+  ``normal`` is a tangent-space normal (the texture's scale/bias must map it to
+  [-1, 1], as the specification says; an 8-bit normal map with none warns).
+* ``clearcoat`` and ``clearcoatRoughness`` (constants) are a second specular lobe
+  of F0 = R^2; ``displacement`` is not drawn (one warning per material when
+  authored away from its default).
 * No material (or no usable surface): ``primvars:displayColor`` and
   ``primvars:displayOpacity`` (constant, or per vertex as above), else grey
   0.18; specular 0.04 (the metallic workflow default for a dielectric),
@@ -50,6 +51,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdShade
 
 from passkit.model import TEXTURE_INPUTS, WRAP_MODES, Material, TextureInput
 from passkit.textures import TextureCache, load_texture, srgb_to_linear
+from passkit import preview
 from passkit.core.shading import sample
 
 __all__ = ["MaterialReader", "glossiness_from_roughness", "load_texture", "srgb_to_linear"]
@@ -73,12 +75,22 @@ PREVIEW_DEFAULTS = {
     "normal": (0.0, 0.0, 1.0),
     "clearcoat": 0.0,
     "clearcoatRoughness": 0.01,
+    "ior": 1.5,
     "displacement": 0.0,
 }
 _COLOR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor", "normal")
-_UNDRAWN = ("clearcoat", "clearcoatRoughness", "displacement")
+_UNDRAWN = ("displacement",)
 #: UsdUVTexture output -> channel index (rgb/rgba: the first three)
 _OUTPUT_CHANNEL = {"r": 0, "g": 1, "b": 2, "a": 3}
+
+
+def _finite(value, default: float) -> float:
+    """A scalar input's value, or ``default`` when it is not a finite number."""
+    try:
+        v = _scalar(value)
+    except (TypeError, ValueError):
+        return default
+    return v if math.isfinite(v) else default
 
 
 def glossiness_from_roughness(r: float) -> float:
@@ -283,23 +295,23 @@ class MaterialReader:
         threshold = float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0)
         threshold = max(threshold, 0.0) if math.isfinite(threshold) else 0.0
         # every value the Material is made of: one object per distinct material, across time codes too
-        key = (path, use_specular, threshold, *(inputs[n].key for n in TEXTURE_INPUTS))
+        scalars = tuple(_authored_value(shader, n, t, None) for n in ("ior", "clearcoat", "clearcoatRoughness"))
+        key = (path, use_specular, threshold, scalars, *(inputs[n].key for n in TEXTURE_INPUTS))
         if key in self._materials:
             return self._materials[key]
 
         for name in _UNDRAWN:
             src = _value_source(shader, name, t)
             if src is not None and (src[0] == "output" or not np.isclose(_scalar(src[1]), PREVIEW_DEFAULTS[name])):
-                self._warn_once(("undrawn", path, name), "material %s: %s is not drawn (passkit's Blinn-Phong model has none)", path, name)
+                self._warn_once(("undrawn", path, name), "material %s: %s is not drawn (passkit displaces no geometry)", path, name)
         base = _vec3(inputs["diffuseColor"].value)
         metallic = float(np.clip(inputs["metallic"].value, 0.0, 1.0))
         roughness = float(inputs["roughness"].value)
-        if use_specular:
-            specular = _vec3(inputs["specularColor"].value)
-            diffuse = base
-        else:
-            specular = (DIELECTRIC_SPECULAR * (1.0 - metallic) + base * metallic).astype(np.float32)
-            diffuse = base * (1.0 - metallic)
+        ior = _finite(_authored_value(shader, "ior", t, PREVIEW_DEFAULTS["ior"]), PREVIEW_DEFAULTS["ior"])
+        clearcoat = _finite(_authored_value(shader, "clearcoat", t, 0.0), 0.0)
+        coat_roughness = _finite(_authored_value(shader, "clearcoatRoughness", t, PREVIEW_DEFAULTS["clearcoatRoughness"]), PREVIEW_DEFAULTS["clearcoatRoughness"])
+        diffuse, specular, f90 = (np.asarray(x, np.float32).reshape(3) for x in preview.workflow(
+            base, metallic=metallic, specular_color=_vec3(inputs["specularColor"].value) if use_specular else None, ior=ior))
         textures = {n: i.texture for n, i in inputs.items() if i.texture is not None}
         if not use_specular:
             textures.pop("specularColor", None)  # specularColor only counts in the specular workflow
@@ -327,6 +339,10 @@ class MaterialReader:
             use_specular_workflow=use_specular,
             opacity_threshold=threshold,
             occlusion=float(np.clip(inputs["occlusion"].value, 0.0, 1.0)),
+            f90=f90,
+            ior=ior,
+            clearcoat=max(clearcoat, 0.0),
+            clearcoat_roughness=coat_roughness,
             textures=textures,
             primvars={n: inputs[n].primvar for n in ("diffuseColor", "opacity") if inputs[n].primvar},
             st_primvar=self._st_primvar(textures, shader),

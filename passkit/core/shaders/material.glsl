@@ -1,6 +1,7 @@
 // material.glsl: the fragment side of the shared geometry path: mesh.vert.glsl's varyings and the
-// UsdPreviewSurface inputs of the material being drawn (bound by passkit/core/shading.py), reduced to
-// passkit's Lambert + Blinn-Phong model. numpy twin: passkit.core.shading.surface().
+// UsdPreviewSurface inputs of the material being drawn (bound by passkit/core/shading.py), as the Surface
+// that surface.glsl lights (Storm's UsdPreviewSurface, or the Blinn-Phong model). numpy twin:
+// passkit.core.shading.surface().
 //
 // The base variant (no MAT_* feature) reads only the four constants below, as every material without
 // textures or primvars does. A variant adds, by define (material_features.glsl):
@@ -12,7 +13,7 @@
 //   MAT_VERTEX_COLOR / MAT_VERTEX_OPACITY  diffuseColor / opacity from v_color;
 //   MAT_PER_PIXEL_METALLIC  the metallic workflow evaluated per pixel (base or metallic varies);
 //   MAT_MASKED  discard below opacityThreshold; MAT_BLENDED  drawn by the transparent pass (opacity read);
-//   MAT_AO  occlusion scales the ambient term.
+//   MAT_AO  occlusion (u_mat_occlusion or a texture) read.
 #include "common.glsl"
 #include "material_features.glsl"
 
@@ -29,12 +30,15 @@ VARYING vec4 v_color;
 VARYING vec4 v_tangent;
 #endif
 
-// Constants: the derived Lambert albedo and specular colour (with MAT_PER_PIXEL_METALLIC: u_diffuse is the
-// base colour and u_specular unused), emissive colour, Blinn-Phong exponent.
+// Constants (passkit.core.shading.constant_uniforms): the diffuse albedo after the workflow (with
+// MAT_PER_PIXEL_METALLIC: u_diffuse is the base colour and u_specular unused), the specular F0, the
+// emissive colour; u_surface = (Blinn-Phong exponent, roughness, clearcoat, clearcoatRoughness);
+// u_f90 = (F90, ((1 - ior) / (1 + ior))^2: the dielectric F0 of the metallic workflow and the clearcoat's).
 uniform vec3 u_diffuse;
 uniform vec3 u_specular;
 uniform vec3 u_emissive;
-uniform float u_gloss;
+uniform vec4 u_surface;
+uniform vec4 u_f90;
 uniform float u_flip_back;     // 1: a back face's normal turns toward the viewer (doubleSided; passkit.core.sides)
 #if MAT_PARAMS
 uniform vec4 u_mat_params;     // metallic, roughness, opacity, opacityThreshold
@@ -45,13 +49,16 @@ uniform sampler2D u_mat_tex[MAT_TEXTURES];
 #endif
 
 struct Surface {
-    vec3 diffuse;    // Lambert albedo
-    vec3 specular;   // Blinn-Phong specular colour
+    vec3 diffuse;    // diffuse albedo: base (1 - metallic), or base in the specular workflow
+    vec3 specular;   // specular colour at normal incidence (F0); the Blinn-Phong model's specular colour
+    vec3 f90;        // specular colour at grazing incidence (UsdPreviewSurface's F90)
     vec3 emissive;   // emitted radiance
-    float gloss;     // Blinn-Phong exponent, 1 .. 2048
+    float roughness; // UsdPreviewSurface roughness
+    float gloss;     // Blinn-Phong exponent, 1 .. 2048 (from roughness)
+    vec3 coat;       // clearcoat amount, clearcoat roughness, clearcoat F0
     float opacity;   // 1 = opaque
-    float occlusion; // scales the ambient term
-    vec3 normal;     // world-space unit shading normal, facing the viewer's side
+    float occlusion; // scales every lobe (UsdPreviewSurface), the ambient only (Blinn-Phong)
+    vec3 normal;     // world-space unit shading normal (turned to the viewer on double-sided back faces)
 };
 
 // A texel through the "black" wrap mode on the axes where `border` holds the texture's size in texels
@@ -124,22 +131,29 @@ Surface material_surface() {
 #ifdef MAT_SPECULAR_TEX
     s.specular = mat_texel(u_mat_tex[MAT_SPECULAR_TEX], MAT_SPECULAR_UV, MAT_SPECULAR_BORDER).MAT_SPECULAR_SWZ;
 #endif
+    s.f90 = u_f90.rgb;
 #ifdef MAT_PER_PIXEL_METALLIC
+    // Storm's metallic workflow: spec = mix(1, base, m), F0 = mix(R^2 spec, spec, m), F90 = spec
     float metallic = u_mat_params.x;
 #ifdef MAT_METALNESS_TEX
     metallic = clamp(mat_texel(u_mat_tex[MAT_METALNESS_TEX], MAT_METALNESS_UV, MAT_METALNESS_BORDER).MAT_METALNESS_SWZ, 0.0, 1.0);
 #endif
+    vec3 spec = mix(vec3(1.0), base, metallic);
     s.diffuse = base * (1.0 - metallic);
-    s.specular = mix(vec3(0.04), base, metallic);
+    s.specular = mix(u_f90.w * spec, spec, metallic);
+    s.f90 = spec;
 #endif
     s.emissive = u_emissive;
 #ifdef MAT_EMISSIVE_TEX
     s.emissive = mat_texel(u_mat_tex[MAT_EMISSIVE_TEX], MAT_EMISSIVE_UV, MAT_EMISSIVE_BORDER).MAT_EMISSIVE_SWZ;
 #endif
-    s.gloss = u_gloss;
+    s.gloss = u_surface.x;
+    s.roughness = u_surface.y;
 #ifdef MAT_ROUGHNESS_TEX
-    s.gloss = gloss_from_roughness(mat_texel(u_mat_tex[MAT_ROUGHNESS_TEX], MAT_ROUGHNESS_UV, MAT_ROUGHNESS_BORDER).MAT_ROUGHNESS_SWZ);
+    s.roughness = mat_texel(u_mat_tex[MAT_ROUGHNESS_TEX], MAT_ROUGHNESS_UV, MAT_ROUGHNESS_BORDER).MAT_ROUGHNESS_SWZ;
+    s.gloss = gloss_from_roughness(s.roughness);
 #endif
+    s.coat = vec3(u_surface.zw, u_f90.w);
     s.opacity = material_opacity();
     s.occlusion = 1.0;
 #ifdef MAT_AO

@@ -1,10 +1,10 @@
 // forward.frag.glsl: every light per pixel (a batch of up to MAX_LIGHTS per draw), world space.
 // Batches after the first add with blending; only the first adds emissive and ambient (u_base = 1).
 // TRANSPARENT (forward.transparent): one batch per blended surface, the shadow light looked up in the atlas
-// (shadow_lookup.glsl), and the colour premultiplied by the surface's opacity for the "over" blend.
-#include "lighting.glsl"
-#include "sh.glsl"
+// (shadow_lookup.glsl), premultiplied for the "over" blend: UsdPreviewSurface premultiplies its diffuse by the
+// opacity and adds specular and emission whole, as Storm does; the Blinn-Phong model premultiplies everything.
 #include "material.glsl"
+#include "surface.glsl"
 #ifndef TRANSPARENT
 #define TRANSPARENT 0
 #endif
@@ -33,7 +33,6 @@ uniform vec4 u_light_d[MAX_LIGHTS];
 void main() {
     material_clip();
     Surface s = material_surface();
-    vec3 n = s.normal;
     vec3 v = toward_eye(u_eye, v_world_pos);
 
     float shadow = 1.0;  // for the shadow-casting light (a.w < 0)
@@ -64,14 +63,21 @@ void main() {
         } else if (a.w < 0.0) {
             att = shadow;
         }
-        vec2 ds = blinn_phong(n, l, v, s.gloss) * att;
-        diffuse += ds.x * (1.0 - spec_only) * c;
-        specular += ds.y * (1.0 - diff_only) * c;
+        vec3 ld, ls;
+        surface_light(s, l, v, ld, ls);
+        diffuse += ld * (att * (1.0 - spec_only)) * c;
+        specular += ls * (att * (1.0 - diff_only)) * c;
     }
-    vec3 color = s.diffuse * (diffuse + u_base * s.occlusion * sh_irradiance(n)) + s.specular * specular + u_base * s.emissive;
-#if TRANSPARENT
-    FRAG_COLOR = vec4(color * s.opacity * u_output_scale, s.opacity);  // premultiplied over
+    vec3 amb_diffuse, amb_specular;
+    surface_ambient(s, v, amb_diffuse, amb_specular);
+    diffuse += u_base * amb_diffuse;
+    specular += u_base * amb_specular;
+    vec3 emissive = u_base * s.emissive;
+#if TRANSPARENT && SURFACE_BLINN_PHONG
+    FRAG_COLOR = vec4((diffuse + specular + emissive) * s.opacity * u_output_scale, s.opacity);  // premultiplied over
+#elif TRANSPARENT
+    FRAG_COLOR = vec4((diffuse * s.opacity + specular + emissive) * u_output_scale, s.opacity);  // Storm: diffuse premultiplied
 #else
-    FRAG_COLOR = vec4(color * u_output_scale, 1.0);
+    FRAG_COLOR = vec4((diffuse + specular + emissive) * u_output_scale, 1.0);
 #endif
 }

@@ -1,9 +1,9 @@
 // gbuffer.glsl: the light pre-pass G-buffer layouts (numpy twins in plugins/lpp/encoding.py).
 //
 // GBUFFER_PACKED = 1 ("packed", no depth texture): one rgba16f target,
-//   R = positive linear view depth (metres), GB = spheremap-encoded view normal, A = encoded gloss.
+//   R = positive linear view depth (metres), GB = spheremap-encoded view normal, A = the encoded lobe.
 // GBUFFER_PACKED = 0 ("depth"): RGB = view normal without encoding (n * 0.5 + 0.5 when
-//   GBUFFER_UNORM, i.e. an 8-bit target), A = encoded gloss; depth from the depth texture, read
+//   GBUFFER_UNORM, i.e. an 8-bit target), A = the encoded lobe; depth from the depth texture, read
 //   through its copy (lpp.depth_copy: 24 bits in RGB, coverage in A) by the passes that also test
 //   against the depth buffer.
 #include "common.glsl"
@@ -11,6 +11,9 @@
 #include "position.glsl"
 
 const float GLOSS_LOG2_MAX = 11.0;  // glossiness exponents 1 .. 2048
+#ifndef SURFACE_BLINN_PHONG
+#define SURFACE_BLINN_PHONG 0
+#endif
 
 // Spheremap transform of "A bit more deferred - CryEngine 3", z negated for GL view space
 // (visible normals point toward +Z). Output in [0, 1].
@@ -28,15 +31,25 @@ vec3 decode_normal(vec2 stored) {
     return vec3(xy, z);
 }
 
+// The specular lobe's parameter in A: the Blinn-Phong exponent as log2(gloss) / 11 (SURFACE_BLINN_PHONG),
+// else UsdPreviewSurface's roughness, clamped to [0, 1] (surface.model; passkit.surface_model).
 float encode_gloss(float gloss) {
+#if SURFACE_BLINN_PHONG
     return log2(clamp(gloss, 1.0, 2048.0)) / GLOSS_LOG2_MAX;
+#else
+    return clamp(gloss, 0.0, 1.0);
+#endif
 }
 
 float decode_gloss(float stored) {
+#if SURFACE_BLINN_PHONG
     return exp2(stored * GLOSS_LOG2_MAX);
+#else
+    return stored;
+#endif
 }
 
-// The G-buffer texel for a view-space unit normal, a gloss exponent and a positive view depth.
+// The G-buffer texel for a view-space unit normal, the lobe parameter (gloss or roughness) and a positive view depth.
 vec4 gbuffer_encode(vec3 n, float gloss, float depth) {
 #if GBUFFER_PACKED
     return vec4(depth, encode_normal(n), encode_gloss(gloss));
@@ -53,7 +66,7 @@ uniform sampler2D u_depth_copy;
 #endif
 uniform vec4 u_proj_depth;  // position.glsl
 
-// Decode the G-buffer at uv: unit view normal, gloss and positive view depth (0 where nothing was drawn).
+// Decode the G-buffer at uv: unit view normal, lobe parameter (gloss or roughness) and positive view depth (0 where nothing was drawn).
 float gbuffer_decode(vec2 uv, out vec3 n, out float gloss) {
     vec4 g = TEXTURE2D(u_gbuffer, uv);
     gloss = decode_gloss(g.a);
