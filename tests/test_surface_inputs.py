@@ -115,6 +115,8 @@ def write_png(path: Path, pixels: np.ndarray) -> Path:
 
 
 def render(tmp_path: Path, stage_path: Path, pipeline: str, name: str = "out", inherits: str = "desktop", **overrides) -> np.ndarray:
+    """The stage through ``/Cam`` as a linear EXR's RGB. Tests of the inputs' plumbing against Blinn-Phong closed forms
+    pass ``surface.model = blinn-phong``; UsdPreviewSurface's own lobes are held in tests/test_preview_surface.py."""
     profile = tiny_profile(tmp_path, W, H, inherits=inherits)
     out = tmp_path / f"{name}_{pipeline}.exr"
     passkit.render(str(stage_path), str(out), profile=str(profile), pipeline=pipeline, camera="/Cam", overrides=overrides)
@@ -133,8 +135,10 @@ def pixel_xy() -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.mark.parametrize("pipeline", PIPELINES)
-def test_half_opaque_emissive_quad_over_an_emissive_background(tmp_path, pipeline):
-    """Premultiplied over: opacity 0.5 blue over red = (0.5, 0, 0.5) in the linear EXR."""
+@pytest.mark.parametrize("model, seen_blue", [("preview", 1.0), ("blinn-phong", 0.5)])
+def test_half_opaque_emissive_quad_over_an_emissive_background(tmp_path, pipeline, model, seen_blue):
+    """Premultiplied over, opacity 0.5 blue over red: UsdPreviewSurface premultiplies only its diffuse, as Storm
+    (its emission adds whole: (0.5, 0, 1)); the Blinn-Phong model premultiplies everything ((0.5, 0, 0.5))."""
     path = tmp_path / "over.usda"
     stage = ortho_stage(path)
     red, _ = preview(stage, "/Looks/Red", diffuseColor=(0, 0, 0), emissiveColor=(1, 0, 0))
@@ -142,11 +146,11 @@ def test_half_opaque_emissive_quad_over_an_emissive_background(tmp_path, pipelin
     quad(stage, "/Back", 3.0, 0.0, red)
     quad(stage, "/Glass", 0.6, 1.0, blue)
     stage.GetRootLayer().Save()
-    px = render(tmp_path, path, pipeline, **{"scene.default_light": "off"})
+    px = render(tmp_path, path, pipeline, **{"scene.default_light": "off", "surface.model": model})
     x, y = pixel_xy()
     inside = (np.abs(x) < 0.5) & (np.abs(y) < 0.5)
     outside = (np.abs(x) > 0.7) | (np.abs(y) > 0.7)
-    np.testing.assert_allclose(px[inside], np.broadcast_to([0.5, 0.0, 0.5], px[inside].shape), atol=0.03)
+    np.testing.assert_allclose(px[inside], np.broadcast_to([0.5, 0.0, seen_blue], px[inside].shape), atol=0.03)
     np.testing.assert_allclose(px[outside], np.broadcast_to([1.0, 0.0, 0.0], px[outside].shape), atol=0.03)
 
 
@@ -159,7 +163,7 @@ def test_blended_surfaces_sort_back_to_front(tmp_path, pipeline):
         mat, _ = preview(stage, f"/Looks/{name}", diffuseColor=(0, 0, 0), emissiveColor=colour, opacity=0.5)
         quad(stage, f"/{name}", 0.8, z, mat)
     stage.GetRootLayer().Save()
-    px = render(tmp_path, path, pipeline, **{"scene.default_light": "off"})
+    px = render(tmp_path, path, pipeline, **{"surface.model": "blinn-phong", "scene.default_light": "off"})
     x, y = pixel_xy()
     centre = px[(np.abs(x) < 0.5) & (np.abs(y) < 0.5)]
     # far first: red * 0.5, then green 0.5 over it: (0.25, 0.5, 0)
@@ -176,7 +180,7 @@ def test_cut_out_below_its_threshold_shows_the_background(tmp_path, pipeline, op
     quad(stage, "/Back", 3.0, 0.0, red)
     quad(stage, "/Cut", 0.6, 1.0, green)
     stage.GetRootLayer().Save()
-    px = render(tmp_path, path, pipeline, **{"scene.default_light": "off"})
+    px = render(tmp_path, path, pipeline, **{"surface.model": "blinn-phong", "scene.default_light": "off"})
     x, y = pixel_xy()
     inside = px[(np.abs(x) < 0.5) & (np.abs(y) < 0.5)]
     want = [0.0, 1.0, 0.0] if visible else [1.0, 0.0, 0.0]  # above the threshold: fully opaque, no blend
@@ -199,7 +203,7 @@ def test_cut_out_casters_let_the_light_through_their_holes(tmp_path, pipeline):
     UsdLux.ShadowAPI.Apply(sun.GetPrim()).CreateShadowEnableAttr(True)
     sun.CreateIntensityAttr(1.0)
     stage.GetRootLayer().Save()
-    px = render(tmp_path, path, pipeline, **{"csm.blur": False})
+    px = render(tmp_path, path, pipeline, **{"surface.model": "blinn-phong", "csm.blur": False})
     x, y = pixel_xy()
     ring = (np.abs(y) < 0.6) & (np.abs(x) > 0.9) & (np.abs(x) < 1.4)  # ground beside the card: lit
     lit = px[ring].mean()
@@ -227,7 +231,7 @@ def test_vertex_colours_interpolate_barycentrically(tmp_path, pipeline):
     light = UsdLux.DistantLight.Define(stage, "/Key")  # along -Z onto the +Z-facing triangle: N.L = 1
     light.CreateIntensityAttr(1.0)
     stage.GetRootLayer().Save()
-    px = render(tmp_path, path, pipeline)
+    px = render(tmp_path, path, pipeline, **{"surface.model": "blinn-phong"})
     x, y = pixel_xy()
     a, b, c = corners[:, :2]
     m = np.array([b - a, c - a]).T
@@ -249,7 +253,7 @@ def test_uniform_colours_stay_per_face(tmp_path, pipeline):
     UsdGeom.Gprim(mesh).CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform).Set([(1, 0, 0), (0, 1, 0)])
     UsdLux.DistantLight.Define(stage, "/Key").CreateIntensityAttr(1.0)
     stage.GetRootLayer().Save()
-    px = render(tmp_path, path, pipeline)
+    px = render(tmp_path, path, pipeline, **{"surface.model": "blinn-phong"})
     x, y = pixel_xy()
     rows = np.abs(y) < 1.0
     left, right = px[rows & (x < -0.1) & (x > -1.4)], px[rows & (x > 0.1) & (x < 1.4)]
@@ -277,7 +281,7 @@ def test_normal_mapped_plane_under_a_grazing_light_matches_its_twin(tmp_path, pi
     light.CreateIntensityAttr(1.0)
     light.AddRotateYOp().Set(60.0)  # toward (sin 60, 0, cos 60): a grazing 60 degrees off the normal
     stage.GetRootLayer().Save()
-    px = render(tmp_path, path, pipeline)
+    px = render(tmp_path, path, pipeline, **{"surface.model": "blinn-phong"})
     session = Session(str(path), str(tiny_profile(tmp_path, W, H)), pipeline, camera="/Cam")
     mesh = session.scene_at(session.default_time()).meshes[0]
     material = mesh.parts[0].material
