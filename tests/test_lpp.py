@@ -122,13 +122,13 @@ def test_projection_uniforms_refuse_other_matrices():
 # -- GPU read-backs against the twins ---------------------------------------------------------------
 
 
-def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0, 0.0, 0.0), orthographic: bool = False, exponent: float = 1.5):
+def plane_session(tmp_path, layout: str, falloff: str = "linear", specular=(0.0, 0.0, 0.0), orthographic: bool = False, exponent: float = 1.5, model: str = "blinn-phong"):
     light = sphere_light("L", (0.4, 1.0, -0.3), intensity=2.0, rng=3.0, exponent=exponent)
     stage = y_up_stage(tmp_path, light, specular)
     if orthographic:  # a 3.6 x 2.4 m window (apertures 36 x 24 tenths of a metre)
         make_orthographic(stage)
     profile = tiny_profile(tmp_path)
-    overrides = {"lpp.gbuffer.layout": layout, "lpp.falloff": falloff}
+    overrides = {"lpp.gbuffer.layout": layout, "lpp.falloff": falloff, "surface.model": model}
     session = Session(str(stage), str(profile), "lpp", "/Cam", overrides)
     graph = session.compile(["gbuffer", "depth", "light_buffer"] + (["depth_copy"] if layout == "depth" else []))
     session.prepare(graph)
@@ -143,10 +143,11 @@ def plane_geometry(scene, size):
     return p, mask, scene.camera.view, scene.camera.projection(size[0] / size[1])
 
 
+@pytest.mark.parametrize("model", ["preview", "blinn-phong"])
 @pytest.mark.parametrize("orthographic", [False, True], ids=["perspective", "orthographic"])
 @pytest.mark.parametrize("layout", ["depth", "packed"])
-def test_gbuffer_read_back_matches_twins(tmp_path, layout, orthographic):
-    session, scene = plane_session(tmp_path, layout, orthographic=orthographic)
+def test_gbuffer_read_back_matches_twins(tmp_path, layout, orthographic, model):
+    session, scene = plane_session(tmp_path, layout, orthographic=orthographic, model=model)
     assert scene.camera.orthographic == orthographic
     g = session.read("gbuffer")
     p, mask, view, proj = plane_geometry(scene, (96, 64))
@@ -160,8 +161,9 @@ def test_gbuffer_read_back_matches_twins(tmp_path, layout, orthographic):
         d = session.read("depth")[..., 0]
         np.testing.assert_allclose(depth_twin.linear_depth(d, proj)[mask], depth[mask], rtol=1e-4)
     np.testing.assert_allclose(n[mask], np.broadcast_to(n_view, n[mask].shape), atol=2e-3)
-    gloss = scene.meshes[0].parts[0].material.glossiness
-    np.testing.assert_allclose(encoding.decode_gloss(g[..., 3][mask]), gloss, rtol=2e-3)
+    material = scene.meshes[0].parts[0].material
+    lobe = material.roughness if model == "preview" else material.glossiness
+    np.testing.assert_allclose(encoding.decode_gloss(g[..., 3][mask], model), lobe, rtol=2e-3)
 
 
 def test_depth_copy_matches_its_twin_and_round_trips(tmp_path):
@@ -207,16 +209,21 @@ def test_sampling_an_attached_resource_is_refused(tmp_path):
     [("linear", False, 1.5), ("inverse-quadratic", False, 1.5), ("linear", True, 1.5), ("linear", False, 0.0), ("linear", False, 1e-4)],
     ids=["linear", "inverse-quadratic", "linear-orthographic", "linear-exponent-0", "linear-exponent-1e-4"],
 )
-def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic, exponent):
-    session, scene = plane_session(tmp_path, "depth", falloff, specular=(0.5, 0.5, 0.5), orthographic=orthographic, exponent=exponent)
+@pytest.mark.parametrize("model", ["preview", "blinn-phong"])
+def test_light_buffer_read_back_matches_twins(tmp_path, falloff, orthographic, exponent, model):
+    session, scene = plane_session(tmp_path, "depth", falloff, specular=(0.5, 0.5, 0.5), orthographic=orthographic, exponent=exponent, model=model)
     lb = session.read("light_buffer")
     p, mask, view, proj = plane_geometry(scene, (96, 64))
     light = next(li for li in scene.lights if li.kind == "point")
     to_light = light.position - p
     d = np.linalg.norm(to_light, axis=-1)
     v = lighting.toward_eye(scene.camera.eye, p)
-    gloss = scene.meshes[0].parts[0].material.glossiness
-    ndl, spec = lighting.blinn_phong(np.broadcast_to([0.0, 1.0, 0.0], p.shape), to_light / d[..., None], v, gloss)
+    material = scene.meshes[0].parts[0].material
+    n = np.broadcast_to([0.0, 1.0, 0.0], p.shape)
+    if model == "preview":
+        ndl, spec = encoding.preview_lobe(n, to_light / d[..., None], v, material.roughness)
+    else:
+        ndl, spec = lighting.blinn_phong(n, to_light / d[..., None], v, material.glossiness)
     if falloff == "linear":
         att = lighting.falloff_linear(d, light.range, light.falloff_exponent)
     else:
@@ -349,7 +356,13 @@ def test_lpp_matches_forward(tmp_path, specular, white_light_only, camera_inside
 
 
 def assert_lpp_matches_forward(tmp_path, stage, **overrides) -> tuple[np.ndarray, np.ndarray]:
-    """lpp's radiance within 1% of forward's on interior lit pixels; returns (forward, lpp) images."""
+    """lpp's radiance within 1% of forward's on interior lit pixels; returns (forward, lpp) images.
+
+    Under the Blinn-Phong model (``surface.model = blinn-phong``, the model of "Light Pre Pass Renderer on
+    iPhone") the light buffer holds everything the material pass needs, so the pipelines agree to storage
+    precision; UsdPreviewSurface's per-light fresnel does not fit it (test_lpp_approximates_forward_preview).
+    """
+    overrides.setdefault("surface.model", "blinn-phong")
     fwd, fspec = render_exr(tmp_path, stage, "forward", "fwd", aovs=["depth"], **overrides)
     lpp, _ = render_exr(tmp_path, stage, "lpp", "lpp", **overrides)
     assert fspec.channelnames[3] == "depth.Z"
@@ -358,6 +371,33 @@ def assert_lpp_matches_forward(tmp_path, stage, **overrides) -> tuple[np.ndarray
     rel = np.abs(lpp[..., :3] - fwd[..., :3])[keep] / np.maximum(fwd[..., :3][keep], 0.02)
     assert rel.max() < 1e-2, f"max relative error {rel.max():.4f}"
     return fwd, lpp
+
+
+# lpp's UsdPreviewSurface against forward's (surface.model = preview), measured on the boxes stages (the material
+# is the specular workflow: specularColor 0 or 0.6, F90 = 1): (p99, mean) of the relative error on interior lit
+# pixels, each bound just above what this machine measures (docs/lpp.md "UsdPreviewSurface"). The residue is the
+# per-light fresnel lpp cannot hold: its diffuse takes 1 - F0 and its specular F0 (a light at the eye's), where
+# forward weighs each light by Schlick's (1 - E.H)^5, and the specular's colour is the diffuse light's.
+PREVIEW_BOUNDS = {
+    "diffuse-many-lights": (dict(specular=False, white_light_only=False), 0.05, 0.005),  # measured 0.044, 0.0032
+    "specular-one-white-light": (dict(specular=True, white_light_only=True), 0.007, 0.002),  # 0.0055, 0.0015
+    "specular-many-lights": (dict(specular=True, white_light_only=False), 0.30, 0.03),  # 0.284, 0.026
+    "camera-inside-a-volume": (dict(specular=False, white_light_only=False, camera_inside=True), 0.04, 0.005),  # 0.033, 0.0040
+}
+
+
+@pytest.mark.parametrize("case", list(PREVIEW_BOUNDS))
+def test_lpp_approximates_forward_preview(tmp_path, case):
+    kwargs, p99, mean = PREVIEW_BOUNDS[case]
+    stage = boxes_stage(tmp_path, **kwargs)
+    fwd, _ = render_exr(tmp_path, stage, "forward", "fwd", aovs=["depth"])
+    lpp, _ = render_exr(tmp_path, stage, "lpp", "lpp")
+    keep = interior(fwd[..., 3]) & (fwd[..., 3] < 1.0) & (fwd[..., :3].max(-1) > 0.02)
+    assert keep.sum() > 3000
+    rel = np.abs(lpp[..., :3] - fwd[..., :3])[keep] / np.maximum(fwd[..., :3][keep], 0.02)
+    assert np.quantile(rel, 0.99) < p99 and rel.mean() < mean, (np.quantile(rel, 0.99), rel.mean())
+    if case == "specular-many-lights":  # the fresnel forward adds is there to miss: not two equal pictures
+        assert np.quantile(rel, 0.99) > 0.05
 
 
 @pytest.mark.parametrize(

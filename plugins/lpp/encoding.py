@@ -15,11 +15,16 @@ Normals (``depth`` layout) are stored "without encoding": ``n`` as is in a
 16-bit float target, ``n * 0.5 + 0.5`` in an 8-bit one (a range remap, no
 compression).
 
-Glossiness (the Blinn-Phong exponent, 1 to 2048) is stored as
-``log2(gloss) / 11`` in A, so 8-bit targets keep a 1.5% step over the range.
+The G-buffer's A holds the specular lobe's parameter of the surface model
+(``surface.model``, :mod:`passkit.surface_model`): UsdPreviewSurface's roughness
+as is (``preview``, 1/255 steps in 8 bits), or the Blinn-Phong exponent (1 to
+2048) as ``log2(gloss) / 11`` (``blinn-phong``), so 8-bit targets keep a 1.5%
+step over the range.
 
-Light buffer: RGB = sum ``N.L * att * colour * diffuse``, A = sum ``(N.H)^gloss * N.L * att
-* luminance(colour) * specular`` (Rec.709 luminance; ``diffuse`` / ``specular`` the light's UsdLux
+Light buffer: RGB = sum ``N.L * att * colour * diffuse``, A = sum ``spec * att
+* luminance(colour) * specular`` with ``spec`` = ``(N.H)^gloss * N.L`` (blinn-phong) or
+UsdPreviewSurface's specular lobe without its fresnel colour, ``D G / (4 N.L N.E + 0.001) N.L``
+(:func:`preview_lobe`; the material pass multiplies it by F0) (Rec.709 luminance; ``diffuse`` / ``specular`` the light's UsdLux
 multipliers, carried in point-light rows as signs: :func:`passkit.lighting.encode_entry`). In an rgba8 light buffer (no half-float
 targets) every value is stored divided by ``LIGHT_RANGE``: linear, so additive
 blending still sums, clipping above ``LIGHT_RANGE`` with a step of ``LIGHT_RANGE / 255``.
@@ -51,12 +56,32 @@ def decode_normal(stored):
     return np.concatenate([xy, z], axis=-1)
 
 
-def encode_gloss(gloss):
+def encode_gloss(gloss, model: str = "blinn-phong"):
+    """The G-buffer's A for the lobe parameter: ``log2(gloss) / 11`` (blinn-phong) or the roughness clamped to [0, 1] (preview)."""
+    if model == "preview":
+        return np.clip(np.asarray(gloss, dtype=np.float64), 0.0, 1.0)
     return np.log2(np.clip(np.asarray(gloss, dtype=np.float64), 1.0, 2.0**GLOSS_LOG2_MAX)) / GLOSS_LOG2_MAX
 
 
-def decode_gloss(stored):
+def decode_gloss(stored, model: str = "blinn-phong"):
+    if model == "preview":
+        return np.asarray(stored, dtype=np.float64)
     return 2.0 ** (np.asarray(stored, dtype=np.float64) * GLOSS_LOG2_MAX)
+
+
+def preview_lobe(n, l, v, roughness):
+    """``(N.L, D G / (4 N.L N.E + 0.001) N.L)``: what one light of unit colour writes to RGB and A under
+    ``surface.model = preview`` (lightbuffer.glsl), unit vectors in the last axis."""
+    from passkit import preview
+
+    n, l, v = (np.asarray(x, np.float64) for x in (n, l, v))
+    h = l + v
+    h = h / np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-6)
+    ndl = np.maximum(np.sum(n * l, -1), 0.0)
+    nde = np.maximum(np.sum(n * v, -1), 0.0)
+    ndh = np.maximum(np.sum(n * h, -1), 0.0)
+    spec = preview.specular_lobe(np.ones(3), np.ones(3), roughness, np.zeros_like(ndl), ndl, nde, ndh)[..., 0]
+    return ndl, spec * ndl
 
 
 def accumulate(ndl, spec, att, color, diffuse=1.0, specular=1.0):
