@@ -151,6 +151,8 @@ def render_settings(stage: Usd.Stage, camera: str, profile: str, resolution=(480
     settings.CreateResolutionAttr(Gf.Vec2i(*resolution))
     settings.CreateCameraRel().SetTargets([camera])
     apply_api(settings.GetPrim(), "PasskitRenderSettingsAPI", {"passkit:profile": profile})
+    # the surface model of "Light Pre Pass Renderer on iPhone" (surface.model), which these stages reproduce
+    settings.GetPrim().CreateAttribute("passkit:surface:model", Sdf.ValueTypeNames.String).Set("blinn-phong")
     stage.SetMetadata("renderSettingsPrimPath", "/Render/Settings")
 
 

@@ -25,12 +25,15 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.parametrize("exponent", [1.5, 0.0, 1e-4], ids=["exponent-1.5", "exponent-0", "exponent-1e-4"])
 @pytest.mark.parametrize("specular", [(0.0, 0.0, 0.0), (0.5, 0.5, 0.5)])
 def test_point_light_radiance_matches_closed_form(tmp_path, specular, exponent):
-    """``passkit:falloffExponent`` 0 is no falloff inside the range (GLSL's pow(0, 0) kept out), tiny ones approach it."""
+    """``passkit:falloffExponent`` 0 is no falloff inside the range (GLSL's pow(0, 0) kept out), tiny ones approach it.
+
+    Held against the Blinn-Phong closed form (``surface.model = blinn-phong``); UsdPreviewSurface's lobes are held in
+    tests/test_preview_surface.py."""
     light = dict(pos=(0.4, 1.0, -0.3), color=(1.0, 0.9, 0.8), intensity=2.0, rng=3.0, exponent=exponent)
     stage = y_up_stage(tmp_path, sphere_light("L", **light), specular)
     profile = tiny_profile(tmp_path)
     out = tmp_path / "out.exr"
-    passkit.render(str(stage), str(out), pipeline="forward", profile=str(profile), camera="/Cam")
+    passkit.render(str(stage), str(out), pipeline="forward", profile=str(profile), camera="/Cam", overrides={"surface.model": "blinn-phong"})
     px, spec = read_image(str(out))
     assert spec.channelnames[:3] == ("R", "G", "B")
     session = Session(str(stage), str(profile), "forward", camera="/Cam")
@@ -55,15 +58,15 @@ def test_more_lights_than_one_batch_add_up(tmp_path):
     stage = y_up_stage(tmp_path, lights)
     many = tmp_path / "many.exr"
     passkit.render(str(stage), str(many), pipeline="forward", profile=str(profile), camera="/Cam")
-    # the same stage under a profile with a 4-light batch (fragment uniforms 16 + 8) draws 4 batches
-    small = tiny_profile(tmp_path, inherits="desktop", extra="[caps]\nmax_fragment_uniform_vectors = 24")
+    # the same stage under a profile with a 3-light batch draws 6 batches
+    small = tiny_profile(tmp_path, inherits="desktop", extra="[caps]\nmax_fragment_uniform_vectors = 26")
     small = small.rename(tmp_path / "small_batches.toml")
-    assert lights_per_batch(24) == 3  # (24 - 17 reserved vectors) // 2
+    assert lights_per_batch(26) == 3  # (26 - 20 reserved vectors) // 2
     batched = tmp_path / "batched.exr"
     passkit.render(str(stage), str(batched), pipeline="forward", profile=str(small), camera="/Cam")
     a, _ = read_image(str(many))
     b, _ = read_image(str(batched))
-    assert a[..., :3].max() > 0.1
+    assert a[..., :3].max() > 0.04  # lit (UsdPreviewSurface's albedo / pi under 16 lights of 0.3)
     np.testing.assert_allclose(a[..., :3], b[..., :3], atol=2e-3)
 
 
