@@ -190,7 +190,7 @@ def _body(rings: int = 5):
         for r in range(rings - 1):
             for k in range(4):
                 k2 = (k + 1) % 4
-                faces += [base + 4 * r + k, base + 4 * (r + 1) + k, base + 4 * (r + 1) + k2, base + 4 * r + k2]
+                faces += [base + 4 * r + k, base + 4 * r + k2, base + 4 * (r + 1) + k2, base + 4 * (r + 1) + k]  # outward
                 counts.append(4)
         last = base + 4 * (rings - 1)
         faces += [base + 0, base + 3, base + 2, base + 1]

@@ -387,7 +387,9 @@ def cylinder(stage: Usd.Stage, path: str, base, radius: float, height: float, si
         counts.append(4)
         indices += [i, i + sides, j + sides, j]
     counts += [sides, sides]
-    indices += list(range(sides - 1, -1, -1)) + [sides + i for i in range(sides)]
+    # the ring runs clockwise seen from above (x = cos, z = sin): the bottom cap in ring order faces down,
+    # the top cap in reverse order faces up (outward, as the sides do)
+    indices += list(range(sides)) + [sides + i for i in range(sides - 1, -1, -1)]
     mesh = UsdGeom.Mesh.Define(stage, path)
     mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     mesh.CreatePointsAttr(points)
