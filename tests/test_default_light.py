@@ -61,9 +61,12 @@ def test_the_documented_values_read_mid_grey_after_post(gamma, want):
 
 @pytest.mark.parametrize("profile, lambertian, want", [("iphone4s", True, 0.50), ("desktop", True, 0.54), ("iphone4s", False, 0.536)])
 def test_a_grey_card_facing_the_camera_reads_mid_grey(tmp_path, profile, lambertian, want):
-    """Lambertian: the documented mid-grey; the default material adds its 0.04 specular, the headlight on its highlight."""
+    """Lambertian: the documented mid-grey; the default material adds its 0.04 specular, the headlight on its highlight.
+
+    The values are the Blinn-Phong model's (a light of colour c on a white surface shows c): ``surface.model = blinn-phong``."""
     out = tmp_path / "card.png"
-    passkit.render(str(grey_card(tmp_path / "card.usda", lambertian=lambertian)), str(out), profile=str(tiny_profile(tmp_path, 96, 64, inherits=profile)))
+    passkit.render(str(grey_card(tmp_path / "card.usda", lambertian=lambertian)), str(out), profile=str(tiny_profile(tmp_path, 96, 64, inherits=profile)),
+                   overrides={"surface.model": "blinn-phong"})
     px = read_image(str(out))[0][..., :3]
     centre = px[24:40, 40:56].reshape(-1, 3)  # the card fills the middle of the frame
     assert luminance(centre).mean() == pytest.approx(want, abs=0.02)

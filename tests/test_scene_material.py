@@ -114,7 +114,9 @@ def test_metallic_workflow(tmp_path, metallic):
     (tmp_path / "m.usda").write_text(METALLIC % metallic)
     mat = extract_scene(open_stage(tmp_path / "m.usda")).meshes[0].parts[0].material
     base = np.array([1, 0.5, 0])
-    assert np.allclose(mat.specular_color, 0.04 + (base - 0.04) * metallic)  # specularColor ignored
+    spec = 1 + (base - 1) * metallic  # Storm: F0 = mix(R^2 spec, spec, m), F90 = spec, R^2 = 0.04 at ior 1.5
+    assert np.allclose(mat.specular_color, 0.04 * spec + (spec - 0.04 * spec) * metallic)  # specularColor ignored
+    assert np.allclose(mat.f90, spec)
     assert np.allclose(mat.diffuse_color, base * (1 - metallic))
     assert np.allclose(mat.emissive_color, [0.1, 0.2, 0.3])
     assert mat.opacity == pytest.approx(0.5)
