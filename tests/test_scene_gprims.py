@@ -571,7 +571,7 @@ def quads_stage(path: Path, light_dir, facing: float, ground: bool = False) -> P
 @pytest.mark.parametrize("cull", [False, True], ids=["both-faces", "cull-back-faces"])
 def test_double_sided_quad_seen_from_behind_is_drawn_and_lit_by_its_facing_normal(tmp_path, pipeline, cull):
     """Quads facing +Z seen from -Z, lit from the camera's side: the double-sided one shades as if its normal were -Z
-    (Lambert: 0.5 * cos), in the G-buffer + material passes and in forward shading. The single-sided one is drawn
+    (Lambert as Storm: 0.5 cos / pi), in the G-buffer + material passes and in forward shading. The single-sided one is drawn
     (as usdrecord draws it) with its own normal, facing away from the light: black; ``scene.cull_back_faces`` culls it."""
     light = np.array([0.3, 0.2, -1.0])
     stage = quads_stage(tmp_path / "quads.usda", light, facing=1.0)
@@ -583,7 +583,7 @@ def test_double_sided_quad_seen_from_behind_is_drawn_and_lit_by_its_facing_norma
     h, w = rgb.shape[:2]
     # camera at -Z looking at +Z: image left is world +X, so the double-sided quad (x = +0.7) is on the left
     double, single = rgb[h // 2 - 3 : h // 2 + 3, w // 2 - 20 : w // 2 - 14], rgb[h // 2 - 3 : h // 2 + 3, w // 2 + 14 : w // 2 + 20]
-    lambert = 0.5 * (-light[2]) / np.linalg.norm(light)
+    lambert = 0.5 * (-light[2]) / np.linalg.norm(light) / np.pi  # UsdPreviewSurface as Storm: albedo / pi (F0 = 0 here)
     assert np.allclose(double, lambert, rtol=0.02), (double.mean(), lambert)
     assert np.all(single < 1e-3)
     names = list(spec.channelnames)
@@ -655,7 +655,7 @@ def test_mirrored_quads_keep_their_front(tmp_path, pipeline):
     passkit.render(str(stage), str(out), pipeline=pipeline, profile=str(tiny_profile(tmp_path)), camera="/Cam")
     rgb = read_image(str(out))[0][..., :3]
     h, w = rgb.shape[:2]
-    lambert = 0.5 * (-light[2]) / np.linalg.norm(light)
+    lambert = 0.5 * (-light[2]) / np.linalg.norm(light) / np.pi  # UsdPreviewSurface as Storm: albedo / pi (F0 = 0 here)
     for x0 in (w // 2 - 20, w // 2 + 14):
         assert np.allclose(rgb[h // 2 - 3 : h // 2 + 3, x0 : x0 + 6], lambert, rtol=0.01)
 

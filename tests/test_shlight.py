@@ -294,7 +294,8 @@ def test_sh_ambient_on_a_plane_matches_the_convolution(tmp_path, pipeline):
     env = shl.project_constant((0.3, 0.35, 0.4)) + 0.1 * rng.normal(size=(9, 3))
     coeffs = "[" + ", ".join(f"({a:.9g}, {b:.9g}, {c:.9g})" for a, b, c in env) + "]"
     dome = f'def DomeLight "Sky"\n{{\n    float3[] passkit:sh:coefficients = {coeffs}\n}}\n'
-    px = _render(tmp_path, y_up_stage(tmp_path, dome), pipeline, "plane")
+    # the Blinn-Phong model's ambient is the diffuse alone (UsdPreviewSurface adds the split-sum specular: test_preview_surface)
+    px = _render(tmp_path, y_up_stage(tmp_path, dome), pipeline, "plane", **{"surface.model": "blinn-phong"})
     want = np.array([0.6, 0.5, 0.4]) * core_sh.irradiance(env, [0.0, 1.0, 0.0])
     centre = px[28:36, 40:56].reshape(-1, 3)
     np.testing.assert_allclose(centre, np.broadcast_to(want, centre.shape), rtol=5e-3)
@@ -317,9 +318,9 @@ def test_usdlux_diffuse_and_specular_multipliers(tmp_path, pipeline):
     diff = _render(tmp_path, stage_with(1, 0, "diff"), pipeline, "diff")
     spec = _render(tmp_path, stage_with(0, 1, "spec"), pipeline, "spec")
     half = _render(tmp_path, stage_with(0.5, 2, "half"), pipeline, "half")
-    assert spec.max() > 0.02 and diff.max() > 0.1
-    np.testing.assert_allclose(full, diff + spec, atol=1e-2)
-    np.testing.assert_allclose(half, 0.5 * diff + 2 * spec, atol=2e-2)
+    assert spec.max() > 0.01 and diff.max() > 0.05  # UsdPreviewSurface: albedo / pi
+    np.testing.assert_allclose(full, diff + spec, rtol=2e-2, atol=1e-2)  # lpp: the specular takes the pixel's diffuse chroma
+    np.testing.assert_allclose(half, 0.5 * diff + 2 * spec, rtol=2e-2, atol=2e-2)
 
 
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
