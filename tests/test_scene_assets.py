@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from passkit.textures import load_texture
 from passkit.core.scene.extract import extract_scene
 from passkit.stage import open_stage
 
@@ -107,9 +108,12 @@ def test_mini_car_subsets_materials():
     assert set(subsets) == {"_1_greyMediumMax", "_2_redMax", "_4_windowMax", "_5_greyLightMax"}
     assert sum(len(p.indices) for p in body.parts) == body.triangle_count
     red = subsets["_2_redMax"].material
-    assert red.path.endswith("redMaterial") and "diffuseColor" in red.textures
-    rgb = red.textures["diffuseColor"].texture.pixels.reshape(-1, 3).mean(0)
-    assert rgb[0] > 0.3 and rgb[1] < 0.1 and rgb[2] < 0.1
+    # the kit's UsdUVTextures connect no st: Storm samples them at st = (0, 0), the corner of the image, through
+    # the black border of useMetadata without metadata: a quarter of the corner texel, a constant
+    assert red.path.endswith("redMaterial") and "diffuseColor" not in red.textures
+    texel = load_texture(str(DATA / "mini_car_kit" / "textures" / "global-colors" / "red.jpg")).pixels[0, 0, :3]
+    np.testing.assert_allclose(red.base_color, 0.25 * texel, rtol=1e-5)
+    assert texel[0] > 0.3 and texel[1] < 0.1 and texel[2] < 0.1
     # the kit is in centimetres but labelled metersPerUnit = 1: about 2.5 "metres" of wheel base
     assert scene.bounds[1][2] - scene.bounds[0][2] == pytest.approx(498.4, abs=1)
 
