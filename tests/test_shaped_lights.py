@@ -42,13 +42,16 @@ def light_prim(kind: str, rotate: str = DOWN, body: str = "", schemas: str = "",
 
 
 def render(tmp_path, pipeline: str, light: str, name: str = "out"):
-    """(radiance (H, W, 3), plane point per pixel, on-plane mask, the extracted light)."""
+    """(radiance (H, W, 3), plane point per pixel, on-plane mask, the extracted light).
+
+    The emission is held against Lambert closed forms (a light of colour c on a white surface shows c):
+    ``surface.model = blinn-phong``; UsdPreviewSurface's albedo / pi lies in tests/test_preview_surface.py."""
     folder = tmp_path / name
     folder.mkdir()
     stage = y_up_stage(folder, light)
     profile = tiny_profile(folder)
     out = folder / "out.exr"
-    passkit.render(str(stage), str(out), pipeline=pipeline, profile=str(profile), camera="/Cam")
+    passkit.render(str(stage), str(out), pipeline=pipeline, profile=str(profile), camera="/Cam", overrides={"surface.model": "blinn-phong"})
     px, _ = read_image(str(out))
     session = Session(str(stage), str(profile), pipeline, camera="/Cam")
     scene = session.scene_at(session.default_time())
@@ -118,7 +121,7 @@ def test_quaternion_of_the_light_frame_rotates_world_into_light_space():
 
 
 def test_shaped_lights_take_four_vectors_and_smaller_batches():
-    assert lights_per_batch(64) == 23 and lights_per_batch(64, VECTORS_PER_SHAPED_LIGHT) == 11  # iphone4s: 64 - 17 reserved
+    assert lights_per_batch(64) == 22 and lights_per_batch(64, VECTORS_PER_SHAPED_LIGHT) == 11  # iphone4s: 64 - 20 reserved
     from passkit.model import Light
 
     spot = Light("/S", "point", np.ones(3, np.float32), position=np.zeros(3, np.float32), range=2.0, cone_angle=0.5, cone_softness=0.2)
@@ -207,12 +210,12 @@ def rect_row(count: int) -> str:
 def test_more_shaped_lights_than_one_batch_add_up(tmp_path):
     """Forward's shaped batches (four vec4 a light) split and add up like the classic ones."""
     stage = y_up_stage(tmp_path, rect_row(6))
-    small = tiny_profile(tmp_path, extra="[caps]\nmax_fragment_uniform_vectors = 34").rename(tmp_path / "small.toml")
-    assert lights_per_batch(34, VECTORS_PER_SHAPED_LIGHT) == 4  # 6 lights: two draws
+    small = tiny_profile(tmp_path, extra="[caps]\nmax_fragment_uniform_vectors = 36").rename(tmp_path / "small.toml")
+    assert lights_per_batch(36, VECTORS_PER_SHAPED_LIGHT) == 4  # 6 lights: two draws
     images = []
     for profile in (tiny_profile(tmp_path), small):
         out = tmp_path / f"{profile.stem}.exr"
-        passkit.render(str(stage), str(out), pipeline="forward", profile=str(profile), camera="/Cam")
+        passkit.render(str(stage), str(out), pipeline="forward", profile=str(profile), camera="/Cam", overrides={"surface.model": "blinn-phong"})
         images.append(read_image(str(out))[0][..., :3])
     assert images[0].max() > 0.2
     np.testing.assert_allclose(images[0], images[1], atol=2e-3)
