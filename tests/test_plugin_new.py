@@ -131,7 +131,7 @@ def test_bad_names_are_refused(tmp_path, capsys, name):
     assert os.listdir(tmp_path) == []
 
 
-@pytest.mark.parametrize(("name", "why"), [("lpp", "an installed plugin is named 'lpp'"), ("scene", "installed plugins declare 'scene.default_light'")])
+@pytest.mark.parametrize(("name", "why"), [("lpp", "an installed plugin is named 'lpp'"), ("scene", "installed plugins declare 'scene.cull_back_faces'")])
 def test_names_in_use_are_refused(tmp_path, capsys, name, why):
     code, _, err = _new(capsys, name, "--dir", str(tmp_path / "out"))
     assert code == 2
