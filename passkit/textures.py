@@ -52,11 +52,12 @@ def auto_is_srgb(channels: int, eight_bit: bool, gamma: float = 0.0) -> bool:
     2.2 for a gAMA chunk of 1 / 2.2; 0 when none): 1 is linear, 2.2 sRGB;
     otherwise (none, or another value) 8-bit images of 3 or 4 channels are sRGB.
     """
-    if gamma > 0.0:
-        if abs(gamma - 1.0) < 0.1 * 2.2:  # Hio compares the encoding exponent (1 / gamma) within 0.1
-            return False
-        if abs(1.0 / gamma - 1.0 / 2.2) < 0.1:
+    if gamma > 0.0:  # Hio compares the file's encoding exponent (1 / gamma) within 0.1 of 1 and of 0.45455
+        encoding = 1.0 / gamma
+        if abs(encoding - 0.45455) < 0.1:
             return True
+        if abs(encoding - 1.0) < 0.1:
+            return False
     return eight_bit and channels in (3, 4)
 
 
