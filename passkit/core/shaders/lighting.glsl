@@ -1,6 +1,7 @@
-// lighting.glsl: the shared BRDF, falloffs and shaped-light emission (numpy twins in passkit/lighting.py).
-// Lambert diffuse + unnormalised Blinn-Phong specular, light colour convention of
-// "Extracting dominant light from Spherical Harmonics": a light of colour c facing a white Lambertian surface shows c (no 1/pi).
+// lighting.glsl: falloffs, shaped-light emission and the Blinn-Phong lobe (numpy twins in passkit/lighting.py).
+// blinn_phong is the surface.model = blinn-phong lobe (surface.glsl): Lambert diffuse + unnormalised Blinn-Phong
+// specular, where a light of colour c facing a white Lambertian surface shows c (no 1/pi; "Extracting dominant
+// light from Spherical Harmonics"). UsdPreviewSurface's BRDF as Storm evaluates it is preview_surface.glsl.
 #include "common.glsl"
 
 // Linear falloff saturate(1 - d / range) ^ exponent; 0 at and beyond range for every exponent >= 0.
