@@ -71,8 +71,8 @@ def test_both_faces_drawn_and_lit_as_storm(tmp_path, pipeline):
     for where in (FRONT, BACK, DOUBLE):
         assert depth[where] < 1.0, f"{where}: nothing drawn"
     assert rgb[FRONT].min() > 0.05  # lit from the camera's side
-    assert rgb[DOUBLE] == pytest.approx(rgb[FRONT], rel=2e-2)  # lit as a front (the specular varies with the view a little)
-    assert rgb[BACK].max() < 1e-4  # single-sided back: its normal faces away from the light, no ambient: black
+    assert rgb[DOUBLE] == pytest.approx(rgb[FRONT], rel=5e-2)  # lit as a front (the specular varies with the view a little)
+    assert rgb[BACK].max() < 0.005  # single-sided back: its normal faces away from the light: only the fallback surface's ambient 0.004
 
 
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])

@@ -160,6 +160,8 @@ def material_variant(material: Material, mesh: Mesh, usage: str, units: int) -> 
         defines["MAT_MASKED"] = 1
     if material.blended and not clip:
         defines["MAT_BLENDED"] = 1  # opacity per pixel (u_mat_params.z, a texture or v_color.a) for the over blend
+    if not clip and material.model == "simple":
+        defines["MAT_SIMPLE"] = 1  # Storm's fallback surface: its simple lighting, whatever surface.model says
     if not defines:
         return BASE
     defines["MAT_PARAMS"] = 1

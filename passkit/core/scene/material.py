@@ -5,7 +5,9 @@ Reading rules (also in ``docs/attributes.md``):
 * The material is the one ``UsdShade.MaterialBindingAPI.ComputeBoundMaterial``
   returns for the ``preview`` purpose (which falls back to all-purpose
   bindings). Its universal ``surface`` output must lead to a
-  ``UsdPreviewSurface`` shader; any other surface shader warns once per shader
+  ``UsdPreviewSurface`` shader, or a MaterialX surface (``ND_standard_surface_surfaceshader``,
+  ``open_pbr_surface``, ``gltf_pbr``, ``ND_UsdPreviewSurface_surfaceshader``: the ``mtlx``
+  surface output first, :mod:`passkit.mtlx.surface`, ``docs/materialx.md``); any other surface shader warns once per shader
   id and is treated as a material without a surface (display colour fallback).
 * Each input is read from the source it is connected to (following material
   interface inputs), else its authored value, else the UsdPreviewSurface
@@ -35,10 +37,14 @@ Reading rules (also in ``docs/attributes.md``):
 * ``clearcoat`` and ``clearcoatRoughness`` (constants) are a second specular lobe
   of F0 = R^2; ``displacement`` is not drawn (one warning per material when
   authored away from its default).
-* No material (or no usable surface): ``primvars:displayColor`` and
-  ``primvars:displayOpacity`` (constant, or per vertex as above), else grey
-  0.18; specular 0.04 (the metallic workflow default for a dielectric),
-  roughness 0.5.
+* No material (or no usable surface): Storm's fallback surface, its simple
+  lighting with usdrecord's default material (``UsdAppUtilsFrameRecorder``):
+  ``primvars:displayColor`` and ``primvars:displayOpacity`` (constant, or per
+  vertex as above), else Storm's grey 0.5, as the Lambert colour; a white
+  Blinn-Phong specular of 0.1 with shininess 32; and a constant ambient of
+  0.004 (the scene ambient 0.01 and the camera light's ambient 0.01, each times
+  the default material's ambient 0.2), carried as emission; lit by Storm's simple lighting (Lambert without
+  1 / pi + Blinn-Phong), whatever ``surface.model`` says.
 """
 
 from __future__ import annotations
@@ -50,6 +56,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
 from passkit.model import TEXTURE_INPUTS, WRAP_MODES, Material, TextureInput
+from passkit.mtlx import surface as mtlx_surface
 from passkit.textures import TextureCache, load_texture, srgb_to_linear
 from passkit import preview
 from passkit.core.shading import sample
@@ -58,8 +65,14 @@ __all__ = ["MaterialReader", "glossiness_from_roughness", "load_texture", "srgb_
 
 log = logging.getLogger("passkit")
 
-DEFAULT_GREY = 0.18
 DIELECTRIC_SPECULAR = 0.04
+#: Storm's fallback surface (``hdSt`` mesh shader's colour without displayColor, and usdrecord's
+#: default material: ``GlfSimpleMaterial`` ambient 0.2, specular 0.1, shininess 32).
+FALLBACK_GREY = 0.5
+FALLBACK_SPECULAR = 0.1
+FALLBACK_SHININESS = 32.0
+#: usdrecord's scene ambient (0.01) plus its camera light's ambient (0.01), times the material's 0.2.
+FALLBACK_AMBIENT = (0.01 + 0.01) * 0.2
 
 # UsdPreviewSurface defaults (UsdPreviewSurface specification, v2.5).
 PREVIEW_DEFAULTS = {
@@ -250,17 +263,19 @@ class MaterialReader:
         return _Input(value, key=("constant", key))
 
     def fallback(self, geom_prim: Usd.Prim) -> Material:
-        color = self._primvar_input(geom_prim, "displayColor", np.full(3, DEFAULT_GREY, np.float32), scalar=False)
+        """Storm's fallback surface for ``geom_prim`` (module docstring): display colour, usdrecord's default material."""
+        color = self._primvar_input(geom_prim, "displayColor", np.full(3, FALLBACK_GREY, np.float32), scalar=False)
         opacity = self._primvar_input(geom_prim, "displayOpacity", 1.0, scalar=True)
         key = ("<fallback>", color.key, opacity.key)
         if key not in self._materials:
             self._materials[key] = Material(
                 path="",
                 diffuse_color=np.asarray(color.value, np.float32),
-                specular_color=np.full(3, DIELECTRIC_SPECULAR, np.float32),
-                emissive_color=np.zeros(3, np.float32),
+                specular_color=np.full(3, FALLBACK_SPECULAR, np.float32),
+                emissive_color=np.full(3, FALLBACK_AMBIENT, np.float32),
                 roughness=0.5,
-                glossiness=glossiness_from_roughness(0.5),
+                glossiness=FALLBACK_SHININESS,
+                model="simple",
                 opacity=float(opacity.value),
                 base_color=np.asarray(color.value, np.float32),
                 primvars={k: v.primvar for k, v in (("diffuseColor", color), ("opacity", opacity)) if v.primvar},
@@ -268,11 +283,11 @@ class MaterialReader:
         return self._materials[key]
 
     def _surface_shader(self, material: UsdShade.Material) -> UsdShade.Shader | None:
-        shader = material.ComputeSurfaceSource()[0]
+        shader = material.ComputeSurfaceSource("mtlx")[0]  # the mtlx render context first, as Storm, else the universal one
         if not shader:
             return None
         shader_id = shader.GetShaderId()
-        if shader_id != "UsdPreviewSurface":
+        if shader_id != "UsdPreviewSurface" and not mtlx_surface.is_surface(shader_id):
             self._warn_once(
                 ("shader", shader_id),
                 "material %s: surface shader %s is not UsdPreviewSurface; using the display colour",
@@ -290,9 +305,12 @@ class MaterialReader:
             return self.fallback(geom_prim)
         t = self.time
         path = str(material.GetPath())
-        inputs = {name: self._input(shader, name, geom_prim, path) for name in TEXTURE_INPUTS}
-        use_specular = bool(int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
-        threshold = float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0)
+        if mtlx_surface.is_surface(shader.GetShaderId()):  # MaterialX ND_* surfaces: docs/materialx.md
+            inputs, use_specular, threshold = mtlx_surface.read_inputs(self, shader, geom_prim, path)
+        else:
+            inputs = {name: self._input(shader, name, geom_prim, path) for name in TEXTURE_INPUTS}
+            use_specular = bool(int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
+            threshold = float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0)
         threshold = max(threshold, 0.0) if math.isfinite(threshold) else 0.0
         # every value the Material is made of: one object per distinct material, across time codes too
         scalars = tuple(_authored_value(shader, n, t, None) for n in ("ior", "clearcoat", "clearcoatRoughness"))
@@ -318,7 +336,7 @@ class MaterialReader:
         else:
             textures.pop("metallic", None)
         normal = textures.get("normal")
-        if normal is not None and np.all(normal.texture.pixels >= 0):
+        if normal is not None and np.all(normal.texture.pixels >= 0) and shader.GetShaderId() in mtlx_surface.PREVIEW_IDS:
             self._warn_once(
                 ("normal-range", path),
                 "material %s: the normal map %s holds no negative values: UsdPreviewSurface expects a tangent-space normal in "

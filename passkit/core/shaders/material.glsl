@@ -13,7 +13,8 @@
 //   MAT_VERTEX_COLOR / MAT_VERTEX_OPACITY  diffuseColor / opacity from v_color;
 //   MAT_PER_PIXEL_METALLIC  the metallic workflow evaluated per pixel (base or metallic varies);
 //   MAT_MASKED  discard below opacityThreshold; MAT_BLENDED  drawn by the transparent pass (opacity read);
-//   MAT_AO  occlusion (u_mat_occlusion or a texture) read.
+//   MAT_AO  occlusion (u_mat_occlusion or a texture) read;
+//   MAT_SIMPLE  Storm's fallback surface: lit by Blinn-Phong under either surface.model (surface.glsl).
 #include "common.glsl"
 #include "material_features.glsl"
 

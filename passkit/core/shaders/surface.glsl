@@ -3,6 +3,8 @@
 //   SURFACE_BLINN_PHONG 0 (default): UsdPreviewSurface as Storm evaluates it (preview_surface.glsl);
 //   SURFACE_BLINN_PHONG 1: Lambert + unnormalised Blinn-Phong, a light of colour c on a white surface shows c
 //     ("Light Pre Pass Renderer on iPhone"; the ambient lights the diffuse only, occlusion scales it).
+// MAT_SIMPLE (a material variant: Storm's fallback surface for geometry without a material) takes the
+// Blinn-Phong path under either model, as Storm lights it with its simple lighting.
 // numpy twin: passkit.surface_model.light / ambient.
 #include "lighting.glsl"
 #include "sh.glsl"
@@ -10,10 +12,15 @@
 #ifndef SURFACE_BLINN_PHONG
 #define SURFACE_BLINN_PHONG 0
 #endif
+#if SURFACE_BLINN_PHONG || defined(MAT_SIMPLE)
+#define SURFACE_SIMPLE_LIGHTING 1
+#else
+#define SURFACE_SIMPLE_LIGHTING 0
+#endif
 
 // (diffuse, specular) radiance a light of unit colour along l adds, seen along v (both unit, world space).
 void surface_light(Surface s, vec3 l, vec3 v, out vec3 diffuse, out vec3 specular) {
-#if SURFACE_BLINN_PHONG
+#if SURFACE_SIMPLE_LIGHTING
     vec2 ds = blinn_phong(s.normal, l, v, s.gloss);
     diffuse = s.diffuse * ds.x;
     specular = s.specular * ds.y;
@@ -24,7 +31,7 @@ void surface_light(Surface s, vec3 l, vec3 v, out vec3 diffuse, out vec3 specula
 
 // (diffuse, specular) radiance of the ambient (sh_irradiance: SH or the DomeLight constant) seen along v.
 void surface_ambient(Surface s, vec3 v, out vec3 diffuse, out vec3 specular) {
-#if SURFACE_BLINN_PHONG
+#if SURFACE_SIMPLE_LIGHTING
     diffuse = s.diffuse * s.occlusion * sh_irradiance(s.normal);
     specular = vec3(0.0);
 #else

@@ -73,7 +73,7 @@ void main() {
     diffuse += u_base * amb_diffuse;
     specular += u_base * amb_specular;
     vec3 emissive = u_base * s.emissive;
-#if TRANSPARENT && SURFACE_BLINN_PHONG
+#if TRANSPARENT && SURFACE_SIMPLE_LIGHTING
     FRAG_COLOR = vec4((diffuse + specular + emissive) * s.opacity * u_output_scale, s.opacity);  // premultiplied over
 #elif TRANSPARENT
     FRAG_COLOR = vec4((diffuse * s.opacity + specular + emissive) * u_output_scale, s.opacity);  // Storm: diffuse premultiplied

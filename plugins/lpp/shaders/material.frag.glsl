@@ -23,7 +23,7 @@ void main() {
     vec4 light = TEXTURE2D(u_light_buffer, gl_FragCoord.xy * u_inv_size) * u_light_decode;
     float lum = luminance(light.rgb);
     vec3 chroma = light.rgb / max(lum, 1e-4) + u_spec_chroma * (max(1e-4 - lum, 0.0) * 1e4);  // no mediump overflow
-#if SURFACE_BLINN_PHONG
+#if SURFACE_SIMPLE_LIGHTING  // Blinn-Phong, or Storm's fallback surface (its specular from the light buffer's lobe)
     vec3 color = s.diffuse * light.rgb + s.specular * light.a * chroma + s.emissive + s.diffuse * s.occlusion * sh_irradiance(s.normal);
 #else
     vec3 amb_diffuse, amb_specular;
