@@ -68,7 +68,8 @@ def test_real_asset_renders_lit(tmp_path, asset):
     authored_lights = [light for light in scene.lights if not light.path.startswith("/passkit/")]
     px = render(tmp_path, stage)
     assert np.isfinite(px).all()
-    assert px.max() > 0.2 and (px.max(-1) > 0.05).sum() >= 4, f"{asset}: black ({px.max():.3f})"
+    # not black: the mini car kit reads a quarter of its palette colours, as Storm (docs/attributes.md 2.4): 0.19 at most
+    assert px.max() > 0.1 and (px.max(-1) > 0.05).sum() >= 4, f"{asset}: black ({px.max():.3f})"
     off = render(tmp_path, stage, **{"scene.default_light": "off"})
     if authored_lights:  # the stage's own lights: the default ones never joined, nothing changes
         np.testing.assert_array_equal(off, px)
