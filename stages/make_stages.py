@@ -150,6 +150,7 @@ def sky(stage: Usd.Stage, intensity: float) -> UsdLux.DomeLight:
 #: The post look of "Light Pre Pass Renderer on iPhone", authored by every sample stage (passkit's
 #: post chain is neutral unless a stage or profile asks for a look: docs/post.md).
 LOOK = (
+    ("passkit:surface:model", Sdf.ValueTypeNames.String, "blinn-phong"),  # the paper's Lambert + Blinn-Phong (surface.model)
     ("passkit:post:tonemap:curve", Sdf.ValueTypeNames.Token, "filmic"),
     ("passkit:post:bloom:intensity", Sdf.ValueTypeNames.Float, 0.3),
     ("passkit:post:photofilter:density", Sdf.ValueTypeNames.Float, 0.25),
@@ -401,7 +402,9 @@ def cylinder(stage: Usd.Stage, path: str, base, radius: float, height: float, si
         counts.append(4)
         indices += [i, i + sides, j + sides, j]
     counts += [sides, sides]
-    indices += list(range(sides - 1, -1, -1)) + [sides + i for i in range(sides)]
+    # the ring runs clockwise seen from above (x = cos, z = sin): the bottom cap in ring order faces down,
+    # the top cap in reverse order faces up (outward, as the sides do)
+    indices += list(range(sides)) + [sides + i for i in range(sides - 1, -1, -1)]
     mesh = UsdGeom.Mesh.Define(stage, path)
     mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     mesh.CreatePointsAttr(points)

@@ -70,14 +70,15 @@ def test_a_bare_cube_reads_storms_value(tmp_path):
 
 @pytest.mark.parametrize("profile, lambertian, want", [("desktop", True, 0.5), ("desktop", False, 0.604), ("iphone4s", False, 0.604)])
 def test_a_card_facing_the_camera_light(tmp_path, profile, lambertian, want):
-    """The camera light has no falloff: a Lambertian 0.18 card reads 0.18 linear (its material's albedo), the fallback
-    surface Storm's 0.5 + 0.1 + 0.004, under every profile's display encode."""
+    """The camera light has no falloff: a Lambertian 0.18 card (UsdPreviewSurface, specularColor 0) reads Storm's
+    0.18 / pi linear, the fallback surface Storm's 0.5 + 0.1 + 0.004 (its simple lighting), under every profile's
+    display encode."""
     out = tmp_path / "card.png"
     prof = tiny_profile(tmp_path, 96, 64, inherits=profile)
     passkit.render(str(grey_card(tmp_path / "card.usda", lambertian=lambertian)), str(out), profile=str(prof))
     px = read_image(str(out))[0][..., :3]
     centre = px[24:40, 40:56].reshape(-1, 3)  # the card fills the middle of the frame
-    radiance = 0.18 if lambertian else want
+    radiance = 0.18 / np.pi if lambertian else want  # the card faces the light: fresnel 0, F0 = 0
     gamma = 2.0 if profile == "iphone4s" else 0.0
     assert centre.mean() == pytest.approx(float(display_encode(np.float64(radiance), gamma)), abs=0.02)
 

@@ -1,9 +1,10 @@
 """MaterialX on usd-core: ``.mtlx`` arcs compose through converted layers, and ND_* surfaces render with their look.
 
 Stages look straight down -Z at a quad through ``test_surface_inputs``'s orthographic camera,
-lit head-on by one distant light of intensity 1: a UsdPreviewSurface without specular is then its
-diffuse colour (``test_uniform_colours_stay_per_face`` pins that convention), and a MaterialX
-surface its base colour over pi, as Storm draws it (``passkit.mtlx.surface.STORM_DIFFUSE``).
+lit head-on by one distant light of intensity 1. A MaterialX surface's inputs read as its
+UsdPreviewSurface counterpart's (``PI`` below: the divisor ``passkit.mtlx.surface.STORM_DIFFUSE``
+applies to the base colour, 1 since the surface model divides by pi as Storm does), and renders
+are held against UsdPreviewSurface's twin at normal incidence (:func:`head_on`).
 """
 
 from __future__ import annotations
@@ -20,10 +21,21 @@ from pxr import Sdf, Usd, UsdLux, UsdShade
 from scenes import tiny_profile
 from test_surface_inputs import ortho_stage, pixel_xy, quad, render, write_png
 
+from passkit import preview
 from passkit.core.scene.material import MaterialReader
+from passkit.core.shading import surface
+from passkit.mtlx.surface import STORM_DIFFUSE
 from passkit.stage import open_stage
 
-PI = np.pi
+PI = 1.0 / STORM_DIFFUSE  # what the reader divides the base colour by
+
+
+def head_on(material) -> np.ndarray:
+    """UsdPreviewSurface's radiance (passkit.preview) for a unit light along the view at normal incidence."""
+    s = surface(material)
+    n = np.array([0.0, 0.0, 1.0])
+    d, sp = preview.light(s["diffuse"][0], s["specular"][0], s["f90"][0], float(s["roughness"][0]), n, n, n, coat=s["coat"], occlusion=float(s["occlusion"][0]))
+    return d + sp + s["emissive"][0]
 
 DATA = Path(__file__).parent / "data" / "materialx"
 PIPELINES = ["lpp", "forward"]
@@ -139,7 +151,11 @@ def test_a_constant_surface_under_one_light_is_its_base_colour_over_pi(tmp_path,
     path = mtlx_stage(tmp_path, "surfaces.mtlx", material)
     px = inside(render(tmp_path, path, pipeline))
     assert len(px) > 500
-    np.testing.assert_allclose(px, np.broadcast_to(np.asarray(base) / PI, px.shape), rtol=0.01, atol=0.002)
+    m = material_of(path)
+    np.testing.assert_allclose(m.base_color, np.asarray(base) / PI, atol=1e-6)
+    want = head_on(m)
+    assert want[0] < np.asarray(base)[0]  # Storm's albedo / pi: darker than the base colour
+    np.testing.assert_allclose(px, np.broadcast_to(want, px.shape), rtol=0.01, atol=0.002)
 
 
 def test_inline_nd_networks_read_as_the_converted_mtlx(tmp_path):
@@ -213,8 +229,10 @@ def test_an_unknown_node_and_a_missing_texture_each_warn_once_and_render(tmp_pat
         ours = [r.getMessage() for r in caplog.records if r.name == "passkit"]
         assert len(ours) == 1, ours
         assert ("noise" in ours[0] and "nearest constant" in ours[0]) if material == "M_noise" else ("no_such_file.png" in ours[0])
-        # the nearest constant: the input's default (0.8 base colour) / the image's default, over pi; 0.04 specular on top
-        np.testing.assert_allclose(px.mean(axis=0), np.asarray(want) / PI + 0.04, atol=0.01)
+        # the nearest constant: the input's default (0.8 base colour) / the image's default, lit as UsdPreviewSurface
+        m = material_of(path)
+        np.testing.assert_allclose(m.base_color, np.asarray(want) / PI, atol=1e-6)
+        np.testing.assert_allclose(px.mean(axis=0), head_on(m), atol=0.01)
 
 
 def test_normalmap_bakes_two_in_minus_one_with_its_scale(tmp_path):

@@ -3,7 +3,8 @@ light, black with ``scene.default_light=off`` (only then; Storm's fallback surfa
 
 Two assets are exempt from "non-black", each for a reason the test checks: ``jointInfluences.usda``
 (OpenUSD's skinning-query error cases) has no points at all, and ``blendshapes.usda``'s planes are
-single-sided and face away from the default framing camera, which culls it per ``doubleSided``.
+single-sided and face away from the default framing camera: their back faces are drawn, as usdrecord draws
+them, but keep their own normal (``doubleSided = 0``), so the camera headlight leaves them dark.
 """
 
 from __future__ import annotations
@@ -74,7 +75,8 @@ def test_real_asset_renders_lit(tmp_path, asset):
     authored_lights = [light for light in scene.lights if not light.path.startswith("/passkit/")]
     px = render(tmp_path, stage)
     assert np.isfinite(px).all()
-    floor = DIM.get(asset, 0.2)
+    # not black: the mini car kit reads a quarter of its palette colours, as Storm (docs/attributes.md 2.4): 0.19 at most
+    floor = DIM.get(asset, 0.1)
     assert px.max() > floor and (px.max(-1) > min(0.05, floor / 2)).sum() >= 4, f"{asset}: black ({px.max():.3f})"
     off = render(tmp_path, stage, **{"scene.default_light": "off"})
     if authored_lights:  # the stage's own lights: the default ones never joined, nothing changes
@@ -93,4 +95,4 @@ def test_the_exempt_assets_are_exempt_for_their_reasons():
         assert not plane.double_sided
         normal = plane.world[:3, :3] @ plane.normals[0]
         toward_eye = scene.camera.world_position - plane.world_bounds.mean(axis=0)
-        assert normal @ toward_eye < 0  # its front faces away from the framing camera: culled
+        assert normal @ toward_eye < 0  # its front faces away from the framing camera: a back face, unlit by the headlight

@@ -6,7 +6,8 @@ in *variants*, one per set of defines (``material_features.glsl``,
 mesh, and the ``MAT_*`` features of :func:`material_variant` from the material.
 A material without textures, per-vertex primvars, cut-out or occlusion has no
 feature and draws with the base variant, the program as declared, reading only
-``u_diffuse``, ``u_specular``, ``u_emissive`` and ``u_gloss``.
+``u_diffuse``, ``u_specular``, ``u_emissive``, ``u_surface`` and ``u_f90``
+(:func:`constant_uniforms`).
 
 Usages (what a pass draws the material for):
 
@@ -134,7 +135,7 @@ def material_variant(material: Material, mesh: Mesh, usage: str, units: int) -> 
         defines[f"{prefix}_TEX"] = keys.index(tex.key())
         defines[f"{prefix}_SWZ"] = tex.channels
         defines[f"{prefix}_UV"] = _UV_SETS[set_of[name]]
-        defines[f"{prefix}_BORDER"] = f"vec2({float(tex.wrap[0] == 'black'):.1f}, {float(tex.wrap[1] == 'black'):.1f})"
+        defines[f"{prefix}_BORDER"] = border_define(tex)
     if textures:
         defines["MAT_TEXTURES"] = len(textures)
     if sets:
@@ -159,6 +160,8 @@ def material_variant(material: Material, mesh: Mesh, usage: str, units: int) -> 
         defines["MAT_MASKED"] = 1
     if material.blended and not clip:
         defines["MAT_BLENDED"] = 1  # opacity per pixel (u_mat_params.z, a texture or v_color.a) for the over blend
+    if not clip and material.model == "simple":
+        defines["MAT_SIMPLE"] = 1  # Storm's fallback surface: its simple lighting, whatever surface.model says
     if not defines:
         return BASE
     defines["MAT_PARAMS"] = 1
@@ -199,15 +202,22 @@ def scene_variants(scene, units: int, caps) -> list[dict[str, object]]:
 
 
 def constant_uniforms(material: Material, variant: Variant) -> list[tuple[str, bytes]]:
-    """The four constants every variant reads (``u_diffuse`` is the base colour under per-pixel metallic)."""
+    """The constants every variant reads (``u_diffuse`` is the base colour under per-pixel metallic; material.glsl)."""
     per_pixel = any(k == "MAT_PER_PIXEL_METALLIC" for k, _ in variant.defines)
     diffuse = material.base_color if per_pixel and material.base_color is not None else material.diffuse_color
+    f90 = np.ones(3, np.float32) if material.f90 is None else np.asarray(material.f90, np.float32)
     return [
         ("u_diffuse", np.asarray(diffuse, np.float32).tobytes()),
         ("u_specular", np.asarray(material.specular_color, np.float32).tobytes()),
         ("u_emissive", np.asarray(material.emissive_color, np.float32).tobytes()),
-        ("u_gloss", np.float32(material.glossiness).tobytes()),
+        ("u_surface", np.array([material.glossiness, material.roughness, material.clearcoat, material.clearcoat_roughness], np.float32).tobytes()),
+        ("u_f90", np.array([*f90, coat_f0(material.ior)], np.float32).tobytes()),
     ]
+
+
+def coat_f0(ior: float) -> float:
+    """``((1 - ior) / (1 + ior))^2``: the metallic workflow's dielectric F0 and the clearcoat's (0.04 at ior 1.5)."""
+    return ((1.0 - ior) / (1.0 + ior)) ** 2 if ior != -1.0 else 1.0
 
 
 # --------------------------------------------------------------------------- numpy twin
@@ -222,8 +232,14 @@ def st_transform(st: np.ndarray, affine: np.ndarray | None) -> np.ndarray:
     return st @ a[:, :2].T + a[:, 2]
 
 
+def border_define(tex: TextureInput) -> str:
+    """``MAT_<INPUT>_BORDER``: the texture's width and height in texels on the axes whose wrap is ``black``, else 0."""
+    h, w = tex.texture.pixels.shape[:2]
+    return f"vec2({float(w if tex.wrap[0] == 'black' else 0):.1f}, {float(h if tex.wrap[1] == 'black' else 0):.1f})"
+
+
 def _wrap_index(i: np.ndarray, size: int, mode: str) -> np.ndarray:
-    """Texel indices through a wrap mode, as GL applies it to each bilinear tap (``black``: clamp, zeroed by the shader)."""
+    """Texel indices through a wrap mode, as GL applies it to each bilinear tap (``black``: clamp, weighted by the shader)."""
     if mode == "repeat":
         return np.mod(i, size)
     if mode == "mirror":
@@ -237,31 +253,33 @@ def sample(tex: TextureInput, st: np.ndarray) -> np.ndarray:
 
     The twin of ``mat_texel`` for magnified textures (mip level 0, ``GL_LINEAR``):
     taps at ``floor(uv * size - 0.5)`` and the next texel, each wrapped; ``black``
-    reads 0 where ``uv`` lies outside [0, 1] on its axis.
+    is a transparent black border (GL's clamp-to-border, as Storm samples it):
+    the clamped read times ``clip(min(uv, 1 - uv) * size + 0.5, 0, 1)`` on its
+    axis, the weight of the footprint's taps inside the image.
     """
     uv = st_transform(st, tex.st)
     pixels = tex.texture.pixels
     h, w = pixels.shape[:2]
-    taps, weights, outside = [], [], np.zeros(len(uv), bool)
+    taps, weights, keep = [], [], np.ones(len(uv))
     for axis, (mode, size) in enumerate(zip(tex.wrap, (w, h))):
         x = uv[:, axis] * size - 0.5
         i0 = np.floor(x)
         taps.append((_wrap_index(i0.astype(np.int64), size, mode), _wrap_index(i0.astype(np.int64) + 1, size, mode)))
         weights.append(x - i0)
         if mode == "black":
-            outside |= (uv[:, axis] < 0) | (uv[:, axis] > 1)
+            keep *= np.clip(np.minimum(uv[:, axis], 1.0 - uv[:, axis]) * size + 0.5, 0.0, 1.0)
     (u0, u1), (v0, v1) = taps
     fu, fv = (f[:, None] for f in weights)
     texels = (pixels[v0, u0] * (1 - fu) + pixels[v0, u1] * fu) * (1 - fv) + (pixels[v1, u0] * (1 - fu) + pixels[v1, u1] * fu) * fv
-    picked = texels[:, ["rgba".index(c) for c in tex.channels]]
-    picked[outside] = 0.0
-    return picked
+    return texels[:, ["rgba".index(c) for c in tex.channels]] * keep[:, None]
 
 
 def surface(material: Material, *, base=None, metallic=None, specular=None, roughness=None, emissive=None, opacity=None, occlusion=None) -> dict[str, np.ndarray]:
     """The shader's ``Surface`` from per-pixel input values (each (N, C) or None for the constant).
 
-    Numpy twin of ``material_surface()`` in ``material.glsl``, normal aside.
+    Numpy twin of ``material_surface()`` in ``material.glsl``, normal aside: ``diffuse``,
+    ``specular`` (F0), ``f90``, ``emissive``, ``roughness``, ``gloss``, ``coat``, ``opacity``,
+    ``occlusion``.
     """
     from passkit.core.scene.material import glossiness_from_roughness
 
@@ -269,17 +287,27 @@ def surface(material: Material, *, base=None, metallic=None, specular=None, roug
     if material.use_specular_workflow:
         diffuse = b if base is not None else np.asarray(material.diffuse_color, np.float64).reshape(1, 3)
         spec = np.asarray(material.specular_color if specular is None else specular, np.float64).reshape(-1, 3)
+        f90 = np.ones((1, 3))
+    elif base is None and metallic is None:  # the constants, as the material derived them
+        diffuse = np.asarray(material.diffuse_color, np.float64).reshape(1, 3)
+        spec = np.asarray(material.specular_color, np.float64).reshape(1, 3)
+        f90 = np.ones((1, 3)) if material.f90 is None else np.asarray(material.f90, np.float64).reshape(1, 3)
     else:
         m = np.asarray(material.metallic if metallic is None else metallic, np.float64).reshape(-1, 1)
+        r2 = coat_f0(material.ior)
+        f90 = 1.0 + (b - 1.0) * m
         diffuse = b * (1 - m)
-        spec = 0.04 * (1 - m) + b * m
-    r = None if roughness is None else np.asarray(roughness, np.float64).reshape(-1)
-    gloss = np.array([material.glossiness]) if r is None else np.array([glossiness_from_roughness(x) for x in r])
+        spec = r2 * f90 + (f90 - r2 * f90) * m
+    r = np.asarray(material.roughness if roughness is None else roughness, np.float64).reshape(-1)
+    gloss = np.array([material.glossiness]) if roughness is None else np.array([glossiness_from_roughness(x) for x in r])
     return {
         "diffuse": diffuse,
         "specular": spec,
+        "f90": f90,
         "emissive": np.asarray(material.emissive_color if emissive is None else emissive, np.float64).reshape(-1, 3),
+        "roughness": r,
         "gloss": gloss,
+        "coat": (float(material.clearcoat), float(material.clearcoat_roughness), coat_f0(material.ior)),
         "opacity": np.asarray(material.opacity if opacity is None else opacity, np.float64).reshape(-1),
         "occlusion": np.asarray(material.occlusion if occlusion is None else occlusion, np.float64).reshape(-1),
     }

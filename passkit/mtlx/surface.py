@@ -6,7 +6,7 @@ MaterialX nodedef name, whether they come from a converted ``.mtlx``
 :data:`SURFACES` (documented per input in ``docs/materialx.md``) maps each
 supported surface nodedef onto :data:`passkit.model.TEXTURE_INPUTS` plus the
 workflow and opacity threshold; defaults are the nodedefs' (MaterialX 1.39). The
-diffuse colour is scaled by :data:`STORM_DIFFUSE` (1/pi), as Storm draws MaterialX surfaces.
+diffuse colour is scaled by :data:`STORM_DIFFUSE` (1: the surface model divides by pi, as Storm's).
 
 Node graphs are evaluated (:class:`_Graph`) to one of
 
@@ -56,10 +56,10 @@ _CHANNELS = {"float": 1, "integer": 1, "boolean": 1, "vector2": 2, "color3": 3, 
 
 #: The diffuse response of a MaterialX surface relative to a UsdPreviewSurface's under the same light.
 #: Storm hands its light intensities to MaterialX's generated lighting as they are
-#: (``hdSt/materialXShaderGen.cpp``), and MaterialX's diffuse BSDFs divide by pi, so Storm draws a
-#: MaterialX surface's diffuse term 1/pi of what its UsdPreviewSurface (``albedo * light * N.L``)
-#: draws; passkit scales the base colour to match (docs/materialx.md, "Against Storm").
-STORM_DIFFUSE = 1.0 / np.pi
+#: (``hdSt/materialXShaderGen.cpp``), and MaterialX's diffuse BSDFs divide by pi, as Storm's
+#: UsdPreviewSurface does (``previewSurface.glslfx``: albedo / pi), which passkit's
+#: ``surface.model = preview`` evaluates: the base colour goes through as authored (docs/materialx.md).
+STORM_DIFFUSE = 1.0
 
 
 def is_surface(shader_id: str) -> bool:
