@@ -143,6 +143,7 @@ def sphere_stage(path, *, dome: float = 0.0, **inputs) -> str:
     UsdShade.MaterialBindingAPI.Apply(sphere.GetPrim()).Bind(material)
     light = UsdLux.DistantLight.Define(stage, "/Sun")
     light.CreateIntensityAttr(2.0)
+    light.CreateNormalizeAttr(True)  # intensity 2 as the light's colour scale (Storm weighs an unnormalized sun by its disc)
     rot = Gf.Matrix4d().SetLookAt(Gf.Vec3d(*LIGHT), Gf.Vec3d(0, 0, 0), Gf.Vec3d(0, 1, 0)).GetInverse()  # -Z toward the origin
     light.AddTransformOp().Set(rot)
     if dome:

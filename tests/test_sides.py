@@ -42,6 +42,7 @@ def sides_stage(path, *, dome: float = 0.0) -> str:
         mesh.CreateDisplayColorAttr([(0.8, 0.8, 0.8)])
     light = UsdLux.DistantLight.Define(stage, "/Sun")  # shines along -Z (toward the quads from the camera's side)
     light.CreateIntensityAttr(1.0)
+    light.CreateNormalizeAttr(True)  # intensity 1 as the colour scale, not weighed by the sun's disc
     if dome:
         UsdLux.DomeLight.Define(stage, "/Sky").CreateIntensityAttr(dome)
     cam = UsdGeom.Camera.Define(stage, "/Camera")
