@@ -49,7 +49,9 @@ def mtlx_stage(tmp_path: Path, mtlx: str, material: str, name: str = "stage") ->
     stage.DefinePrim("/Looks", "Scope")
     mesh = quad(stage, "/Quad", 1.0, 0.0)
     UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).GetDirectBindingRel().SetTargets([f"/Looks/{material}"])
-    UsdLux.DistantLight.Define(stage, "/Key").CreateIntensityAttr(1.0)  # straight down -Z, like the camera
+    key = UsdLux.DistantLight.Define(stage, "/Key")  # straight down -Z, like the camera
+    key.CreateIntensityAttr(1.0)
+    key.CreateNormalizeAttr(True)  # a unit light (an unnormalized sun is weighed by its disc, as Storm weighs it)
     stage.GetRootLayer().Save()
     del stage  # the arc is authored on the layer alone: a plain Usd stage would try (and fail) to compose it
     layer = Sdf.Layer.FindOrOpen(str(path))
