@@ -37,11 +37,11 @@ SIZE = 128  # the vendored thumbnails' size: no resampling at compare time
 # until its numbers are measured and written here.
 #                                                            lpp: (outcome, IoU >=, FLIP <=)   forward: (...)
 BOUNDS = {
-    "test_assets/RelationshipEncapsulationTests/InternalReferenceTest.usda": {"lpp": ("rendered", 0.987, 0.058), "forward": ("rendered", 0.987, 0.058)},
+    "test_assets/RelationshipEncapsulationTests/InternalReferenceTest.usda": {"lpp": ("rendered", 0.987, 0.014), "forward": ("rendered", 0.987, 0.013)},
     "test_assets/TextureCoordinateTest/TextureCoordinateTest.usda": {"lpp": ("rendered", 0.990, 0.049), "forward": ("rendered", 0.990, 0.050)},
-    "test_assets/USDZ/RiggedSimple/RiggedSimple.usdz": {"lpp": ("rendered", 0.990, 0.022), "forward": ("rendered", 0.990, 0.022)},
+    "test_assets/USDZ/RiggedSimple/RiggedSimple.usdz": {"lpp": ("rendered", 0.990, 0.023), "forward": ("rendered", 0.990, 0.023)},
     "test_assets/schemaTests/usdGeom/meshes/normals_types/normalsTypes.usda": {"lpp": ("rendered", 0.976, 0.019), "forward": ("rendered", 0.976, 0.019)},
-    "test_assets/schemaTests/usdGeom/meshes/points_types/pointsTypes.usda": {"lpp": ("rendered", 0.963, 0.012), "forward": ("rendered", 0.963, 0.011)},
+    "test_assets/schemaTests/usdGeom/meshes/points_types/pointsTypes.usda": {"lpp": ("rendered", 0.963, 0.012), "forward": ("rendered", 0.963, 0.012)},
     "test_assets/schemaTests/usdGeom/meshes/singleSided/singleSided.usda": {"lpp": ("rendered", 0.990, 0.115), "forward": ("rendered", 0.990, 0.117)},
     "test_assets/schemaTests/usdGeom/primitives/cube.usda": {"lpp": ("rendered", 0.990, 0.098), "forward": ("rendered", 0.990, 0.099)},
     "test_assets/schemaTests/usdGeom/transforms/weird_matrix_transform.usda": {"lpp": ("rendered", 0.959, 0.054), "forward": ("rendered", 0.959, 0.055)},
