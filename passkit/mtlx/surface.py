@@ -125,6 +125,14 @@ def _resize(a: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([a, np.repeat(a[-1:], n - len(a))])
 
 
+
+def _widened(tex: Tex, const: Const, n: int | None) -> tuple[Tex, np.ndarray]:
+    """``tex`` and ``const`` at one channel count (``n``, else the texture's): a one-channel texture broadcast,
+    a wider one cut to its first channels, the constant resized."""
+    m = len(tex.pick) if n is None else n
+    t = tex if len(tex.pick) == m else _pick(tex, [0] * m) if len(tex.pick) == 1 else _pick(tex, list(range(m)))
+    return t, _resize(const.v, m)
+
 def _pick(v, idx: list[int]):
     """Channels ``idx`` of a value (extract, swizzle, convert)."""
     if isinstance(v, Const):
@@ -379,9 +387,7 @@ class _Graph:
             return Const(r.astype(np.float32))
         if cat in ("multiply", "add", "subtract", "divide"):
             if isinstance(a, Tex) and isinstance(b, Const):
-                m = len(a.pick) if n is None else n
-                t = a if len(a.pick) == m else _pick(a, [0] * m) if len(a.pick) == 1 else _pick(a, list(range(m)))
-                c = _resize(b.v, m)
+                t, c = _widened(a, b, n)
                 if cat == "multiply":
                     return t.affine(c, 0.0)
                 if cat == "add":
@@ -391,9 +397,7 @@ class _Graph:
                 if np.all(c != 0):
                     return t.affine(1.0 / c, 0.0)
             if isinstance(b, Tex) and isinstance(a, Const) and cat in ("multiply", "add", "subtract"):
-                m = len(b.pick) if n is None else n
-                t = b if len(b.pick) == m else _pick(b, [0] * m) if len(b.pick) == 1 else _pick(b, list(range(m)))
-                c = _resize(a.v, m)
+                t, c = _widened(b, a, n)
                 if cat == "multiply":
                     return t.affine(c, 0.0)
                 if cat == "add":
