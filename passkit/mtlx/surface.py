@@ -125,13 +125,13 @@ def _resize(a: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([a, np.repeat(a[-1:], n - len(a))])
 
 
-
 def _widened(tex: Tex, const: Const, n: int | None) -> tuple[Tex, np.ndarray]:
     """``tex`` and ``const`` at one channel count (``n``, else the texture's): a one-channel texture broadcast,
     a wider one cut to its first channels, the constant resized."""
     m = len(tex.pick) if n is None else n
     t = tex if len(tex.pick) == m else _pick(tex, [0] * m) if len(tex.pick) == 1 else _pick(tex, list(range(m)))
     return t, _resize(const.v, m)
+
 
 def _pick(v, idx: list[int]):
     """Channels ``idx`` of a value (extract, swizzle, convert)."""
