@@ -13,6 +13,7 @@ import logging
 import shutil
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -180,6 +181,37 @@ def test_inline_nd_networks_read_as_the_converted_mtlx(tmp_path):
     assert (inline.roughness, inline.metallic, inline.opacity, inline.use_specular_workflow) == (
         from_mtlx.roughness, from_mtlx.metallic, from_mtlx.opacity, from_mtlx.use_specular_workflow)
 
+
+
+@pytest.mark.parametrize("shader_id, weight, rough", [
+    ("ND_standard_surface_surfaceshader", "coat", "coat_roughness"),
+    ("ND_open_pbr_surface_surfaceshader", "coat_weight", "coat_roughness"),
+    ("ND_gltf_pbr_surfaceshader", "clearcoat", "clearcoat_roughness"),
+])
+def test_the_coat_is_the_preview_surfaces_clearcoat_lobe(tmp_path, shader_id, weight, rough):
+    """A coat weight and roughness become UsdPreviewSurface's clearcoat and clearcoatRoughness (white, as Storm's):
+    drawn as the preview surface's second lobe, so the head-on pixel gains the coat's reflectance."""
+    path = tmp_path / "coat.usda"
+    stage = ortho_stage(path)
+    material = UsdShade.Material.Define(stage, "/Looks/M")
+    shader = UsdShade.Shader.Define(stage, "/Looks/M/S")
+    shader.CreateIdAttr(shader_id)
+    shader.CreateInput("base_color", Sdf.ValueTypeNames.Color3f).Set((0.2, 0.3, 0.4))
+    shader.CreateInput(weight, Sdf.ValueTypeNames.Float).Set(1.0)
+    shader.CreateInput(rough, Sdf.ValueTypeNames.Float).Set(0.25)
+    material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+    quad(stage, "/Quad", 1.0, 0.0, material)
+    key = UsdLux.DistantLight.Define(stage, "/Key")
+    key.CreateIntensityAttr(1.0)
+    key.CreateNormalizeAttr(True)
+    stage.GetRootLayer().Save()
+    m = material_of(path)
+    assert (m.clearcoat, m.clearcoat_roughness) == pytest.approx((1.0, 0.25))
+    px = inside(render(tmp_path, path, "forward"))
+    want = head_on(m)
+    np.testing.assert_allclose(px, np.broadcast_to(want, px.shape), rtol=0.01, atol=0.002)
+    uncoated = head_on(replace(m, clearcoat=0.0))
+    assert float(np.mean(want - uncoated)) > 0.01  # the coat's lobe shows head-on
 
 def test_standard_surface_mapping_of_emission_transmission_and_specular(tmp_path):
     path = tmp_path / "inline.usda"

@@ -511,7 +511,8 @@ SURFACES = {
         "ior": ("specular_IOR", 1.5), "emission": ("emission", 0.0), "emission_color": ("emission_color", (1.0, 1.0, 1.0)),
         "opacity": ("opacity", (1.0, 1.0, 1.0)), "transmission": ("transmission", 0.0), "transmission_color": ("transmission_color", (1.0, 1.0, 1.0)), "normal": ("normal", None),
         "subsurface": ("subsurface", 0.0), "subsurface_color": ("subsurface_color", (1.0, 1.0, 1.0)),
-        "undrawn": {"coat": 0.0, "sheen": 0.0, "thin_film_thickness": 0.0, "specular_anisotropy": 0.0, "diffuse_roughness": 0.0},
+        "coat": ("coat", 0.0), "coat_roughness": ("coat_roughness", 0.1),
+        "undrawn": {"sheen": 0.0, "thin_film_thickness": 0.0, "specular_anisotropy": 0.0, "diffuse_roughness": 0.0},
     },
     "ND_open_pbr_surface_surfaceshader": {
         "base": ("base_weight", 1.0), "base_color": ("base_color", (0.8, 0.8, 0.8)), "metallic": ("base_metalness", 0.0),
@@ -519,30 +520,35 @@ SURFACES = {
         "ior": ("specular_ior", 1.5), "emission": ("emission_luminance", 0.0), "emission_color": ("emission_color", (1.0, 1.0, 1.0)),
         "opacity": ("geometry_opacity", 1.0), "transmission": ("transmission_weight", 0.0), "transmission_color": ("transmission_color", (1.0, 1.0, 1.0)), "normal": ("geometry_normal", None),
         "subsurface": ("subsurface_weight", 0.0), "subsurface_color": ("subsurface_color", (0.8, 0.8, 0.8)),
-        "undrawn": {"coat_weight": 0.0, "fuzz_weight": 0.0, "thin_film_weight": 0.0, "specular_roughness_anisotropy": 0.0, "base_diffuse_roughness": 0.0},
+        "coat": ("coat_weight", 0.0), "coat_roughness": ("coat_roughness", 0.0),
+        "undrawn": {"fuzz_weight": 0.0, "thin_film_weight": 0.0, "specular_roughness_anisotropy": 0.0, "base_diffuse_roughness": 0.0},
     },
     "ND_gltf_pbr_surfaceshader": {
         "base": None, "base_color": ("base_color", (1.0, 1.0, 1.0)), "metallic": ("metallic", 1.0),
         "roughness": ("roughness", 1.0), "specular": ("specular", 1.0), "specular_color": ("specular_color", (1.0, 1.0, 1.0)),
         "ior": ("ior", 1.5), "emission": ("emissive_strength", 1.0), "emission_color": ("emissive", (0.0, 0.0, 0.0)),
         "opacity": ("alpha", 1.0), "transmission": ("transmission", 0.0), "normal": ("normal", None), "occlusion": ("occlusion", 1.0),
-        "undrawn": {"clearcoat": 0.0, "iridescence": 0.0, "sheen_color": (0.0, 0.0, 0.0), "anisotropy_strength": 0.0},
+        "coat": ("clearcoat", 0.0), "coat_roughness": ("clearcoat_roughness", 0.0),
+        "undrawn": {"iridescence": 0.0, "sheen_color": (0.0, 0.0, 0.0), "anisotropy_strength": 0.0},
     },
 }
 
 
 def read_inputs(reader, shader: UsdShade.Shader, geom_prim, material: str):
-    """``(inputs, use_specular_workflow, opacity_threshold)`` of a MaterialX surface, in the form MaterialReader.read takes.
+    """``(inputs, use_specular_workflow, opacity_threshold, coat)`` of a MaterialX surface, in the form MaterialReader.read takes.
 
     ``inputs`` maps every name of :data:`passkit.model.TEXTURE_INPUTS` to a
-    resolved input (constant, texture or primvar). A network this module fails
-    on (a bug, or data no rule foresaw) is one warning and the surface's defaults.
+    resolved input (constant, texture or primvar); ``coat`` is
+    ``(clearcoat, clearcoatRoughness)``, constants of the UsdPreviewSurface
+    clearcoat lobe (``None``: the shader's own, for ``ND_UsdPreviewSurface``). A
+    network this module fails on (a bug, or data no rule foresaw) is one warning
+    and the surface's defaults.
     """
     try:
         return _read_inputs(reader, shader, geom_prim, material)
     except Exception as err:  # noqa: BLE001 - never a crash for a material
         reader._warn_once(("mtlx-failed", material), "material %s: passkit cannot read its MaterialX network (%s: %s); using the surface's defaults", material, type(err).__name__, err)
-        return {n: _to_input(None, geom_prim, n, None) for n in ("diffuseColor", "metallic", "roughness", "specularColor", "emissiveColor", "opacity", "normal", "occlusion")}, False, 0.0
+        return {n: _to_input(None, geom_prim, n, None) for n in ("diffuseColor", "metallic", "roughness", "specularColor", "emissiveColor", "opacity", "normal", "occlusion")}, False, 0.0, (0.0, 0.01)
 
 
 def _read_inputs(reader, shader: UsdShade.Shader, geom_prim, material: str):
@@ -557,7 +563,7 @@ def _read_inputs(reader, shader: UsdShade.Shader, geom_prim, material: str):
         threshold = max(_const(g.input(shader, "opacityThreshold", (0.0,)), 0.0), 0.0)
         for name in ("clearcoat", "clearcoatRoughness", "displacement"):
             values.pop(name, None)
-        return {n: _to_input(g, geom_prim, n, values[n]) for n in values}, use_specular, threshold
+        return {n: _to_input(g, geom_prim, n, values[n]) for n in values}, use_specular, threshold, None
 
     table = SURFACES[shader_id]
 
@@ -628,7 +634,20 @@ def _read_inputs(reader, shader: UsdShade.Shader, geom_prim, material: str):
         "diffuseColor": _storm_diffuse(g, diffuse), "metallic": metallic, "roughness": roughness, "specularColor": specular_color,
         "emissiveColor": emission, "opacity": opacity, "normal": normal, "occlusion": occlusion,
     }
-    return {n: _to_input(g, geom_prim, n, values[n]) for n in values}, use_specular, threshold
+    return {n: _to_input(g, geom_prim, n, values[n]) for n in values}, use_specular, threshold, _coat(g, get, material)
+
+
+def _coat(g: _Graph, get, material: str) -> tuple[float, float]:
+    """``(clearcoat, clearcoatRoughness)``: the coat weight and roughness as the preview surface's clearcoat lobe
+    (white, Storm's; a textured weight or roughness is drawn as its nearest constant, with one warning)."""
+    values = []
+    for role, n in (("coat", 1), ("coat_roughness", 1)):
+        v = get(role, n)
+        if v is not None and not isinstance(v, Const):
+            g.warn(("mtlx-coat", material, role), "material %s: a textured %s is drawn as its nearest constant", material, role.replace("_", " "))
+            v = g._mean(v, 1)
+        values.append(_const(v, 0.0))
+    return float(np.clip(values[0], 0.0, 1.0)), float(np.clip(values[1], 0.0, 1.0))
 
 
 def _source(shader: UsdShade.Shader, name: str):

@@ -306,14 +306,15 @@ class MaterialReader:
         t = self.time
         path = str(material.GetPath())
         if mtlx_surface.is_surface(shader.GetShaderId()):  # MaterialX ND_* surfaces: docs/materialx.md
-            inputs, use_specular, threshold = mtlx_surface.read_inputs(self, shader, geom_prim, path)
+            inputs, use_specular, threshold, coat = mtlx_surface.read_inputs(self, shader, geom_prim, path)
         else:
+            coat = None
             inputs = {name: self._input(shader, name, geom_prim, path) for name in TEXTURE_INPUTS}
             use_specular = bool(int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
             threshold = float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0)
         threshold = max(threshold, 0.0) if math.isfinite(threshold) else 0.0
         # every value the Material is made of: one object per distinct material, across time codes too
-        scalars = tuple(_authored_value(shader, n, t, None) for n in ("ior", "clearcoat", "clearcoatRoughness"))
+        scalars = (*(_authored_value(shader, n, t, None) for n in ("ior", "clearcoat", "clearcoatRoughness")), coat)
         key = (path, use_specular, threshold, scalars, *(inputs[n].key for n in TEXTURE_INPUTS))
         if key in self._materials:
             return self._materials[key]
@@ -326,8 +327,11 @@ class MaterialReader:
         metallic = float(np.clip(inputs["metallic"].value, 0.0, 1.0))
         roughness = float(inputs["roughness"].value)
         ior = _finite(_authored_value(shader, "ior", t, PREVIEW_DEFAULTS["ior"]), PREVIEW_DEFAULTS["ior"])
-        clearcoat = _finite(_authored_value(shader, "clearcoat", t, 0.0), 0.0)
-        coat_roughness = _finite(_authored_value(shader, "clearcoatRoughness", t, PREVIEW_DEFAULTS["clearcoatRoughness"]), PREVIEW_DEFAULTS["clearcoatRoughness"])
+        if coat is not None:  # a MaterialX surface's coat (docs/materialx.md)
+            clearcoat, coat_roughness = coat
+        else:
+            clearcoat = _finite(_authored_value(shader, "clearcoat", t, 0.0), 0.0)
+            coat_roughness = _finite(_authored_value(shader, "clearcoatRoughness", t, PREVIEW_DEFAULTS["clearcoatRoughness"]), PREVIEW_DEFAULTS["clearcoatRoughness"])
         diffuse, specular, f90 = (np.asarray(x, np.float32).reshape(3) for x in preview.workflow(
             base, metallic=metallic, specular_color=_vec3(inputs["specularColor"].value) if use_specular else None, ior=ior))
         textures = {n: i.texture for n, i in inputs.items() if i.texture is not None}
