@@ -141,50 +141,6 @@ def expected_radiance(session: Session, scene, size, albedo, specular, gloss, li
     return total, on_plane
 
 
-
-
-def thumbnail_wrapper(asset: Path, folder: Path) -> Path:
-    """A layer that frames ``asset`` as the usd-wg corpus's thumbnails were framed, for silhouette checks against them.
-
-    The rule of usd-wg/assets' ``scripts/thumbnail-generator/generate_thumbnail.py``: a square 24 mm aperture
-    camera (default focal length 50) at ``/ThumbnailGenerator/MainCamera``, framing the default-purpose world
-    bounds at time 0 from +Z (from -Y, turned by rotateX 90, on a Z-up stage), metersPerUnit 0.01, the asset a
-    sublayer. Returns the wrapper's path (``<folder>/<stem>_thumbnail.usda``).
-    """
-    import math
-
-    from pxr import Gf, Usd, UsdGeom
-
-    subject = Usd.Stage.Open(str(asset))
-    up = UsdGeom.GetStageUpAxis(subject)
-    z_up = up == UsdGeom.Tokens.z
-    path = folder / f"{Path(asset).stem}_thumbnail.usda"
-    stage = Usd.Stage.CreateNew(str(path))
-    stage.SetDefaultPrim(stage.DefinePrim("/ThumbnailGenerator", "Xform"))
-    stage.SetMetadata("metersPerUnit", 0.01)
-    UsdGeom.SetStageUpAxis(stage, up)
-    cam = UsdGeom.Camera.Define(stage, "/ThumbnailGenerator/MainCamera")
-    cam.CreateHorizontalApertureAttr(24.0)
-    cam.CreateVerticalApertureAttr(24.0)
-    box = UsdGeom.BBoxCache(Usd.TimeCode(0.0), [UsdGeom.Tokens.default_]).ComputeWorldBound(subject.GetPseudoRoot()).GetBox()
-    lo, hi = box.GetMin(), box.GetMax()
-    centre = (lo + hi) / 2.0
-    face = Gf.Vec3d(centre[0], lo[1], centre[2]) if z_up else Gf.Vec3d(centre[0], centre[1], hi[2])
-    half_fov = math.atan(24.0 / (2.0 * cam.GetFocalLengthAttr().Get()))
-    vertical = 2 if z_up else 1
-    distance = max(hi[0] - lo[0], hi[vertical] - lo[vertical]) / 2.0 / math.tan(half_fov)
-    depth = 1 if z_up else 2
-    cam.GetClippingRangeAttr().Set(Gf.Vec2f(max((distance + lo[depth]) * 0.5, 1e-7), (distance + hi[depth]) * 2.0))
-    xform = UsdGeom.Xformable(cam.GetPrim())
-    translate = xform.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble)
-    if z_up:
-        xform.AddRotateXOp().Set(90.0)
-    translate.Set(face + (Gf.Vec3d(0, -distance, 0) if z_up else Gf.Vec3d(0, 0, distance)))
-    stage.GetRootLayer().subLayerPaths = [str(Path(asset).resolve())]
-    stage.GetRootLayer().Save()
-    return path
-
-
 def drawn_mask(stage: Path, profile: Path, camera: str, pipeline: str = "forward") -> np.ndarray:
     """(H, W) bool: the pixels where geometry was drawn (depth below the far plane), whatever their colour."""
     session = Session(str(stage), str(profile), pipeline, camera=camera)
@@ -197,14 +153,3 @@ def drawn_mask(stage: Path, profile: Path, camera: str, pipeline: str = "forward
         session.close()
     depth = depth.reshape(depth.shape[0], depth.shape[1], -1)[..., 0]
     return depth < 1.0
-
-
-def silhouette_iou(drawn: np.ndarray, thumbnail: Path) -> float:
-    """Intersection over union of ``drawn`` (:func:`drawn_mask`) and a Storm thumbnail's alpha (> 0.5), the
-    thumbnail resized to the mask's size."""
-    import OpenImageIO as oiio
-
-    h, w = drawn.shape[:2]
-    ref = oiio.ImageBufAlgo.resize(oiio.ImageBuf(str(thumbnail)), roi=oiio.ROI(0, w, 0, h, 0, 1, 0, 4))
-    storm = ref.get_pixels(oiio.FLOAT)[..., 3] > 0.5
-    return float((storm & drawn).sum() / max(1, (storm | drawn).sum()))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,9 @@ from pxr import Usd, UsdGeom, Vt
 from passkit.core.scene.extract import extract_scene
 from passkit.core.scene.mesh import area_weighted_normals, build_geometry
 from passkit.stage import open_stage
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import conformance  # noqa: E402  the thumbnail generator's camera rule, one implementation for the harness and the tests
 
 HEADER = '#usda 1.0\n(\n    upAxis = "Y"\n    metersPerUnit = 1\n)\n'
 
@@ -436,8 +440,9 @@ def test_points_of_every_type_in_points_types_draw_what_storm_draws(caplog):
 def test_schema_test_files_cover_what_storm_covers(tmp_path, gl, stem, pipeline):
     """Through the corpus's thumbnail camera, the drawn pixels of each file against its Storm thumbnail's alpha:
     silhouette IoU >= 0.95 at 128x128 (measured 0.986, 0.973, 0.969; the weird matrix's sheared sliver included)."""
-    from scenes import drawn_mask, silhouette_iou, thumbnail_wrapper, tiny_profile
+    from scenes import drawn_mask, tiny_profile
 
-    wrapper = thumbnail_wrapper(SCHEMA_TESTS / f"{stem}.usda", tmp_path)
-    drawn = drawn_mask(wrapper, tiny_profile(tmp_path, 128, 128), "/ThumbnailGenerator/MainCamera", pipeline)
-    assert silhouette_iou(drawn, SCHEMA_TESTS / "thumbnails" / f"{stem}.png") >= 0.95
+    wrapper, _ = conformance.write_wrapper(SCHEMA_TESTS / f"{stem}.usda", tmp_path)
+    drawn = drawn_mask(wrapper, tiny_profile(tmp_path, 128, 128), conformance.CAMERA_PATH, pipeline)
+    _, alpha = conformance.read_thumbnail(SCHEMA_TESTS / "thumbnails" / f"{stem}.png", 128)
+    assert conformance.silhouette_iou(drawn, alpha) >= 0.95
