@@ -33,8 +33,8 @@ import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdLux, Vt
 
 from passkit import PasskitError, Setting, StageModifier, hookimpl
+from passkit import dome
 from passkit.dome import nearest_rotation
-from passkit.dome import pole_rotation as dome_pole_rotation
 from passkit.lighting import clamp_light_color, light_color
 from passkit.textures import load_texture
 from passkit.sh import irradiance, sh_basis
@@ -127,19 +127,15 @@ def _up_rotation(stage: Usd.Stage) -> np.ndarray:
     return nearest_rotation(stage_up_axis_matrix(stage)[:3, :3])
 
 
-def pole_rotation(prim: Usd.Prim, stage: Usd.Stage) -> np.ndarray:
-    """DomeLight_1 ``poleAxis`` (:func:`passkit.dome.pole_rotation`): rotate X by +90 degrees (dome +Y -> +Z) for ``Z``, or ``scene`` on a Z-up stage."""
-    return dome_pole_rotation(prim, stage_up_axis(stage))
-
-
 def dome_frame(prim: Usd.Prim, time, xforms: UsdGeom.XformCache | None = None) -> np.ndarray:
-    """3x3 rotation from the dome's lat-long frame to passkit world space."""
+    """3x3 rotation from the dome's lat-long frame to passkit world space (:func:`passkit.dome.dome_frame`, as the
+    extracted DomeLight's frame)."""
     stage = prim.GetStage()
     xforms = xforms or UsdGeom.XformCache(time)
     local = _gf_to_np(xforms.GetLocalToWorldTransform(prim))[:3, :3]
     if not np.isfinite(local).all():
         raise PasskitError(f"{prim.GetPath()}: the DomeLight's transform is not finite; its environment has no orientation")
-    return _up_rotation(stage) @ nearest_rotation(local) @ pole_rotation(prim, stage)
+    return dome.dome_frame(stage_up_axis_matrix(stage)[:3, :3] @ local, prim, stage_up_axis(stage))
 
 
 def _read_latlong(prim: Usd.Prim, time, cache: ProjectionCache) -> tuple[str, np.ndarray] | None:
