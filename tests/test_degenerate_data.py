@@ -12,7 +12,7 @@ from scenes import tiny_profile, y_up_stage
 
 from passkit import lighting
 from passkit.core.renderer import Session
-from passkit.core.geometry import normal_matrix
+from passkit.core.scene.transforms import normal_matrix
 
 
 def _quad(stage, path, **ops):

@@ -41,7 +41,7 @@ from passkit.core.device import Device
 from passkit.core.glext import set_texture_wrap
 from passkit.model import Material, Mesh, Scene, Texture, gl_matrix
 from passkit.core.sides import flips_back_normal, mesh_cull
-from passkit.core.scene.transforms import normal_matrices, normal_matrix  # noqa: F401 (normal_matrix: this module's API)
+from passkit.core.scene.transforms import normal_matrices, normal_matrix
 from passkit.core.shading import BASE, MATERIAL_UNIT_BASE, Variant, constant_uniforms, material_variant, variant_defines
 from passkit.errors import CapabilityError
 
