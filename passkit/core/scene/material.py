@@ -65,7 +65,6 @@ __all__ = ["MaterialReader", "glossiness_from_roughness", "load_texture", "srgb_
 
 log = logging.getLogger("passkit")
 
-DIELECTRIC_SPECULAR = 0.04
 #: Storm's fallback surface (``hdSt`` mesh shader's colour without displayColor, and usdrecord's
 #: default material: ``GlfSimpleMaterial`` ambient 0.2, specular 0.1, shininess 32).
 FALLBACK_GREY = 0.5
