@@ -15,8 +15,12 @@ encoding :func:`scene_format`), the errors, and the protocols of what a pass
 is handed (:class:`Builder`, :class:`Context`, :class:`SettingsView`,
 :class:`ProfileView`; :mod:`passkit.contract`). Shared numeric helpers live
 in public modules beside this one (:mod:`passkit.lighting`, :mod:`passkit.sh`,
-:mod:`passkit.depth`, :mod:`passkit.shadows`, :mod:`passkit.views`, ...).
-None of these import ``passkit.core``; the core implements them.
+:mod:`passkit.depth`, :mod:`passkit.shadows`, :mod:`passkit.views`, ...):
+:data:`PUBLIC_MODULES` lists every module of the plugin API, and each one's
+``__all__`` the names a plugin may import from it (docs/plugins.md shows the
+same list; tests hold the docs, the shipped plugins and the ``passkit plugin
+new`` template to it). None of these import ``passkit.core``; the core
+implements them.
 ``passkit.API_VERSION`` is the version of this plugin contract
 (``"MAJOR.MINOR"``); a plugin module declares the version it is written for
 as ``PASSKIT_API`` (docs/plugins.md).
@@ -28,6 +32,38 @@ without them is a :class:`passkit.schema.SchemaRegistrationError`.
 """
 
 from importlib.metadata import PackageNotFoundError, version
+
+#: The modules of the plugin API, the only ones a plugin imports from (``from passkit.x import y`` with ``y`` in
+#: ``passkit.x.__all__``); everything else, ``passkit.core`` above all, is the implementation and may change.
+PUBLIC_MODULES = (
+    "passkit",
+    "passkit.hookspecs",
+    "passkit.passes",
+    "passkit.modifiers",
+    "passkit.contract",
+    "passkit.resources",
+    "passkit.hdr",
+    "passkit.state",
+    "passkit.errors",
+    "passkit.model",
+    "passkit.stage",
+    "passkit.schema.values",
+    "passkit.meshes",
+    "passkit.textures",
+    "passkit.terrain",
+    "passkit.vectors",
+    "passkit.lighting",
+    "passkit.falloff",
+    "passkit.surface_model",
+    "passkit.preview",
+    "passkit.sh",
+    "passkit.dome",
+    "passkit.depth",
+    "passkit.color",
+    "passkit.packing",
+    "passkit.shadows",
+    "passkit.views",
+)
 
 import pluggy
 
@@ -64,6 +100,7 @@ __all__ = [
     "BACKBUFFER",
     "FORMATS",
     "LDR_RANGE",
+    "PUBLIC_MODULES",
     "SCENE",
     "SCENE_DEPTH",
     "Builder",

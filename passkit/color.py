@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["REC709", "display_encode", "gamma_uniform", "luminance", "parse_gamma", "srgb_encode"]
+
 REC709 = np.array([0.2126, 0.7152, 0.0722])  # relative luminance weights of linear Rec.709
 
 

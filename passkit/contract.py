@@ -27,6 +27,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from passkit.state import DrawState
     from passkit.views import View
 
+__all__ = ["Builder", "Context", "Geometry", "ProfileView", "SettingsView", "Shape", "Stencil"]
+
 
 @runtime_checkable
 class SettingsView(Protocol):

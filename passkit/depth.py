@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["linear_depth", "projection_uniforms", "view_eye", "view_position"]
+
 _PERSPECTIVE_W = (0.0, 0.0, -1.0, 0.0)
 _ORTHOGRAPHIC_W = (0.0, 0.0, 0.0, 1.0)
 

@@ -22,6 +22,8 @@ import math
 import numpy as np
 from pxr import Usd, UsdLux
 
+__all__ = ["Z_POLE", "dome_frame", "latlong_direction", "latlong_uv", "nearest_rotation", "pole_rotation", "view_directions"]
+
 #: the turn of DomeLight_1's ``poleAxis = "Z"`` (or ``"scene"`` on a Z-up stage): X by +90 degrees, dome +Y -> +Z
 Z_POLE = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 

@@ -15,6 +15,8 @@ Anything else escaping passkit is a bug and shows its traceback (``--debug``).
 
 from __future__ import annotations
 
+__all__ = ["CapabilityError", "PasskitError"]
+
 
 class PasskitError(Exception):
     """A user-facing error; ``str(err)`` is the whole one-line message."""

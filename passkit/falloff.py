@@ -27,6 +27,8 @@ from typing import Any, Mapping
 from passkit.lighting import FALLOFF_INVERSE_SQUARE, inverse_quadratic_radius
 from passkit.passes import Setting
 
+__all__ = ["LINEAR", "SETTINGS", "PointFalloff"]
+
 SETTINGS = (
     Setting("lpp.falloff", "linear", "Point-light falloff of every pipeline (lpp and forward): linear saturate(1 - d/range)^exponent, or inverse-quadratic 1/(1 + k d + k d^2).", choices=("linear", "inverse-quadratic")),
     Setting("lpp.falloff.k", 1.0, "k of the inverse-quadratic falloff, 1/metres.", kind=float, minimum=1e-6),

@@ -19,6 +19,8 @@ from passkit.resources import Encoding
 if TYPE_CHECKING:  # pragma: no cover
     from passkit.contract import ProfileView as Profile
 
+__all__ = ["LDR_RANGE", "SCENE", "scene_encoding", "scene_format"]
+
 SCENE = "scene_hdr"
 LDR_RANGE = 4.0
 

@@ -27,6 +27,8 @@ import pluggy
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline
 
+__all__ = ["API_VERSION", "passkit_passes", "passkit_pipelines", "passkit_profiles", "passkit_stage_modifiers"]
+
 hookspec = pluggy.HookspecMarker("passkit")
 
 #: The version of this contract, ``"MAJOR.MINOR"`` (exported as ``passkit.API_VERSION``).

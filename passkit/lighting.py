@@ -10,6 +10,13 @@ from __future__ import annotations
 import numpy as np
 from pxr import Usd, UsdLux
 
+__all__ = [
+    "FALLOFF_INVERSE_SQUARE", "INVERSE_SQUARE_MIN_D", "LOBES", "MAX_EXPOSURE", "MAX_LIGHT_VALUE", "NO_CONE", "blinn_phong",
+    "clamp_light_color", "cone_smooth_start", "decode_entry", "emission_shape", "encode_entry", "falloff_inverse_quadratic",
+    "falloff_inverse_square", "falloff_linear", "inverse_quadratic_radius", "light_color", "light_entries", "point_falloff",
+    "quat_from_rotation", "quat_rotate_inverse", "shade_point", "shape_entry", "shape_row", "smoothstep_safe", "toward_eye"
+]
+
 
 def falloff_linear(d, light_range, exponent=1.0):
     """``saturate(1 - d / range) ** exponent``, and 0 from ``d >= range`` on for every exponent >= 0.

@@ -25,6 +25,11 @@ from typing import Literal
 
 import numpy as np
 
+__all__ = [
+    "MAX_INFLUENCES", "TEXTURE_INPUTS", "WRAP_MODES", "Camera", "Light", "Material", "Mesh", "MeshPart", "Scene", "Skin",
+    "Texture", "TextureInput", "frustum_matrix", "gl_matrix", "ortho_matrix"
+]
+
 
 @dataclass(frozen=True, eq=False)
 class Texture:

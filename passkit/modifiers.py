@@ -22,6 +22,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from passkit.contract import SettingsView as Settings
     from passkit.passes import Setting
 
+__all__ = ["StageModifier"]
+
 
 class StageModifier:
     """Base class of stage modifiers."""

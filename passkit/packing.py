@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["pack_depth", "pack_unit3", "unpack_depth", "unpack_unit3"]
+
 _SCALE4 = np.array([1.0, 255.0, 255.0**2, 255.0**3])
 
 

@@ -39,6 +39,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from passkit.contract import Builder, Context, ProfileView, SettingsView
     from passkit.model import Scene
 
+__all__ = ["Pass", "Pipeline", "Setting"]
+
 
 def _parse_bool(value: Any) -> bool:
     if isinstance(value, bool):

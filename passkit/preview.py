@@ -16,6 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = [
+    "EPSILON", "PI", "ambient", "coat_f0", "distribution", "env_brdf", "fresnel", "geometric", "light", "reflect",
+    "specular_lobe", "workflow"
+]
+
 PI = 3.14159265
 EPSILON = 0.001
 

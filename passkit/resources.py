@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 from passkit.errors import PasskitError
 
+__all__ = ["BACKBUFFER", "FORMATS", "SCENE_DEPTH", "Encoding", "Format", "Size", "format_info"]
+
 BACKBUFFER = "backbuffer"
 
 #: The interface under which a pipeline offers its scene depth (``builder.provide(SCENE_DEPTH, name)``;

@@ -34,6 +34,11 @@ import math
 
 import numpy as np
 
+__all__ = [
+    "BAND", "COSINE_LOBE", "K", "convolve_cosine", "eval_packed", "irradiance", "pack_irradiance", "scene_sh_uniform",
+    "sh_basis"
+]
+
 #: y_lm = K[i] * polynomial_i(x, y, z), Condon-Shortley phase included in the sign
 K = np.array(
     [

@@ -27,6 +27,11 @@ import numpy as np
 from passkit.model import Light, Scene
 from passkit.errors import CapabilityError
 
+__all__ = [
+    "ATLAS", "LOOKUP", "MASK", "ShadowLookup", "compare_mode", "lookup_defines", "shadow_light", "shadows_enabled",
+    "storage"
+]
+
 MASK = "shadow_mask"
 ATLAS = "shadow_atlas"
 #: frame data: this frame's :class:`ShadowLookup` (absent when no light casts a shadow)

@@ -36,6 +36,11 @@ from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdRender, UsdUtils
 from passkit.errors import PasskitError
 from passkit.schema import values
 
+__all__ = [
+    "open_stage", "prim_and_ancestors", "stage_meters_per_unit", "stage_up_axis", "stage_up_axis_matrix",
+    "transform_might_vary"
+]
+
 log = logging.getLogger("passkit")
 
 #: The render settings' own properties (``PasskitRenderSettingsAPI``); every other ``passkit:`` attribute there is a setting.

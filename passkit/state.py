@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 from passkit.errors import PasskitError
 
+__all__ = ["BLEND_FACTORS", "COMPARES", "CULL_MODES", "DEFAULT_STATE", "DrawState"]
+
 #: depth compare functions, as moderngl spells them
 COMPARES = ("never", "<", "<=", "==", ">", ">=", "!=", "always")
 #: blend factors of ``blend = (source, destination)`` (equation: add)

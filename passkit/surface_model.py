@@ -22,6 +22,8 @@ import numpy as np
 from passkit import preview
 from passkit.passes import Setting
 
+__all__ = ["BLINN_PHONG", "PREVIEW", "SETTINGS", "ambient", "blinn_phong", "defines", "light"]
+
 PREVIEW, BLINN_PHONG = "preview", "blinn-phong"
 
 SETTINGS = (

@@ -33,6 +33,8 @@ from pxr import Ar
 
 from passkit.model import Texture
 
+__all__ = ["Image", "auto_is_srgb", "load_texture", "png_gamma", "read_image", "srgb_to_linear"]
+
 log = logging.getLogger("passkit")
 
 #: OpenImageIO's ``wrapmodes`` metadata names -> UsdUVTexture wrap modes

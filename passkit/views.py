@@ -53,6 +53,11 @@ if TYPE_CHECKING:  # pragma: no cover
     from passkit.contract import ProfileView as Profile
     from passkit.model import Scene
 
+__all__ = [
+    "BUILTIN", "UNIT_TOLERANCE", "StoredRadiance", "View", "ViewInfo", "bounds_depth_range", "color", "depth", "grey",
+    "mask", "normal", "normal_display", "radiance", "radiance_display", "view_depth_display"
+]
+
 #: ``| |n| - 1 |`` above which a texel of a ``normal`` view is background
 UNIT_TOLERANCE = 0.25
 

@@ -17,6 +17,8 @@ from pxr import Sdf, Usd
 
 from passkit.schema import SchemaProperty, fallback, properties
 
+__all__ = ["readable", "targets", "value"]
+
 log = logging.getLogger("passkit")
 
 #: Value types read the same way as each other (any precision of one kind).

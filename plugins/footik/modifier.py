@@ -40,7 +40,8 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from passkit.stage import stage_meters_per_unit, stage_up_axis_matrix
-from passkit.terrain import StageTerrain, dot, norm
+from passkit.terrain import StageTerrain
+from passkit.vectors import dot, norm
 from passkit.modifiers import StageModifier
 from passkit.passes import Setting
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from passkit.terrain import LEVI_CIVITA, cross, dot, norm
+from passkit.vectors import LEVI_CIVITA, cross, dot, norm
 
 __all__ = ["JointLevels", "shortest_arc", "local_from_world"]
 

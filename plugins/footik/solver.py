@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from passkit.terrain import cross, dot, norm  # one numpy call each: the legs of a frame are a handful
+from passkit.vectors import cross, dot, norm  # one numpy call each: the legs of a frame are a handful
 
 __all__ = ["solve_two_joint", "solve_two_joint_detail", "cos_delta_coefficients"]
 
