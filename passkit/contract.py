@@ -74,8 +74,9 @@ class Builder(Protocol):
     @property
     def pass_name(self) -> str: ...
 
-    def create(self, name: str, format: str, size: Size, *, view: View = "color") -> str:
-        """Declare a render target this pass produces (format: :data:`passkit.resources.FORMATS`)."""
+    def create(self, name: str, format: str, size: Size, *, view: View = "color", encoding: Encoding | None = None) -> str:
+        """Declare a render target this pass produces (format: :data:`passkit.resources.FORMATS`; ``view``: how
+        ``--aov`` shows it, :mod:`passkit.views`; ``encoding``: how it stores its values, ``None`` as they are)."""
         ...
 
     def read(self, name: str, *, compare: bool = False) -> str:

@@ -21,7 +21,8 @@ import numpy as np
 from passkit import SCENE, SCENE_DEPTH, Pass, Setting, format_info
 from passkit.depth import projection_uniforms
 from passkit.dome import latlong_uv, view_directions
-from passkit.textures import Texture, read_image
+from passkit.model import Texture
+from passkit.textures import read_image
 
 #: the map is drawn at most this many texels wide per pixel of the scene target's larger side (it is box-filtered
 #: down to that once): 360 degrees of map across 4 x the target covers a 90-degree view at one texel a pixel
