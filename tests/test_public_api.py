@@ -3,7 +3,8 @@
 * every public module declares ``__all__``, naming only what it defines or re-exports from the API;
 * docs/plugins.md's table of public modules is that list, name for name;
 * the shipped plugins, the test plugin and the distribution ``passkit plugin new`` writes import (and use
-  through module attributes) nothing else: never ``passkit.core``, never a name outside a module's ``__all__``;
+  through module attributes) nothing else: never ``passkit.core``, never a name outside a module's ``__all__``,
+  never another plugin's package;
 * each protocol of ``passkit.contract`` has the core class implementing it, method for method with the same
   parameters, kinds and defaults (``inspect.signature``), and the objects handed to a pass satisfy them;
 * docs/plugins.md's API versions, example output and error messages follow ``hookspecs.API_VERSION``;
@@ -63,12 +64,13 @@ def _not_public(module: str) -> str:
     return f"{module} is the implementation" if module.split(".")[:2] == ["passkit", "core"] else f"{module} is not a public module"
 
 
-def api_violations(source: str, filename: str) -> list[str]:
+def api_violations(source: str, filename: str, own: str = "") -> list[str]:
     """``file:line: why`` for every use of passkit outside the plugin API in a Python source.
 
     Checked: ``import passkit.x`` (``x`` public), ``from passkit.x import y`` (``y`` in ``passkit.x.__all__``
-    or itself a public module) at any depth, and attributes of the names those bind (``passkit.x.y``,
-    ``module.y`` after ``from passkit import module``). Relative imports are the plugin's own package.
+    or itself a public module) at any depth, attributes of the names those bind (``passkit.x.y``,
+    ``module.y`` after ``from passkit import module``), and imports of a plugin package (``passkit_*``)
+    other than ``own``, the plugin's own. Relative imports are the plugin's own package.
     """
     tree = ast.parse(source, filename)
     out: list[str] = []
@@ -78,6 +80,11 @@ def api_violations(source: str, filename: str) -> list[str]:
         out.append(f"{filename}:{node.lineno}: {why}")
 
     for node in ast.walk(tree):
+        modules = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else []
+        for module in modules:
+            package = module.split(".")[0]
+            if package.startswith("passkit_") and package != own:
+                bad(node, f"import {module}: another plugin's package (plugins meet through the graph's resources and interfaces)")
         if isinstance(node, ast.Import):
             for alias in node.names:
                 if not _is_passkit(alias.name):
@@ -118,25 +125,26 @@ def api_violations(source: str, filename: str) -> list[str]:
     return out
 
 
-def _scan(folder: Path) -> tuple[list[str], int]:
+def _scan(folder: Path, own: str) -> tuple[list[str], int]:
     paths = sorted(folder.rglob("*.py"))
-    found = [v for path in paths for v in api_violations(path.read_text(), str(path.relative_to(folder.parent)))]
+    found = [v for path in paths for v in api_violations(path.read_text(), str(path.relative_to(folder.parent)), own)]
     return found, len(paths)
 
 
 def test_shipped_plugins_import_only_the_public_api():
     found, scanned = [], 0
     for folder in PLUGIN_SOURCES:
-        violations, count = _scan(folder)
-        found += violations
-        scanned += count
+        for package in [folder] if folder.name.startswith("passkit_") else sorted(p for p in folder.iterdir() if p.is_dir()):
+            violations, count = _scan(package, package.name if package.name.startswith("passkit_") else f"passkit_{package.name}")
+            found += violations
+            scanned += count
     assert not found, "plugins use passkit outside PUBLIC_MODULES / __all__:\n" + "\n".join(found)
     assert scanned > 15  # the scan saw the plugins
 
 
 def test_the_plugin_new_template_imports_only_the_public_api(tmp_path, capsys):
     assert main(["plugin", "new", "fx", "--dir", str(tmp_path / "passkit-fx")]) == 0, capsys.readouterr().err
-    found, scanned = _scan(tmp_path / "passkit-fx")
+    found, scanned = _scan(tmp_path / "passkit-fx", "passkit_fx")
     assert not found, "the `passkit plugin new` template uses passkit outside the API:\n" + "\n".join(found)
     assert scanned >= 4  # __init__, example, twin and the test
 
@@ -156,20 +164,21 @@ def test_the_plugin_new_template_imports_only_the_public_api(tmp_path, capsys):
         ("import passkit\nx = passkit.shadows.NOT_THERE", "NOT_THERE is not in passkit.shadows.__all__"),
         ("from passkit import surface_model\nx = surface_model.PREVIEW_X", "PREVIEW_X is not in passkit.surface_model.__all__"),
         ("import passkit.dome as d\nd.Z_POLES", "Z_POLES is not in passkit.dome.__all__"),
+        ("from passkit_lpp.encoding import encode_normal", "another plugin's package"),
     ],
 )
 def test_the_import_check_refuses_what_is_outside_the_api(source, why):
-    (found,) = api_violations(source, "plugin.py")
+    (found,) = api_violations(source, "plugin.py", "passkit_mine")
     assert why in found and found.startswith("plugin.py:"), found
 
 
 def test_the_import_check_accepts_the_api():
     source = (
         "import passkit\nimport passkit.shadows\nfrom passkit import Pass, surface_model, hookimpl\n"
-        "from passkit.schema import values\nfrom passkit.vectors import cross as x\nfrom . import own\n"
+        "from passkit.schema import values\nfrom passkit.vectors import cross as x\nfrom . import own\nimport passkit_mine.twin\n"
         "a = passkit.shadows.MASK, passkit.Size.internal(), surface_model.SETTINGS, values.value, passkit.model.Scene\n"
     )
-    assert api_violations(source, "plugin.py") == []
+    assert api_violations(source, "plugin.py", "passkit_mine") == []
 
 
 # --------------------------------------------------------------------------- the list and the __all__s
