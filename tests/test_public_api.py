@@ -252,9 +252,10 @@ def test_the_docs_list_the_public_modules_and_their_names():
         )
 
 
-@pytest.mark.parametrize("module", passkit.PUBLIC_MODULES)
+@pytest.mark.parametrize("module", [*passkit.PUBLIC_MODULES, "passkit.scaffold"])
 def test_public_module_alone_loads_no_core_module(module):
-    """Each public module, imported first in a fresh interpreter, pulls in no ``passkit.core`` module: no circle."""
+    """Each public module (and ``passkit.scaffold``, which ``passkit plugin new`` loads before any render),
+    imported first in a fresh interpreter, pulls in no ``passkit.core`` module: no circle."""
     code = f"import sys, json, {module}; print(json.dumps(sorted(m for m in sys.modules if m.startswith('passkit'))))"
     loaded = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
     assert module in loaded
