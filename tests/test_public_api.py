@@ -341,6 +341,38 @@ def test_the_signature_check_sees_a_difference():
     assert _parameters(_implementation("Builder").create) == _parameters(contract.Builder.create)
 
 
+def _documented_calls(title: str) -> tuple[dict[str, list[str]], set[str]]:
+    """(call -> parameter names, attributes) of the first column of a docs/plugins.md table: `name(a, b=1)`, `ctx.x`."""
+    text = PLUGINS_DOC.read_text()
+    section = text[text.index(title):]
+    section = section[: section.index("\n### ", 1)]
+    calls, attributes = {}, set()
+    for line in section.splitlines():
+        if line.startswith("| `"):
+            for m in re.finditer(r"`(ctx\.)?(\w+)(?:\(([^`]*)\))?`", line.strip("|").split(" | ")[0]):
+                if m[3] is not None:
+                    args = [a.strip() for a in re.split(r",(?![^\[]*\])", m[3]) if a.strip()]
+                    calls[m[2]] = [a.split("=")[0].lstrip("*") for a in args]
+                elif m[1]:
+                    attributes.add(m[2])
+    return calls, attributes
+
+
+@pytest.mark.parametrize("title, protocol", [("### The builder", "Builder"), ("### The context", "Context")])
+def test_the_docs_tables_list_every_call_with_its_parameters(title, protocol):
+    """docs/plugins.md's builder and context tables name each protocol method, its parameters in order, and the
+    context's attributes; nothing they list is missing from the protocol."""
+    proto = _protocols()[protocol]
+    methods, data = _members(proto)
+    methods = [m for m in methods if not isinstance(inspect.getattr_static(proto, m), property)]
+    calls, attributes = _documented_calls(title)
+    assert set(calls) == set(methods), f"{title}: documented {sorted(calls)}, the protocol has {sorted(methods)}"
+    for name in methods:
+        params = list(inspect.signature(getattr(proto, name)).parameters)[1:]
+        assert calls[name] == params, f"{title}: {name}({', '.join(calls[name])}) documented, {protocol}.{name} takes {params}"
+    assert set(data) <= attributes, f"{title}: undocumented attributes {sorted(set(data) - attributes)}"
+
+
 def test_the_core_objects_handed_to_a_pass_satisfy_the_protocols(tmp_path, gl):
     """A pass records what setup and execute are handed; each object satisfies its protocol at run time."""
     seen = {}
