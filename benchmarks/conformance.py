@@ -63,6 +63,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from conformance_report import has_geometry, update_markdown, write_html  # the page is the matrix report's (passkit.matrix.report)
+
 _HERE = Path(__file__).resolve().parent
 if str(_HERE) not in sys.path:  # conformance_report beside this file
     sys.path.insert(0, str(_HERE))
@@ -337,7 +339,7 @@ def silhouette_iou(coverage: np.ndarray, alpha: np.ndarray) -> float:
 
 def compare_render(record: dict[str, Any], thumbnail: Path, work: Path, size: int) -> dict[str, Any]:
     """Add ``iou`` and ``flip`` to a rendered record; write ``storm.png``, ``passkit.png``, ``flip.png`` in ``work``."""
-    from passkit.core import image
+    from passkit.core.output import image
     from passkit.matrix import compare
     from passkit.matrix.spec import Tolerance
 
@@ -382,16 +384,6 @@ def find_assets(corpus: Path, only: Sequence[str] = ()) -> list[tuple[str, Path,
 
 def _percentile(values: list[float], q: float) -> float | None:
     return float(np.percentile(values, q)) if values else None
-
-
-def has_geometry(record: dict[str, Any]) -> bool:
-    """Whether the asset has default-purpose geometry at time 0 (unknown, when its camera was never built: yes)."""
-    camera = record.get("camera") or {}
-    if "empty" in camera:
-        return not camera["empty"]
-    bounds = camera.get("bounds")
-    return not bounds or bounds[0][0] <= bounds[1][0]  # an empty GfRange3d has min > max
-
 
 
 def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
@@ -457,7 +449,6 @@ def run(corpus: Path, out: Path, *, pipelines: Sequence[str] = PIPELINES, only: 
                 if progress:
                     progress(done, total, pipeline, record)
             doc["pipelines"][pipeline] = {"assets": records, "summary": summarize(records)}
-    from conformance_report import write_html  # the page is the matrix report's (passkit.matrix.report)
 
     (out / "conformance.json").write_text(json.dumps(_finite(doc), indent=1) + "\n")
     write_html(out, doc)
@@ -466,8 +457,6 @@ def run(corpus: Path, out: Path, *, pipelines: Sequence[str] = PIPELINES, only: 
 
 def rebuild(out: Path) -> dict[str, Any]:
     """Re-read ``out/conformance.json``, recompute each pipeline's summary, rewrite it and ``out/index.html``."""
-    from conformance_report import write_html
-
     out = Path(out)
     doc = json.loads((out / "conformance.json").read_text())
     for part in doc["pipelines"].values():
@@ -480,7 +469,7 @@ def rebuild(out: Path) -> dict[str, Any]:
 def _profile_size(profile: str, fallback: int) -> int:
     """The back-buffer width of a profile (a TOML path or a name), through passkit's resolver; ``fallback`` when it
     does not resolve (the renders then refuse it, each with passkit's line)."""
-    from passkit.core.plugins import build_registry
+    from passkit.core.registry import build_registry
 
     try:
         resolved = build_registry().profiles.resolve(str(profile))
@@ -537,8 +526,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.report_only:
         doc = rebuild(args.out)
         if args.markdown:
-            from conformance_report import update_markdown
-
             update_markdown(args.markdown, doc)
         return 0
     if not args.corpus.is_dir():
@@ -551,8 +538,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     doc = run(args.corpus, args.out, pipelines=args.pipeline or PIPELINES, only=args.only, profile=args.profile,
               size=args.size, timeout=args.timeout, progress=progress)
     if args.markdown:
-        from conformance_report import update_markdown
-
         update_markdown(args.markdown, doc)
     for pipeline, part in doc["pipelines"].items():
         print(f"{pipeline}: {json.dumps(_finite(part['summary']))}")

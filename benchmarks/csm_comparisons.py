@@ -6,7 +6,7 @@
 Shadow cost = ``csm.shadowmap`` + ``csm.mask`` + ``csm.blur`` per-pass ms (finish
 timing), and its share of the frame, for: 4 cascades with and without blur,
 the basic shadow map (1 cascade) with and without blur, hardware vs shader
-compare, and shadows off. Scene: ``stages/seed_scene.usda`` when it exists,
+compare, and shadows off. Scene: ``stages/iphone_demo.usda`` when it exists,
 else ``stages/lights_30.usda``; profile ``iphone4s`` (4 x 256^2 cascades).
 Writes ``<out>/csm_comparisons.{json,md}``.
 """
@@ -36,7 +36,7 @@ VARIANTS = {
 
 
 def scene_path() -> Path:
-    seed = ROOT / "stages" / "seed_scene.usda"
+    seed = ROOT / "stages" / "iphone_demo.usda"
     return seed if seed.exists() else ROOT / "stages" / "lights_30.usda"
 
 

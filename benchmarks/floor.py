@@ -49,16 +49,17 @@ from pathlib import Path
 
 import moderngl
 
-from passkit.core.device import Device
-from passkit.core.frame import CORE_SHADERS, GraphResources, PassContext
-from passkit.core.geometry import SceneGeometry, attach_variants
+from passkit.core.gpu.device import Device
+from passkit.core.gpu.frame import GraphResources, PassContext
+from passkit.core.shader.dialect import CORE_SHADER_DIR
+from passkit.core.gpu.geometry import SceneGeometry, attach_variants
 from passkit.model import gl_matrix
-from passkit.core.graph import CompiledGraph, PassNode
+from passkit.core.graph.compile import CompiledGraph, PassNode
 from passkit.core.renderer import Session
-from passkit.core.shader import load_program
+from passkit.core.shader.dialect import load_program
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_STAGE = ROOT / "stages" / "seed_scene.usda"
+DEFAULT_STAGE = ROOT / "stages" / "iphone_demo.usda"
 MESH_VERTEX = ("mesh", "mesh.vert.glsl")
 
 FLAT_FRAG = "// floor: constant colour, the least a colour pass can write\nvoid main() {\n    FRAG_COLOR = vec4(0.5, 0.5, 0.5, 1.0);\n}\n"
@@ -83,7 +84,7 @@ class Floor:
         self.resources = GraphResources(graph, self.device)
         self.geometry = SceneGeometry(self.device)
         caps = dict(session.profile.caps)
-        search = [shader_dir, CORE_SHADERS]
+        search = [shader_dir, CORE_SHADER_DIR]
 
         def compile_(vertex: str, fragment: str, defines=None) -> moderngl.Program:
             vs, fs = load_program(vertex, fragment, search, defines or {}).translate("glsl_330", caps, pass_name="floor", profile=session.profile.name)
@@ -233,7 +234,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     res = run(args.stage, args.profile, args.pipeline, args.frames)
     if args.json:
-        from passkit.core.image import write_text_atomic
+        from passkit.core.output.image import write_text_atomic
 
         write_text_atomic(str(args.json), json.dumps(res, indent=2))
     print(markdown(res))

@@ -37,13 +37,13 @@ from pathlib import Path
 import numpy as np
 from pxr import Usd, UsdGeom
 
-from passkit.core.image import write_text_atomic
-from passkit.core.modifiers import apply_modifiers
+from passkit.core.output.image import write_text_atomic
+from passkit.core.scene.modifiers import apply_modifiers
 from passkit_footik import FootIK, solve_two_joint
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "stages" / "footik_demo.usda"
-SEED = ROOT / "stages" / "seed_scene.usda"
+SEED = ROOT / "stages" / "iphone_demo.usda"
 sys.path.insert(0, str(ROOT / "stages"))
 
 _BASELINE_FILES = ("plugins/footik/__init__.py", "plugins/footik/modifier.py", "plugins/footik/solver.py",
@@ -164,7 +164,7 @@ def main(argv=None) -> int:
         impls["current"], solvers["current"] = FootIK, solve_two_joint
         stages = {"footik_demo.usda (1 character)": lambda: Usd.Stage.Open(str(DEMO))}
         if not args.quick:
-            stages["seed_scene.usda (2 characters)"] = lambda: Usd.Stage.Open(str(SEED))
+            stages["iphone_demo.usda (2 characters)"] = lambda: Usd.Stage.Open(str(SEED))
         stages["in-memory crowd (4 characters)"] = lambda: crowd_stage(4)
         if not args.quick:
             stages["in-memory crowd (8 characters)"] = lambda: crowd_stage(8)
@@ -176,7 +176,7 @@ def main(argv=None) -> int:
     if args.baseline:
         results["baseline_stages"] = {k: v["baseline"] for k, v in timed.items()}
         results["baseline_solver"] = solver["baseline"]
-    seed_or_demo = stages.get("seed_scene.usda (2 characters)", stages["footik_demo.usda (1 character)"])
+    seed_or_demo = stages.get("iphone_demo.usda (2 characters)", stages["footik_demo.usda (1 character)"])
     results["profile"] = profile(seed_or_demo, frames)
 
     head = f"{'quick' if args.quick else 'full'} run; median over {len(frames)} frames x {rounds} rounds"
@@ -197,7 +197,7 @@ def main(argv=None) -> int:
               "|---|---|---|" + ("---|" if args.baseline else "")]
     for n, r in enumerate(solver["current"]):
         lines.append(f"| {r['legs']} | {r['ms']:.3f} | {r['us_per_leg']:.3f} |" + (f" {solver['baseline'][n]['ms']:.3f} |" if args.baseline else ""))
-    where = "seed_scene.usda" if not args.quick else "footik_demo.usda"
+    where = "iphone_demo.usda" if not args.quick else "footik_demo.usda"
     lines += ["", f"Where the time goes (current code, cProfile over the frames of {where}; own time, profiler overhead included):", "",
               "| function | calls per frame | own us per frame | share |", "|---|---|---|---|"]
     for r in results["profile"]:

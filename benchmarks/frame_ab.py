@@ -1,7 +1,7 @@
 """Compare variants of one static frame in one run: revisions and settings, interleaved.
 
-    python benchmarks/frame_ab.py stages/seed_scene.usda --variant before@HEAD~3 --variant after
-    python benchmarks/frame_ab.py stages/seed_scene.usda --variant a --variant b:post.bloom=off
+    python benchmarks/frame_ab.py stages/iphone_demo.usda --variant before@HEAD~3 --variant after
+    python benchmarks/frame_ab.py stages/iphone_demo.usda --variant a --variant b:post.bloom=off
 
 A variant is ``LABEL[@REVISION][:KEY=VALUE,...]``: the code of ``REVISION`` (``git
 archive`` of it into a temporary folder; the working tree without one) with those

@@ -306,7 +306,7 @@ def _alarm(signum, frame):
 
 def run_case(case: Case, profile: str, out: Path, time_limit: float = TIME_LIMIT_S) -> Outcome:
     from passkit.cli import main
-    from passkit.core.image import read_image
+    from passkit.core.output.image import read_image
 
     out.mkdir(parents=True, exist_ok=True)
     image = out / f"case_{case.index:05d}.exr"

@@ -39,7 +39,7 @@ from report import ROOT, write_results  # noqa: E402
 
 import passkit  # noqa: E402
 from passkit.core.bench import session_renderer  # noqa: E402
-from passkit.core.plugins import build_registry  # noqa: E402
+from passkit.core.registry import build_registry  # noqa: E402
 from passkit.matrix.cells import expand  # noqa: E402
 from passkit.matrix.spec import load_matrix  # noqa: E402
 

@@ -12,7 +12,7 @@ pxr`` excluded):
 
 * ``no conversion``: ``Usd.Stage.Open`` alone (the ``.mtlx`` arcs fail; the
   materials are missing);
-* ``with conversion``: :func:`passkit.stage.open_stage` (the walk,
+* ``with conversion``: :func:`passkit.core.scene.stage_file.open_stage` (the walk,
   MaterialX's import and standard libraries, 7 documents converted);
 * ``plain stage, Usd.Stage.Open`` / ``plain stage, open_stage``: a stage
   without ``.mtlx`` (``stages/lights_3.usda``), which pays the walk over its
@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 _CHILD = """
 import os, sys, time
 from pxr import Usd, Tf
-import passkit.stage
+import passkit.core.scene.stage_file
 path, mode = sys.argv[1], sys.argv[2]
 begin = time.perf_counter()
 if mode == "usd":
@@ -46,11 +46,11 @@ if mode == "usd":
 elif mode == "walk":  # what open_stage adds for MaterialX: the compose module, the walk before opening, the pass after
     stage = Usd.Stage.Open(path, Usd.Stage.LoadAll)
     begin = time.perf_counter()
-    from passkit.mtlx import compose
+    from passkit.core.scene.mtlx import compose
     held = compose.prepare(path)
     compose.repoint_stage(stage)
 else:
-    stage = passkit.stage.open_stage(path)
+    stage = passkit.core.scene.stage_file.open_stage(path)
 ms = (time.perf_counter() - begin) * 1e3
 print(ms, int("MaterialX" in sys.modules), len(stage.GetCompositionErrors()))
 """

@@ -65,7 +65,7 @@ from pathlib import Path
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_STAGE = ROOT / "stages" / "seed_scene.usda"
+DEFAULT_STAGE = ROOT / "stages" / "iphone_demo.usda"
 
 
 def _frame(direction):
@@ -254,7 +254,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, required=True, help="write the result here")
     args = ap.parse_args(argv)
     res = run(args.stage, args.frames, args.warmup, not args.no_shadows, log=lambda s: print(s, file=sys.stderr))
-    from passkit.core.image import write_text_atomic
+    from passkit.core.output.image import write_text_atomic
 
     write_text_atomic(str(args.json), json.dumps(res, indent=2, default=str))
     return 0

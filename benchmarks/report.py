@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Callable
 
-from passkit.core.image import write_text_atomic
+from passkit.core.output.image import write_text_atomic
 
 ROOT = Path(__file__).resolve().parents[1]
 

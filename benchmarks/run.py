@@ -11,11 +11,11 @@ table), plus the per-topic files the topic scripts write on their own
 measured in this one process one after the other (the peer in a child
 process), so compare within a run, as ratios:
 
-1. ``seed_scene`` under ``iphone4s``: median frame ms and its p5/p95 over at
+1. ``iphone_demo`` under ``iphone4s``: median frame ms and its p5/p95 over at
    least 100 frames after warm-up, fps, per-pass ms, the issuing thread's CPU
    ms and the Python-only ms per frame, render-target memory.
 2. Internal resolution 360x300 (iphone4s) vs 480x320 (a temporary profile
-   inheriting iphone4s with ``internal = [480, 320]``), seed_scene.
+   inheriting iphone4s with ``internal = [480, 320]``), iphone_demo.
 3. The comparisons of "Light Pre Pass Renderer on iPhone" (``lpp_comparisons.run``): G-buffer
    layout, normal precision, stencil modes, falloff, and light scaling
    3/30/100/300 point lights, lpp vs forward.
@@ -25,7 +25,7 @@ process), so compare within a run, as ratios:
 6. A peer: pyrender rendering the same content (``peer_pyrender.py``), or the
    exact reason it could not.
 7. The floor (``floor.run``): the same compiled graph with minimal passes.
-8. Targets (measured, never asserted): seed_scene >= 30 fps; >= 10 x pyrender's
+8. Targets (measured, never asserted): iphone_demo >= 30 fps; >= 10 x pyrender's
    fps; frame <= 2 x floor.
 
 The same command runs unchanged on a machine with a GPU: per-pass times then
@@ -56,10 +56,10 @@ import lpp_comparisons  # noqa: E402
 import post_comparison  # noqa: E402
 
 from passkit import __version__  # noqa: E402
-from passkit.core.image import write_text_atomic  # noqa: E402
+from passkit.core.output.image import write_text_atomic  # noqa: E402
 from passkit.core.bench import bench, bench_animated  # noqa: E402
 
-SEED = ROOT / "stages" / "seed_scene.usda"
+SEED = ROOT / "stages" / "iphone_demo.usda"
 PROFILE = "iphone4s"
 TARGET_FPS = 30.0
 TARGET_PEER_RATIO = 10.0
@@ -176,7 +176,7 @@ def ratio_rows(summary: dict) -> list[dict]:
     add("shadows, no blur", "shadow ms", "4 cascades", c["4 cascades, no blur"]["shadow_ms"], "basic", c["basic, no blur"]["shadow_ms"])
     add("shadow compare", "shadow ms", "hardware", c["4 cascades, hardware compare"]["shadow_ms"], "shader", c["4 cascades, shader compare"]["shadow_ms"])
     i = summary["internal_resolution"]
-    add("internal resolution (seed_scene)", "frame ms", "360x300", i["360x300"]["frame_ms"], "480x320", i["480x320"]["frame_ms"])
+    add("internal resolution (iphone_demo)", "frame ms", "360x300", i["360x300"]["frame_ms"], "480x320", i["480x320"]["frame_ms"])
     return rows
 
 
@@ -234,11 +234,11 @@ def animated_markdown(res: dict) -> str:
 
 
 def targets(summary: dict) -> list[dict]:
-    seed, peer, fl = summary["seed_scene"], summary["peer"], summary["floor"]
-    moving = summary["seed_scene_animated"]
+    seed, peer, fl = summary["iphone_demo"], summary["peer"], summary["floor"]
+    moving = summary["iphone_demo_animated"]
     rows = [
-        {"target": "seed_scene fps under iphone4s", "measured": seed["fps"], "goal": f">= {TARGET_FPS:g}", "met": seed["fps"] >= TARGET_FPS},
-        {"target": "seed_scene animated (bench --animated) fps under iphone4s", "measured": moving["fps"], "goal": f">= {TARGET_FPS:g}", "met": moving["fps"] >= TARGET_FPS},
+        {"target": "iphone_demo fps under iphone4s", "measured": seed["fps"], "goal": f">= {TARGET_FPS:g}", "met": seed["fps"] >= TARGET_FPS},
+        {"target": "iphone_demo animated (bench --animated) fps under iphone4s", "measured": moving["fps"], "goal": f">= {TARGET_FPS:g}", "met": moving["fps"] >= TARGET_FPS},
     ]
     pv = peer.get("variants", {}).get(PEER_VARIANT, {}) if peer.get("ok") else {}
     if "fps" in pv:
@@ -248,7 +248,7 @@ def targets(summary: dict) -> list[dict]:
         rows.append({"target": f"passkit fps / pyrender fps ({PEER_VARIANT})", "measured": None, "goal": f">= {TARGET_PEER_RATIO:g}", "met": None,
                      "note": peer.get("error") or pv.get("error")})
     ratio = seed["frame_ms"] / fl["floor_frame_ms"]
-    rows.append({"target": "seed_scene frame ms / floor frame ms", "measured": ratio, "goal": f"<= {TARGET_FLOOR_RATIO:g}", "met": ratio <= TARGET_FLOOR_RATIO})
+    rows.append({"target": "iphone_demo frame ms / floor frame ms", "measured": ratio, "goal": f"<= {TARGET_FLOOR_RATIO:g}", "met": ratio <= TARGET_FLOOR_RATIO})
     return rows
 
 
@@ -294,30 +294,30 @@ def markdown(summary: dict) -> str:
         "## Targets (measured, not asserted)",
         "",
         targets_markdown(s["targets"]),
-        "## seed_scene under iphone4s",
+        "## iphone_demo under iphone4s",
         "",
-        seed_markdown(s["seed_scene"]),
-        "## seed_scene animated (the sequence loop)",
+        seed_markdown(s["iphone_demo"]),
+        "## iphone_demo animated (the sequence loop)",
         "",
-        animated_markdown(s["seed_scene_animated"]),
+        animated_markdown(s["iphone_demo_animated"]),
         '## The comparisons of "Light Pre Pass Renderer on iPhone", as ratios',
         "",
-        "B / A < 1: B is cheaper. Stage `lights_30.usda` for the G-buffer, stencil and falloff rows, `seed_scene.usda` for shadows and resolution.",
+        "B / A < 1: B is cheaper. Stage `lights_30.usda` for the G-buffer, stencil and falloff rows, `iphone_demo.usda` for shadows and resolution.",
         "",
         ratios_markdown(s["ratios"]),
-        "## Internal resolution (seed_scene)",
+        "## Internal resolution (iphone_demo)",
         "",
         internal_markdown(s["internal_resolution"]),
-        "## Floor: minimal passes on the same targets (seed_scene)",
+        "## Floor: minimal passes on the same targets (iphone_demo)",
         "",
-        floor.markdown(s["floor"], s["seed_scene"]),
+        floor.markdown(s["floor"], s["iphone_demo"]),
         "## Peer: pyrender, same content",
         "",
-        peer_markdown(s["peer"], s["seed_scene"]),
+        peer_markdown(s["peer"], s["iphone_demo"]),
         "## Light scaling, G-buffer, stencil and falloff (lights_N.usda)",
         "",
         _demote(lpp_comparisons.markdown(s["lpp"])),
-        "## Shadows (seed_scene)",
+        "## Shadows (iphone_demo)",
         "",
         _demote(csm_comparisons.markdown(s["csm"])),
         "## HDR post",
@@ -333,19 +333,19 @@ def run(quick: bool, out: Path, frames: int | None = None, peer: bool = True, lo
         seed_frames, cmp_frames, post_frames, warmup, peer_frames = 2, 2, 2, 1, 2
     else:
         seed_frames, cmp_frames, post_frames, warmup, peer_frames = max(frames or 120, 100), frames or 50, frames or 30, 10, 20
-    summary: dict = {"quick": quick, "frames": {"seed_scene": seed_frames, "comparisons": cmp_frames, "post": post_frames, "peer": peer_frames, "warmup": warmup}}
+    summary: dict = {"quick": quick, "frames": {"iphone_demo": seed_frames, "comparisons": cmp_frames, "post": post_frames, "peer": peer_frames, "warmup": warmup}}
     with tempfile.TemporaryDirectory(prefix="passkit-bench-") as tmp:
         tmp = Path(tmp)
-        log(f"passkit benchmarks ({'quick' if quick else 'full'}): seed_scene, {seed_frames} frames after {warmup} warm-up")
+        log(f"passkit benchmarks ({'quick' if quick else 'full'}): iphone_demo, {seed_frames} frames after {warmup} warm-up")
         seed = bench(str(SEED), profile=PROFILE, pipeline="lpp", frames=seed_frames, warmup=warmup)
         summary["machine"] = machine(seed["renderer"])
-        log(f"  seed_scene {seed['frame_ms']:.2f} ms (p5 {seed['frame_ms_p5']:.2f}, p95 {seed['frame_ms_p95']:.2f}), {seed['fps']:.1f} fps")
-        summary["seed_scene"] = seed
+        log(f"  iphone_demo {seed['frame_ms']:.2f} ms (p5 {seed['frame_ms_p5']:.2f}, p95 {seed['frame_ms_p95']:.2f}), {seed['fps']:.1f} fps")
+        summary["iphone_demo"] = seed
         moving = bench_animated(str(SEED), profile=PROFILE, pipeline="lpp", times=list(range(1, 13)) if quick else None)
-        log(f"  seed_scene animated {moving['frame_ms']:.2f} ms a frame, {moving['fps']:.1f} fps (modifiers {moving['modifiers_ms']:.2f}, sync {moving['sync_ms']:.2f}, draw {moving['draw_ms']:.2f} ms)")
-        summary["seed_scene_animated"] = moving
+        log(f"  iphone_demo animated {moving['frame_ms']:.2f} ms a frame, {moving['fps']:.1f} fps (modifiers {moving['modifiers_ms']:.2f}, sync {moving['sync_ms']:.2f}, draw {moving['draw_ms']:.2f} ms)")
+        summary["iphone_demo_animated"] = moving
         wide = bench(str(SEED), profile=str(internal_profile(tmp)), pipeline="lpp", frames=cmp_frames, warmup=warmup)
-        log(f"  seed_scene internal 480x320 {wide['frame_ms']:.2f} ms")
+        log(f"  iphone_demo internal 480x320 {wide['frame_ms']:.2f} ms")
         summary["internal_resolution"] = {"360x300": seed, "480x320": wide}
         summary["floor"] = floor.run(SEED, PROFILE, "lpp", frames=cmp_frames, warmup=warmup, log=log)
         summary["lpp"] = lpp_comparisons.run(cmp_frames, warmup, PROFILE, log=log)
@@ -381,7 +381,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 frames per measurement (CI smoke test)")
     ap.add_argument("--out", type=Path, default=HERE / "results", help="output folder (default benchmarks/results)")
-    ap.add_argument("--frames", type=int, help="full mode: frames per comparison variant (default 50; 30 for post; seed_scene max(this, 100))")
+    ap.add_argument("--frames", type=int, help="full mode: frames per comparison variant (default 50; 30 for post; iphone_demo max(this, 100))")
     ap.add_argument("--no-peer", action="store_true", help="skip the pyrender peer")
     args = ap.parse_args(argv)
     if args.frames is not None and args.frames < 2:

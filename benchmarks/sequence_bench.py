@@ -1,4 +1,4 @@
-"""Animated sequences against the static frame: fps, per-frame phases, memory over long runs (seed_scene, iphone4s).
+"""Animated sequences against the static frame: fps, per-frame phases, memory over long runs (iphone_demo, iphone4s).
 
     python benchmarks/sequence_bench.py            # full: 24/120 and 100/1000-frame sequences (about 2 minutes)
     python benchmarks/sequence_bench.py --quick    # CI: 6/12 frames, smoke only
@@ -37,7 +37,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import ROOT, write_results  # noqa: E402
 
-SEED = ROOT / "stages" / "seed_scene.usda"
+SEED = ROOT / "stages" / "iphone_demo.usda"
 PROFILE = "iphone4s"
 CYCLE = 48  # the seed scene's time codes 1..48
 
@@ -113,7 +113,7 @@ def markdown(res: dict) -> str:
     short, long_, hundred, thousand = res["lengths"]
     seq = res["sequence"]
     lines = [
-        f"# Animated sequences: seed_scene under {res['profile']}",
+        f"# Animated sequences: iphone_demo under {res['profile']}",
         "",
         "| measurement | fps | frame ms | note |",
         "|---|---:|---:|---|",

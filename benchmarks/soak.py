@@ -31,7 +31,7 @@ from pxr import Usd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import ROOT, write_results  # noqa: E402
 
-SEED = ROOT / "stages" / "seed_scene.usda"
+SEED = ROOT / "stages" / "iphone_demo.usda"
 RESULTS = ROOT / "benchmarks" / "results"
 CYCLE = 48
 

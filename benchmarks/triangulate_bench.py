@@ -1,12 +1,12 @@
-"""What the polygon triangulation costs: seed_scene extraction before and after, and earcut per concave face.
+"""What the polygon triangulation costs: iphone_demo extraction before and after, and earcut per concave face.
 
     python benchmarks/triangulate_bench.py              # full: 40 rounds
     python benchmarks/triangulate_bench.py --quick      # CI: 2 rounds
 
 Writes ``<out>/triangulate_bench.json`` and ``<out>/triangulate_bench.md``.
 
-* **Extraction**: ``extract_scene`` of ``stages/seed_scene.usda`` (41,852 triangles, all
-  faces convex) with ``passkit.core.scene.triangulate`` and with the rule it replaced (the
+* **Extraction**: ``extract_scene`` of ``stages/iphone_demo.usda`` (41,852 triangles, all
+  faces convex) with ``passkit.triangulate`` and with the rule it replaced (the
   fan from every face's first corner, no checks), alternating in one process; medians
   of the thread's CPU time (``time.thread_time``: what other processes on a shared
   machine disturb least) and of wall time, and their ratios. Both must give the same triangles, and the script checks they do.
@@ -25,16 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
-import passkit.core.scene.mesh as mesh_module
+import passkit.meshes as mesh_module
 from passkit.core.scene.extract import extract_scene
-from passkit.core.scene.triangulate import triangulate
-from passkit.stage import open_stage
+from passkit.triangulate import triangulate
+from passkit.core.scene.stage_file import open_stage
 
 sys.path.insert(0, str(Path(__file__).parent))
 from report import write_results  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-SEED = ROOT / "stages" / "seed_scene.usda"
+SEED = ROOT / "stages" / "iphone_demo.usda"
 FACES = 2000
 
 
@@ -122,7 +122,7 @@ def markdown(results: dict) -> str:
     out = [
         f"# Polygon triangulation cost ({results['rounds']} rounds)",
         "",
-        f"seed_scene extraction ({e['triangles']:,} triangles), medians:",
+        f"iphone_demo extraction ({e['triangles']:,} triangles), medians:",
         "",
         "| clock | before (fan only) ms | after ms | after / before |",
         "|---|---|---|---|",

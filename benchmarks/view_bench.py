@@ -1,9 +1,9 @@
-"""``passkit view`` while a user orbits, plays and drags: frames per second the viewer delivers (seed_scene).
+"""``passkit view`` while a user orbits, plays and drags: frames per second the viewer delivers (iphone_demo).
 
     python benchmarks/view_bench.py            # 10 s per measurement (about 1.5 minutes)
     python benchmarks/view_bench.py --quick    # CI: 1 s each, smoke only
 
-One server (``passkit view stages/seed_scene.usda --port 0``, the stage's profile,
+One server (``passkit view stages/iphone_demo.usda --port 0``, the stage's profile,
 iphone4s, and its pipeline, lpp) in a child process, measured one way after the other:
 
 1. ``orbit (socket)``: a WebSocket client sends an orbit step 60 times a second, as
@@ -40,7 +40,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from report import ROOT, write_results  # noqa: E402
 
-SEED = "stages/seed_scene.usda"
+SEED = "stages/iphone_demo.usda"
 RATE_HZ = 60  # mouse events a second during a drag
 CHROMIUM = "/usr/bin/chromium"
 
@@ -164,7 +164,7 @@ def _bench(frames: int) -> dict:
 
 
 def _transport(frame: bytes) -> dict:
-    from passkit.core.image import encode_display
+    from passkit.core.output.image import encode_display
 
     header = _header(frame)
     w, h = header["width"], header["height"]

@@ -15,7 +15,7 @@ encoding :func:`scene_format`), the errors, and the protocols of what a pass
 is handed (:class:`Builder`, :class:`Context`, :class:`SettingsView`,
 :class:`ProfileView`; :mod:`passkit.contract`). Shared numeric helpers live
 in public modules beside this one (:mod:`passkit.lighting`, :mod:`passkit.sh`,
-:mod:`passkit.depth`, :mod:`passkit.shadows`, :mod:`passkit.views`, ...).
+:mod:`passkit.depth`, :mod:`passkit.shadows`, :mod:`passkit.display`, ...).
 None of these import ``passkit.core``; the core implements them.
 ``passkit.API_VERSION`` is the version of this plugin contract
 (``"MAJOR.MINOR"``); a plugin module declares the version it is written for
@@ -27,7 +27,6 @@ must happen before any stage is opened: a schema registry already built
 without them is a :class:`passkit.schema.SchemaRegistrationError`.
 """
 
-from importlib.metadata import PackageNotFoundError, version
 
 import pluggy
 
@@ -42,12 +41,9 @@ from passkit.hookspecs import API_VERSION
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
 from passkit.resources import BACKBUFFER, FORMATS, SCENE_DEPTH, Encoding, Format, Size, format_info
-from passkit.state import DEFAULT_STATE, DrawState
+from passkit.drawstate import DEFAULT_STATE, DrawState
 
-try:
-    __version__ = version("passkit")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+source"
+from passkit._version import __version__
 
 hookimpl = pluggy.HookimplMarker("passkit")
 

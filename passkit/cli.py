@@ -187,7 +187,7 @@ def _progress():
 
 def _session(args):
     from passkit.core.renderer import Session
-    from passkit.core.settings import parse_assignments
+    from passkit.core.config.settings import parse_assignments
 
     return Session(args.scene, args.profile, args.pipeline, getattr(args, "camera", None), parse_assignments(args.sets))
 
@@ -211,7 +211,7 @@ def _terminate_as_exception():
 
 def cmd_render(args) -> int:
     from passkit.core.renderer import render
-    from passkit.core.settings import parse_assignments
+    from passkit.core.config.settings import parse_assignments
 
     times = parse_frames(args.frames) if args.frames else ([args.frame] if args.frame is not None else None)
     with _terminate_as_exception():
@@ -234,7 +234,7 @@ def cmd_render(args) -> int:
 
 
 class _RestatedByFindings(logging.Filter):
-    """Drops OpenUSD's diagnostics (``passkit.stage.usd_diagnostics``: ``...: OpenUSD: ...``) that name a prim a
+    """Drops OpenUSD's diagnostics (``passkit.core.scene.stage_file.usd_diagnostics``: ``...: OpenUSD: ...``) that name a prim a
     validator finding names: reading the scene for ``check`` makes UsdShade say again what its validator said
     ("Found material bindings on prim at path (/World/Ball) but MaterialBindingAPI is not applied")."""
 
@@ -251,9 +251,9 @@ class _RestatedByFindings(logging.Filter):
 
 
 def cmd_check(args) -> int:
-    from passkit.core.loadstore import api_note
-    from passkit.core.usdcheck import validate_stage
-    from passkit.core.validate import validate_programs
+    from passkit.core.graph.loadstore import api_note
+    from passkit.core.scene.usdcheck import validate_stage
+    from passkit.core.graph.validate import validate_programs
     from passkit.schema.check import AlreadyReported, check_stage, merged
 
     session = _session(args)
@@ -286,9 +286,9 @@ def cmd_check(args) -> int:
 
 
 def cmd_graph(args) -> int:
-    from passkit.core.graphview import to_dot, to_text
+    from passkit.core.graph.describe import to_dot, to_text
 
-    from passkit.core.image import write_text_atomic
+    from passkit.core.output.image import write_text_atomic
 
     graph = _session(args).compile(args.aov)
     if args.dot:
@@ -298,7 +298,7 @@ def cmd_graph(args) -> int:
 
 
 def cmd_profiles(args) -> int:
-    from passkit.core.plugins import build_registry
+    from passkit.core.registry import build_registry
 
     reg = build_registry()
     if args.action == "show":
@@ -326,7 +326,7 @@ def cmd_profiles(args) -> int:
 
 
 def cmd_passes(args) -> int:
-    from passkit.core.plugins import CoreSettings, build_registry
+    from passkit.core.registry import CoreSettings, build_registry
 
     reg = build_registry()
     declared = reg.declared_settings()  # one definition per key, or the error naming the conflict
@@ -380,7 +380,7 @@ def cmd_passes(args) -> int:
 
 
 def cmd_plugins(args) -> int:
-    from passkit.core.plugins import API_ATTRIBUTE, API_VERSION, discover
+    from passkit.core.registry import API_ATTRIBUTE, API_VERSION, discover
 
     pm, found = discover()
     for name, where in found.items():
@@ -403,7 +403,7 @@ def cmd_bench(args) -> int:
     from pathlib import Path
 
     from passkit.core.bench import bench
-    from passkit.core.settings import parse_assignments
+    from passkit.core.config.settings import parse_assignments
 
     for target in (args.json_file, args.trace):
         if target and not Path(target).parent.is_dir():
@@ -432,7 +432,7 @@ def cmd_bench(args) -> int:
         cpu_text = f"  (CPU {cpu:6.3f} ms)" if cpu is not None else ""
         print(f"  {name:24} {ms:8.3f} ms{cpu_text}{counts}")
     if args.json_file:
-        from passkit.core.image import write_text_atomic
+        from passkit.core.output.image import write_text_atomic
 
         write_text_atomic(args.json_file, json.dumps(res, indent=2))
     if args.trace:
@@ -460,7 +460,7 @@ def cmd_schema(args) -> int:
 
 def _bench_animated(args) -> int:
     from passkit.core.bench import bench_animated
-    from passkit.core.settings import parse_assignments
+    from passkit.core.config.settings import parse_assignments
 
     if args.trace:
         raise PasskitError("bench: --trace times one static frame; leave out --animated")
@@ -476,7 +476,7 @@ def _bench_animated(args) -> int:
         print("modifiers (median): " + ", ".join(f"{name} {ms:.2f} ms" for name, ms in res["modifier_ms"].items()) + f"; physics_ms {res['physics_ms']:.2f}")
     print(f"full extractions {res['full_extractions']}, meshes uploaded per frame {res['uploads_per_frame']:.2f}, GL objects alive {res['gl_objects']['first']} after the first frame, {res['gl_objects']['last']} after the last")
     if args.json_file:
-        from passkit.core.image import write_text_atomic
+        from passkit.core.output.image import write_text_atomic
 
         write_text_atomic(args.json_file, json.dumps(res, indent=2))
     return 0
@@ -524,7 +524,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debug or not isinstance(err, Tf.ErrorException):
             raise
         # OpenUSD failed reading a value (a damaged .usdc yields these at any read): a bad file, not a bug
-        from passkit.stage import tf_error_line
+        from passkit.core.scene.stage_file import tf_error_line
 
         where = getattr(args, "scene", None) or "the stage"
         print(f"{PREFIX}: error: {where}: OpenUSD could not read it: {tf_error_line(err)}", file=sys.stderr)

@@ -1,8 +1,8 @@
 """The types a plugin is handed: the builder, the pass context, the settings and profile views.
 
 These are :class:`typing.Protocol` s. The core implements them
-(``passkit.core.graph.PassBuilder``, ``passkit.core.frame.PassContext``,
-``passkit.core.settings.Settings``, ``passkit.core.profile.Profile``) and a
+(``passkit.core.graph.compile.PassBuilder``, ``passkit.core.gpu.frame.PassContext``,
+``passkit.core.config.settings.Settings``, ``passkit.core.config.profile.Profile``) and a
 test holds each implementation to its protocol; a plugin types against these
 and never imports ``passkit.core``. What is listed here is the stable
 contract (``docs/plugins.md``); anything else on the objects is not.
@@ -14,9 +14,11 @@ world``), passkit world space right-handed, +Y up, metres.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 from contextlib import AbstractContextManager
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+from passkit.profile_view import ProfileView
 
 if TYPE_CHECKING:  # pragma: no cover
     import moderngl
@@ -24,8 +26,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from passkit.model import Mesh, Scene
     from passkit.resources import Encoding, Size
-    from passkit.state import DrawState
-    from passkit.views import View
+    from passkit.drawstate import DrawState
+    from passkit.display import View
 
 
 @runtime_checkable
@@ -41,23 +43,6 @@ class SettingsView(Protocol):
     def origin(self, key: str) -> str:
         """Where the value came from: ``default``, ``pipeline``, ``profile``, ``stage`` or ``--set``."""
         ...
-
-
-@runtime_checkable
-class ProfileView(Protocol):
-    """A device profile as passes see it.
-
-    ``caps``: capability name -> value (booleans, limits such as ``max_texture_size``);
-    ``backbuffer`` and ``internal``: (width, height) pixels; ``settings``: the
-    profile's setting defaults.
-    """
-
-    name: str
-    description: str
-    caps: Mapping[str, Any]
-    backbuffer: tuple[int, int]
-    internal: tuple[int, int]
-    settings: Mapping[str, Any]
 
 
 @runtime_checkable
@@ -236,8 +221,8 @@ class Context(Protocol):
         ...
 
     def state(self, state: DrawState | None = None, **fields: Any) -> None:
-        """Declare the draw state of the pass's next draws (:class:`passkit.state.DrawState`, fields replaced by
-        keywords); every pass starts from :data:`passkit.state.DEFAULT_STATE`."""
+        """Declare the draw state of the pass's next draws (:class:`passkit.drawstate.DrawState`, fields replaced by
+        keywords); every pass starts from :data:`passkit.drawstate.DEFAULT_STATE`."""
         ...
 
     def encoding(self, name: str) -> Encoding:

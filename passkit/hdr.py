@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from passkit.resources import Encoding
 
 if TYPE_CHECKING:  # pragma: no cover
-    from passkit.contract import ProfileView as Profile
+    from passkit.profile_view import ProfileView as Profile
 
 SCENE = "scene_hdr"
 LDR_RANGE = 4.0

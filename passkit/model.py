@@ -82,7 +82,7 @@ class Material:
     ``base_color``, ``metallic`` and ``use_specular_workflow`` keep the authored
     values the shader needs when a texture or a primvar varies them per pixel.
     ``glossiness`` is the Blinn-Phong exponent ``n`` derived from ``roughness``
-    (see :func:`passkit.core.scene.material.glossiness_from_roughness`).
+    (see :func:`passkit.surface_model.glossiness_from_roughness`).
 
     ``textures`` maps an input name of :data:`TEXTURE_INPUTS` to its texture;
     ``primvars`` maps ``diffuseColor`` / ``opacity`` to the primvar a

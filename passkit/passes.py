@@ -14,7 +14,7 @@ A pass is a class with
   view=...)`` with a built-in view (``"color"``, the default: as stored;
   ``"radiance"``; ``"normal"``; ``"depth"``; ``"mask"``) or a numpy callable
   ``(pixels, info) -> rgb``, the twin of the pass's own encoding
-  (:mod:`passkit.views`, ``docs/aovs.md``). An EXR gets the raw values.
+  (:mod:`passkit.display`, ``docs/aovs.md``). An EXR gets the raw values.
   Each framebuffer declares what ``execute`` does to its attachments:
   ``builder.framebuffer(name, color, depth, clear=..., overwrite=..., samples_after=...)``
   (cleared first; covered entirely without being read; sampled after drawing, from

@@ -1,4 +1,4 @@
-"""UsdPreviewSurface as Storm evaluates it: the numpy twin of ``passkit/core/shaders/preview_surface.glsl``.
+"""UsdPreviewSurface as Storm evaluates it: the numpy twin of ``passkit/core/shader/glsl/preview_surface.glsl``.
 
 Storm's ``previewSurface.glslfx`` (OpenUSD 24.08, ``Preview.Lighting`` and
 ``Preview.LightIntegration``), read for its formulas (docs/attributes.md

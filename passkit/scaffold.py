@@ -115,7 +115,7 @@ def new_plugin(name: str, folder: str | Path | None = None, registry=None) -> Pa
     check_name(name)
     dest = _destination(name, folder)
     if registry is None:
-        from passkit.core.plugins import build_registry
+        from passkit.core.registry import build_registry
 
         registry = build_registry()
     _check_free(name, registry)

@@ -63,3 +63,15 @@ def ambient(model: str, s: dict, n, v, e_n, e_r) -> tuple[np.ndarray, np.ndarray
     if model == BLINN_PHONG:
         return np.asarray(s["diffuse"]) * s["occlusion"] * np.asarray(e_n), np.zeros(np.broadcast(np.asarray(e_n), np.asarray(s["diffuse"])).shape)
     return preview.ambient(s["diffuse"], s["specular"], s["roughness"], n, v, e_n, e_r, coat=s["coat"], occlusion=s["occlusion"])
+
+
+def glossiness_from_roughness(r: float) -> float:
+    """Blinn-Phong exponent for a UsdPreviewSurface ``roughness``.
+
+    The exponent whose Blinn-Phong lobe matches a Beckmann lobe of
+    ``alpha = r**2`` (Walter et al. 2007, "Microfacet models for refraction",
+    ``n = 2 / alpha**2 - 2``), clamped to ``[1, 2048]``; ``r`` is floored at 0.01.
+    Twin of ``gloss_from_roughness`` in ``lighting.glsl``.
+    """
+    r = max(float(r), 0.01)
+    return float(min(max(2.0 / r**4 - 2.0, 1.0), 2048.0))

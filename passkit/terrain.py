@@ -26,7 +26,7 @@ Terrain comes from extracted :class:`~passkit.model.Mesh` objects
 (:meth:`Terrain.from_meshes`, those with ``terrain`` set) or straight from a
 stage (:func:`terrain_from_stage`: every active ``UsdGeom.Mesh`` with
 ``passkit:terrain = true`` that is visible at the time code, triangulated
-by :func:`passkit.core.scene.mesh.mesh_geometry`, placed by its world
+by :func:`passkit.meshes.mesh_surface`, placed by its world
 matrix followed by :func:`passkit.stage.stage_up_axis_matrix`).
 :class:`StageTerrain` keeps a stage's terrain across frames, rebuilt only
 when it is time-varying or an edit touches it.
@@ -350,7 +350,7 @@ def terrain_from_stage(stage, time=None, cell_size: float | None = None, _cache:
     """
     from pxr import Usd, UsdGeom
 
-    from passkit.core.scene.mesh import mesh_geometry
+    from passkit.meshes import mesh_surface
     from passkit.schema import values
     from passkit.stage import stage_up_axis_matrix
 
@@ -379,15 +379,15 @@ def terrain_from_stage(stage, time=None, cell_size: float | None = None, _cache:
         return _cache["terrain"]
     verts, tris, norms, base = [], [], [], 0
     for mesh, world in found:
-        geo = mesh_geometry(mesh, time)
-        if len(geo.triangles) == 0:
+        points, normals, triangles = mesh_surface(mesh, time)
+        if len(triangles) == 0:
             continue
-        p = geo.positions.astype(np.float64) @ world[:3, :3].T + world[:3, 3]
+        p = points @ world[:3, :3].T + world[:3, 3]
         det = np.linalg.det(world[:3, :3])
-        n = geo.normals.astype(np.float64) @ (np.linalg.inv(world[:3, :3]) if abs(det) > 1e-300 else world[:3, :3].T)
+        n = normals @ (np.linalg.inv(world[:3, :3]) if abs(det) > 1e-300 else world[:3, :3].T)
         verts.append(p)
         norms.append(n)
-        tris.append(geo.triangles.astype(np.int64) + base)
+        tris.append(triangles + base)
         base += len(p)
     if verts:
         terrain = Terrain(np.concatenate(verts), np.concatenate(tris), _unit(np.concatenate(norms))[0], cell_size)

@@ -70,7 +70,7 @@ class MatrixFile(pytest.File):
     """A matrix file given with ``--passkit-matrix``; its children are its cells."""
 
     def collect(self):
-        from passkit.core.plugins import build_registry
+        from passkit.core.registry import build_registry
         from passkit.errors import PasskitError
         from passkit.matrix.cells import expand
         from passkit.matrix.spec import load_matrix
@@ -98,7 +98,7 @@ class MatrixCell(pytest.Item):
         self.cell = cell
 
     def runtest(self):
-        from passkit.core import image
+        from passkit.core.output import image
         from passkit.matrix import references
         from passkit.matrix.runner import cell_result, task_for
 
@@ -172,7 +172,7 @@ class MatrixPlugin:
             self._renderer.close()
         if hasattr(self.config, "workerinput"):
             return
-        from passkit.core.plugins import build_registry
+        from passkit.core.registry import build_registry
         from passkit.matrix.results import CellResult
         from passkit.matrix.runner import write_outputs
         from passkit.matrix.spec import load_matrix
@@ -231,7 +231,7 @@ def passkit_assert_matches(request, passkit_references, tmp_path):
 
 def assert_matches(result, name: str, tolerance=None, *, root: Path, accept_new: bool = False, out_dir: Path) -> None:
     """Compare ``result`` (a Capture) with reference ``name``; AssertionError naming the images when it differs."""
-    from passkit.core import image
+    from passkit.core.output import image
     from passkit.matrix import compare, references
     from passkit.matrix.spec import Tolerance
 

@@ -31,7 +31,7 @@ import tempfile
 import numpy as np
 from pxr import Ar
 
-from passkit.model import Texture
+from passkit.model import Texture, TextureInput
 
 log = logging.getLogger("passkit")
 
@@ -198,3 +198,51 @@ class TextureCache:
             pixels = image.pixels if np.all(s == 1) and np.all(b == 0) else (image.pixels * s + b).astype(np.float32)
             tex = self._baked[key] = Texture(path=display, pixels=pixels)
         return tex, image
+
+
+# --------------------------------------------------------------------------- sampling twin
+
+
+def st_transform(st: np.ndarray, affine: np.ndarray | None) -> np.ndarray:
+    """(N, 2) texture coordinates through a (2, 3) ``UsdTransform2d`` affine (twin of ``mesh.vert.glsl``)."""
+    st = np.asarray(st, np.float64)
+    if affine is None:
+        return st
+    a = np.asarray(affine, np.float64)
+    return st @ a[:, :2].T + a[:, 2]
+
+
+def _wrap_index(i: np.ndarray, size: int, mode: str) -> np.ndarray:
+    """Texel indices through a wrap mode, as GL applies it to each bilinear tap (``black``: clamp, weighted by the shader)."""
+    if mode == "repeat":
+        return np.mod(i, size)
+    if mode == "mirror":
+        m = np.mod(i, 2 * size)
+        return np.where(m < size, m, 2 * size - 1 - m)
+    return np.clip(i, 0, size - 1)
+
+
+def sample(tex: TextureInput, st: np.ndarray) -> np.ndarray:
+    """(N, len(channels)) bilinear reads of ``tex`` at (N, 2) raw st, through its transform and wrap modes.
+
+    The twin of ``mat_texel`` for magnified textures (mip level 0, ``GL_LINEAR``):
+    taps at ``floor(uv * size - 0.5)`` and the next texel, each wrapped; ``black``
+    is a transparent black border (GL's clamp-to-border, as Storm samples it):
+    the clamped read times ``clip(min(uv, 1 - uv) * size + 0.5, 0, 1)`` on its
+    axis, the weight of the footprint's taps inside the image.
+    """
+    uv = st_transform(st, tex.st)
+    pixels = tex.texture.pixels
+    h, w = pixels.shape[:2]
+    taps, weights, keep = [], [], np.ones(len(uv))
+    for axis, (mode, size) in enumerate(zip(tex.wrap, (w, h))):
+        x = uv[:, axis] * size - 0.5
+        i0 = np.floor(x)
+        taps.append((_wrap_index(i0.astype(np.int64), size, mode), _wrap_index(i0.astype(np.int64) + 1, size, mode)))
+        weights.append(x - i0)
+        if mode == "black":
+            keep *= np.clip(np.minimum(uv[:, axis], 1.0 - uv[:, axis]) * size + 0.5, 0.0, 1.0)
+    (u0, u1), (v0, v1) = taps
+    fu, fv = (f[:, None] for f in weights)
+    texels = (pixels[v0, u0] * (1 - fu) + pixels[v0, u1] * fu) * (1 - fv) + (pixels[v1, u0] * (1 - fu) + pixels[v1, u1] * fu) * fv
+    return texels[:, ["rgba".index(c) for c in tex.channels]] * keep[:, None]

@@ -284,8 +284,8 @@ def make_footik_demo(path: Path) -> None:
     stage.GetRootLayer().Save()
 
 
-def make_seed_scene(path: Path) -> None:
-    """``seed_scene.usda``: the test scene of "Light Pre Pass Renderer on iPhone".
+def make_iphone_demo(path: Path) -> None:
+    """``iphone_demo.usda``: the test scene of "Light Pre Pass Renderer on iPhone".
 
     * a 140 x 140-cell heightfield (39,200 triangles, ``passkit:terrain = true``) in
       7 x 7 tiles, so the tiles outside the view are culled; it casts no shadow: its
@@ -308,7 +308,7 @@ def make_seed_scene(path: Path) -> None:
       ``passkit:range``, a dim DomeLight;
     * a camera, RenderSettings ``iphone4s`` 480x320, time codes 1-48 at 24 fps.
 
-    The triangle count is printed by ``passkit bench stages/seed_scene.usda``.
+    The triangle count is printed by ``passkit bench stages/iphone_demo.usda``.
     """
     import random
     import sys
@@ -496,14 +496,36 @@ def make_physics_demo(path: Path) -> None:
     stage.GetRootLayer().Save()
 
 
+#: stages renamed, kept under their old name for one release: old file -> the stage it names
+RENAMED = {"seed_scene.usda": "iphone_demo.usda"}
+#: the first words of a renamed stage's layer documentation (tests/scenes.py leaves such layers out)
+ALIAS_NOTE = "Deprecated name of"
+
+
+def make_alias(path: Path, target: str) -> None:
+    """``path``: a root layer that sublayers ``target`` and copies its stage metadata (which a sublayer does not
+    carry: up axis, units, time range, default prim, render settings path), so the old path renders the same."""
+    source = Sdf.Layer.FindOrOpen(str(path.parent / target))
+    layer = Sdf.Layer.CreateNew(str(path))
+    for key in ("defaultPrim", "startTimeCode", "endTimeCode", "framesPerSecond", "timeCodesPerSecond",
+                "metersPerUnit", "upAxis", "renderSettingsPrimPath"):
+        if source.pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
+    layer.documentation = f"{ALIAS_NOTE} {target}, kept for one release; render {target}."
+    layer.subLayerPaths.append(target)
+    layer.Save()
+
+
 def main() -> None:
     make_basic(HERE / "basic.usda")
-    make_seed_scene(HERE / "seed_scene.usda")
+    make_iphone_demo(HERE / "iphone_demo.usda")
     for n in LIGHT_COUNTS:
         make_lights(HERE / f"lights_{n}.usda", n)
     make_footik_demo(HERE / "footik_demo.usda")
     make_sh_demo(HERE / "sh_demo.usda")
     make_physics_demo(HERE / "physics_demo.usda")
+    for old, new in RENAMED.items():
+        make_alias(HERE / old, new)
 
 
 if __name__ == "__main__":

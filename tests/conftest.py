@@ -83,7 +83,7 @@ def with_testplugin(testplugin_path, monkeypatch) -> Path:
 @pytest.fixture
 def plugin_registry(with_testplugin):
     """The registry of every installed plugin, the test plugin included."""
-    from passkit.core.plugins import build_registry
+    from passkit.core.registry import build_registry
 
     return build_registry()
 
@@ -136,7 +136,7 @@ def keep_artifact(path: Path) -> None:
 
 @pytest.fixture(scope="session")
 def gl():
-    from passkit.core.device import gl_context
+    from passkit.core.gpu.device import gl_context
     from passkit.errors import PasskitError
 
     try:

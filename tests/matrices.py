@@ -15,7 +15,24 @@ from pathlib import Path
 from pxr import Gf, Sdf, Usd, UsdRender
 
 ROOT = Path(__file__).resolve().parents[1]
-SAMPLE_STAGES = sorted((ROOT / "stages").glob("*.usda"))
+#: the first words of a renamed stage's documentation (stages/make_stages.py's ALIAS_NOTE)
+ALIAS_NOTE = "Deprecated name of"
+
+
+def is_alias(path: Path) -> bool:
+    """Whether ``path`` is a renamed sample stage's old name (a layer that only sublayers the new one)."""
+    return Sdf.Layer.FindOrOpen(str(path)).documentation.startswith(ALIAS_NOTE)
+
+
+def _first_sublayer(path: Path) -> str:
+    layer = Sdf.Layer.FindOrOpen(str(path))  # held: a list proxy of a released layer has expired
+    return list(layer.subLayerPaths)[0]
+
+
+#: the sample stages, each once (renamed stages' old names left out)
+SAMPLE_STAGES = sorted(p for p in (ROOT / "stages").glob("*.usda") if not is_alias(p))
+#: old name -> new name of the renamed sample stages
+RENAMED_STAGES = {p: ROOT / "stages" / _first_sublayer(p) for p in sorted((ROOT / "stages").glob("*.usda")) if is_alias(p)}
 SMALL = (64, 48)
 _COPIED = ("upAxis", "metersPerUnit", "startTimeCode", "endTimeCode", "timeCodesPerSecond", "framesPerSecond", "defaultPrim", "renderSettingsPrimPath")
 

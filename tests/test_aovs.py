@@ -18,15 +18,15 @@ from pxr import Gf, Usd, UsdGeom, UsdLux
 
 import passkit
 from passkit import Pass, PasskitError, Pipeline
-from passkit import views
+from passkit import display
 from passkit.color import srgb_encode
 from passkit.depth import linear_depth
-from passkit.core.graph import compile_graph
+from passkit.core.graph.compile import compile_graph
 from passkit.resources import BACKBUFFER, Size
-from passkit.core.image import read_image
-from passkit.core.profile import ProfileRegistry
+from passkit.core.output.image import read_image
+from passkit.core.config.profile import ProfileRegistry
 from passkit.core.renderer import Session
-from passkit.core.settings import resolve_settings
+from passkit.core.config.settings import resolve_settings
 from passkit import packing
 from passkit_lpp.encoding import decode_normal
 from scenes import tiny_profile
@@ -259,7 +259,7 @@ def test_depth_pack_hand_values():
 
 def info(fmt="rgba16f", proj=None, depth_range=(1.0, 3.0)):
     prof = ProfileRegistry().resolve("desktop")
-    return views.ViewInfo(fmt, prof, 1.0, 3.0, proj if proj is not None else np.eye(4), np.zeros((2, 3)), depth_range)
+    return display.ViewInfo(fmt, prof, 1.0, 3.0, proj if proj is not None else np.eye(4), np.zeros((2, 3)), depth_range)
 
 
 def px(*values):
@@ -268,26 +268,26 @@ def px(*values):
 
 def test_builtin_views_hand_values():
     srgb_half = 1.055 * 0.5 ** (1 / 2.4) - 0.055  # 0.7354
-    np.testing.assert_allclose(views.apply("radiance", px([0.5, 0.0, 2.0, 1.0]), info(), pass_name="p", resource="r"), [[[srgb_half, 0, 1]]], atol=1e-6)
-    np.testing.assert_allclose(views.apply("radiance", px([0.125, 0.0, 0.0, 1.0]), info("rgba8"), pass_name="p", resource="r")[0, 0, 0], srgb_half, atol=1e-6)
+    np.testing.assert_allclose(display.apply("radiance", px([0.5, 0.0, 2.0, 1.0]), info(), pass_name="p", resource="r"), [[[srgb_half, 0, 1]]], atol=1e-6)
+    np.testing.assert_allclose(display.apply("radiance", px([0.125, 0.0, 0.0, 1.0]), info("rgba8"), pass_name="p", resource="r")[0, 0, 0], srgb_half, atol=1e-6)
     up = [[[0.5, 1.0, 0.5]]]
-    np.testing.assert_allclose(views.apply("normal", px([0.0, 1.0, 0.0, 0.3], [0.0, 0.0, 0.0, 0.0]), info(), pass_name="p", resource="r"), [[up[0][0], [0, 0, 0]]])
-    np.testing.assert_allclose(views.apply("normal", px([0.5, 1.0, 0.5, 1.0], [0.0, 0.0, 0.0, 0.0]), info("rgba8"), pass_name="p", resource="r"), [[up[0][0], [0, 0, 0]]])
-    np.testing.assert_allclose(views.apply("mask", px([0.25, 0.9, 0.1, 0.7]), info("rgba8"), pass_name="p", resource="r"), [[[0.25] * 3]])
-    np.testing.assert_allclose(views.apply("color", px([0.2, 0.4]), info(), pass_name="p", resource="r"), [[[0.2, 0.4, 0.0]]], atol=1e-7)
+    np.testing.assert_allclose(display.apply("normal", px([0.0, 1.0, 0.0, 0.3], [0.0, 0.0, 0.0, 0.0]), info(), pass_name="p", resource="r"), [[up[0][0], [0, 0, 0]]])
+    np.testing.assert_allclose(display.apply("normal", px([0.5, 1.0, 0.5, 1.0], [0.0, 0.0, 0.0, 0.0]), info("rgba8"), pass_name="p", resource="r"), [[up[0][0], [0, 0, 0]]])
+    np.testing.assert_allclose(display.apply("mask", px([0.25, 0.9, 0.1, 0.7]), info("rgba8"), pass_name="p", resource="r"), [[[0.25] * 3]])
+    np.testing.assert_allclose(display.apply("color", px([0.2, 0.4]), info(), pass_name="p", resource="r"), [[[0.2, 0.4, 0.0]]], atol=1e-7)
     # glFrustum n = 1, f = 3: view depth 2 is clip z = -2 * -2 - 3 = 1 over w = 2, ndc 0.5, depth-buffer value 0.75
     from passkit.model import frustum_matrix
 
     proj = frustum_matrix(-1, 1, -1, 1, 1.0, 3.0)
-    out = views.apply("depth", px([0.75], [1.0], [0.0]), info("depth24", proj), pass_name="p", resource="r")
+    out = display.apply("depth", px([0.75], [1.0], [0.0]), info("depth24", proj), pass_name="p", resource="r")
     np.testing.assert_allclose(out[0, :, 0], [0.5, 1.0, 0.0], atol=1e-9)
 
 
 def test_depth_range_is_the_bounds_seen_by_the_camera():
     view = np.eye(4)  # camera at the origin looking down -Z
-    assert views.bounds_depth_range(view, [[-1, -1, -5], [1, 1, -2]], 0.1, 100.0) == (2.0, 5.0)
-    assert views.bounds_depth_range(view, [[-1, -1, -5], [1, 1, 4]], 0.1, 3.0) == (0.1, 3.0)  # clamped to near, far
-    assert views.bounds_depth_range(view, np.zeros((2, 3)), 0.1, 100.0) == (0.1, 100.0)  # empty: the clip range
+    assert display.bounds_depth_range(view, [[-1, -1, -5], [1, 1, -2]], 0.1, 100.0) == (2.0, 5.0)
+    assert display.bounds_depth_range(view, [[-1, -1, -5], [1, 1, 4]], 0.1, 3.0) == (0.1, 3.0)  # clamped to near, far
+    assert display.bounds_depth_range(view, np.zeros((2, 3)), 0.1, 100.0) == (0.1, 100.0)  # empty: the clip range
 
 
 # --------------------------------------------------------------------------- the contract: declaring, errors, plugins
@@ -322,9 +322,9 @@ def test_unknown_view_names_the_pass():
 
 def test_broken_view_callable_is_one_line_naming_pass_and_resource():
     with pytest.raises(PasskitError, match=r"pass 'my.pass': view .* of resource 'r' returned shape \(1, 1\), expected \(1, 1, 3\)"):
-        views.apply(lambda p, i: p[..., 0], px([0.1, 0.2, 0.3, 1.0]), info(), pass_name="my.pass", resource="r")
+        display.apply(lambda p, i: p[..., 0], px([0.1, 0.2, 0.3, 1.0]), info(), pass_name="my.pass", resource="r")
     with pytest.raises(PasskitError, match=r"pass 'my.pass': view .* of resource 'r' failed: ZeroDivisionError"):
-        views.apply(lambda p, i: 1 / 0, px([0.1, 0.2, 0.3, 1.0]), info(), pass_name="my.pass", resource="r")
+        display.apply(lambda p, i: 1 / 0, px([0.1, 0.2, 0.3, 1.0]), info(), pass_name="my.pass", resource="r")
 
 
 def test_third_party_plugin_view(with_testplugin, tmp_path):

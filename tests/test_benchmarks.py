@@ -147,7 +147,7 @@ def test_triangulate_bench_quick(tmp_path):
     extraction = data["extraction"]
     assert extraction["triangles"] == 41852
     table = (tmp_path / "triangulate_bench.md").read_text()
-    assert "seed_scene extraction (41,852 triangles)" in table
+    assert "iphone_demo extraction (41,852 triangles)" in table
     for clock in ("cpu", "wall"):
         e = extraction[clock]
         assert e["ratio"] == pytest.approx(e["after_ms"] / e["before_ms"])
@@ -216,9 +216,9 @@ def test_run_quick(tmp_path):
     run_quick("run", tmp_path, timeout=420)
     data = _strict_json(tmp_path / "summary.json")
     assert data["quick"] is True
-    assert data["frames"] == {"seed_scene": 2, "comparisons": 2, "post": 2, "peer": 2, "warmup": 1}
+    assert data["frames"] == {"iphone_demo": 2, "comparisons": 2, "post": 2, "peer": 2, "warmup": 1}
     m = data["machine"]
-    seed = data["seed_scene"]
+    seed = data["iphone_demo"]
     assert m["renderer"] == seed["renderer"]  # the machine line names the renderer that measured
     assert m["LP_NUM_THREADS"] == os.environ.get("LP_NUM_THREADS") and m["nproc"] == len(os.sched_getaffinity(0))
     check_bench_result(seed, profile="iphone4s", pipeline="lpp", settings={})
@@ -245,7 +245,7 @@ def test_run_quick(tmp_path):
     comparisons = {(r["comparison"], r["b"]) for r in data["ratios"]}
     assert {("G-buffer layout", "packed"), ("normals", "16-bit"), ("stencil", "off"), ("stencil", "full"), ("falloff", "inverse-quadratic"),
             ("shadows, blur", "basic"), ("shadows, no blur", "basic"), ("shadow compare", "shader"),
-            ("internal resolution (seed_scene)", "480x320"), ("post (basic)", "separate")} <= comparisons
+            ("internal resolution (iphone_demo)", "480x320"), ("post (basic)", "separate")} <= comparisons
     md = (tmp_path / "summary.md").read_text()
     rows = {(r["comparison"], r["b"]): r for r in data["ratios"]}
     for r in data["ratios"]:
@@ -254,8 +254,8 @@ def test_run_quick(tmp_path):
     lpp = data["lpp"]["variants"]
     assert rows["G-buffer layout", "packed"]["a_ms"] == lpp["layout=depth"]["frame_ms"]
     assert rows["falloff", "inverse-quadratic"]["b_ms"] == lpp["falloff=inverse-quadratic"]["passes_ms"]["lpp.lights"]
-    assert rows["internal resolution (seed_scene)", "480x320"]["b_ms"] == internal["480x320"]["frame_ms"]
-    moving = data["seed_scene_animated"]
+    assert rows["internal resolution (iphone_demo)", "480x320"]["b_ms"] == internal["480x320"]["frame_ms"]
+    moving = data["iphone_demo_animated"]
     assert moving["frames"] == 11 and moving["time_codes"] == [1.0, 12.0]  # --quick: time codes 1..12, the first apart
     assert moving["fps"] == pytest.approx(1000.0 / moving["frame_ms"])
     assert moving["full_extractions"] == 1
@@ -270,7 +270,7 @@ def test_run_quick(tmp_path):
             assert t["met"] is None and not peer["ok"]
         elif met is not None:
             assert t["met"] is met
-    for heading in ("## Targets", "## seed_scene under iphone4s", "## seed_scene animated (the sequence loop)", "## The comparisons of \"Light Pre Pass Renderer on iPhone\", as ratios", "## Internal resolution",
+    for heading in ("## Targets", "## iphone_demo under iphone4s", "## iphone_demo animated (the sequence loop)", "## The comparisons of \"Light Pre Pass Renderer on iPhone\", as ratios", "## Internal resolution",
                     "## Floor", "## Peer: pyrender", "## Light scaling", "## Shadows", "## HDR post"):
         assert heading in md
     assert has_row(md, f"{seed['frame_ms']:.2f}", f"{seed['frame_ms_p5']:.2f}", f"{seed['frame_ms_p95']:.2f}", f"{seed['fps']:.1f}")

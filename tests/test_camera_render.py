@@ -12,7 +12,7 @@ from pxr import Gf, Usd, UsdGeom, UsdLux
 from scenes import tiny_profile
 
 import passkit
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit.core.scene.camera import framing_camera, orbit_direction
 from passkit.resources import BACKBUFFER

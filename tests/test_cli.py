@@ -468,7 +468,7 @@ def edit_camera(stage_path: Path, **attrs) -> None:
 
 def test_the_stages_only_camera_is_used_and_named_once(cli, tmp_path, tiny_profile_toml):
     import passkit
-    from passkit.core.image import read_image
+    from passkit.core.output.image import read_image
 
     stage = make_stage(tmp_path, "one_camera.usda", render_settings=False)
     proc = cli("render", stage, "--profile", str(tiny_profile_toml), "--pipeline", "forward", "--frames", "1:2", "-o", tmp_path / "out_#.png")

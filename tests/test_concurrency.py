@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scenes import tiny_profile
 
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit.errors import PasskitError
 

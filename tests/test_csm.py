@@ -11,8 +11,8 @@ from pxr import Gf, Usd, UsdGeom, UsdLux
 
 import passkit
 from passkit import depth as depth_twin
-from passkit.core.frame import PassContext
-from passkit.core.image import read_image
+from passkit.core.gpu.frame import PassContext
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit_csm import cascades as cz
 from passkit_csm import frame_cascades

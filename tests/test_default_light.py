@@ -12,7 +12,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
 from scenes import tiny_profile
 
 import passkit
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit.color import display_encode, srgb_encode
 from passkit.core.scene.default_light import CAMERA_LIGHT, PATH

@@ -9,12 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matrices import SAMPLE_STAGES
 from scenes import tiny_profile
 
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 
 ROOT = Path(__file__).resolve().parents[1]
-STAGES = sorted(p.name for p in (ROOT / "stages").glob("*.usda"))
+STAGES = [p.name for p in SAMPLE_STAGES]
 
 
 def _render(stage: str, out: Path, profile: Path) -> np.ndarray:
@@ -37,7 +38,7 @@ def test_a_matrix_run_with_workers_gives_identical_images_twice(tmp_path, cli_en
     """Every sample stage under two profiles and both pipelines, on two worker processes, twice: the same pixels."""
     from matrices import write_matrix
 
-    matrix = write_matrix(tmp_path / "m", stages=sorted((ROOT / "stages").glob("*.usda")), profiles=("iphone4s", "desktop"),
+    matrix = write_matrix(tmp_path / "m", stages=SAMPLE_STAGES, profiles=("iphone4s", "desktop"),
                           pipelines=("lpp", "forward"), extra="")
     images = {}
     for run in ("a", "b"):

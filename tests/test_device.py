@@ -8,10 +8,10 @@ import moderngl
 import numpy as np
 import pytest
 
-from passkit.core.device import Device, gl_context, is_software_renderer
-from passkit.core.geometry import SceneGeometry
-from passkit.core.profile import ProfileRegistry
-from passkit.core.shader import load_program
+from passkit.core.gpu.device import Device, gl_context, is_software_renderer
+from passkit.core.gpu.geometry import SceneGeometry
+from passkit.core.config.profile import ProfileRegistry
+from passkit.core.shader.dialect import load_program
 from passkit.errors import CapabilityError
 
 DATA = Path(__file__).parent / "data"

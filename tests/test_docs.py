@@ -6,7 +6,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from passkit.core.plugins import build_registry
+from passkit.core.registry import build_registry
 
 ROOT = Path(__file__).resolve().parents[1]
 FORBIDDEN = re.compile(r"\bthe seed\b|\bseed post\b|\bthe post's\b|\bthe post measured\b|\.\./shared|\bthe issue\b", re.I)
@@ -15,7 +15,7 @@ FORBIDDEN = re.compile(r"\bthe seed\b|\bseed post\b|\bthe post's\b|\bthe post me
 def test_readme_opens_with_the_two_commands_and_stays_short():
     text = (ROOT / "README.md").read_text()
     blocks = re.findall(r"```sh\n(.*?)```", text, re.S)
-    assert blocks[0].strip() == "pip install -e . && passkit render stages/seed_scene.usda -o seed.png"
+    assert blocks[0].strip() == "pip install -e . && passkit render stages/iphone_demo.usda -o iphone_demo.png"
     assert blocks[1].strip() == "pip install -e '.[test]' && python -m pytest -q"
     assert text.index(blocks[0]) < text.index("## What it is")
     assert text.count("\n") <= 250

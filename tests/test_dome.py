@@ -19,7 +19,7 @@ import passkit
 from passkit.core.renderer import Session
 from passkit.core.scene.extract import extract_scene
 from passkit.dome import Z_POLE, dome_frame, latlong_direction, latlong_uv, view_directions
-from passkit.stage import open_stage
+from passkit.core.scene.stage_file import open_stage
 from passkit_shlight import background_uv
 from passkit_shlight.projection import latlong_directions
 
@@ -168,9 +168,9 @@ def test_background_is_the_map_along_the_twins_directions(tmp_path, pipeline):
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 def test_the_pass_costs_one_scene_load_and_store_and_nothing_when_off(pipeline):
     """On: after the opaque shading, before forward.transparent, loading and storing the scene target; off: culled."""
-    from passkit.core.graph import compile_graph
-    from passkit.core.plugins import build_registry
-    from passkit.core.settings import resolve_settings
+    from passkit.core.graph.compile import compile_graph
+    from passkit.core.registry import build_registry
+    from passkit.core.config.settings import resolve_settings
 
     reg = build_registry()
     prof = reg.profiles.resolve("iphone4s")

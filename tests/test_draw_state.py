@@ -11,8 +11,8 @@ import pytest
 from scenes import tiny_profile, y_up_stage
 
 import passkit
-from passkit.core.glext import gl as raw_gl
-from passkit.core.plugins import build_registry
+from passkit.core.gpu.glext import gl as raw_gl
+from passkit.core.registry import build_registry
 from passkit.core.renderer import Session
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from passkit import lighting
-from passkit.core.profile import ProfileRegistry
-from passkit.core.shader import load_program
+from passkit.core.config.profile import ProfileRegistry
+from passkit.core.shader.dialect import load_program
 
 EXPONENTS = (0.0, 1e-6, 1e-3, 0.5, 1.0, 1.3, 4.0)
 RANGES = (0.5, 3.0, 150.0)

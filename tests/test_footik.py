@@ -10,7 +10,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 import passkit_footik
-from passkit.core.modifiers import apply_modifiers
+from passkit.core.scene.modifiers import apply_modifiers
 from passkit.terrain import terrain_from_stage
 from passkit.errors import PasskitError
 from passkit_footik import FootIK, solve_two_joint, solve_two_joint_detail
@@ -335,7 +335,7 @@ def test_malformed_attributes_are_errors_naming_the_prim(tmp_path):
 
 @pytest.mark.skipif(not DEMO.exists(), reason="stages/footik_demo.usda not generated")
 def test_enable_setting_and_registration():
-    from passkit.core.plugins import build_registry
+    from passkit.core.registry import build_registry
 
     reg = build_registry()
     assert "footik" in reg.modifiers and "footik.enable" in reg.declared_settings()
@@ -387,7 +387,7 @@ def test_align_foot_turns_the_foot_to_the_terrain_normal(tmp_path):
 
 # --------------------------------------------------------------------------- vectorised modifier vs a per-leg reference
 
-SEED = ROOT / "stages" / "seed_scene.usda"
+SEED = ROOT / "stages" / "iphone_demo.usda"
 
 
 def _arc_reference(a, b):
@@ -534,7 +534,7 @@ def _variant(tmp_path, base: Path, name: str) -> Usd.Stage:
 
 @pytest.mark.skipif(not (DEMO.exists() and SEED.exists()), reason="stages not generated")
 @pytest.mark.parametrize("variant", ["as_authored", "align", "no_pelvis", "edge"])
-@pytest.mark.parametrize("base", [DEMO, SEED], ids=["footik_demo", "seed_scene"])
+@pytest.mark.parametrize("base", [DEMO, SEED], ids=["footik_demo", "iphone_demo"])
 def test_vectorised_modifier_matches_a_per_leg_reference(tmp_path, base, variant):
     stage = Usd.Stage.Open(str(base)) if variant == "as_authored" else _variant(tmp_path, base, variant)
     terrain = terrain_from_stage(stage, Usd.TimeCode(1))  # static terrain: one for every time code

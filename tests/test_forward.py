@@ -16,7 +16,7 @@ from scenes import (
 )
 
 import passkit
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,10 +9,10 @@ from __future__ import annotations
 import pytest
 
 from passkit import CapabilityError, Pass, PasskitError, Pipeline
-from passkit.core.graph import compile_graph
+from passkit.core.graph.compile import compile_graph
 from passkit.resources import BACKBUFFER, Size
-from passkit.core.profile import ProfileRegistry
-from passkit.core.settings import resolve_settings
+from passkit.core.config.profile import ProfileRegistry
+from passkit.core.config.settings import resolve_settings
 
 SETTINGS = resolve_settings({}, [])
 PROFILES = ProfileRegistry()

@@ -1,4 +1,4 @@
-"""Load/store actions and the tile memory model (passkit/core/loadstore.py, docs/loadstore.md).
+"""Load/store actions and the tile memory model (passkit/core/graph/loadstore.py, docs/loadstore.md).
 
 The rules on small graphs of in-test passes (no GL); the light pre-pass figures under
 iphone4s against a table derived here by hand; ``passkit graph`` / ``passkit check``;
@@ -20,12 +20,12 @@ from conftest import make_stage
 from scenes import tiny_profile
 
 from passkit import Pass, PasskitError, Pipeline
-from passkit.core.graph import BACKBUFFER, Size, compile_graph
-from passkit.core.loadstore import CLEAR, DISCARD, DONT_CARE, LOAD, POISON_DEPTH, STORE
-from passkit.core.plugins import build_registry
-from passkit.core.profile import ProfileRegistry
+from passkit.core.graph.compile import BACKBUFFER, Size, compile_graph
+from passkit.core.graph.loadstore import CLEAR, DISCARD, DONT_CARE, LOAD, POISON_DEPTH, STORE
+from passkit.core.registry import build_registry
+from passkit.core.config.profile import ProfileRegistry
 from passkit.core.renderer import Session
-from passkit.core.settings import resolve_settings
+from passkit.core.config.settings import resolve_settings
 
 SETTINGS = resolve_settings({}, [])
 SMALL = Size.fixed(8, 4)  # 32 texels: 128 bytes of rgba8, 256 of rgba16f

@@ -14,7 +14,7 @@ from scenes import make_orthographic, plane_points, sphere_light, tiny_profile, 
 import passkit
 from passkit import depth as depth_twin
 from passkit import lighting
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit.errors import CapabilityError
 from passkit_lpp import encoding
@@ -185,7 +185,7 @@ def test_depth_copy_matches_its_twin_and_round_trips(tmp_path):
 
 def test_sampling_an_attached_resource_is_refused(tmp_path):
     """A pass that samples what its own framebuffer has attached (a feedback loop) fails to compile, naming both."""
-    from passkit.core.plugins import build_registry
+    from passkit.core.registry import build_registry
 
     class Loop(passkit.Pass):
         name = "test.loop"

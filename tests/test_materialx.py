@@ -2,7 +2,7 @@
 
 Stages look straight down -Z at a quad through ``test_surface_inputs``'s orthographic camera,
 lit head-on by one distant light of intensity 1. A MaterialX surface's inputs read as its
-UsdPreviewSurface counterpart's (``PI`` below: the divisor ``passkit.mtlx.surface.STORM_DIFFUSE``
+UsdPreviewSurface counterpart's (``PI`` below: the divisor ``passkit.core.scene.mtlx.surface.STORM_DIFFUSE``
 applies to the base colour, 1 since the surface model divides by pi as Storm does), and renders
 are held against UsdPreviewSurface's twin at normal incidence (:func:`head_on`).
 """
@@ -24,9 +24,9 @@ from test_surface_inputs import ortho_stage, pixel_xy, quad, render, write_png
 
 from passkit import preview
 from passkit.core.scene.material import MaterialReader
-from passkit.core.shading import surface
-from passkit.mtlx.surface import STORM_DIFFUSE
-from passkit.stage import open_stage
+from passkit.core.shader.variants import surface
+from passkit.core.scene.mtlx.surface import STORM_DIFFUSE
+from passkit.core.scene.stage_file import open_stage
 
 PI = 1.0 / STORM_DIFFUSE  # what the reader divides the base colour by
 
@@ -90,11 +90,11 @@ def test_a_stage_without_mtlx_never_imports_materialx(tmp_path):
     path = tmp_path / "plain.usda"
     plain = ortho_stage(path)
     plain.GetRootLayer().Save()
-    code = f"import sys; from passkit.stage import open_stage; open_stage({str(path)!r}); print('MaterialX' in sys.modules)"
+    code = f"import sys; from passkit.core.scene.stage_file import open_stage; open_stage({str(path)!r}); print('MaterialX' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "False"
     mpath = mtlx_stage(tmp_path, "surfaces.mtlx", "M_standard")
-    code = f"import sys; from passkit.stage import open_stage; open_stage({str(mpath)!r}); print('MaterialX' in sys.modules)"
+    code = f"import sys; from passkit.core.scene.stage_file import open_stage; open_stage({str(mpath)!r}); print('MaterialX' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "True"
 
 
@@ -505,7 +505,7 @@ def test_mtlx_bench_quick(tmp_path):
 def test_check_leaves_out_the_findings_that_only_usd_core_without_usdmtlx_makes(tmp_path):
     """No MissingReferenceValidator finding for the converted layer, no ShaderSdrCompliance one for ND_* ids;
     a finding of the same validators about anything else still comes through."""
-    from passkit.mtlx.compose import mtlx_artifact
+    from passkit.core.scene.mtlx.compose import mtlx_artifact
 
     proc = subprocess.run([sys.executable, "-m", "passkit", "check", str(KNIGHT / "Knight.usd")], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
@@ -530,7 +530,7 @@ def test_odd_networks_warn_and_fall_back_never_crash(tmp_path, caplog):
 
 
 def test_separate_and_combine_of_constants_are_a_constant(tmp_path):
-    from passkit.mtlx.surface import Const, _Graph
+    from passkit.core.scene.mtlx.surface import Const, _Graph
 
     path = mtlx_stage(tmp_path, "odd.mtlx", "M")
     stage = open_stage(path)
@@ -592,7 +592,7 @@ def test_gltf_texture_nodes_feed_gltf_pbr(tmp_path):
 def test_without_materialx_installed_the_mtlx_is_one_warning(tmp_path):
     path = mtlx_stage(tmp_path, "surfaces.mtlx", "M_standard")
     code = ("import sys, logging; sys.modules['MaterialX'] = None; logging.basicConfig(format='%(message)s')\n"
-            f"from passkit.stage import open_stage; s = open_stage({str(path)!r}); print(len(s.GetCompositionErrors()))")
+            f"from passkit.core.scene.stage_file import open_stage; s = open_stage({str(path)!r}); print(len(s.GetCompositionErrors()))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "0"

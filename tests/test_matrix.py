@@ -11,8 +11,8 @@ import pytest
 from matrices import EXPECT_MRT_REFUSED, ROOT, SAMPLE_STAGES, small_stage, write_matrix
 
 from passkit.cli import main
-from passkit.core import image
-from passkit.core.plugins import build_registry
+from passkit.core.output import image
+from passkit.core.registry import build_registry
 from passkit.errors import PasskitError
 from passkit.matrix import compare, references
 from passkit.matrix.cells import expand, parse_shard, select, shard

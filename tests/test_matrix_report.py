@@ -23,7 +23,7 @@ import pytest
 
 from conftest import keep_artifact
 
-from passkit.core.image import write_display
+from passkit.core.output.image import write_display
 from passkit.errors import PasskitError
 from passkit.matrix.report import load_results, render_html, write_junit, write_report
 from passkit.matrix.results import CellResult, summarize

@@ -15,7 +15,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdPhysics, UsdShade
 
 from scenes import tiny_profile
 
-from passkit.core.modifiers import apply_modifiers
+from passkit.core.scene.modifiers import apply_modifiers
 from passkit.resources import BACKBUFFER
 from passkit_physics import Physics
 from passkit_physics import mass as mp

@@ -14,7 +14,7 @@ import pytest
 from scenes import tiny_profile
 
 from passkit import SCENE, Pipeline
-from passkit.core.plugins import build_registry, discover
+from passkit.core.registry import build_registry, discover
 from passkit.core.renderer import Session
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -22,7 +22,7 @@ import pytest
 import passkit
 from passkit import PasskitError, hookspecs
 from passkit.cli import main
-from passkit.core.plugins import API_ATTRIBUTE, api_compatible, build_registry, discover, parse_api_version, plugin_manager
+from passkit.core.registry import API_ATTRIBUTE, api_compatible, build_registry, discover, parse_api_version, plugin_manager
 
 from conftest import make_stage
 

@@ -26,8 +26,8 @@ from conftest import pip_install
 import passkit
 from passkit import scaffold
 from passkit.cli import main
-from passkit.core import image
-from passkit.core.plugins import build_registry
+from passkit.core.output import image
+from passkit.core.registry import build_registry
 
 ROOT = Path(__file__).resolve().parents[1]
 BASIC = ROOT / "stages" / "basic.usda"

@@ -13,9 +13,9 @@ from pxr import Sdf, Usd
 
 import passkit
 from passkit import PasskitError, Pass, Pipeline, StageModifier
-from passkit.core.modifiers import apply_modifiers, order_modifiers
-from passkit.core.plugins import build_registry, discover, plugin_manager
-from passkit.core.settings import resolve_settings
+from passkit.core.scene.modifiers import apply_modifiers, order_modifiers
+from passkit.core.registry import build_registry, discover, plugin_manager
+from passkit.core.config.settings import resolve_settings
 
 from conftest import TINY_PROFILE, make_stage
 

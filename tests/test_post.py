@@ -10,12 +10,12 @@ from scenes import tiny_profile, y_up_stage
 
 import passkit
 from passkit import Pass, Pipeline
-from passkit.core import tonemap
-from passkit.color import display_encode
+from passkit.core.shader import tonemap
+from passkit.color import REC709, display_encode
 from passkit.resources import BACKBUFFER, Size
 from passkit.hdr import LDR_RANGE, SCENE, scene_encoding, scene_format
-from passkit.core.image import read_image
-from passkit.core.plugins import build_registry
+from passkit.core.output.image import read_image
+from passkit.core.registry import build_registry
 from passkit.core.renderer import Session
 from passkit_post import POST_PASSES, WARMING_85, gaussian_taps, parse_color
 
@@ -46,7 +46,7 @@ def test_photo_filter_hand_values():
     np.testing.assert_allclose(tonemap.photo_filter(c, (1, 1, 1), 0.7), c)  # white filter: identity
     # grey through a warm filter at full density: (0.5 * tint) rescaled to grey 0.5's luminance
     tint = np.array(WARMING_85)
-    want = 0.5 * tint * 0.5 / (0.5 * tint @ tonemap.REC709)
+    want = 0.5 * tint * 0.5 / (0.5 * tint @ REC709)
     np.testing.assert_allclose(tonemap.photo_filter([0.5, 0.5, 0.5], tint, 1.0), want)
     assert out[:, 0].mean() > c[:, 0].mean() and out[:, 2].mean() < c[:, 2].mean()  # warmer
 

@@ -13,9 +13,9 @@ from scenes import tiny_profile
 
 import passkit
 from passkit import preview, surface_model
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
-from passkit.core.shading import surface
+from passkit.core.shader.variants import surface
 
 # -- the twin against hand-derived values -------------------------------------------------------------
 

@@ -7,7 +7,7 @@ import re
 import pytest
 
 from passkit import PasskitError
-from passkit.core.profile import CAPS, ProfileRegistry, builtin_profile_paths, flatten_settings
+from passkit.core.config.profile import CAPS, ProfileRegistry, builtin_profile_paths, flatten_settings
 
 
 @pytest.fixture

@@ -15,7 +15,7 @@ from scenes import tiny_profile
 
 import passkit
 from passkit.contract import Builder, Context, ProfileView, SettingsView
-from passkit.core.plugins import build_registry
+from passkit.core.registry import build_registry
 from passkit.core.renderer import Session
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,8 +23,8 @@ PLUGIN_SOURCES = [ROOT / "plugins", ROOT / "tests" / "testplugin" / "passkit_tes
 PUBLIC_MODULES = [
     "passkit", "passkit.contract", "passkit.passes", "passkit.modifiers", "passkit.hookspecs", "passkit.errors",
     "passkit.resources", "passkit.hdr", "passkit.model", "passkit.lighting", "passkit.sh", "passkit.dome", "passkit.depth",
-    "passkit.color", "passkit.packing", "passkit.stage", "passkit.views", "passkit.shadows", "passkit.terrain",
-    "passkit.textures", "passkit.state", "passkit.falloff", "passkit.scaffold", "passkit.meshes",
+    "passkit.color", "passkit.packing", "passkit.stage", "passkit.display", "passkit.shadows", "passkit.terrain",
+    "passkit.textures", "passkit.drawstate", "passkit.falloff", "passkit.scaffold", "passkit.meshes",
 ]
 
 

@@ -18,7 +18,7 @@ from pxr import Usd
 from scenes import tiny_profile
 
 import passkit
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit.core.scene.material import FALLBACK_AMBIENT
 

@@ -11,7 +11,7 @@ import pytest
 
 from passkit.textures import load_texture
 from passkit.core.scene.extract import extract_scene
-from passkit.stage import open_stage
+from passkit.core.scene.stage_file import open_stage
 
 DATA = Path(__file__).parent / "data"
 

@@ -10,7 +10,7 @@ from pxr import Gf, Usd, UsdGeom
 
 from passkit.core.scene.camera import DEFAULT_DIRECTION, default_camera, framing_camera, orbit_direction, stage_cameras
 from passkit.core.scene.extract import extract_scene
-from passkit.stage import open_stage
+from passkit.core.scene.stage_file import open_stage
 from passkit.errors import PasskitError
 
 STAGE = """#usda 1.0

@@ -10,7 +10,7 @@ import pytest
 from pxr import UsdLux
 
 from passkit.core.scene.extract import extract_scene
-from passkit.stage import open_stage
+from passkit.core.scene.stage_file import open_stage
 
 
 def lights_of(tmp_path, body, up="Y", mpu=1.0):

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from passkit.core.scene.extract import extract_scene
-from passkit.core.scene.material import glossiness_from_roughness, srgb_to_linear
-from passkit.stage import open_stage
+from passkit.core.scene.material import srgb_to_linear
+from passkit.surface_model import glossiness_from_roughness
+from passkit.core.scene.stage_file import open_stage
 
 PS = Path(__file__).parent / "data" / "openusd_previewsurface"
 

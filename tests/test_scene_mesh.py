@@ -11,8 +11,8 @@ import pytest
 from pxr import Usd, UsdGeom, Vt
 
 from passkit.core.scene.extract import extract_scene
-from passkit.core.scene.mesh import area_weighted_normals, build_geometry
-from passkit.stage import open_stage
+from passkit.meshes import area_weighted_normals, build_geometry
+from passkit.core.scene.stage_file import open_stage
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import conformance  # noqa: E402  the thumbnail generator's camera rule, one implementation for the harness and the tests

@@ -7,7 +7,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
 
 from passkit.resources import BACKBUFFER
-from passkit.core.plugins import build_registry
+from passkit.core.registry import build_registry
 from passkit.core.renderer import Session
 from passkit.modifiers import StageModifier
 
@@ -242,7 +242,7 @@ def test_animated_point_instancer_and_moving_native_instance(tmp_path, tiny, gl)
 def test_png_sequence_holds_the_back_buffer_bytes(tmp_path, tiny, gl):
     """The frame loop's files (pixel-buffer read-back as bytes, written on the writer thread) hold exactly
     the 8-bit back buffer of a fresh render of each time code."""
-    from passkit.core.image import read_image, to_8bit
+    from passkit.core.output.image import read_image, to_8bit
     from passkit.core.renderer import render
 
     scene = animated_stage(tmp_path)

@@ -26,7 +26,7 @@ from scenes import sphere_light, tiny_profile, y_up_stage
 import passkit.schema
 from passkit.cli import main
 from passkit.core.capture import capture
-from passkit.core.plugins import build_registry
+from passkit.core.registry import build_registry
 from passkit.core.scene.extract import extract_scene
 from passkit.errors import PasskitError
 from passkit.schema import PLUGIN_DIR, fallback, properties, schemas

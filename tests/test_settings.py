@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from passkit import PasskitError, Pipeline, Setting
-from passkit.core.plugins import build_registry
+from passkit.core.registry import build_registry
 from passkit.core.renderer import Session
-from passkit.core.settings import Settings, parse_assignments, resolve_settings
+from passkit.core.config.settings import Settings, parse_assignments, resolve_settings
 
 from conftest import make_stage
 

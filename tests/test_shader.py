@@ -1,4 +1,4 @@
-"""passkit.core.shader: include expansion, line map, dialect translation (330 on EGL, ES 100)."""
+"""passkit.core.shader.dialect: include expansion, line map, dialect translation (330 on EGL, ES 100)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from passkit.core.profile import ProfileRegistry
-from passkit.core.shader import CORE_SHADER_DIR, eval_int, load_program
-from passkit.core.shadercheck import find_glslang
+from passkit.core.config.profile import ProfileRegistry
+from passkit.core.shader.dialect import CORE_SHADER_DIR, eval_int, load_program
+from passkit.core.shader.check import find_glslang
 from passkit.errors import CapabilityError, PasskitError
 
 DATA = Path(__file__).parent / "data" / "shaders"

@@ -1,4 +1,4 @@
-"""passkit.core.shadercheck: glslangValidator diagnostics and limit counting per profile."""
+"""passkit.core.shader.check: glslangValidator diagnostics and limit counting per profile."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from passkit.core import shadercheck
-from passkit.core.profile import ProfileRegistry
-from passkit.core.shader import load_program
-from passkit.core.shadercheck import Diagnostic, Glslang, check_program, find_glslang, raise_for
+from passkit.core.shader import check as shadercheck
+from passkit.core.config.profile import ProfileRegistry
+from passkit.core.shader.dialect import load_program
+from passkit.core.shader.check import Diagnostic, Glslang, check_program, find_glslang, raise_for
 from passkit.errors import CapabilityError, PasskitError
 
 DATA = Path(__file__).parent / "data" / "shaders"

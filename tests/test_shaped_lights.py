@@ -17,7 +17,7 @@ from scenes import plane_points, tiny_profile, y_up_stage
 
 import passkit
 from passkit import lighting
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit_forward import VECTORS_PER_SHAPED_LIGHT, light_arrays, lights_per_batch
 

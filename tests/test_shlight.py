@@ -17,7 +17,7 @@ import passkit
 import passkit_shlight as shl
 from passkit import lighting
 from passkit import sh as core_sh
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.scene.extract import extract_scene
 from passkit_lpp import encoding
 
@@ -339,7 +339,7 @@ def test_modifier_works_only_when_its_environment_changes(monkeypatch):
     change of settings or a cleared session layer make the next frame author again."""
     from pxr import UsdLux
 
-    from passkit.core.modifiers import apply_modifiers
+    from passkit.core.scene.modifiers import apply_modifiers
     from passkit.core.renderer import Session
 
     session = Session(str(ROOT / "stages" / "sh_demo.usda"), "desktop", "forward")
@@ -348,7 +348,7 @@ def test_modifier_works_only_when_its_environment_changes(monkeypatch):
     real = type(mod)._environment
     monkeypatch.setattr(type(mod), "_environment", lambda self, *a: (runs.append(a[1]), real(self, *a))[1])
     stage = session.stage
-    from passkit.core.settings import resolve_settings
+    from passkit.core.config.settings import resolve_settings
 
     def settings_with(**values):
         return resolve_settings(session.registry.declared_settings(), [("test", {k.replace("_", ".", 1): v for k, v in values.items()})])

@@ -9,8 +9,8 @@ from pxr import Gf, Usd, UsdGeom, UsdLux
 from scenes import tiny_profile
 
 import passkit
-from passkit.core.image import read_image
-from passkit.core.sides import flips_back_normal, mesh_cull
+from passkit.core.output.image import read_image
+from passkit.core.scene.sides import flips_back_normal, mesh_cull
 
 
 def test_cull_and_flip_rules():

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scenes import tiny_profile
 
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 
 ROOT = Path(__file__).resolve().parents[1]
 

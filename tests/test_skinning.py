@@ -13,16 +13,16 @@ from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 from scenes import tiny_profile
 
 import passkit
-from passkit.core.device import Device
-from passkit.core.frame import CORE_SHADERS
-from passkit.core.geometry import SceneGeometry, _content, _LAYOUT, _SKIN_LAYOUT, palette_joints
-from passkit.core.image import read_image
+from passkit.core.gpu.device import Device
+from passkit.core.shader.dialect import CORE_SHADER_DIR
+from passkit.core.gpu.geometry import SceneGeometry, _content, _LAYOUT, _SKIN_LAYOUT, palette_joints
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit.core.scene.extract import extract_scene
-from passkit.core.scene.mesh import mesh_geometry
+from passkit.meshes import mesh_geometry
 from passkit.core.scene.skinning import resize_influences
-from passkit.core.shader import load_program
-from passkit.stage import open_stage
+from passkit.core.shader.dialect import load_program
+from passkit.core.scene.stage_file import open_stage
 
 DATA = Path(__file__).parent / "data"
 LBS = DATA / "openusd_skel_bake" / "lbs.usda"
@@ -121,7 +121,7 @@ def DomeLight "Sky"
 def vertex_source(caps: dict) -> str:
     """The real ``mesh.vert.glsl`` SKINNED variant as it runs (GLSL 3.30)."""
     defines = {"SKINNED": 1, "MAX_JOINTS": palette_joints(caps["max_vertex_uniform_vectors"])}
-    prog = load_program("mesh", "normals", [DATA.parents[1] / "plugins" / "forward" / "shaders", CORE_SHADERS], defines)
+    prog = load_program("mesh", "normals", [DATA.parents[1] / "plugins" / "forward" / "shaders", CORE_SHADER_DIR], defines)
     return prog.translation("vertex", "glsl_330", caps).text
 
 
@@ -476,7 +476,7 @@ def test_foot_ik_style_session_overrides_are_seen(tmp_path):
 
 @pytest.mark.parametrize("prof", ["iphone4s", "desktop"])
 def test_check_validates_skinned_variants(tmp_path, prof):
-    from passkit.core.validate import validate_programs
+    from passkit.core.graph.validate import validate_programs
 
     for pipeline in ("forward", "lpp"):
         session = Session(str(CESIUM), prof, pipeline)

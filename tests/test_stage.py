@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from passkit.stage import open_stage, read_render_settings, stage_up_axis_matrix
+from passkit.core.scene.stage_file import open_stage, read_render_settings
+
+from passkit.stage import stage_up_axis_matrix
 from passkit.errors import PasskitError
 
 DATA = Path(__file__).parent / "data"
@@ -108,7 +110,7 @@ def test_composition_errors_are_one_warning_each_and_nothing_raw(tmp_path, caplo
 def test_usd_diagnostics_become_passkit_lines_once(caplog, capfd):
     from pxr import Tf
 
-    from passkit.stage import usd_diagnostics
+    from passkit.core.scene.stage_file import usd_diagnostics
 
     seen: set[str] = set()
     with caplog.at_level(logging.INFO, logger="passkit"):

@@ -38,11 +38,13 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd
 
+from matrices import RENAMED_STAGES, SAMPLE_STAGES
+
 from passkit.core.capture import capture
-from passkit.core.plugins import build_registry
+from passkit.core.registry import build_registry
 
 ROOT = Path(__file__).resolve().parents[1]
-STAGES = sorted((ROOT / "stages").glob("*.usda"))
+STAGES = SAMPLE_STAGES
 PROFILES = ("iphone4s", "ipad2", "iphone4", "desktop")
 SIZE = (160, 120)
 
@@ -76,7 +78,22 @@ def small_copy(stage: Path, folder: Path, size=SIZE) -> Path:
 
 def test_stage_list():
     names = {p.stem for p in STAGES}
-    assert {"basic", "seed_scene", "lights_3", "lights_30", "lights_100", "lights_300", "footik_demo", "sh_demo"} <= names
+    assert {"basic", "iphone_demo", "lights_3", "lights_30", "lights_100", "lights_300", "footik_demo", "sh_demo"} <= names
+
+
+@pytest.mark.parametrize("old", list(RENAMED_STAGES), ids=[p.stem for p in RENAMED_STAGES])
+def test_renamed_stage_renders_as_its_new_name(old, tmp_path, registry):
+    """A renamed sample stage's old path keeps working for a release: the same picture, pixel for pixel."""
+    new = RENAMED_STAGES[old]
+    pictures = []
+    for path in (old, new):
+        folder = tmp_path / path.stem
+        folder.mkdir()
+        result = capture(str(small_copy(path, folder, (64, 48))), profile="iphone4s", registry=registry)
+        assert result.refused is None, result.message
+        pictures.append(result.image)
+    assert pictures[0].std() > 1e-3
+    np.testing.assert_array_equal(pictures[0], pictures[1])
 
 
 @pytest.mark.parametrize("profile", PROFILES)

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from passkit.core.device import Device
-from passkit.core.profile import ProfileRegistry
-from passkit.core.shader import load_program
+from passkit.core.gpu.device import Device
+from passkit.core.config.profile import ProfileRegistry
+from passkit.core.shader.dialect import load_program
 
 DATA = Path(__file__).parent / "data"
 SIZE = (32, 32)

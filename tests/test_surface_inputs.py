@@ -18,10 +18,11 @@ from scenes import tiny_profile
 
 import passkit
 from passkit import lighting
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
-from passkit.core.scene.mesh import vertex_tangents
-from passkit.core.shading import perturb_normal, sample
+from passkit.meshes import vertex_tangents
+from passkit.core.shader.variants import perturb_normal
+from passkit.textures import sample
 
 W, H = 96, 64
 WIDTH = 4.0  # the orthographic window, scene units (and metres: metersPerUnit = 1)
@@ -427,7 +428,7 @@ def test_the_heaviest_material_variant_validates_as_glsl_es(tmp_path, pipeline):
     """Every texture input through 3 UsdTransform2d sets, primvar colour and opacity, cut-out, skinned: each mesh
     program's variant compiles as GLSL ES 1.00 within iphone4s's uniform, varying and sampler limits."""
     from passkit.model import Material, Mesh, MeshPart, Skin, Texture, TextureInput
-    from passkit.core.validate import validate_programs
+    from passkit.core.graph.validate import validate_programs
 
     tex = Texture("t.png", np.zeros((2, 2, 4), np.float32))
     sts = [None, np.array([[2, 0, 0], [0, 2, 0]], np.float32), np.array([[0, -1, 0.5], [1, 0, 0.5]], np.float32)]

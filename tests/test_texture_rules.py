@@ -9,9 +9,9 @@ import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
 from passkit.core.scene.extract import extract_scene
-from passkit.core.shading import sample
+from passkit.textures import sample
 from passkit.model import Texture, TextureInput
-from passkit.stage import open_stage
+from passkit.core.scene.stage_file import open_stage
 from passkit.textures import auto_is_srgb, png_gamma, read_image
 
 

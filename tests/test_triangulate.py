@@ -1,4 +1,4 @@
-"""Polygon triangulation (passkit.core.scene.triangulate): concave faces, winding, degenerate faces, holes.
+"""Polygon triangulation (passkit.triangulate): concave faces, winding, degenerate faces, holes.
 
 Independent numpy twins here: the shoelace / Newell area of a polygon, a pixel-centre
 rasteriser for coverage, and the plain fan from the first corner (the rule convex faces
@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 import passkit
-from passkit.core.image import read_image
+from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit.core.scene.extract import extract_scene
-from passkit.core.scene.mesh import build_geometry
-from passkit.core.scene.triangulate import triangulate
-from passkit.stage import open_stage
+from passkit.meshes import build_geometry
+from passkit.triangulate import triangulate
+from passkit.core.scene.stage_file import open_stage
 from scenes import tiny_profile
 
 # An L whose first corner is on the long arm: its fan (0, k, k + 1) covers the notch.

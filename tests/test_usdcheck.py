@@ -1,4 +1,4 @@
-"""passkit.core.usdcheck: OpenUSD's validators in ``passkit check``, as warnings."""
+"""passkit.core.scene.usdcheck: OpenUSD's validators in ``passkit check``, as warnings."""
 
 from __future__ import annotations
 
@@ -9,8 +9,10 @@ from pathlib import Path
 import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
-from passkit.stage import open_stage
-from passkit.core.usdcheck import EXCLUDED, Finding, validate_stage, validator_names
+from matrices import SAMPLE_STAGES
+
+from passkit.core.scene.stage_file import open_stage
+from passkit.core.scene.usdcheck import EXCLUDED, Finding, validate_stage, validator_names
 
 STAGES = Path(__file__).resolve().parents[1] / "stages"
 TIMEOUT_S = 60
@@ -38,7 +40,7 @@ def test_the_validator_set_is_the_registry_minus_the_exclusions():
     assert names == sorted(names) and len(names) >= 20
 
 
-@pytest.mark.parametrize("name", sorted(p.name for p in STAGES.glob("*.usda")))
+@pytest.mark.parametrize("name", [p.name for p in SAMPLE_STAGES])
 def test_sample_stages_are_clean(name):
     assert validate_stage(open_stage(STAGES / name)) == []
 

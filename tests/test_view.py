@@ -30,11 +30,11 @@ import pytest
 from conftest import keep_artifact
 from scenes import tiny_profile
 
-from passkit.core.image import decode_8bit
-from passkit.core.plugins import build_registry
+from passkit.core.output.image import decode_8bit
+from passkit.core.registry import build_registry
 from passkit.core.renderer import Session
 from passkit.errors import PasskitError
-from passkit.view.state import DEFAULT_AZIMUTH, BadMessage, Choices, Orbit, ViewState, apply_message
+from passkit.view.messages import DEFAULT_AZIMUTH, BadMessage, Choices, Orbit, ViewState, apply_message
 from passkit.view.worker import Latest
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -17,12 +17,12 @@ from typing import Any, Sequence
 import moderngl
 from pxr import Usd
 
-from passkit.core import image
-from passkit.core.frame import FrameReport
+from passkit.core.output import image
+from passkit.core.gpu.frame import FrameReport
 from passkit.resources import BACKBUFFER
-from passkit.core.plugins import Registry
+from passkit.core.registry import Registry
 from passkit.core.renderer import Session
-from passkit.core.writer import FrameWriter
+from passkit.core.output.writer import FrameWriter
 from passkit.errors import PasskitError
 
 
@@ -145,7 +145,7 @@ def chrome_trace(report: FrameReport, start_us: float, session: Session, scene_p
 
 
 def session_renderer() -> str:
-    from passkit.core.device import gl_context
+    from passkit.core.gpu.device import gl_context
 
     return gl_context().info.get("GL_RENDERER", "?")
 

@@ -15,11 +15,11 @@ from typing import Any, Sequence
 import numpy as np
 from pxr import Usd
 
-from passkit.core.frame import FrameReport
+from passkit.core.gpu.frame import FrameReport
 from passkit.resources import BACKBUFFER
 from passkit.hdr import SCENE, has_linear_hdr, scene_format
-from passkit.core.plugins import Registry
-from passkit.core.profile import Profile
+from passkit.core.registry import Registry
+from passkit.core.config.profile import Profile
 from passkit.errors import CapabilityError
 
 

@@ -8,41 +8,37 @@ after :meth:`Session.compile`, before any GL work.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import re
-import statistics
 import threading
 import time as _time
-from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Sequence
 
-import moderngl
 from pxr import Usd
 
-from passkit.core import image
+from passkit.core.output import image
 
-from passkit import views
-from passkit.core.device import Device
+from passkit import display
+from passkit.core.gpu.device import Device
 from passkit.resources import format_info
-from passkit.core.frame import FrameReport, GraphResources, execute
-from passkit.core.geometry import SceneGeometry
-from passkit.core.graph import CompiledGraph, compile_graph
+from passkit.core.gpu.frame import FrameReport, GraphResources, execute
+from passkit.core.gpu.geometry import SceneGeometry
+from passkit.core.graph.compile import CompiledGraph, compile_graph
 from passkit.resources import BACKBUFFER
 from passkit.hdr import LDR_RANGE, SCENE, has_linear_hdr, scene_format
-from passkit.core.modifiers import apply_modifiers
-from passkit.core.plugins import Registry, build_registry
-from passkit.core.profile import Profile
+from passkit.core.scene.modifiers import apply_modifiers
+from passkit.core.registry import Registry, build_registry
+from passkit.core.config.profile import Profile
 from passkit.core.scene.camera import stage_cameras
 from passkit.model import Camera
 from passkit.core.scene.sync import SceneSync
 from passkit.textures import TextureCache
-from passkit.core.settings import Settings, resolve_settings
-from passkit.stage import open_stage, read_render_settings, usd_diagnostics
-from passkit.core.writer import FrameWriter
+from passkit.core.config.settings import Settings, resolve_settings
+from passkit.core.scene.stage_file import open_stage, read_render_settings, usd_diagnostics
+from passkit.core.output.writer import FrameWriter
 from passkit.errors import CapabilityError, Interrupted, PasskitError, Terminated
 
 log = logging.getLogger("passkit")
@@ -229,7 +225,7 @@ class Session:
         return self._resources.read(name)
 
     def read_later(self, name: str):
-        """A :class:`passkit.core.frame.Readback` of ``name`` (its pixels when asked; see ``GraphResources.read_later``)."""
+        """A :class:`passkit.core.gpu.frame.Readback` of ``name`` (its pixels when asked; see ``GraphResources.read_later``)."""
         return self._resources.read_later(name)
 
     def close(self) -> None:
@@ -379,7 +375,7 @@ class _FrameFiles:
     the back buffer through a pixel buffer; :meth:`collect` (render thread) returns the write job (writer thread).
 
     An EXR gets the raw AOV layers; a display image gets the back buffer and each AOV through its view
-    (``fast``: frame sequences' PNGs encoded for speed, :data:`passkit.core.image.FAST_PNG`).
+    (``fast``: frame sequences' PNGs encoded for speed, :data:`passkit.core.output.image.FAST_PNG`).
     """
 
     def __init__(self, session: Session, graph: CompiledGraph, scene, path: str, kind: str, aovs: list[str], meta: dict[str, str], fast: bool = False):
@@ -394,8 +390,8 @@ class _FrameFiles:
         self.views = []
         for name in aovs:
             decl = graph.resources[name].decl
-            info = views.ViewInfo.of(decl.format, session.profile, scene)
-            self.views.append((image.sibling(path, name), views.apply(decl.view, session.read(name), info, pass_name=decl.creator or "graph", resource=name)))
+            info = display.ViewInfo.of(decl.format, session.profile, scene)
+            self.views.append((image.sibling(path, name), display.apply(decl.view, session.read(name), info, pass_name=decl.creator or "graph", resource=name)))
 
     def collect(self):
         """Wait for the back buffer's pixels; the job that writes the files."""

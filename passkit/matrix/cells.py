@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 from fnmatch import fnmatchcase
 from typing import Any, Iterable, Sequence
 
-from passkit.core.plugins import Registry
-from passkit.core.profile import Profile
-from passkit.stage import RenderSettingsInfo, open_stage, read_render_settings
+from passkit.core.registry import Registry
+from passkit.core.config.profile import Profile
+from passkit.core.scene.stage_file import RenderSettingsInfo, open_stage, read_render_settings
 from passkit.errors import PasskitError
 from passkit.matrix.spec import (
     Expectation,

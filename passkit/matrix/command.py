@@ -71,7 +71,7 @@ def _print_summary(result) -> None:
 
 
 def command(args) -> int:
-    from passkit.core.settings import parse_assignments
+    from passkit.core.config.settings import parse_assignments
     from passkit.matrix import runner
     from passkit.matrix.cells import parse_shard
 

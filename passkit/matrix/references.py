@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
-from passkit.core import image
-from passkit.core.profile import Profile
+from passkit.core.output import image
+from passkit.core.config.profile import Profile
 from passkit.errors import PasskitError
 from passkit.matrix import compare
 from passkit.matrix.cells import Cell

@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
-from passkit.core.image import atomic_path, write_text_atomic
+from passkit.core.output.image import atomic_path, write_text_atomic
 from passkit.errors import PasskitError
 from passkit.matrix.results import OUTCOMES, CellResult, summarize
 

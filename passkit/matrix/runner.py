@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from passkit.core import image
-from passkit.core.plugins import Registry, build_registry
+from passkit.core.output import image
+from passkit.core.registry import Registry, build_registry
 from passkit.errors import PasskitError
 from passkit.matrix import references, report
 from passkit.matrix.cells import Cell, expand, select, shard

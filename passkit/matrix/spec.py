@@ -19,9 +19,9 @@ from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Any
 
-from passkit.core.plugins import Registry
-from passkit.core.profile import Profile
-from passkit.core.settings import resolve_settings
+from passkit.core.registry import Registry
+from passkit.core.config.profile import Profile
+from passkit.core.config.settings import resolve_settings
 from passkit.errors import PasskitError
 
 #: The glob fields ``[[expect]]`` and ``[[tolerance.override]]`` entries select cells by.

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 from pxr import Usd
 
-from passkit.core import image
+from passkit.core.output import image
 from passkit.resources import BACKBUFFER
-from passkit.core.profile import Profile
+from passkit.core.config.profile import Profile
 from passkit.errors import CapabilityError, PasskitError
 from passkit.matrix import compare, references
 from passkit.matrix.spec import Tolerance
@@ -92,7 +92,7 @@ class CellRenderer:
     """Renders :class:`CellTask` s in this process (its GL context), reusing stages and sessions."""
 
     def __init__(self, registry=None):
-        from passkit.core.plugins import build_registry
+        from passkit.core.registry import build_registry
 
         self.registry = registry or build_registry()
         self._stages: OrderedDict[str, Usd.Stage] = OrderedDict()
@@ -100,7 +100,7 @@ class CellRenderer:
 
     # -- caches ------------------------------------------------------------------------
     def _stage(self, path: str) -> Usd.Stage:
-        from passkit.stage import open_stage
+        from passkit.core.scene.stage_file import open_stage
 
         stage = self._stages.pop(path, None) or open_stage(path)
         self._stages[path] = stage
@@ -234,7 +234,7 @@ _lock = threading.Lock()  # one GL context per process: a worker with several th
 def warm_up() -> None:
     """Create this process's renderer (plugins, GL context) before the first cell arrives."""
     global _renderer
-    from passkit.core.device import gl_context
+    from passkit.core.gpu.device import gl_context
 
     with _lock:
         if _renderer is None:

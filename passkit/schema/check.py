@@ -1,6 +1,6 @@
 """``passkit check`` for the passkit schema properties of a stage (``docs/attributes.md`` 1.3).
 
-:func:`check_stage` returns one :class:`~passkit.core.usdcheck.Finding` per problem, naming the prim (``site``: the property path, or
+:func:`check_stage` returns one :class:`~passkit.core.scene.usdcheck.Finding` per problem, naming the prim (``site``: the property path, or
 the prim path for a misapplied API schema):
 
 * a schema property authored without its API schema applied;
@@ -22,7 +22,7 @@ import logging
 
 from pxr import Sdf, Usd, UsdRender
 
-from passkit.core.usdcheck import Finding
+from passkit.core.scene.usdcheck import Finding
 from passkit.schema import SchemaProperty, fallback, properties, schemas
 from passkit.schema.reference import fallback_text
 from passkit.schema.values import accepts, authored_type

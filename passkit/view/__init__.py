@@ -1,6 +1,6 @@
 """``passkit view``: an interactive viewer in the browser, rendered by passkit's headless context (``docs/view.md``).
 
-* :mod:`passkit.view.state`: what the page can change (profile, pipeline, AOV,
+* :mod:`passkit.view.messages`: what the page can change (profile, pipeline, AOV,
   camera and free-camera orbit, time, settings) and the validation of the
   page's messages;
 * :mod:`passkit.view.worker`: the render thread, the one thread that owns the

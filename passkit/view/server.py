@@ -27,7 +27,7 @@ from typing import Any
 from aiohttp import WSMsgType, web
 
 from passkit.errors import PasskitError
-from passkit.view.state import BadMessage, Choices, Orbit, ViewState, apply_message
+from passkit.view.messages import BadMessage, Choices, Orbit, ViewState, apply_message
 from passkit.view.worker import Frame, Refusal, RenderThread
 
 log = logging.getLogger("passkit")

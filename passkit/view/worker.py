@@ -29,16 +29,16 @@ from typing import Any, Callable
 import numpy as np
 from pxr import Usd
 
-from passkit import views
-from passkit.core.graph import declared_resources
-from passkit.core.image import to_8bit
-from passkit.core.plugins import CoreSettings, Registry, build_registry
+from passkit import display
+from passkit.core.graph.compile import declared_resources
+from passkit.core.output.image import to_8bit
+from passkit.core.registry import CoreSettings, Registry, build_registry
 from passkit.core.renderer import Session
 from passkit.core.scene.camera import stage_cameras
 from passkit.errors import PasskitError
 from passkit.resources import BACKBUFFER
-from passkit.stage import open_stage
-from passkit.view.state import Choices, ViewState
+from passkit.core.scene.stage_file import open_stage
+from passkit.view.messages import Choices, ViewState
 
 log = logging.getLogger("passkit")
 
@@ -290,8 +290,8 @@ class RenderThread:
         report = session.draw(self._graph, scene, timing="auto")
         if state.aov:
             decl = self._graph.resources[state.aov].decl
-            info = views.ViewInfo.of(decl.format, session.profile, scene)
-            rgb = to_8bit(views.apply(decl.view, session.read(state.aov), info, pass_name=decl.creator or "graph", resource=state.aov))
+            info = display.ViewInfo.of(decl.format, session.profile, scene)
+            rgb = to_8bit(display.apply(decl.view, session.read(state.aov), info, pass_name=decl.creator or "graph", resource=state.aov))
             pixels = np.dstack([rgb, np.full(rgb.shape[:2], 255, np.uint8)])
         else:
             pixels = np.array(session.read_later(BACKBUFFER).pixels8())

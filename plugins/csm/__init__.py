@@ -33,7 +33,7 @@ from passkit.resources import Size
 from passkit.shadows import ATLAS, LOOKUP, MASK, ShadowLookup, compare_mode, lookup_defines, shadow_light, shadows_enabled, storage
 
 from .cascades import Cascade, aabb_corners, casters_visible, fit_cascades
-from .views import atlas_view
+from .display import atlas_view
 
 SHADERS = Path(__file__).parent / "shaders"
 ATLAS_DEPTH, RAW_MASK, BLUR_TMP, CASCADES_AOV = "shadow_atlas_depth", "shadow_mask_raw", "shadow_mask_tmp", "shadow_cascades"

@@ -33,10 +33,10 @@ from passkit.model import gl_matrix
 from passkit.sh import scene_sh_uniform
 from passkit.shadows import MASK as SHADOW_MASK
 from passkit.shadows import shadow_light, shadows_enabled
-from passkit.views import StoredRadiance
+from passkit.display import StoredRadiance
 
 from .encoding import LIGHT_RANGE, specular_chroma
-from .views import packed_gbuffer_view
+from .display import packed_gbuffer_view
 from .volume import VOLUME_CIRCUMRADIUS, light_volume
 
 SHADERS = Path(__file__).parent / "shaders"

@@ -22,8 +22,8 @@ filter at 0.25).
     The separate chain (``post.combined = false``), each into its own target at
     the internal size; they declare nothing (and are culled) in combined mode.
 
-Formulas live in ``passkit/core/shaders/tonemap.glsl`` (one include for every
-pass) with numpy twins in :mod:`passkit.core.tonemap`.
+Formulas live in ``passkit/core/shader/glsl/tonemap.glsl`` (one include for every
+pass) with numpy twins in :mod:`passkit.core.shader.tonemap`.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from passkit import Pass, Setting, hookimpl
 from passkit.color import gamma_uniform, parse_gamma, srgb_encode
 from passkit.resources import BACKBUFFER, Size
 from passkit.hdr import SCENE, scene_format
-from passkit.views import StoredRadiance
+from passkit.display import StoredRadiance
 
 SHADERS = Path(__file__).parent / "shaders"
 HDR, LDR, GRADED = "post_hdr", "post_ldr", "post_graded"

@@ -43,7 +43,7 @@ from .lights import extract_light
 from .gprims import Tessellator, tessellator_for, tessellators
 from .instancing import instance_transforms
 from .material import MaterialReader
-from .mesh import Geometry, material_subsets, mesh_geometry, vertex_tangents
+from passkit.meshes import Triangles, material_subsets, mesh_geometry, vertex_tangents
 from passkit.model import Light, Material, Mesh, MeshPart, Scene
 from .skinning import SkinningReader
 from .transforms import normal_matrix
@@ -54,7 +54,7 @@ log = logging.getLogger("passkit")
 _SKIP_PURPOSES = (UsdGeom.Tokens.proxy, UsdGeom.Tokens.guide)
 
 
-class _Warnings:
+class Warnings:
     """One warning per key for one extraction."""
 
     def __init__(self):
@@ -95,13 +95,13 @@ class GeometryMemo:
     """
 
     def __init__(self):
-        self._entries: dict[str, tuple[tuple, Geometry, list]] = {}
+        self._entries: dict[str, tuple[tuple, Triangles, list]] = {}
 
-    def get(self, path: str, key: tuple) -> tuple[Geometry, list] | None:
+    def get(self, path: str, key: tuple) -> tuple[Triangles, list] | None:
         found = self._entries.get(path)
         return (found[1], found[2]) if found is not None and found[0] == key else None
 
-    def put(self, path: str, key: tuple, geo: Geometry, parts: list) -> None:
+    def put(self, path: str, key: tuple, geo: Triangles, parts: list) -> None:
         self._entries[path] = (key, geo, parts)
 
     def drop(self, path: str) -> None:
@@ -121,11 +121,11 @@ def _geometry_table(density: str) -> dict[type, Tessellator]:
     return {UsdGeom.Mesh: _mesh_geometry, **tessellators(density)}
 
 
-class _Extractor:
+class Extractor:
     def __init__(self, stage: Usd.Stage, time, textures: TextureCache | None = None, warn=None, memo: GeometryMemo | None = None, tessellation: str = "fine"):
         self.stage = stage
         self.geometry_table = _geometry_table(tessellation)
-        self.warn = warn or _Warnings()
+        self.warn = warn or Warnings()
         self.memo = memo
         self.materials = MaterialReader(time, self.warn, textures)
         self.to_world = stage_up_axis_matrix(stage)
@@ -140,7 +140,7 @@ class _Extractor:
         self.sh: np.ndarray | None = None  # summed ``passkit:sh:ambient`` (9, 3)
         self.glossiness_override: float | None = None
         self._deferred: list = []  # dome-texture warnings, emitted only without an SH environment
-        self._geometry_cache: dict[str, Geometry] = {}
+        self._geometry_cache: dict[str, Triangles] = {}
         self._native: dict[tuple, list[tuple[Mesh, Usd.Prim]]] = {}  # native-instance gprims by prototype prim and materials
         self.skinning = SkinningReader(time, self.world, self.warn)
         self.set_time(time)
@@ -298,7 +298,7 @@ class _Extractor:
 
     # -- meshes ------------------------------------------------------------
 
-    def geometry(self, prim: Usd.Prim, tessellate: Tessellator, st: str = "st", primvars: tuple[str, ...] = ()) -> Geometry:
+    def geometry(self, prim: Usd.Prim, tessellate: Tessellator, st: str = "st", primvars: tuple[str, ...] = ()) -> Triangles:
         """The prim's geometry; a Mesh also lays out the ``st`` primvar and ``primvars`` its materials read."""
         key = None
         if prim.IsInstanceProxy():
@@ -446,7 +446,7 @@ def drawable_transform(world: np.ndarray) -> bool:
     return bool(np.abs(normal_matrix(m)).max() > 0.0)
 
 
-def _part_triangles(geo: Geometry, subsets: list[np.ndarray]) -> list[np.ndarray]:
+def _part_triangles(geo: Triangles, subsets: list[np.ndarray]) -> list[np.ndarray]:
     """The triangles of the mesh's own material, then of each GeomSubset (face indices; the first subset
     naming a face keeps it), as index arrays into the geometry's vertices."""
     face_part = np.full(geo.face_count, -1, np.int64)
@@ -464,7 +464,7 @@ def _outside_unit_square(uvs: np.ndarray, affine) -> bool:
     return bool(len(st)) and (float(st.min()) < -0.01 or float(st.max()) > 1.01)
 
 
-def vertex_colors(geo: Geometry, streams: dict[str, str]) -> np.ndarray | None:
+def vertex_colors(geo: Triangles, streams: dict[str, str]) -> np.ndarray | None:
     """(V, 4) per-vertex diffuseColor (rgb) and opacity (a) from the primvars named in ``streams``, or None."""
     color = geo.extra.get(streams.get("diffuseColor", ""))
     opacity = geo.extra.get(streams.get("opacity", ""))
@@ -476,7 +476,7 @@ def vertex_colors(geo: Geometry, streams: dict[str, str]) -> np.ndarray | None:
     return np.ascontiguousarray(np.concatenate([rgb, a], axis=1), np.float32)
 
 
-def _mesh_geometry(prim: Usd.Prim, time, warn, st: str = "st", primvars: tuple[str, ...] = ()) -> Geometry:
+def _mesh_geometry(prim: Usd.Prim, time, warn, st: str = "st", primvars: tuple[str, ...] = ()) -> Triangles:
     """A ``UsdGeom.Mesh``'s triangles (subdivision surfaces as their control cage, warned once), with the
     texture coordinates ``st`` and the further ``primvars`` its materials read laid out per vertex."""
     mesh = UsdGeom.Mesh(prim)
@@ -526,7 +526,7 @@ def extract_scene(
     """
     if not isinstance(time, Usd.TimeCode):
         time = Usd.TimeCode(float(time))
-    ex = _Extractor(stage, time, textures, tessellation=tessellation)
+    ex = Extractor(stage, time, textures, tessellation=tessellation)
     if camera_path:
         camera = authored_camera(stage, str(camera_path), ex.to_world, ex.mpu, time)
     ex.run()

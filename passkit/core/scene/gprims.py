@@ -1,11 +1,11 @@
-"""Every UsdGeom gprim but ``Mesh`` as a triangle :class:`~passkit.core.scene.mesh.Geometry` (object space, USD units).
+"""Every UsdGeom gprim but ``Mesh`` as a triangle :class:`~passkit.meshes.Triangles` (object space, USD units).
 
 :data:`TESSELLATORS` maps each schema class to its tessellator, a function
-``(prim, time, warn) -> Geometry``; :func:`tessellator_for` picks the one of a
+``(prim, time, warn) -> Triangles``; :func:`tessellator_for` picks the one of a
 prim (``None`` for types passkit does not draw). ``warn(key, msg, *args)``
 logs once per key. A shape with bad input (a non-positive size, curves
 without vertices, ...) warns once naming the prim and yields an empty
-Geometry, which the extraction drops; nothing here raises for a user's data.
+Triangles, which the extraction drops; nothing here raises for a user's data.
 Rules (also in ``docs/attributes.md`` 2.3a):
 
 * **Solids** follow the UsdGeom schemas and Hydra's generated meshes: centred
@@ -58,7 +58,7 @@ from pxr import Usd, UsdGeom
 
 from passkit.passes import Setting
 
-from .mesh import Attr, Geometry, _primvar, _rows, build_geometry, read_points
+from passkit.meshes import Attr, Triangles, _primvar, _rows, build_geometry, read_points
 
 
 @dataclass(frozen=True)
@@ -97,7 +97,7 @@ MAX_PRIM_TRIANGLES = 2_000_000
 FALLBACK_WIDTH = 0.01
 
 Warn = Callable[..., None]
-Tessellator = Callable[[Usd.Prim, Usd.TimeCode, Warn], Geometry]
+Tessellator = Callable[[Usd.Prim, Usd.TimeCode, Warn], Triangles]
 
 #: (u, v, spine) columns for each ``axis`` token: a rotation (determinant +1), as Hydra's generators
 _AXIS_FRAME = {
@@ -107,8 +107,8 @@ _AXIS_FRAME = {
 }
 
 
-def _empty() -> Geometry:
-    return Geometry(
+def _empty() -> Triangles:
+    return Triangles(
         positions=np.zeros((0, 3), np.float32),
         normals=np.zeros((0, 3), np.float32),
         point_indices=np.zeros(0, np.int32),
@@ -119,12 +119,12 @@ def _empty() -> Geometry:
     )
 
 
-def _geometry(positions, normals, triangles, uvs=None, point_indices=None) -> Geometry:
-    """A Geometry whose triangles form one face (GeomSubsets do not apply to these prims)."""
+def _geometry(positions, normals, triangles, uvs=None, point_indices=None) -> Triangles:
+    """A Triangles whose triangles form one face (GeomSubsets do not apply to these prims)."""
     triangles = np.asarray(triangles, np.uint32).reshape(-1, 3)
     n = np.asarray(normals, np.float64)
     n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-20)
-    return Geometry(
+    return Triangles(
         positions=np.asarray(positions, np.float32),
         normals=n.astype(np.float32),
         point_indices=np.arange(len(positions), dtype=np.int32) if point_indices is None else np.asarray(point_indices, np.int32),
@@ -192,7 +192,7 @@ def _line(r0: float, z0: float, r1: float, z1: float, normal: tuple[float, float
     return _Strip(np.array([r0, r1]), np.array([z0, z1]), np.full(2, n[0]), np.full(2, n[1]))
 
 
-def _lathe(strips: list[_Strip], segments: int, frame: np.ndarray) -> Geometry:
+def _lathe(strips: list[_Strip], segments: int, frame: np.ndarray) -> Triangles:
     """Revolve profile strips about the spine; faces join consecutive rows of a strip, none between strips.
 
     A row on the spine (radius 0: a pole or an apex) keeps one triangle per
@@ -235,7 +235,7 @@ def _lathe(strips: list[_Strip], segments: int, frame: np.ndarray) -> Geometry:
     return _geometry(p, n, np.concatenate(triangles), np.concatenate(uvs))
 
 
-def sphere_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
+def sphere_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Triangles:
     """``UsdGeom.Sphere``: ``density.sphere`` segments x ``density.rows`` latitude steps, poles on Z."""
     size = _sizes(prim, time, warn, ("radius",))
     if size is None:
@@ -243,7 +243,7 @@ def sphere_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -
     return _lathe([_arc(0.0, size["radius"], -np.pi / 2, np.pi / 2, density.rows)], density.sphere, np.eye(3))
 
 
-def _capsule(prim, time, warn, bottom: str, top: str, density: Density) -> Geometry:
+def _capsule(prim, time, warn, bottom: str, top: str, density: Density) -> Triangles:
     size = _sizes(prim, time, warn, (bottom, top) if bottom != top else (bottom,), ("height",))
     if size is None:
         return _empty()
@@ -258,17 +258,17 @@ def _capsule(prim, time, warn, bottom: str, top: str, density: Density) -> Geome
     return _lathe([joined], density.sphere, _axis(prim, time))
 
 
-def capsule_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
+def capsule_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Triangles:
     """``UsdGeom.Capsule``: a cylinder of ``height`` between two hemispheres of ``radius``."""
     return _capsule(prim, time, warn, "radius", "radius", density)
 
 
-def capsule1_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
+def capsule1_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Triangles:
     """``UsdGeom.Capsule_1``: spheres of ``radiusBottom`` / ``radiusTop`` at ``-+height/2`` and their tangent cone."""
     return _capsule(prim, time, warn, "radiusBottom", "radiusTop", density)
 
 
-def _frustum(prim, time, rb: float, rt: float, h: float, density: Density) -> Geometry:
+def _frustum(prim, time, rb: float, rt: float, h: float, density: Density) -> Triangles:
     """Closed conical frustum: flat caps (own vertices) and a smooth side, ``density.round`` segments around."""
     strips = [
         _line(0.0, -h / 2, rb, -h / 2, (0.0, -1.0)),
@@ -278,13 +278,13 @@ def _frustum(prim, time, rb: float, rt: float, h: float, density: Density) -> Ge
     return _lathe(strips, density.round, _axis(prim, time))
 
 
-def cylinder_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
+def cylinder_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Triangles:
     """``UsdGeom.Cylinder``: ``radius``, ``height`` along ``axis``, capped."""
     size = _sizes(prim, time, warn, ("radius", "height"))
     return _empty() if size is None else _frustum(prim, time, size["radius"], size["radius"], size["height"], density)
 
 
-def cylinder1_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
+def cylinder1_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Triangles:
     """``UsdGeom.Cylinder_1``: ``radiusBottom`` at ``-height/2``, ``radiusTop`` at ``+height/2`` (either may be 0)."""
     size = _sizes(prim, time, warn, ("height",), ("radiusBottom", "radiusTop"))
     if size is None:
@@ -295,7 +295,7 @@ def cylinder1_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE
     return _frustum(prim, time, size["radiusBottom"], size["radiusTop"], size["height"], density)
 
 
-def cone_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Geometry:
+def cone_geometry(prim: Usd.Prim, time, warn: Warn, density: Density = FINE) -> Triangles:
     """``UsdGeom.Cone``: base of ``radius`` at ``-height/2``, apex at ``+height/2``."""
     size = _sizes(prim, time, warn, ("radius", "height"))
     return _empty() if size is None else _frustum(prim, time, size["radius"], 0.0, size["height"], density)
@@ -315,7 +315,7 @@ _CUBE_NORMALS = np.array([[0, 0, 1], [0, 0, -1], [1, 0, 0], [-1, 0, 0], [0, 1, 0
 _QUAD_ST = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
 
 
-def cube_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
+def cube_geometry(prim: Usd.Prim, time, warn: Warn) -> Triangles:
     """``UsdGeom.Cube`` of edge ``size``: 6 flat quads (12 triangles, 24 vertices)."""
     size = _sizes(prim, time, warn, ("size",))
     if size is None:
@@ -334,7 +334,7 @@ def cube_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
 _PLANE_AXES = {"X": (2, 1), "Y": (0, 2), "Z": (0, 1)}
 
 
-def plane_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
+def plane_geometry(prim: Usd.Prim, time, warn: Warn) -> Triangles:
     """``UsdGeom.Plane``: one ``width`` x ``length`` quad facing ``+axis`` (double-sided by its schema fallback)."""
     size = _sizes(prim, time, warn, ("width", "length"))
     if size is None:
@@ -621,7 +621,7 @@ def _curve_triangle_count(curves: _Curves, cubic: bool, sides: int, samples: int
     return int(2 * sides * pieces.sum()) + caps
 
 
-def curves_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
+def curves_geometry(prim: Usd.Prim, time, warn: Warn) -> Triangles:
     """``UsdGeom.BasisCurves`` as closed tubes of diameter ``widths`` (an approximation of USD's ribbons).
 
     :data:`CURVE_DENSITIES`: 6 sides and 8 samples per cubic segment (linear
@@ -714,7 +714,7 @@ def _octahedron() -> tuple[np.ndarray, np.ndarray]:
 POINT_SHAPES = (_icosahedron(), _octahedron())
 
 
-def points_geometry(prim: Usd.Prim, time, warn: Warn) -> Geometry:
+def points_geometry(prim: Usd.Prim, time, warn: Warn) -> Triangles:
     """``UsdGeom.Points`` as low-poly spheres of diameter ``widths`` (an approximation of USD's sprites).
 
     An icosahedron per point with vertex normals of the sphere; above
@@ -754,7 +754,7 @@ def _within_budget(prim: Usd.Prim, warn: Warn, triangles: list[int], coarser: st
     return None
 
 
-#: schema class -> tessellator (``UsdGeom.Mesh`` is read by :func:`passkit.core.scene.mesh.mesh_geometry`)
+#: schema class -> tessellator (``UsdGeom.Mesh`` is read by :func:`passkit.meshes.mesh_geometry`)
 TESSELLATORS: dict[type, Tessellator] = {
     UsdGeom.Cube: cube_geometry,
     UsdGeom.Sphere: sphere_geometry,

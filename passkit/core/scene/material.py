@@ -7,7 +7,7 @@ Reading rules (also in ``docs/attributes.md``):
   bindings). Its universal ``surface`` output must lead to a
   ``UsdPreviewSurface`` shader, or a MaterialX surface (``ND_standard_surface_surfaceshader``,
   ``open_pbr_surface``, ``gltf_pbr``, ``ND_UsdPreviewSurface_surfaceshader``: the ``mtlx``
-  surface output first, :mod:`passkit.mtlx.surface`, ``docs/materialx.md``); any other surface shader warns once per shader
+  surface output first, :mod:`passkit.core.scene.mtlx.surface`, ``docs/materialx.md``); any other surface shader warns once per shader
   id and is treated as a material without a surface (display colour fallback).
 * Each input is read from the source it is connected to (following material
   interface inputs), else its authored value, else the UsdPreviewSurface
@@ -56,12 +56,15 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
 from passkit.model import TEXTURE_INPUTS, WRAP_MODES, Material, TextureInput
-from passkit.mtlx import surface as mtlx_surface
+from passkit.core.scene.mtlx import surface as mtlx_surface
 from passkit.textures import TextureCache, load_texture, srgb_to_linear
 from passkit import preview
-from passkit.core.shading import sample
+from passkit.surface_model import glossiness_from_roughness
 
-__all__ = ["MaterialReader", "glossiness_from_roughness", "load_texture", "srgb_to_linear"]
+from .shader_inputs import COLOR_INPUTS, PREVIEW_DEFAULTS, SurfaceInput, authored_value, value_source
+from passkit.textures import sample
+
+__all__ = ["MaterialReader", "load_texture", "srgb_to_linear"]
 
 log = logging.getLogger("passkit")
 
@@ -73,24 +76,6 @@ FALLBACK_SHININESS = 32.0
 #: usdrecord's scene ambient (0.01) plus its camera light's ambient (0.01), times the material's 0.2.
 FALLBACK_AMBIENT = (0.01 + 0.01) * 0.2
 
-# UsdPreviewSurface defaults (UsdPreviewSurface specification, v2.5).
-PREVIEW_DEFAULTS = {
-    "diffuseColor": (0.18, 0.18, 0.18),
-    "emissiveColor": (0.0, 0.0, 0.0),
-    "useSpecularWorkflow": 0,
-    "specularColor": (0.0, 0.0, 0.0),
-    "metallic": 0.0,
-    "roughness": 0.5,
-    "opacity": 1.0,
-    "opacityThreshold": 0.0,
-    "occlusion": 1.0,
-    "normal": (0.0, 0.0, 1.0),
-    "clearcoat": 0.0,
-    "clearcoatRoughness": 0.01,
-    "ior": 1.5,
-    "displacement": 0.0,
-}
-_COLOR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor", "normal")
 _UNDRAWN = ("displacement",)
 #: UsdUVTexture output -> channel index (rgb/rgba: the first three)
 _OUTPUT_CHANNEL = {"r": 0, "g": 1, "b": 2, "a": 3}
@@ -103,49 +88,6 @@ def _finite(value, default: float) -> float:
     except (TypeError, ValueError):
         return default
     return v if math.isfinite(v) else default
-
-
-def glossiness_from_roughness(r: float) -> float:
-    """Blinn-Phong exponent for a UsdPreviewSurface ``roughness``.
-
-    The exponent whose Blinn-Phong lobe matches a Beckmann lobe of
-    ``alpha = r**2`` (Walter et al. 2007, "Microfacet models for refraction",
-    ``n = 2 / alpha**2 - 2``), clamped to ``[1, 2048]``; ``r`` is floored at 0.01.
-    Twin of ``gloss_from_roughness`` in ``lighting.glsl``.
-    """
-    r = max(float(r), 0.01)
-    return float(min(max(2.0 / r**4 - 2.0, 1.0), 2048.0))
-
-
-# ---------------------------------------------------------------------------
-# Shader graph helpers
-# ---------------------------------------------------------------------------
-
-
-def _value_source(shader: UsdShade.Shader, name: str, time):
-    """``("value", v)``, ``("output", shader, output_name)`` or ``None`` for a shader input."""
-    inp = shader.GetInput(name)
-    if not inp:
-        return None
-    attrs = inp.GetValueProducingAttributes(False)
-    if not attrs:
-        return None
-    attr = attrs[0]
-    if UsdShade.Output.IsOutput(attr):
-        return ("output", UsdShade.Shader(attr.GetPrim()), UsdShade.Output(attr).GetBaseName())
-    if not attr.HasAuthoredValue() and not attr.HasValue():
-        return None
-    value = attr.Get(time)
-    if value is None:
-        return None
-    return ("value", value)
-
-
-def _authored_value(shader: UsdShade.Shader, name: str, time, default):
-    src = _value_source(shader, name, time)
-    if src is not None and src[0] == "value":
-        return src[1]
-    return default
 
 
 def _vec3(v) -> np.ndarray:
@@ -201,16 +143,6 @@ def display_color(prim: Usd.Prim, time) -> np.ndarray | None:
     return _vec3(found[0][0])
 
 
-class _Input:
-    """One surface input, resolved: a constant, and maybe a texture or a per-vertex primvar."""
-
-    def __init__(self, value, texture: TextureInput | None = None, primvar: str | None = None, key=None):
-        self.value = value
-        self.texture = texture
-        self.primvar = primvar
-        self.key = key  # mesh-dependent part of the material's cache key
-
-
 class MaterialReader:
     """Reads and caches the materials of one extraction; textures come from a session :class:`TextureCache`."""
 
@@ -240,7 +172,7 @@ class MaterialReader:
 
     # -- materials ---------------------------------------------------------
 
-    def _primvar_input(self, geom_prim: Usd.Prim, name: str, fallback, scalar: bool, per_vertex: bool = True) -> _Input:
+    def _primvar_input(self, geom_prim: Usd.Prim, name: str, fallback, scalar: bool, per_vertex: bool = True) -> SurfaceInput:
         """A primvar read per vertex (non-constant), as a constant (constant), or ``fallback`` (missing).
 
         Without ``per_vertex`` (inputs other than diffuseColor and opacity) a varying primvar
@@ -251,7 +183,7 @@ class MaterialReader:
             value = fallback
         elif found[1] != UsdGeom.Tokens.constant and per_vertex:  # the constant: its mean, like a texture's
             mean = found[0].astype(np.float64).mean(axis=0)
-            return _Input(_scalar(mean) if scalar else _vec3(mean), primvar=name, key=("primvar", name, tuple(np.round(mean, 6))))
+            return SurfaceInput(_scalar(mean) if scalar else _vec3(mean), primvar=name, key=("primvar", name, tuple(np.round(mean, 6))))
         else:
             values = found[0]
             if found[1] != UsdGeom.Tokens.constant:
@@ -259,7 +191,7 @@ class MaterialReader:
                 values = values.mean(axis=0, keepdims=True)
             value = _scalar(values[0]) if scalar else _vec3(values[0])
         key = round(value, 6) if scalar else tuple(np.round(value, 6))
-        return _Input(value, key=("constant", key))
+        return SurfaceInput(value, key=("constant", key))
 
     def fallback(self, geom_prim: Usd.Prim) -> Material:
         """Storm's fallback surface for ``geom_prim`` (module docstring): display colour, usdrecord's default material."""
@@ -309,28 +241,28 @@ class MaterialReader:
         else:
             coat = None
             inputs = {name: self._input(shader, name, geom_prim, path) for name in TEXTURE_INPUTS}
-            use_specular = bool(int(_authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
-            threshold = float(_authored_value(shader, "opacityThreshold", t, 0.0) or 0.0)
+            use_specular = bool(int(authored_value(shader, "useSpecularWorkflow", t, 0) or 0))
+            threshold = float(authored_value(shader, "opacityThreshold", t, 0.0) or 0.0)
         threshold = max(threshold, 0.0) if math.isfinite(threshold) else 0.0
         # every value the Material is made of: one object per distinct material, across time codes too
-        scalars = (*(_authored_value(shader, n, t, None) for n in ("ior", "clearcoat", "clearcoatRoughness")), coat)
+        scalars = (*(authored_value(shader, n, t, None) for n in ("ior", "clearcoat", "clearcoatRoughness")), coat)
         key = (path, use_specular, threshold, scalars, *(inputs[n].key for n in TEXTURE_INPUTS))
         if key in self._materials:
             return self._materials[key]
 
         for name in _UNDRAWN:
-            src = _value_source(shader, name, t)
+            src = value_source(shader, name, t)
             if src is not None and (src[0] == "output" or not np.isclose(_scalar(src[1]), PREVIEW_DEFAULTS[name])):
                 self._warn_once(("undrawn", path, name), "material %s: %s is not drawn (passkit displaces no geometry)", path, name)
         base = _vec3(inputs["diffuseColor"].value)
         metallic = float(np.clip(inputs["metallic"].value, 0.0, 1.0))
         roughness = float(inputs["roughness"].value)
-        ior = _finite(_authored_value(shader, "ior", t, PREVIEW_DEFAULTS["ior"]), PREVIEW_DEFAULTS["ior"])
+        ior = _finite(authored_value(shader, "ior", t, PREVIEW_DEFAULTS["ior"]), PREVIEW_DEFAULTS["ior"])
         if coat is not None:  # a MaterialX surface's coat (docs/materialx.md)
             clearcoat, coat_roughness = coat
         else:
-            clearcoat = _finite(_authored_value(shader, "clearcoat", t, 0.0), 0.0)
-            coat_roughness = _finite(_authored_value(shader, "clearcoatRoughness", t, PREVIEW_DEFAULTS["clearcoatRoughness"]), PREVIEW_DEFAULTS["clearcoatRoughness"])
+            clearcoat = _finite(authored_value(shader, "clearcoat", t, 0.0), 0.0)
+            coat_roughness = _finite(authored_value(shader, "clearcoatRoughness", t, PREVIEW_DEFAULTS["clearcoatRoughness"]), PREVIEW_DEFAULTS["clearcoatRoughness"])
         diffuse, specular, f90 = (np.asarray(x, np.float32).reshape(3) for x in preview.workflow(
             base, metallic=metallic, specular_color=_vec3(inputs["specularColor"].value) if use_specular else None, ior=ior))
         textures = {n: i.texture for n, i in inputs.items() if i.texture is not None}
@@ -385,27 +317,27 @@ class MaterialReader:
 
     # -- inputs --------------------------------------------------------------
 
-    def _input(self, shader: UsdShade.Shader, name: str, geom_prim: Usd.Prim, material: str) -> _Input:
+    def _input(self, shader: UsdShade.Shader, name: str, geom_prim: Usd.Prim, material: str) -> SurfaceInput:
         t = self.time
-        scalar = name not in _COLOR_INPUTS
+        scalar = name not in COLOR_INPUTS
         default = PREVIEW_DEFAULTS[name]
         default = float(default) if scalar else np.asarray(default, np.float32)
-        src = _value_source(shader, name, t)
+        src = value_source(shader, name, t)
         if src is None:
-            return _Input(default, key=None)
+            return SurfaceInput(default, key=None)
         if src[0] == "value":
             value = _scalar(src[1]) if scalar else _vec3(src[1])
             if not np.isfinite(value).all():
                 self._warn_once(("non-finite", material, name), "material %s: inputs:%s is not finite; the UsdPreviewSurface default is used", material, name)
-                return _Input(default, key=None)
-            return _Input(value, key=("value", value if scalar else tuple(value.tolist())))
+                return SurfaceInput(default, key=None)
+            return SurfaceInput(value, key=("value", value if scalar else tuple(value.tolist())))
         _kind, upstream, output = src
         up_id = upstream.GetShaderId() or ""
         if up_id == "UsdUVTexture":
             return self._texture_input(upstream, output, name, scalar, default, material)
         if up_id.startswith("UsdPrimvarReader"):
-            varname = str(_authored_value(upstream, "varname", t, "") or "")
-            fb = _authored_value(upstream, "fallback", t, None)
+            varname = str(authored_value(upstream, "varname", t, "") or "")
+            fb = authored_value(upstream, "fallback", t, None)
             fallback = default if fb is None else (_scalar(fb) if scalar else _vec3(fb))
             return self._primvar_input(geom_prim, varname, fallback, scalar, per_vertex=name in ("diffuseColor", "opacity"))
         self._warn_once(
@@ -416,55 +348,55 @@ class MaterialReader:
             upstream.GetPath(),
             up_id or "no shader id",
         )
-        return _Input(default, key=None)
+        return SurfaceInput(default, key=None)
 
-    def _texture_input(self, tex: UsdShade.Shader, output: str, name: str, scalar: bool, default, material: str) -> _Input:
+    def _texture_input(self, tex: UsdShade.Shader, output: str, name: str, scalar: bool, default, material: str) -> SurfaceInput:
         t = self.time
-        fb = _authored_value(tex, "fallback", t, None)
+        fb = authored_value(tex, "fallback", t, None)
         fallback = default
         if fb is not None:  # the float4 fallback, through the connected output like a texel
             fb4 = np.asarray(fb, np.float32).reshape(-1)
             picked = fb4[["rgba".index(c) for c in _swizzle(output, len(fb4), scalar) or "r"]]
             fallback = float(picked[0]) if scalar else _vec3(picked)
-        file_src = _value_source(tex, "file", t)
+        file_src = value_source(tex, "file", t)
         if file_src is None or file_src[0] != "value" or not isinstance(file_src[1], Sdf.AssetPath) or not file_src[1].path:
-            return _Input(fallback, key=None)
+            return SurfaceInput(fallback, key=None)
         asset = file_src[1]
         if "<UDIM>" in asset.path.upper():
             self._warn_once(("udim", asset.path), "texture %s (material %s): UDIM textures are not supported; using the fallback value", asset.path, material)
-            return _Input(fallback, key=None)
+            return SurfaceInput(fallback, key=None)
         resolved = asset.resolvedPath
         display = resolved or asset.path
         if not resolved:
             self._warn_once(("missing", asset.path), "texture %s (material %s): file not found; using the fallback value", asset.path, material)
-            return _Input(fallback, key=None)
-        color_space = str(_authored_value(tex, "sourceColorSpace", t, "auto") or "auto")
-        scale = _authored_value(tex, "scale", t, (1, 1, 1, 1))
-        bias = _authored_value(tex, "bias", t, (0, 0, 0, 0))
+            return SurfaceInput(fallback, key=None)
+        color_space = str(authored_value(tex, "sourceColorSpace", t, "auto") or "auto")
+        scale = authored_value(tex, "scale", t, (1, 1, 1, 1))
+        bias = authored_value(tex, "bias", t, (0, 0, 0, 0))
         found = self.textures.texture(resolved, color_space, display, scale, bias, why=f" (material {material}); using the fallback value")
         if found is None:
-            return _Input(fallback, key=None)
+            return SurfaceInput(fallback, key=None)
         texture, image = found
         channels = _swizzle(output, texture.pixels.shape[2], scalar)
         if channels is None:  # the alpha of an image without alpha: UsdUVTexture gives 1
-            return _Input(1.0 if scalar else np.ones(3, np.float32), key=None)
+            return SurfaceInput(1.0 if scalar else np.ones(3, np.float32), key=None)
         wrap = tuple(self._wrap(tex, axis, image.wrap, material) for axis in ("S", "T"))
-        if _value_source(tex, "st", t) is None or _value_source(tex, "st", t)[0] != "output":
+        if value_source(tex, "st", t) is None or value_source(tex, "st", t)[0] != "output":
             # Storm reads a texture whose st connects to nothing at st = (0, 0) (hdSt's codegen: no sampler
             # coordinates), whatever value is authored: one texel blend through the wrap modes, a constant
             tin = TextureInput(texture=texture, channels=channels, wrap=wrap)
             at_origin = sample(tin, np.zeros((1, 2)))[0].astype(np.float64)
             value = float(at_origin[0]) if scalar else _vec3(at_origin)
-            return _Input(value, key=("st-origin", resolved, channels, wrap, round(value, 6) if scalar else tuple(np.round(value, 6))))
+            return SurfaceInput(value, key=("st-origin", resolved, channels, wrap, round(value, 6) if scalar else tuple(np.round(value, 6))))
         st_primvar, st = self._st(tex)
         sampled = texture.pixels[..., ["rgba".index(c) for c in channels]]
         mean = sampled.reshape(-1, len(channels)).astype(np.float64).mean(axis=0)
         value = float(mean[0]) if scalar else _vec3(mean)
         tin = TextureInput(texture=texture, channels=channels, wrap=wrap, st=st, st_primvar=st_primvar)
-        return _Input(value, texture=tin, key=None)
+        return SurfaceInput(value, texture=tin, key=None)
 
     def _wrap(self, tex: UsdShade.Shader, axis: str, metadata: tuple[str, str] | None, material: str) -> str:
-        mode = str(_authored_value(tex, f"wrap{axis}", self.time, "useMetadata") or "useMetadata")
+        mode = str(authored_value(tex, f"wrap{axis}", self.time, "useMetadata") or "useMetadata")
         if mode == "useMetadata":
             return metadata[0 if axis == "S" else 1] if metadata else "black"
         if mode not in WRAP_MODES:
@@ -475,25 +407,25 @@ class MaterialReader:
     def _st(self, tex: UsdShade.Shader) -> tuple[str | None, np.ndarray | None]:
         """(primvar name or None for the mesh's default, affine or None) feeding a UsdUVTexture's ``st``."""
         affine = None
-        src = _value_source(tex, "st", self.time)
+        src = value_source(tex, "st", self.time)
         for _ in range(16):  # a chain of UsdTransform2d ending at a primvar reader
             if src is None or src[0] != "output":
                 return None, affine
             node = src[1]
             node_id = node.GetShaderId() or ""
             if node_id.startswith("UsdPrimvarReader"):
-                varname = str(_authored_value(node, "varname", self.time, "") or "")
+                varname = str(authored_value(node, "varname", self.time, "") or "")
                 return (varname or None), affine
             if node_id != "UsdTransform2d":
                 self._warn_once(("st-node", str(node.GetPath())), "shader %s: st comes from %s (%s), which passkit does not evaluate; using the mesh's st", tex.GetPath(), node.GetPath(), node_id)
                 return None, affine
             m = transform2d(
-                _authored_value(node, "rotation", self.time, 0.0),
-                _authored_value(node, "scale", self.time, (1.0, 1.0)),
-                _authored_value(node, "translation", self.time, (0.0, 0.0)),
+                authored_value(node, "rotation", self.time, 0.0),
+                authored_value(node, "scale", self.time, (1.0, 1.0)),
+                authored_value(node, "translation", self.time, (0.0, 0.0)),
             )
             affine = m if affine is None else compose_affine(affine, m)
-            src = _value_source(node, "in", self.time)
+            src = value_source(node, "in", self.time)
         return None, affine
 
 

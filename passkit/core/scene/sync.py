@@ -26,7 +26,7 @@ way Hydra's change tracking does:
 
 Unchanged meshes stay the same :class:`Mesh` objects from frame to frame;
 a changed one is a new object that shares the arrays that did not change, so
-the GPU side (:class:`passkit.core.geometry.SceneGeometry`) re-uploads only
+the GPU side (:class:`passkit.core.gpu.geometry.SceneGeometry`) re-uploads only
 what is new. Every frame's :class:`Scene` is what :func:`extract_scene` would
 return at that time code (the tests compare them image by image).
 """
@@ -43,7 +43,7 @@ from pxr import Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade, UsdSkel
 
 from .camera import authored_camera, default_camera
 from .default_light import apply_default_light
-from .extract import GeometryMemo, Source, _Extractor, _Warnings, mesh_bounds
+from .extract import GeometryMemo, Source, Extractor, Warnings, mesh_bounds
 from .lights import extract_light
 from passkit.model import Camera, Light, Mesh, Scene
 from passkit.stage import prim_and_ancestors, transform_might_vary
@@ -215,11 +215,11 @@ class SceneSync:
         self.textures = textures if textures is not None else TextureCache()
         self.default_light = default_light
         self.stats = SyncStats()
-        self._warn = _Warnings()
+        self._warn = Warnings()
         self._memo = GeometryMemo()
         self._changes = _Changes()
         self._listener = Tf.Notice.Register(Usd.Notice.ObjectsChanged, self._notice, stage)
-        self._ex: _Extractor | None = None
+        self._ex: Extractor | None = None
         self._records: list[_Record] = []
         self._record_index: _RecordIndex | None = None
         self._lights: list[tuple[Usd.Prim, Light]] = []
@@ -264,7 +264,7 @@ class SceneSync:
             if record.reshapes:
                 self._memo.drop(str(record.source.prim.GetPath()))
         self.stats.full = True
-        ex = self._ex = _Extractor(self.stage, time, self.textures, self._warn, self._memo, self.tessellation)
+        ex = self._ex = Extractor(self.stage, time, self.textures, self._warn, self._memo, self.tessellation)
         if self.camera_path:
             self._camera = authored_camera(self.stage, self.camera_path, ex.to_world, ex.mpu, time)
         ex.run()

@@ -1,4 +1,4 @@
-// post.glsl: helpers of the post passes (the grade itself is passkit/core/shaders/tonemap.glsl).
+// post.glsl: helpers of the post passes (the grade itself is passkit/core/shader/glsl/tonemap.glsl).
 #include "tonemap.glsl"
 
 #ifndef LDR_SQRT

@@ -1,0 +1,1 @@
+"""What a render is configured by: device profiles (:mod:`.profile`) and settings resolution (:mod:`.settings`)."""
