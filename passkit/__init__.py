@@ -15,7 +15,7 @@ encoding :func:`scene_format`), the errors, and the protocols of what a pass
 is handed (:class:`Builder`, :class:`Context`, :class:`SettingsView`,
 :class:`ProfileView`; :mod:`passkit.contract`). Shared numeric helpers live
 in public modules beside this one (:mod:`passkit.lighting`, :mod:`passkit.sh`,
-:mod:`passkit.depth`, :mod:`passkit.shadows`, :mod:`passkit.views`, ...):
+:mod:`passkit.depth`, :mod:`passkit.shadows`, :mod:`passkit.display`, ...):
 :data:`PUBLIC_MODULES` lists every module of the plugin API, and each one's
 ``__all__`` the names a plugin may import from it (docs/plugins.md shows the
 same list; tests hold the docs, the shipped plugins and the ``passkit plugin
@@ -31,7 +31,6 @@ must happen before any stage is opened: a schema registry already built
 without them is a :class:`passkit.schema.SchemaRegistrationError`.
 """
 
-from importlib.metadata import PackageNotFoundError, version
 
 #: The modules of the plugin API, the only ones a plugin imports from (``from passkit.x import y`` with ``y`` in
 #: ``passkit.x.__all__``); everything else, ``passkit.core`` above all, is the implementation and may change.
@@ -43,12 +42,14 @@ PUBLIC_MODULES = (
     "passkit.contract",
     "passkit.resources",
     "passkit.hdr",
-    "passkit.state",
+    "passkit.drawstate",
+    "passkit.profile_view",
     "passkit.errors",
     "passkit.model",
     "passkit.stage",
     "passkit.schema.values",
     "passkit.meshes",
+    "passkit.triangulate",
     "passkit.textures",
     "passkit.terrain",
     "passkit.vectors",
@@ -62,7 +63,7 @@ PUBLIC_MODULES = (
     "passkit.color",
     "passkit.packing",
     "passkit.shadows",
-    "passkit.views",
+    "passkit.display",
 )
 
 import pluggy
@@ -78,12 +79,9 @@ from passkit.hookspecs import API_VERSION
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
 from passkit.resources import BACKBUFFER, FORMATS, SCENE_DEPTH, Encoding, Format, Size, format_info
-from passkit.state import DEFAULT_STATE, DrawState
+from passkit.drawstate import DEFAULT_STATE, DrawState
 
-try:
-    __version__ = version("passkit")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+source"
+from passkit._version import __version__
 
 hookimpl = pluggy.HookimplMarker("passkit")
 

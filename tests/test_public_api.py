@@ -32,7 +32,7 @@ from scenes import tiny_profile
 import passkit
 from passkit import contract, hookspecs
 from passkit.cli import main
-from passkit.core.plugins import build_registry, check_api_version
+from passkit.core.registry import build_registry, check_api_version
 from passkit.core.renderer import Session
 from passkit.errors import PasskitError
 
@@ -43,13 +43,13 @@ PLUGIN_SOURCES = [ROOT / "plugins", ROOT / "tests" / "testplugin" / "passkit_tes
 PUBLIC = {name: tuple(importlib.import_module(name).__all__) for name in passkit.PUBLIC_MODULES}
 #: each protocol of passkit.contract -> the core class that implements it
 IMPLEMENTATIONS = {
-    "Builder": "passkit.core.graph:PassBuilder",
-    "Context": "passkit.core.frame:PassContext",
-    "SettingsView": "passkit.core.settings:Settings",
-    "ProfileView": "passkit.core.profile:Profile",
-    "Geometry": "passkit.core.geometry:SceneGeometry",
-    "Shape": "passkit.core.geometry:InstancedShape",
-    "Stencil": "passkit.core.stencil:Stencil",
+    "Builder": "passkit.core.graph.compile:PassBuilder",
+    "Context": "passkit.core.gpu.frame:PassContext",
+    "SettingsView": "passkit.core.config.settings:Settings",
+    "ProfileView": "passkit.core.config.profile:Profile",
+    "Geometry": "passkit.core.gpu.geometry:SceneGeometry",
+    "Shape": "passkit.core.gpu.geometry:InstancedShape",
+    "Stencil": "passkit.core.gpu.stencil:Stencil",
 }
 
 
@@ -218,6 +218,8 @@ def test_every_public_module_declares_what_it_exports(module):
         if name in defined:
             continue
         origin, original = imported.get(name, ("?", name))
+        if origin.startswith("passkit._"):
+            continue  # a private module of the package (passkit._version)
         assert origin in PUBLIC and original in PUBLIC[origin], (
             f"{module}.__all__ names {name}, neither defined there nor a public name of a public module (from {origin})"
         )
@@ -271,7 +273,8 @@ def _protocols() -> dict[str, type]:
 
 def _members(protocol: type) -> tuple[list[str], list[str]]:
     """(methods and properties, data attributes) a protocol's own class body declares."""
-    (cls,) = [n for n in ast.parse(Path(contract.__file__).read_text()).body if isinstance(n, ast.ClassDef) and n.name == protocol.__name__]
+    source = Path(inspect.getsourcefile(protocol)).read_text()
+    (cls,) = [n for n in ast.parse(source).body if isinstance(n, ast.ClassDef) and n.name == protocol.__name__]
     methods = [n.name for n in cls.body if isinstance(n, ast.FunctionDef)]
     data = [n.target.id for n in cls.body if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)]
     return methods, data
