@@ -376,6 +376,31 @@ def test_the_docs_tables_list_every_call_with_its_parameters(title, protocol):
     assert set(data) <= attributes, f"{title}: undocumented attributes {sorted(set(data) - attributes)}"
 
 
+@pytest.mark.parametrize("member, protocol", [("ctx.geometry", "Geometry"), ("ctx.stencil", "Stencil")])
+def test_the_context_table_describes_the_geometry_and_the_stencil(member, protocol):
+    """The row of ``ctx.geometry`` / ``ctx.stencil`` names each method and attribute of its protocol, and where it
+    spells out a call's parameters they are the protocol's."""
+    text = PLUGINS_DOC.read_text()
+    (row,) = [line for line in text.splitlines() if line.startswith(f"| `{member}` |")]
+    proto = _protocols()[protocol]
+    methods, data = _members(proto)
+    for name in [*methods, *data]:
+        assert re.search(rf"`{name}[`(]", row), f"docs/plugins.md's {member} row lacks {name}"
+    for name, args in re.findall(r"`(\w+)\(([^`]*)\)`", row):
+        if name in methods and args and args != "...":
+            params = list(inspect.signature(getattr(proto, name)).parameters)[1:]
+            assert [a.split("=")[0].strip() for a in args.split(",")] == params, f"{member}.{name}({args}): {protocol} takes {params}"
+
+
+def test_the_hooks_table_lists_every_hook():
+    text = PLUGINS_DOC.read_text()
+    section = text[text.index("### Hooks"):]
+    section = section[: section.index("\n### ", 1)]
+    documented = re.findall(r"^\| `(\w+)\(\)` \|", section, re.M)
+    hooks = [name for name, value in vars(hookspecs).items() if hasattr(value, "passkit_spec")]
+    assert sorted(documented) == sorted(hooks)
+
+
 def test_the_core_objects_handed_to_a_pass_satisfy_the_protocols(tmp_path, gl):
     """A pass records what setup and execute are handed; each object satisfies its protocol at run time."""
     seen = {}
