@@ -75,7 +75,7 @@ class GraphResources:
                 if has_variants(node, name):  # each variant compiled on first use by SceneGeometry.draw
                     attach_variants(self.programs[node.name, name], lambda defines, node=node, name=name: self.variant_program(node, name, defines), f"pass '{node.name}'")
 
-        self.invalidator = Invalidator(graph, self)
+        self.invalidator = Invalidator(graph, device, self.framebuffers, self.objects)
 
     def compare_sampler(self, pass_name: str, resource: str) -> moderngl.Sampler:
         """The depth-compare sampler of ``resource`` (created once; the device checks shadow_samplers)."""

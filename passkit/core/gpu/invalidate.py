@@ -19,7 +19,9 @@ from passkit.core.graph.loadstore import CLEAR, DONT_CARE, POISON_COLOR, POISON_
 from passkit.resources import format_info
 
 if TYPE_CHECKING:  # pragma: no cover
-    from passkit.core.gpu.frame import GraphResources
+    import moderngl
+
+    from passkit.core.gpu.device import Device
     from passkit.core.graph.compile import CompiledGraph
 
 log = logging.getLogger("passkit")
@@ -45,10 +47,11 @@ class Invalidator:
     a rule is wrong; ``off`` does nothing.
     """
 
-    def __init__(self, graph: "CompiledGraph", resources: "GraphResources"):
-        self._res = resources
+    def __init__(self, graph: "CompiledGraph", device: "Device", framebuffers: dict[tuple[str, str], "moderngl.Framebuffer"], objects: dict[str, object]):
+        """``framebuffers``: (pass, framebuffer name) -> the allocated framebuffer; ``objects``: resource -> its texture or renderbuffer."""
+        self._graph, self._device, self._objects = graph, device, objects
         mode = graph.settings.get("graph.loadstore", "invalidate")
-        if mode == "invalidate" and not has_invalidate(resources.device.gl):
+        if mode == "invalidate" and not has_invalidate(device.gl):
             log.debug("graph.loadstore: the context has no glInvalidateFramebuffer (GL 4.3 / ARB_invalidate_subdata); no invalidation")
             mode = "off"
         self.mode = mode
@@ -69,7 +72,7 @@ class Invalidator:
                         calls.extend(self._poison_target(a.resource) for a in chosen)
                     else:
                         enums = (ctypes.c_uint * len(chosen))(*(_attachment_enum(a.point) for a in chosen))
-                        calls.append((resources.framebuffers[traffic.name, fb.name].glo, enums))
+                        calls.append((framebuffers[traffic.name, fb.name].glo, enums))
 
     def begin(self, pass_name: str) -> None:
         """Before ``pass_name`` runs."""
@@ -87,7 +90,7 @@ class Invalidator:
                 fbo.use()  # moderngl's clear rebinds the framebuffer bound before, which may be a released one
                 fbo.clear(*POISON_COLOR, depth=POISON_DEPTH)
                 if stencil:
-                    self._res.device.stencil.clear(fbo, POISON_STENCIL)
+                    self._device.stencil.clear(fbo, POISON_STENCIL)
             return
         g = gl()
         prev = g.get_int(GL_FRAMEBUFFER_BINDING)
@@ -98,11 +101,11 @@ class Invalidator:
 
     def _poison_target(self, res: str) -> tuple:
         """(a framebuffer of ``res`` alone, whether it has stencil), made once per GL object at allocation."""
-        obj = self._res.objects[res]
-        f = format_info(self._res.graph.resources[res].decl.format)
+        obj = self._objects[res]
+        f = format_info(self._graph.resources[res].decl.format)
         fbo = self._poison_fbos.get(id(obj))
         if fbo is None:
-            fbo = self._poison_fbos[id(obj)] = self._res.device.framebuffer("graph.loadstore", f"poison {res}", [] if f.depth else [obj], obj if f.depth else None)
+            fbo = self._poison_fbos[id(obj)] = self._device.framebuffer("graph.loadstore", f"poison {res}", [] if f.depth else [obj], obj if f.depth else None)
         return fbo, f.stencil
 
 
