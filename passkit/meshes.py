@@ -67,7 +67,7 @@ class Attr:
     interpolation: str
 
 
-def _rows(value, is_array: bool) -> np.ndarray | None:
+def primvar_rows(value, is_array: bool) -> np.ndarray | None:
     """A primvar value as (N, C) float32 rows: an array's elements, or one row for a single (non-array) value;
     None for a value that is not numbers (strings, tokens, assets)."""
     try:
@@ -81,14 +81,15 @@ def _rows(value, is_array: bool) -> np.ndarray | None:
     return arr.reshape(len(arr), -1) if arr.ndim else arr.reshape(1, 1)
 
 
-def _primvar(prim: Usd.Prim, name: str, time) -> Attr | None:
+def read_primvar(prim: Usd.Prim, name: str, time) -> Attr | None:
+    """A primvar's flattened value as (N, C) float32 rows with its interpolation; None when unauthored, empty or not numbers."""
     pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
     if not pv or not pv.HasValue():
         return None
     value = pv.ComputeFlattened(time)
     if value is None:
         return None
-    arr = _rows(value, pv.GetTypeName().isArray)
+    arr = primvar_rows(value, pv.GetTypeName().isArray)
     if arr is None or len(arr) == 0:
         return None
     return Attr(arr, str(pv.GetInterpolation()))
@@ -130,7 +131,7 @@ def read_normals(mesh: UsdGeom.Mesh, time, warn=None) -> Attr | None:
     if not polygonal(mesh, time):
         return None
     where = mesh.GetPath()
-    attr = _primvar(mesh.GetPrim(), "normals", time)
+    attr = read_primvar(mesh.GetPrim(), "normals", time)
     if attr is not None:
         if attr.values.shape[1] == 3:
             return attr
@@ -153,12 +154,12 @@ def read_normals(mesh: UsdGeom.Mesh, time, warn=None) -> Attr | None:
 
 def read_uvs(prim: Usd.Prim, time, name: str = "st") -> Attr | None:
     """Primvar ``name`` (default ``st``), else the first ``texCoord2f[]`` (or ``float2[]`` role texCoord) primvar."""
-    attr = _primvar(prim, name, time)
+    attr = read_primvar(prim, name, time)
     if attr is not None:
         return attr
     for pv in UsdGeom.PrimvarsAPI(prim).GetPrimvarsWithValues():
         if pv.GetTypeName() == Sdf.ValueTypeNames.TexCoord2fArray:
-            return _primvar(prim, pv.GetPrimvarName(), time)
+            return read_primvar(prim, pv.GetPrimvarName(), time)
     return None
 
 
@@ -422,7 +423,7 @@ def mesh_geometry(mesh: UsdGeom.Mesh, time, warn=None, st: str = "st", primvars:
         np.asarray(indices),
         normals=read_normals(mesh, time, warn),
         uvs=read_uvs(prim, time, st),
-        extra={name: _primvar(prim, name, time) for name in primvars},
+        extra={name: read_primvar(prim, name, time) for name in primvars},
         left_handed=(orientation == UsdGeom.Tokens.leftHanded),
         holes=None if holes is None else np.asarray(holes),
         where=where,

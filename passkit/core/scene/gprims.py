@@ -58,7 +58,7 @@ from pxr import Usd, UsdGeom
 
 from passkit.passes import Setting
 
-from passkit.meshes import Attr, Triangles, _primvar, _rows, build_geometry, read_points
+from passkit.meshes import Attr, Triangles, read_primvar, primvar_rows, build_geometry, read_points
 
 
 @dataclass(frozen=True)
@@ -435,11 +435,11 @@ def _widths(prim: Usd.Prim, time, warn: Warn, per: dict[str, int], points: np.nd
     or a count that fits no interpolation, warn once naming the prim and use
     :data:`FALLBACK_WIDTH` times the diagonal of the points' bounding box.
     """
-    attr = _primvar(prim, "widths", time)
+    attr = read_primvar(prim, "widths", time)
     if attr is None:
         widths = prim.GetAttribute("widths")
         raw = widths.Get(time)
-        rows = None if raw is None else _rows(raw, widths.GetTypeName().isArray)
+        rows = None if raw is None else primvar_rows(raw, widths.GetTypeName().isArray)
         if rows is not None and rows.size:
             interp = str(UsdGeom.Curves(prim).GetWidthsInterpolation() if prim.IsA(UsdGeom.Curves) else UsdGeom.Points(prim).GetWidthsInterpolation())
             attr = Attr(rows.reshape(-1, 1), interp)

@@ -59,6 +59,7 @@ from passkit.model import TEXTURE_INPUTS, WRAP_MODES, Material, TextureInput
 from passkit.core.scene.mtlx import surface as mtlx_surface
 from passkit.textures import TextureCache, load_texture, srgb_to_linear
 from passkit import preview
+from passkit.meshes import read_primvar
 from passkit.surface_model import glossiness_from_roughness
 
 from .shader_inputs import COLOR_INPUTS, PREVIEW_DEFAULTS, SurfaceInput, authored_value, value_source
@@ -120,19 +121,12 @@ def compose_affine(outer: np.ndarray, inner: np.ndarray) -> np.ndarray:
 
 
 def primvar_values(prim: Usd.Prim, name: str, time) -> tuple[np.ndarray, str] | None:
-    """``(values (N, C) float32, interpolation)`` of a primvar with a value, else ``None``."""
-    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
-    if not pv or not pv.HasValue():
+    """``(values (N, C) float32, interpolation)`` of a primvar with finite numbers, else ``None``
+    (read as the mesh reader reads primvars: :func:`passkit.meshes.read_primvar`)."""
+    attr = read_primvar(prim, name, time)
+    if attr is None or not np.all(np.isfinite(attr.values)):
         return None
-    value = pv.ComputeFlattened(time)
-    if value is None:
-        return None
-    if not pv.GetTypeName().isArray:  # a scalar-typed primvar (``float primvars:roughness = 0.2``): one value
-        value = [value]
-    arr = np.asarray(value, np.float32)
-    if arr.size == 0 or not np.all(np.isfinite(arr)):
-        return None
-    return arr.reshape(len(arr), -1), str(pv.GetInterpolation())
+    return attr.values, attr.interpolation
 
 
 def display_color(prim: Usd.Prim, time) -> np.ndarray | None:
