@@ -127,7 +127,8 @@ def api_violations(source: str, filename: str, own: str = "") -> list[str]:
 
 def _scan(folder: Path, own: str) -> tuple[list[str], int]:
     paths = sorted(folder.rglob("*.py"))
-    found = [v for path in paths for v in api_violations(path.read_text(), str(path.relative_to(folder.parent)), own)]
+    base = ROOT if folder.is_relative_to(ROOT) else folder.parent
+    found = [v for path in paths for v in api_violations(path.read_text(), str(path.relative_to(base)), own)]
     return found, len(paths)
 
 
