@@ -293,9 +293,10 @@ def _parameters(fn) -> list[tuple[str, str, object]]:
 
 def _assigned_in_init(cls: type) -> set[str]:
     init = inspect.getattr_static(cls, "__init__")
-    if not isinstance(init, types.FunctionType):
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(init)))
+    except (OSError, TypeError):  # object.__init__, or one a decorator generated (dataclasses: their fields count)
         return set()
-    tree = ast.parse(textwrap.dedent(inspect.getsource(init)))
     return {t.attr for n in ast.walk(tree) if isinstance(n, (ast.Assign, ast.AnnAssign))
             for t in (n.targets if isinstance(n, ast.Assign) else [n.target])
             if isinstance(t, ast.Attribute) and isinstance(t.value, ast.Name) and t.value.id == "self"}
