@@ -80,7 +80,12 @@ def api_violations(source: str, filename: str, own: str = "") -> list[str]:
         out.append(f"{filename}:{node.lineno}: {why}")
 
     for node in ast.walk(tree):
-        modules = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else []
+        if isinstance(node, ast.Import):
+            modules = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            modules = [node.module or ""]
+        else:
+            continue
         for module in modules:
             package = module.split(".")[0]
             if package.startswith("passkit_") and package != own:
