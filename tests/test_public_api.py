@@ -251,12 +251,15 @@ def _public_modules_table() -> list[tuple[str, list[str]]]:
 
 def test_the_docs_list_the_public_modules_and_their_names():
     rows = _public_modules_table()
-    assert [module for module, _ in rows] == list(passkit.PUBLIC_MODULES), "docs/plugins.md lists other modules"
+    assert [module for module, _ in rows] == list(passkit.PUBLIC_MODULES), (
+        f"docs/plugins.md lists {[module for module, _ in rows]}, passkit.PUBLIC_MODULES is {list(passkit.PUBLIC_MODULES)}"
+    )
     for module, names in rows:
         assert len(names) == len(set(names)), f"docs/plugins.md repeats a name of {module}"
         assert set(names) == set(PUBLIC[module]), (
             f"docs/plugins.md's names of {module} differ from its __all__: "
-            f"missing {sorted(set(PUBLIC[module]) - set(names))}, extra {sorted(set(names) - set(PUBLIC[module]))}"
+            f"missing {sorted(set(PUBLIC[module]) - set(names))}, extra {sorted(set(names) - set(PUBLIC[module]))}; "
+            f"its names cell: {', '.join(f'`{n}`' for n in PUBLIC[module])}"
         )
 
 
