@@ -44,6 +44,7 @@ from passkit.core.sides import flips_back_normal, mesh_cull
 from passkit.core.scene.transforms import normal_matrices, normal_matrix
 from passkit.core.shading import BASE, MATERIAL_UNIT_BASE, Variant, constant_uniforms, material_variant, variant_defines
 from passkit.errors import CapabilityError
+from passkit.core.scene.culling import box_corners, outside_frustum
 
 _LAYOUT = (("a_position", 3), ("a_normal", 3), ("a_uv", 2))
 _SKIN_LAYOUT = (("a_joints", 4), ("a_weights", 4))
@@ -405,9 +406,10 @@ class SceneGeometry:
     ``uploads`` counts the meshes uploaded since.
     """
 
-    def __init__(self, device: Device, cull_back_faces: bool = False):
+    def __init__(self, device: Device, cull_back_faces: bool = False, frustum_culling: bool = True):
         self.device = device
         self.cull_back_faces = cull_back_faces  # scene.cull_back_faces (passkit.core.sides)
+        self.frustum_culling = frustum_culling  # scene.frustum_culling (SETTINGS)
         self._resident: dict[tuple[str, int], GpuMesh] = {}
         self._by_id: dict[int, GpuMesh] = {}  # the frame's meshes (by object) -> their copies
         self._transient: dict[int, GpuMesh] = {}  # meshes drawn this frame that are not in the frame's scene
@@ -585,6 +587,8 @@ class SceneGeometry:
         true there, as in Hydra. ``u_flip_back`` tells the shader whether a back
         face's normal turns toward the viewer (double-sided meshes only).
         """
+        if not self.frustum_culling:
+            view_proj = None
         meshes = self.by_material(scene) if view_proj is None else self.visible(scene, view_proj)
         return self._draw(program, [(gpu, None) for gpu in meshes], "surface" if materials else "clip", False, view_proj)
 
@@ -596,11 +600,12 @@ class SceneGeometry:
         profile, so the order holds. Within one copy triangles are not sorted.
         """
         items = []
-        for gpu in self.visible(scene, view_proj):
+        culled = self.visible(scene, view_proj) if self.frustum_culling else self.by_material(scene)
+        for gpu in culled:
             if not any(p.material.blended for p in gpu.parts):
                 continue
             boxes = gpu.mesh.instance_bounds
-            keep = ~outside_frustum(box_corners(boxes), view_proj)
+            keep = ~outside_frustum(box_corners(boxes), view_proj) if self.frustum_culling else np.ones(len(boxes), bool)
             depths = -(boxes.mean(axis=1) @ np.asarray(view)[2, :3] + view[2, 3])
             for copy in np.flatnonzero(keep):
                 items.append((float(depths[copy]), gpu, int(copy)))
@@ -744,21 +749,6 @@ class SceneGeometry:
                 sampler.value = tuple(used) if sampler.array_length > 1 else used[0]
         if variant.st_rows and "u_mat_st" in uniforms:
             uniforms["u_mat_st"].write(variant.st_rows)
-
-
-def box_corners(boxes: np.ndarray) -> np.ndarray:
-    """(N, 8, 4) homogeneous corners of (N, 2, 3) (min, max) boxes."""
-    boxes = np.asarray(boxes, np.float64).reshape(-1, 2, 3)
-    pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)
-    corners = np.where(pick[None], boxes[:, 1:2, :], boxes[:, 0:1, :])
-    return np.concatenate([corners, np.ones(corners.shape[:2] + (1,))], axis=-1)
-
-
-def outside_frustum(corners: np.ndarray, view_proj: np.ndarray) -> np.ndarray:
-    """(N,) bool: boxes (their :func:`box_corners`) wholly outside one clip plane of ``view_proj``."""
-    clip = corners @ np.asarray(view_proj, dtype=np.float64).T
-    w = clip[..., 3:4]
-    return np.any(np.all(clip[..., :3] > w, axis=1) | np.all(clip[..., :3] < -w, axis=1), axis=1)
 
 
 def _world_positions(meshes: list[Mesh]) -> np.ndarray:

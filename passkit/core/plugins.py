@@ -29,6 +29,7 @@ from passkit.core.profile import ProfileRegistry
 from passkit.core.scene.default_light import SETTINGS as DEFAULT_LIGHT_SETTINGS
 from passkit.core.scene.gprims import SETTINGS as TESSELLATION_SETTINGS
 from passkit.core.sides import SETTINGS as SIDES_SETTINGS
+from passkit.core.scene.culling import SETTINGS as CULLING_SETTINGS
 from passkit.errors import PasskitError
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
@@ -42,7 +43,7 @@ class CoreSettings:
 
     name = "scene"
     description = "Scene extraction and graph execution (passkit core)."
-    settings = (*DEFAULT_LIGHT_SETTINGS, *SIDES_SETTINGS, *TESSELLATION_SETTINGS, *LOADSTORE_SETTINGS)
+    settings = (*DEFAULT_LIGHT_SETTINGS, *SIDES_SETTINGS, *CULLING_SETTINGS, *TESSELLATION_SETTINGS, *LOADSTORE_SETTINGS)
 
 
 @dataclass

@@ -163,7 +163,9 @@ class Session:
         self._same_thread("prepare")
         self._device = Device(self.profile)
         self._resources = GraphResources(graph, self._device)
-        self._geometry = SceneGeometry(self._device, cull_back_faces=bool(self.settings["scene.cull_back_faces"]))
+        self._geometry = SceneGeometry(
+            self._device, cull_back_faces=bool(self.settings["scene.cull_back_faces"]), frustum_culling=bool(self.settings["scene.frustum_culling"])
+        )
 
     def camera_path(self, time: Usd.TimeCode) -> str | None:
         """The camera rendered through, chosen once (at the first frame's ``time``).
