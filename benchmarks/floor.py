@@ -17,11 +17,18 @@ the least work of its kind, drawn into that pass's own framebuffers:
     per colour framebuffer, i.e. one write of every target texel.
 ``geometry``
     a pass with a ``mesh`` program and colour targets (G-buffer, material,
-    forward shading): per colour framebuffer, clear and draw the scene through
-    ``SceneGeometry.draw`` with a constant-colour fragment shader, the same
+    forward shading, blended surfaces): per colour framebuffer, clear and draw
+    what the real pass draws, with a constant-colour fragment shader, the same
     view-projection (frustum culling included) and the same depth rule (a pass
     that creates its depth clears and writes it with ``<``; one that tests
-    another pass's depth tests ``<=`` without writes).
+    another pass's depth tests ``<=`` without writes). What the pass draws is
+    recorded from one real frame on the floor's own allocation (before the
+    timing): its ``SceneGeometry.draw`` calls become the opaque and masked parts
+    of the visible meshes, its ``draw_blended`` calls the blended parts, back to
+    front and blended over (premultiplied), and a pass that drew nothing in
+    that frame (``forward.transparent`` on a stage without blended surfaces)
+    has a floor of nothing; so has a full-screen pass that drew nothing
+    (``shlight.dome`` without a DomeLight).
 ``casters``
     a depth-only mesh pass (the shadow map): the pass's own ``execute`` with
     every program swapped for the shared vertex path and an empty fragment
@@ -50,7 +57,7 @@ from pathlib import Path
 import moderngl
 
 from passkit.core.device import Device
-from passkit.core.frame import CORE_SHADERS, GraphResources, PassContext
+from passkit.core.frame import CORE_SHADERS, GraphResources, PassContext, execute
 from passkit.core.geometry import SceneGeometry, attach_variants
 from passkit.model import gl_matrix
 from passkit.core.graph import CompiledGraph, PassNode
@@ -63,6 +70,53 @@ MESH_VERTEX = ("mesh", "mesh.vert.glsl")
 
 FLAT_FRAG = "// floor: constant colour, the least a colour pass can write\nvoid main() {\n    FRAG_COLOR = vec4(0.5, 0.5, 0.5, 1.0);\n}\n"
 EMPTY_FRAG = "// floor: depth only, nothing written\nvoid main() {\n}\n"
+
+
+class DrawRecorder:
+    """A ``SceneGeometry`` that notes which scene draws each pass calls, by the pass owning the program drawn with, and forwards every call."""
+
+    def __init__(self, geometry: SceneGeometry, owners: dict[int, str]):
+        self._geometry, self._owners = geometry, owners  # owners: id(program) -> pass name
+        self.calls: dict[str, set[str]] = {}
+
+    def __getattr__(self, name):
+        return getattr(self._geometry, name)
+
+    def _note(self, call: str, program) -> None:
+        self.calls.setdefault(self._owners.get(id(program), ""), set()).add(call)
+
+    def draw(self, program, *args, **kwargs):
+        self._note("draw", program)
+        return self._geometry.draw(program, *args, **kwargs)
+
+    def draw_blended(self, program, *args, **kwargs):
+        self._note("draw_blended", program)
+        return self._geometry.draw_blended(program, *args, **kwargs)
+
+    def fullscreen(self, program):
+        self._note("fullscreen", program)
+        return self._geometry.fullscreen(program)
+
+    def shape(self, *args, **kwargs):
+        return _RecordedShape(self._geometry.shape(*args, **kwargs), self)
+
+
+class _RecordedShape:
+    """An ``InstancedShape`` whose draws note the pass drawing it (light volumes)."""
+
+    def __init__(self, shape, recorder: DrawRecorder):
+        self._shape, self._recorder = shape, recorder
+
+    def __getattr__(self, name):
+        return getattr(self._shape, name)
+
+    def draw(self, program, *args, **kwargs):
+        self._recorder._note("shape", program)
+        return self._shape.draw(program, *args, **kwargs)
+
+    def draw_each(self, program, *args, **kwargs):
+        self._recorder._note("shape", program)
+        return self._shape.draw_each(program, *args, **kwargs)
 
 
 def pass_kind(node: PassNode) -> str:
@@ -102,17 +156,29 @@ class Floor:
             if self.kinds[node.name] == "casters":
                 for name, decl in node.programs.items():
                     self.resources.programs[node.name, name] = self.empty_mesh if decl.vertex in MESH_VERTEX else compile_(decl.vertex, "floor_empty")
+        self.draws: dict[str, set[str]] = {}  # pass -> the draws it made in the recorded frame ("draw", "draw_blended", "fullscreen", "shape")
+
+    def record(self, scene) -> None:
+        """Run one real frame on the floor's allocation and note the draws each pass makes (:class:`DrawRecorder`)."""
+        owners = {id(prog): name for (name, _), prog in self.resources.programs.items()}
+        recorder = DrawRecorder(self.geometry, owners)
+        execute(self.graph, self.resources, recorder, scene)
+        self.draws = recorder.calls
 
     def describe(self, node: PassNode) -> str:
         kind = self.kinds[node.name]
         fbs = [(color, depth) for color, depth in node.framebuffers.values()]
         size = lambda name: "{}x{}".format(*self.graph.resources[name].size)  # noqa: E731
         targets = [c for c, _ in fbs if c]
+        if kind in ("fullscreen", "geometry") and node.name not in self.draws:
+            return "nothing (the real pass drew nothing in this frame)"
         if kind == "fullscreen":
             n = len(targets)
             return f"{n} full-screen triangle{'s' if n > 1 else ''}, flat shader: " + ", ".join(f"{'+'.join(c)} {size(c[0])}" for c in targets)
         if kind == "geometry":
-            return ", ".join(f"the scene, flat shader: {'+'.join(c)} {size(c[0])}" + (f", depth {'<' if d in node.creates else '<= (no writes)'}" if d else "") for c, d in fbs if c)
+            draws = self.draws[node.name]
+            what = " and ".join(w for call, w in (("draw", "the visible opaque and masked parts"), ("draw_blended", "the blended parts, back to front, blended")) if call in draws)
+            return ", ".join(f"{what}, flat shader: {'+'.join(c)} {size(c[0])}" + (f", depth {'<' if d in node.creates else '<= (no writes)'}" if d else "") for c, d in fbs if c)
         if kind == "casters":
             return "the pass's own caster submission, empty fragment shader, into " + ", ".join(f"{d} {size(d)}" for _, d in fbs if d)
         return "nothing"
@@ -122,11 +188,16 @@ class Floor:
         kind = self.kinds[node.name]
         gl.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
         if kind == "fullscreen":
+            if node.name not in self.draws:
+                return
             for fb, (color, _depth) in node.framebuffers.items():
                 if color:
                     self.resources.framebuffers[node.name, fb].use()
                     self.geometry.fullscreen(self.flat_fullscreen)
         elif kind == "geometry":
+            draws = self.draws.get(node.name, set())
+            if not draws:
+                return
             for fb, (color, depth) in node.framebuffers.items():
                 if not color:
                     continue
@@ -139,7 +210,13 @@ class Floor:
                     gl.enable(moderngl.DEPTH_TEST)
                     gl.depth_func = "<" if owns else "<="
                 self.flat_mesh["u_view_proj"].write(gl_matrix(view_proj))
-                self.geometry.draw(self.flat_mesh, scene, materials=False, view_proj=view_proj)
+                if "draw" in draws:
+                    self.geometry.draw(self.flat_mesh, scene, materials=False, view_proj=view_proj)
+                if "draw_blended" in draws:
+                    gl.enable(moderngl.BLEND)
+                    gl.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+                    self.geometry.draw_blended(self.flat_mesh, scene, scene.camera.view, view_proj)
+                    gl.disable(moderngl.BLEND)
                 gl.disable(moderngl.DEPTH_TEST)
                 gl.depth_func = "<"
                 fbo.depth_mask = True
@@ -181,6 +258,7 @@ def run(stage: Path = DEFAULT_STAGE, profile: str | None = "iphone4s", pipeline:
         (Path(tmp) / "floor_empty.frag.glsl").write_text(EMPTY_FRAG)
         floor = Floor(session, graph, Path(tmp))
         try:
+            floor.record(scene)
             for _ in range(warmup):
                 floor.frame(scene, view_proj, timed=False)
             samples: dict[str, list[float]] = {}
