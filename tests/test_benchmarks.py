@@ -72,8 +72,10 @@ def check_lpp_comparisons(data: dict, table: str) -> None:
         assert variants[f"lights={n} lpp"]["lights"] == variants[f"lights={n} forward"]["lights"] == n + 1
     shaded = {label: res["counters"].get("lpp.lights", {}).get("shaded_pixels") for label, res in variants.items()}
     # the G-buffer layout, normal precision and marking shader cannot change which pixels a volume shades
-    same = ("layout=depth", "layout=packed", "precision=8", "precision=16", "stencil=full", "stencil=simple", "falloff=linear", "lights=30 lpp")
-    assert len({shaded[label] for label in same}) == 1 and shaded["stencil=simple"] > 0
+    # (the default lpp.stencil = auto culls with the stencil on a GPU and not on llvmpipe: one of the two)
+    same = ("layout=depth", "layout=packed", "precision=8", "precision=16", "falloff=linear", "lights=30 lpp")
+    assert len({shaded[label] for label in same}) == 1 and shaded["layout=depth"] in (shaded["stencil=simple"], shaded["stencil=off"])
+    assert shaded["stencil=full"] == shaded["stencil=simple"] > 0
     assert shaded["stencil=off"] > shaded["stencil=simple"]  # without the stencil, surfaces in front of a volume are shaded too
     assert shaded["falloff=inverse-quadratic"] > 5 * shaded["falloff=linear"]  # the observation of "Light Pre Pass Renderer on iPhone", as a pixel count
     assert shaded["lights=3 lpp"] < shaded["lights=30 lpp"] < shaded["lights=100 lpp"] < shaded["lights=300 lpp"]

@@ -446,7 +446,7 @@ def test_layouts_and_stencil_modes_agree_on_the_back_buffer(tmp_path):
     profile = tiny_profile(tmp_path, 160, 120)
     images = {}
     for layout in ("depth", "packed"):
-        for mode in ("simple", "full", "off"):
+        for mode in ("simple", "full", "off", "auto"):
             out = tmp_path / f"{layout}_{mode}.png"
             passkit.render(str(stage), str(out), profile=str(profile), pipeline="lpp", camera="/Camera",
                            overrides={"lpp.gbuffer.layout": layout, "lpp.stencil": mode})
@@ -529,6 +529,7 @@ def test_inverse_quadratic_volumes_touch_more_pixels(tmp_path):
     iq = {"lpp.falloff": "inverse-quadratic", "lpp.falloff.k": 4.0, "lpp.falloff.threshold": 1 / 32}
     counted, bounds = {}, {}
     for name, overrides in (("linear", {"lpp.falloff": "linear"}), ("inverse-quadratic", iq)):
+        overrides = {**overrides, "lpp.stencil": "simple"}  # the stencil-culled count: pixels inside the volume
         session = Session(str(stage), str(profile), "lpp", "/Cam", overrides)
         try:
             graph = session.compile(["light_buffer"])

@@ -121,6 +121,7 @@ class Device:
         self._depth_stencil: set[int] = set()
         self.stencil = Stencil(self.gl)
         self.state = GLState(self.gl, self.stencil)  # the passes' declared draw state (passkit.state)
+        self.software = is_software_renderer(self.gl)  # a CPU rasteriser (llvmpipe): PassContext.software_rasterizer
 
     # -- render targets -------------------------------------------------------------
     def render_target(self, pass_name: str, resource: str, fmt: str, size: tuple[int, int], *, sampled: bool = True):

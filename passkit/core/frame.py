@@ -233,6 +233,12 @@ class PassContext:
     def pass_name(self) -> str:
         return self.node.name
 
+    @property
+    def software_rasterizer(self) -> bool:
+        """Whether the frame is drawn by a CPU rasteriser (llvmpipe), not a GPU: for a pass choosing
+        between methods that draw the same pixels at different costs (``lpp.stencil = auto``)."""
+        return self.device.software
+
     @contextmanager
     def count(self, name: str):
         """Count the samples the draws in this block write (an occlusion query), when counting.

@@ -179,7 +179,7 @@ class LightsPass(Pass):
     description = "Directional lights full-screen, point lights as stencil-culled volumes, into the light buffer."
     shader_dir = SHADERS
     settings = (
-        Setting("lpp.stencil", "simple", "Point-light culling: simple (mark the volume in the stencil with a minimal shader, then light), full (mark with the full lighting shader, the slower variant 'Light Pre Pass Renderer on iPhone' measured), off (volumes without stencil).", choices=("simple", "full", "off")),
+        Setting("lpp.stencil", "auto", "Point-light culling: simple (mark the volume in the stencil with a minimal shader, then light), full (mark with the full lighting shader, the slower variant 'Light Pre Pass Renderer on iPhone' measured), off (volumes without stencil), auto (default: off on a CPU rasteriser such as llvmpipe, where marking costs more than it saves, else simple). Every mode lights the same pixels alike.", choices=("auto", "simple", "full", "off")),
         *FALLOFF_SETTINGS,  # shared with forward: passkit.falloff
         *SURFACE_SETTINGS,
     )
@@ -206,7 +206,7 @@ class LightsPass(Pass):
         # a frame without any keeps the classic program
         builder.program("point", "light_volume", "light_point", {**defines, "SHAPED": 0})
         builder.program("point_shaped", "light_volume", "light_point", {**defines, "SHAPED": 1})
-        if self.mode == "simple":
+        if self.mode in ("simple", "auto"):
             builder.program("mark", "light_volume", "stencil_mark", {**defines, "SHAPED": 0})
 
     def point_data(self, scene, view: np.ndarray, shaped: bool) -> np.ndarray:
@@ -245,7 +245,10 @@ class LightsPass(Pass):
         shaped = any(light.shaped for light in scene.lights)
         data = self.point_data(scene, view, shaped)
         if len(data):
-            self.points(ctx, data, view, proj, shaped)
+            mode = self.mode
+            if mode == "auto":
+                mode = "off" if ctx.software_rasterizer else "simple"
+            self.points(ctx, data, view, proj, shaped, mode)
 
     def directional(self, ctx, scene, view, proj) -> None:
         prog = ctx.program("directional")
@@ -268,7 +271,7 @@ class LightsPass(Pass):
             ctx.set(prog, "u_dir_terms", terms)
             ctx.geometry.fullscreen(prog)
 
-    def points(self, ctx, data, view, proj, shaped: bool) -> None:
+    def points(self, ctx, data, view, proj, shaped: bool, mode: str) -> None:
         positions, triangles = light_volume()
         if shaped:
             shape = ctx.geometry.shape("lpp.light_volume_shaped", positions, triangles, ("i_light_a", "i_light_b", "i_light_c", "i_light_d"))
@@ -278,7 +281,7 @@ class LightsPass(Pass):
         self._bind_gbuffer(ctx, point, proj)
         w, h = ctx.size(LIGHT_BUFFER)
         ctx.set(point, "u_inv_size", (1.0 / w, 1.0 / h))
-        programs = [point] + ([ctx.program("mark")] if self.mode == "simple" else [])
+        programs = [point] + ([ctx.program("mark")] if mode == "simple" else [])
         for prog in programs:
             prog["u_view"].write(gl_matrix(view))
             prog["u_proj"].write(gl_matrix(proj))
@@ -287,7 +290,7 @@ class LightsPass(Pass):
         if unbounded.any():
             self.unbounded(ctx, shape, point, data[unbounded])
         data, radii = data[~unbounded], radii[~unbounded]
-        if self.mode == "off":
+        if mode == "off":
             # back faces behind the scene surface: the surface lies in front of the volume's far side
             ctx.state(blend=ADD, cull="front", depth_test=">=")
             with ctx.count("shaded_pixels"):
