@@ -12,9 +12,10 @@ stand in a 28 x 24 grid in front of the camera, wholly in view; the other third,
 rocks behind it cast their shadows away from what it sees (the shadow map's per-cascade
 caster culling drops them too). Under ``desktop`` (1280x720, lpp, four 1024\\ :sup:`2`
 cascades), ``passkit.core.bench.bench`` times the frame with ``scene.frustum_culling``
-on and off, interleaved (on, off, off, on) in one process, and the script records the
-meshes the frustum test keeps, the visible triangles and the cost per visible triangle
-(frame ms / visible triangles). Compare within one run.
+on, off, and on with ``scene.cull_back_faces`` (the rocks are closed and single-sided),
+interleaved (A B C C B A) in one process, and the script records the meshes the frustum
+test keeps, the visible triangles and the cost per visible triangle (frame ms / visible
+triangles). Compare within one run.
 """
 
 from __future__ import annotations
@@ -35,6 +36,12 @@ from passkit.core.bench import bench  # noqa: E402
 SEGMENTS, RINGS = 32, 31  # interior rings: 2 * 32 * 30 quad triangles + 2 * 32 at the poles = 1,984
 FRONT, BEHIND = (28, 24), (28, 12)  # rocks in front of the camera (in view) and behind it
 SPACING = 1.6  # metres between rock centres
+#: label -> settings; the rocks are single-sided closed meshes, so culling their back faces removes no visible pixel
+VARIANTS = {
+    "culling on": {"scene.frustum_culling": True},
+    "culling off": {"scene.frustum_culling": False},
+    "culling on, back faces culled": {"scene.frustum_culling": True, "scene.cull_back_faces": True},
+}
 
 
 def rock(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -129,10 +136,10 @@ def run(frames: int, warmup: int) -> dict:
         out.update(write_stage(stage, front, behind))
         out["visible_meshes"], out["visible_triangles"] = visible_counts(stage, profile)
         out["outside_meshes"] = out["meshes"] + 1 - out["visible_meshes"]  # + the ground
-        rounds: dict[str, list[dict]] = {"culling on": [], "culling off": []}
-        for label in ("culling on", "culling off", "culling off", "culling on"):
-            overrides = {"scene.frustum_culling": label == "culling on"}
-            rounds[label].append(bench(str(stage), profile=profile, camera="/Cam", frames=frames, warmup=warmup, overrides=overrides))
+        rounds: dict[str, list[dict]] = {label: [] for label in VARIANTS}
+        order = list(VARIANTS) + list(VARIANTS)[::-1]  # ABCCBA: drift falls on every variant alike
+        for label in order:
+            rounds[label].append(bench(str(stage), profile=profile, camera="/Cam", frames=frames, warmup=warmup, overrides=VARIANTS[label]))
     for label, results in rounds.items():
         frame_ms = statistics.median(r["frame_ms"] for r in results)
         names = results[0]["passes_ms"]
@@ -142,9 +149,12 @@ def run(frames: int, warmup: int) -> dict:
             "cpu_ms": statistics.median(r["cpu_ms"] for r in results),
             "python_ms": statistics.median(r["python_ms"] for r in results),
             "passes_ms": {n: statistics.median(r["passes_ms"][n] for r in results) for n in names},
+            "counters": results[0]["counters"],
             "us_per_visible_triangle": frame_ms * 1e3 / out["visible_triangles"],
         }
-    out["ratio_off_to_on"] = out["variants"]["culling off"]["frame_ms"] / out["variants"]["culling on"]["frame_ms"]
+    base = out["variants"]["culling on"]["frame_ms"]
+    for row in out["variants"].values():
+        row["ratio_to_culling_on"] = row["frame_ms"] / base
     return out
 
 
@@ -154,11 +164,11 @@ def markdown(res: dict) -> str:
         "",
         f"{res['visible_meshes']:,} meshes in view ({res['visible_triangles']:,} triangles), {res['outside_meshes']:,} outside it.",
         "",
-        "| variant | frame ms | us per visible triangle | CPU ms | Python ms |",
-        "|---|---|---|---|---|",
+        "| variant | frame ms | x culling on | us per visible triangle | CPU ms | Python ms |",
+        "|---|---|---|---|---|---|",
     ]
     for label, row in res["variants"].items():
-        lines.append(f"| {label} | {row['frame_ms']:.1f} | {row['us_per_visible_triangle']:.3f} | {row['cpu_ms']:.1f} | {row['python_ms']:.1f} |")
+        lines.append(f"| {label} | {row['frame_ms']:.1f} | {row['ratio_to_culling_on']:.2f} | {row['us_per_visible_triangle']:.3f} | {row['cpu_ms']:.1f} | {row['python_ms']:.1f} |")
     lines += ["", "| pass | " + " | ".join(f"{label} ms" for label in res["variants"]) + " |", "|---|" + "---|" * len(res["variants"])]
     names = list(next(iter(res["variants"].values()))["passes_ms"])
     for name in names:
