@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from passkit.core.device import gl_context, is_software_renderer
+from passkit.core.gpu.device import gl_context, is_software_renderer
 from passkit.core.renderer import Session
 
 ROOT = Path(__file__).resolve().parents[1]
