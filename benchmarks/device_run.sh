@@ -21,7 +21,7 @@ mkdir -p "$OUT"
 START=$(date +%s)
 BUDGET_S=${BUDGET_S:-470}  # 8 minutes less the renderer check's margin
 
-if [ -e stages/iphone_demo.usda ]; then SCENE=stages/iphone_demo.usda; else SCENE=stages/seed_scene.usda; fi
+SCENE=stages/iphone_demo.usda  # the test scene of "Light Pre Pass Renderer on iPhone"
 
 if ! "$PYTHON" -c "import passkit, moderngl" 2>/dev/null; then
     echo "device_run: passkit cannot be imported by $PYTHON (install it: pip install -e .); nothing measured"
