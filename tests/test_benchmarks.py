@@ -92,7 +92,7 @@ def check_lpp_comparisons(data: dict, table: str) -> None:
         assert has_row(table, falloff, f"{res['passes_ms']['lpp.lights']:.2f}", f"{shaded[f'falloff={falloff}'] / point_lights:.0f}")
     ratio = shaded["falloff=inverse-quadratic"] / shaded["falloff=linear"]
     assert f"| {ratio:.2f} |" in table
-    for label in same[:6] + ("stencil=off",):
+    for label in same[:4] + ("stencil=full", "stencil=simple", "stencil=off"):
         assert has_row(table, label, f"{variants[label]['frame_ms']:.2f}")
 
 
