@@ -25,8 +25,8 @@ process), so compare within a run, as ratios:
 6. A peer: pyrender rendering the same content (``peer_pyrender.py``), or the
    exact reason it could not.
 7. The floor (``floor.run``): the same compiled graph with minimal passes.
-8. Targets (measured, never asserted): iphone_demo >= 30 fps; >= 10 x pyrender's
-   fps; frame <= 2 x floor.
+8. Targets (measured, never asserted): iphone_demo >= 30 fps; the animated loop
+   >= 0.9 x the static frame's fps; >= 12 x pyrender's fps; frame <= 1.6 x floor.
 
 The same command runs unchanged on a machine with a GPU: per-pass times then
 come from timer queries (``bench``'s ``auto`` timing) and the floor keeps
@@ -62,8 +62,9 @@ from passkit.core.bench import bench, bench_animated  # noqa: E402
 SEED = ROOT / "stages" / "iphone_demo.usda"
 PROFILE = "iphone4s"
 TARGET_FPS = 30.0
-TARGET_PEER_RATIO = 10.0
-TARGET_FLOOR_RATIO = 2.0
+TARGET_ANIMATED_RATIO = 0.9  # the sequence loop's fps over the static frame's
+TARGET_PEER_RATIO = 12.0
+TARGET_FLOOR_RATIO = 1.6
 PEER_VARIANT = "no shadows"  # the peer's cheapest frame: the ratio target is judged against it
 
 
@@ -238,7 +239,8 @@ def targets(summary: dict) -> list[dict]:
     moving = summary["iphone_demo_animated"]
     rows = [
         {"target": "iphone_demo fps under iphone4s", "measured": seed["fps"], "goal": f">= {TARGET_FPS:g}", "met": seed["fps"] >= TARGET_FPS},
-        {"target": "iphone_demo animated (bench --animated) fps under iphone4s", "measured": moving["fps"], "goal": f">= {TARGET_FPS:g}", "met": moving["fps"] >= TARGET_FPS},
+        {"target": "iphone_demo animated (bench --animated) fps / static fps", "measured": moving["fps"] / seed["fps"], "goal": f">= {TARGET_ANIMATED_RATIO:g}",
+         "met": moving["fps"] / seed["fps"] >= TARGET_ANIMATED_RATIO},
     ]
     pv = peer.get("variants", {}).get(PEER_VARIANT, {}) if peer.get("ok") else {}
     if "fps" in pv:

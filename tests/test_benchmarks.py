@@ -264,10 +264,10 @@ def test_run_quick(tmp_path):
     # each crate the physics sets moving gets its own vertex arrays (it leaves the merged casters), once: 27 rigid bodies
     assert moving["gl_objects"]["first"] <= moving["gl_objects"]["last"] <= moving["gl_objects"]["first"] + 27
     targets = data["targets"]
-    assert [t["goal"] for t in targets] == [">= 30", ">= 30", ">= 10", "<= 2"]
-    assert targets[0]["measured"] == seed["fps"] and targets[1]["measured"] == moving["fps"]
+    assert [t["goal"] for t in targets] == [">= 30", ">= 0.9", ">= 12", "<= 1.6"]
+    assert targets[0]["measured"] == seed["fps"] and targets[1]["measured"] == pytest.approx(moving["fps"] / seed["fps"])
     assert targets[3]["measured"] == pytest.approx(seed["frame_ms"] / fl["floor_frame_ms"])
-    for t, met in zip(targets, (seed["fps"] >= 30, moving["fps"] >= 30, None, seed["frame_ms"] / fl["floor_frame_ms"] <= 2)):
+    for t, met in zip(targets, (seed["fps"] >= 30, moving["fps"] >= 0.9 * seed["fps"], None, seed["frame_ms"] / fl["floor_frame_ms"] <= 1.6)):
         if t["measured"] is None:
             assert t["met"] is None and not peer["ok"]
         elif met is not None:

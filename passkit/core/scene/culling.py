@@ -2,9 +2,9 @@
 
 Boxes are ``(N, 2, 3)`` (min, max) in world units; ``view_proj`` maps world to clip
 space (column vectors, GL's ``-w <= x, y, z <= w``). A box is outside when all eight
-corners lie beyond one and the same clip plane: conservative (a box straddling a
-frustum corner outside every plane's half-space is kept), so culling never removes a
-visible pixel. ``scene.frustum_culling`` turns it off for comparison.
+corners lie beyond one and the same clip plane. The test is conservative (a box outside
+the frustum near one of its edges, beyond no single plane, is kept and drawn), so culling
+never removes a visible pixel. ``scene.frustum_culling`` turns it off for comparison.
 """
 
 from __future__ import annotations
