@@ -49,7 +49,7 @@ import json, sys
 out, renderer, vendor = sys.argv[1:4]
 json.dump({"gl_renderer": renderer, "egl_vendor_file": vendor or None}, open(out, "w"), indent=2)
 EOF
-if software "$RENDERER"; then
+if software "$RENDERER" && [ -z "${DEVICE_RUN_FORCE:-}" ]; then  # DEVICE_RUN_FORCE=1: measure anyway (to try the script here)
     echo "device_run: no accelerator: passkit's GL renderer is '${RENDERER:-none}' (a software rasteriser; glvnd EGL vendors present: $(ls /usr/share/glvnd/egl_vendor.d/ 2>/dev/null | tr '\n' ' ')); nothing measured"
     exit 0
 fi
@@ -70,10 +70,10 @@ step() {  # step NAME LIMIT_S COMMAND...: run with a timeout within what is left
     echo "device_run: $name rc $rc in $(($(date +%s) - t0)) s"
 }
 BENCH=("$PYTHON" -m passkit bench)
-step seed_iphone4s_static 60 "${BENCH[@]}" "$SCENE" --profile iphone4s --frames 200 --json "$OUT/seed_iphone4s_static.json"
-step seed_iphone4s_animated 60 "${BENCH[@]}" "$SCENE" --profile iphone4s --animated --json "$OUT/seed_iphone4s_animated.json"
-step seed_desktop_static 60 "${BENCH[@]}" "$SCENE" --profile desktop --frames 200 --json "$OUT/seed_desktop_static.json"
-step seed_desktop_animated 60 "${BENCH[@]}" "$SCENE" --profile desktop --animated --json "$OUT/seed_desktop_animated.json"
+step demo_iphone4s_static 60 "${BENCH[@]}" "$SCENE" --profile iphone4s --frames 200 --json "$OUT/demo_iphone4s_static.json"
+step demo_iphone4s_animated 60 "${BENCH[@]}" "$SCENE" --profile iphone4s --animated --json "$OUT/demo_iphone4s_animated.json"
+step demo_desktop_static 60 "${BENCH[@]}" "$SCENE" --profile desktop --frames 200 --json "$OUT/demo_desktop_static.json"
+step demo_desktop_animated 60 "${BENCH[@]}" "$SCENE" --profile desktop --animated --json "$OUT/demo_desktop_animated.json"
 step lights_300 60 "${BENCH[@]}" stages/lights_300.usda --profile iphone4s --frames 100 --json "$OUT/lights_300.json"
 step many_meshes 150 "$PYTHON" benchmarks/many_mesh_bench.py --frames 20 --out "$OUT"
 step peer_pyrender 90 "$PYTHON" benchmarks/peer_pyrender.py --stage "$SCENE" --json "$OUT/peer_pyrender.json"
