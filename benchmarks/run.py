@@ -239,8 +239,8 @@ def targets(summary: dict) -> list[dict]:
     moving = summary["iphone_demo_animated"]
     rows = [
         {"target": "iphone_demo fps under iphone4s", "measured": seed["fps"], "goal": f">= {TARGET_FPS:g}", "met": seed["fps"] >= TARGET_FPS},
-        {"target": "iphone_demo animated (bench --animated) fps / static fps", "measured": moving["fps"] / seed["fps"], "goal": f">= {TARGET_ANIMATED_RATIO:g}",
-         "met": moving["fps"] / seed["fps"] >= TARGET_ANIMATED_RATIO},
+        {"target": "iphone_demo static frame ms / animated (bench --animated) frame ms, medians", "measured": seed["frame_ms"] / moving["frame_ms_median"],
+         "goal": f">= {TARGET_ANIMATED_RATIO:g}", "met": seed["frame_ms"] / moving["frame_ms_median"] >= TARGET_ANIMATED_RATIO},
     ]
     pv = peer.get("variants", {}).get(PEER_VARIANT, {}) if peer.get("ok") else {}
     if "fps" in pv:

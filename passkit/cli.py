@@ -470,7 +470,8 @@ def _bench_animated(args) -> int:
         write=args.write, overrides=parse_assignments(args.sets),
     )
     print(f"{res['scene']}: pipeline {res['pipeline']}, profile {res['profile']}, time codes {res['time_codes'][0]:g}..{res['time_codes'][1]:g}, {res['renderer']}")
-    print(f"{res['frames']} frames after the first ({res['first_frame_ms']:.0f} ms): {res['frame_ms']:.2f} ms a frame, {res['fps']:.1f} fps" + (", writing PNGs" if res["write"] else ""))
+    print(f"{res['frames']} frames after the first ({res['first_frame_ms']:.0f} ms): {res['frame_ms']:.2f} ms a frame, {res['fps']:.1f} fps"
+          + (", writing PNGs" if res["write"] else "") + f"; median frame {res['frame_ms_median']:.2f} ms")
     print(f"per frame (median): modifiers {res['modifiers_ms']:.2f} ms, sync {res['sync_ms']:.2f} ms, draw {res['draw_ms']:.2f} ms, read-back {res['readback_ms']:.2f} ms")
     if res["modifier_ms"]:
         print("modifiers (median): " + ", ".join(f"{name} {ms:.2f} ms" for name, ms in res["modifier_ms"].items()) + f"; physics_ms {res['physics_ms']:.2f}")

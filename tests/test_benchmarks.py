@@ -265,9 +265,9 @@ def test_run_quick(tmp_path):
     assert moving["gl_objects"]["first"] <= moving["gl_objects"]["last"] <= moving["gl_objects"]["first"] + 27
     targets = data["targets"]
     assert [t["goal"] for t in targets] == [">= 30", ">= 0.9", ">= 12", "<= 1.6"]
-    assert targets[0]["measured"] == seed["fps"] and targets[1]["measured"] == pytest.approx(moving["fps"] / seed["fps"])
+    assert targets[0]["measured"] == seed["fps"] and targets[1]["measured"] == pytest.approx(seed["frame_ms"] / moving["frame_ms_median"])
     assert targets[3]["measured"] == pytest.approx(seed["frame_ms"] / fl["floor_frame_ms"])
-    for t, met in zip(targets, (seed["fps"] >= 30, moving["fps"] >= 0.9 * seed["fps"], None, seed["frame_ms"] / fl["floor_frame_ms"] <= 1.6)):
+    for t, met in zip(targets, (seed["fps"] >= 30, seed["frame_ms"] >= 0.9 * moving["frame_ms_median"], None, seed["frame_ms"] / fl["floor_frame_ms"] <= 1.6)):
         if t["measured"] is None:
             assert t["met"] is None and not peer["ok"]
         elif met is not None:

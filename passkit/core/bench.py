@@ -172,7 +172,9 @@ def bench_animated(
     ``write``, PNGs on the writer thread into a temporary folder. The first
     frame (the one full extraction, shader compilation) is reported apart
     (``first_frame_ms``); medians and ``fps`` are over the others (wall
-    clock of the whole loop). ``gl_objects`` is the device's live GL object
+    clock of the whole loop); ``frame_ms_median`` is the median of the
+    frames' own wall times (the static ``bench``'s ``frame_ms`` is a median
+    too: compare those two on a machine whose load varies). ``gl_objects`` is the device's live GL object
     count after the first and after the last frame.
     """
     session = Session(scene_path, profile, pipeline, camera, dict(overrides or {}), registry)
@@ -211,6 +213,7 @@ def bench_animated(
                 full += bool(session.sync.stats.full)
                 rows.append({
                     "modifiers_ms": session.modifiers_ms, "sync_ms": session.sync.stats.ms, "draw_ms": (t2 - t1) * 1e3, "readback_ms": collect,
+                    "wall_ms": (_time.perf_counter() - t0) * 1e3,
                     "uploads": session._geometry.uploads, "each": dict(session.modifier_ms),
                 })
                 if index == 0:
@@ -239,6 +242,7 @@ def bench_animated(
         "modifier_ms": each,
         "physics_ms": each.get("physics", 0.0),
         "frame_ms": loop_s * 1e3 / frames,
+        "frame_ms_median": statistics.median(r["wall_ms"] for r in steady),
         "fps": frames / loop_s if loop_s > 0 else float("inf"),
         "full_extractions": full,
         "uploads_per_frame": statistics.mean(r["uploads"] for r in steady),
