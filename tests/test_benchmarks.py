@@ -72,8 +72,10 @@ def check_lpp_comparisons(data: dict, table: str) -> None:
         assert variants[f"lights={n} lpp"]["lights"] == variants[f"lights={n} forward"]["lights"] == n + 1
     shaded = {label: res["counters"].get("lpp.lights", {}).get("shaded_pixels") for label, res in variants.items()}
     # the G-buffer layout, normal precision and marking shader cannot change which pixels a volume shades
-    same = ("layout=depth", "layout=packed", "precision=8", "precision=16", "stencil=full", "stencil=simple", "falloff=linear", "lights=30 lpp")
-    assert len({shaded[label] for label in same}) == 1 and shaded["stencil=simple"] > 0
+    # (the default lpp.stencil = auto culls with the stencil on a GPU and not on llvmpipe: one of the two)
+    same = ("layout=depth", "layout=packed", "precision=8", "precision=16", "falloff=linear", "lights=30 lpp")
+    assert len({shaded[label] for label in same}) == 1 and shaded["layout=depth"] in (shaded["stencil=simple"], shaded["stencil=off"])
+    assert shaded["stencil=full"] == shaded["stencil=simple"] > 0
     assert shaded["stencil=off"] > shaded["stencil=simple"]  # without the stencil, surfaces in front of a volume are shaded too
     assert shaded["falloff=inverse-quadratic"] > 5 * shaded["falloff=linear"]  # the observation of "Light Pre Pass Renderer on iPhone", as a pixel count
     assert shaded["lights=3 lpp"] < shaded["lights=30 lpp"] < shaded["lights=100 lpp"] < shaded["lights=300 lpp"]
@@ -90,7 +92,7 @@ def check_lpp_comparisons(data: dict, table: str) -> None:
         assert has_row(table, falloff, f"{res['passes_ms']['lpp.lights']:.2f}", f"{shaded[f'falloff={falloff}'] / point_lights:.0f}")
     ratio = shaded["falloff=inverse-quadratic"] / shaded["falloff=linear"]
     assert f"| {ratio:.2f} |" in table
-    for label in same[:6] + ("stencil=off",):
+    for label in same[:4] + ("stencil=full", "stencil=simple", "stencil=off"):
         assert has_row(table, label, f"{variants[label]['frame_ms']:.2f}")
 
 
@@ -262,10 +264,10 @@ def test_run_quick(tmp_path):
     # each crate the physics sets moving gets its own vertex arrays (it leaves the merged casters), once: 27 rigid bodies
     assert moving["gl_objects"]["first"] <= moving["gl_objects"]["last"] <= moving["gl_objects"]["first"] + 27
     targets = data["targets"]
-    assert [t["goal"] for t in targets] == [">= 30", ">= 30", ">= 10", "<= 2"]
-    assert targets[0]["measured"] == seed["fps"] and targets[1]["measured"] == moving["fps"]
+    assert [t["goal"] for t in targets] == [">= 30", ">= 0.9", ">= 12", "<= 1.6"]
+    assert targets[0]["measured"] == seed["fps"] and targets[1]["measured"] == pytest.approx(seed["frame_ms"] / moving["frame_ms_median"])
     assert targets[3]["measured"] == pytest.approx(seed["frame_ms"] / fl["floor_frame_ms"])
-    for t, met in zip(targets, (seed["fps"] >= 30, moving["fps"] >= 30, None, seed["frame_ms"] / fl["floor_frame_ms"] <= 2)):
+    for t, met in zip(targets, (seed["fps"] >= 30, seed["frame_ms"] >= 0.9 * moving["frame_ms_median"], None, seed["frame_ms"] / fl["floor_frame_ms"] <= 1.6)):
         if t["measured"] is None:
             assert t["met"] is None and not peer["ok"]
         elif met is not None:
