@@ -24,14 +24,17 @@ A pass is a class with
   for it (``ctx.texture(name)``, ``ctx.framebuffer(name)``, ``ctx.program(name)``).
   A pass never creates GL objects itself.
 
-A :class:`Pipeline` is a named list of pass names with default settings.
+A :class:`Pipeline` is a named list of pass names with default settings, or
+another registered pipeline with passes added before or after named passes of
+it, replacing or removing some (``extends=``), resolved when the registry is
+built, so a pass the base pipeline gains later reaches every extension.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, ClassVar
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, Mapping
 
 from passkit.errors import PasskitError
 
@@ -115,15 +118,85 @@ class Pass:
         raise NotImplementedError
 
 
+#: The edits an extending pipeline may make to its base, as the resolution rule names them.
+PIPELINE_EDITS = ("before", "after", "replace", "remove")
+
+
 @dataclass(frozen=True)
 class Pipeline:
-    """A named, ordered list of passes with default settings.
+    """A named, ordered list of passes with default settings, or an extension of another pipeline.
 
     Order here only breaks ties: the graph orders passes by their resource
     dependencies, and culls those whose outputs nothing uses.
+
+    The list form names every pass: ``Pipeline("mine", ("lpp.gbuffer", ..., "mine.x"))``.
+    The extending form names a registered pipeline and how it differs from it::
+
+        Pipeline("mine", ("mine.x",), extends="lpp")                  # lpp, then mine.x
+        Pipeline("mine", extends="lpp", after={"lpp.material": "mine.x"},
+                 before={"post.tonemap": ["mine.y", "mine.z"]},
+                 replace={"post.bloom": "mine.bloom"}, remove=("post.photofilter",))
+
+    It resolves, when the registry is built, to the base pipeline's resolved
+    passes, each preceded by its ``before`` passes, replaced by its ``replace``
+    passes (or dropped if listed in ``remove``) and followed by its ``after``
+    passes; then ``passes``, appended. Anchors (the keys of ``before``,
+    ``after`` and ``replace``, the names in ``remove``) are passes of the base;
+    a value is one pass name or a sequence of them. The base may itself extend
+    a pipeline (a chain). ``settings`` override the base's, and an empty
+    ``description`` is the base's. An unknown base, an unknown anchor, a cycle
+    of extensions or a pass listed twice is a :class:`PasskitError` naming the
+    pipeline, its plugin and the name at fault (``docs/plugins.md``, "Extending
+    a pipeline").
     """
 
     name: str
-    passes: tuple[str, ...]
+    passes: tuple[str, ...] = ()
     description: str = ""
     settings: dict[str, Any] = field(default_factory=dict)
+    #: name of the registered pipeline this one extends; None: ``passes`` is the whole list
+    extends: str | None = None
+    #: base pass -> the passes inserted just before it
+    before: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    #: base pass -> the passes inserted just after it
+    after: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    #: base pass -> the passes that take its place
+    replace: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    #: base passes left out
+    remove: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        where = f"pipeline '{self.name}'"
+        object.__setattr__(self, "passes", _names(self.passes, f"{where}: passes"))
+        object.__setattr__(self, "remove", _names(self.remove, f"{where}: remove"))
+        for edit in ("before", "after", "replace"):
+            given = getattr(self, edit)
+            if not isinstance(given, Mapping):
+                raise PasskitError(f"{where}: {edit} must map a pass of the base pipeline to pass names, got {given!r}")
+            object.__setattr__(self, edit, {str(k): _names(v, f"{where}: {edit}[{k!r}]") for k, v in given.items()})
+        edits = [edit for edit in PIPELINE_EDITS if getattr(self, edit)]
+        if self.extends is None:
+            if edits:
+                raise PasskitError(f"{where}: {', '.join(edits)} edit a base pipeline: name it with extends='PIPELINE'")
+            return
+        if not isinstance(self.extends, str) or not self.extends:
+            raise PasskitError(f"{where}: extends must name a pipeline, got {self.extends!r}")
+        for anchor in self.remove:
+            if anchor in self.replace:
+                raise PasskitError(f"{where}: pass '{anchor}' is both replaced and removed")
+        for anchor, names in self.replace.items():
+            if not names:
+                raise PasskitError(f"{where}: replace['{anchor}'] names no pass (to leave a pass out, list it in remove)")
+
+
+def _names(value: Any, where: str) -> tuple[str, ...]:
+    """One pass name or a sequence of them, as a tuple; :class:`PasskitError` naming ``where`` otherwise."""
+    if isinstance(value, str):
+        value = (value,)
+    try:
+        names = tuple(value)
+    except TypeError:
+        names = None
+    if names is None or not all(isinstance(n, str) and n for n in names):
+        raise PasskitError(f"{where}: expected a pass name or a sequence of pass names, got {value!r}")
+    return names

@@ -8,7 +8,9 @@ entry point names, normally its module) is checked against
 ``check_pending()`` refuses a hook implementation no hook specification
 matches (a misspelt hook), naming the closest real hook. Hooks are called
 implementation by implementation: an exception inside a plugin's hook becomes
-a one-line error naming it. docs/plugins.md describes the rules.
+a one-line error naming it. Pipelines that extend another pipeline are
+resolved to their full pass lists once every plugin's pipelines are collected
+(:func:`resolve_pipelines`). docs/plugins.md describes the rules.
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ class Registry:
     profiles: ProfileRegistry = field(default_factory=ProfileRegistry)
     provider: dict[str, str] = field(default_factory=dict)  # "pass:forward.shade" -> plugin name
     plugins: dict[str, str] = field(default_factory=dict)  # plugin name -> distribution/module
+    extends: dict[str, str] = field(default_factory=dict)  # extending pipeline -> the pipeline it extends
 
     def declared_settings(self) -> dict[str, Setting]:
         """Every setting passkit's scene extraction, any pass or any modifier declares, by key."""
@@ -68,10 +71,15 @@ class Registry:
         return out
 
     def pipeline(self, name: str) -> Pipeline:
+        """The resolved pipeline ``name`` (one stored unresolved after the build, as tests do, is resolved here)."""
         try:
-            return self.pipelines[name]
+            pipe = self.pipelines[name]
         except KeyError:
             raise PasskitError(f"unknown pipeline '{name}' (installed: {', '.join(sorted(self.pipelines)) or 'none'})") from None
+        if pipe.extends is not None:
+            resolve_pipelines(self)
+            pipe = self.pipelines[name]
+        return pipe
 
 
 def plugin_manager() -> pluggy.PluginManager:
@@ -223,7 +231,74 @@ def build_registry(pm: pluggy.PluginManager | None = None, plugins: dict[str, st
             raise PasskitError(f"plugin '{plugin}': passkit_stage_modifiers returned {mod!r}, not a named StageModifier instance")
         _claim(reg, "modifier", mod.name, plugin)
         reg.modifiers[mod.name] = mod
+    resolve_pipelines(reg)
     return reg
+
+
+def resolve_pipelines(reg: Registry) -> None:
+    """Replace every extending pipeline of ``reg`` by its full pass list (:class:`Pipeline` states the rule).
+
+    Extensions resolve base first, whatever order the plugins registered them in;
+    ``reg.extends`` records each one's base. An unknown base, an unknown anchor
+    pass, a cycle or a pass listed twice is a :class:`PasskitError` naming the
+    pipeline, its plugin and the missing name.
+    """
+    declared = dict(reg.pipelines)
+    resolving: list[str] = []  # the chain being resolved, for the cycle message
+
+    def plugin(name: str) -> str:
+        return f"pipeline '{name}' (plugin '{reg.provider.get(f'pipeline:{name}', '?')}')"
+
+    def resolve(name: str) -> Pipeline:
+        pipe = reg.pipelines[name]
+        if pipe.extends is None:
+            return pipe
+        if name in resolving:
+            cycle = resolving[resolving.index(name):]
+            others = [f"'{n}' (plugin '{reg.provider.get(f'pipeline:{n}', '?')}')" for n in cycle[1:]]
+            through = " through a cycle: " + " -> ".join([f"'{name}'", *others, f"'{name}'"]) if others else ""
+            raise PasskitError(f"{plugin(name)} extends itself{through}")
+        if pipe.extends not in declared:
+            close = difflib.get_close_matches(pipe.extends, list(declared), n=1)
+            hint = f"did you mean '{close[0]}'?" if close else f"installed: {', '.join(sorted(declared))}"
+            raise PasskitError(f"{plugin(name)} extends pipeline '{pipe.extends}', which no installed plugin registers ({hint})")
+        resolving.append(name)
+        base = resolve(pipe.extends)
+        resolving.pop()
+        reg.pipelines[name] = extend(pipe, base, plugin(name))
+        reg.extends[name] = pipe.extends
+        return reg.pipelines[name]
+
+    for name in declared:
+        resolve(name)
+
+
+def extend(pipe: Pipeline, base: Pipeline, who: str | None = None) -> Pipeline:
+    """``pipe``'s edits applied to the resolved ``base``: a list-form :class:`Pipeline`.
+
+    ``who`` names ``pipe`` in errors (default: ``pipeline 'NAME'``).
+    """
+    who = who or f"pipeline '{pipe.name}'"
+    anchors = [("inserts before", pipe.before), ("inserts after", pipe.after), ("replaces", pipe.replace), ("removes", dict.fromkeys(pipe.remove))]
+    for verb, edits in anchors:
+        for anchor in edits:
+            if anchor not in base.passes:
+                close = difflib.get_close_matches(anchor, base.passes, n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else f" (it lists {', '.join(base.passes)})"
+                raise PasskitError(f"{who} {verb} pass '{anchor}', which its base pipeline '{base.name}' does not list{hint}")
+    out: list[str] = []
+    for name in base.passes:
+        out += pipe.before.get(name, ())
+        if name not in pipe.remove:
+            out += pipe.replace.get(name, (name,))
+        out += pipe.after.get(name, ())
+    out += pipe.passes
+    seen: set[str] = set()
+    for name in out:
+        if name in seen:
+            raise PasskitError(f"{who} lists pass '{name}' twice once it extends pipeline '{base.name}'")
+        seen.add(name)
+    return Pipeline(pipe.name, tuple(out), pipe.description or base.description, {**base.settings, **pipe.settings})
 
 
 def _claim(reg: Registry, kind: str, name: str, plugin: str) -> None:
