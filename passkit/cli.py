@@ -375,7 +375,8 @@ def cmd_passes(args) -> int:
         for key in keys:
             show(key)
     for name, passes in pipes.items():
-        print(f"pipeline {name}: {' -> '.join(passes)}")
+        base = f" (extends {reg.extends[name]})" if name in reg.extends else ""
+        print(f"pipeline {name}{base}: {' -> '.join(passes)}")
     return 0
 
 

@@ -11,6 +11,10 @@ It provides, through ``@passkit.hookimpl``:
 * pipeline ``testplugin.glsl330_demo``: ``testplugin.bits`` draws a
   one-pixel checkerboard with ``uint`` bit operations, GLSL 3.30 only, so
   ``passkit check`` fails under an ES 1.00 profile.
+* pipeline ``testplugin.lpp_stamped``: passkit's ``lpp`` pipeline, then
+  ``testplugin.stamp`` (magenta over the left quarter of the back buffer),
+  declared as an extension (``extends="lpp"``), so it never lists lpp's
+  passes and gains whatever lpp gains (docs/plugins.md, "Extending a pipeline").
 * profile ``testplugin_tiny`` (desktop caps, 64x48).
 * stage modifiers ``testplugin.tag`` (writes ``tags``) and
   ``testplugin.reader`` (reads ``tags``), registered reader first, so only
@@ -101,6 +105,25 @@ class BitsPass(Pass):
         ctx.geometry.fullscreen(ctx.program("bits"))
 
 
+class StampPass(Pass):
+    name = "testplugin.stamp"
+    description = "Magenta over the left quarter (u < STAMP_U) of the presented image."
+    shader_dir = SHADERS
+
+    def setup(self, builder, settings, profile):
+        builder.framebuffer("out", color=[BACKBUFFER])  # drawn over what the back buffer holds
+        builder.program("stamp", "fullscreen", "stamp")
+
+    def execute(self, ctx, scene):
+        ctx.framebuffer("out").use()
+        ctx.geometry.fullscreen(ctx.program("stamp"))
+
+
+#: the stamp covers u < STAMP_U of the back buffer (stamp.frag.glsl), in STAMP_RGB
+STAMP_U = 0.25
+STAMP_RGB = (1.0, 0.0, 1.0)
+
+
 class TagModifier(StageModifier):
     name = "testplugin.tag"
     description = "Authors testplugin:tag on an over prim of the session layer."
@@ -138,7 +161,7 @@ PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/p
 
 @passkit.hookimpl
 def passkit_passes():
-    return [MrtPass, ResolvePass, BitsPass]
+    return [MrtPass, ResolvePass, BitsPass, StampPass]
 
 
 @passkit.hookimpl
@@ -153,6 +176,12 @@ def passkit_pipelines():
             "testplugin.glsl330_demo",
             ("testplugin.bits",),
             description="A GLSL 3.30-only shader (uint bit operations).",
+        ),
+        Pipeline(
+            "testplugin.lpp_stamped",
+            (StampPass.name,),
+            extends="lpp",
+            description="passkit's light pre-pass, then a magenta stamp over the left quarter of the presented image.",
         ),
     ]
 
