@@ -45,7 +45,15 @@ def passkit_passes() -> list[type[Pass]]:
 
 @hookspec
 def passkit_pipelines() -> list[Pipeline]:
-    """Named pipelines (ordered pass lists with default settings)."""
+    """Named pipelines: ordered pass lists with default settings, or extensions of a registered pipeline.
+
+    ``Pipeline(name, passes)`` lists every pass; ``Pipeline(name, passes, extends=BASE,
+    before=..., after=..., replace=..., remove=...)`` is the pipeline ``BASE`` (any
+    plugin's, an extension too) with those edits, then ``passes``. Extensions resolve
+    once every plugin's pipelines are collected, so a pass the base gains reaches them;
+    an unknown base or anchor pass, or a cycle, is an error naming the pipeline and this
+    plugin (docs/plugins.md, "Extending a pipeline").
+    """
 
 
 @hookspec

@@ -231,6 +231,21 @@ def test_the_base_gaining_a_pass_breaks_a_copied_list_but_not_an_extension():
                 compile_graph(reg.pipeline("m.copied"), reg.passes, profile, settings)
 
 
+def test_removing_from_lpp_leaves_out_a_writer_the_graph_keeps_and_a_needed_producer_is_an_error():
+    reg = build_registry()
+    reg.pipelines["t.lean"] = Pipeline("t.lean", extends="lpp", remove=("forward.transparent", "shlight.dome"))
+    reg.pipelines["t.broken"] = Pipeline("t.broken", extends="lpp", remove=("lpp.lights",))
+    profile, settings = reg.profiles.resolve("iphone4s"), resolve_settings(reg.declared_settings(), [])
+
+    def kept(name):
+        return [node.name for node in compile_graph(reg.pipeline(name), reg.passes, profile, settings).passes]
+
+    assert {"forward.transparent", "shlight.dome"} <= set(kept("lpp"))  # writers of the scene target: never culled
+    assert [n for n in kept("lpp") if n not in ("forward.transparent", "shlight.dome")] == kept("t.lean")
+    with pytest.raises(PasskitError, match=r"^pass 'lpp.material' reads resource 'light_buffer', which no pass of pipeline 't.broken' creates"):
+        kept("t.broken")
+
+
 # --------------------------------------------------------------------------- the test plugin, the CLI
 
 
