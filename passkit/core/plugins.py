@@ -246,8 +246,9 @@ def resolve_pipelines(reg: Registry) -> None:
     declared = dict(reg.pipelines)
     resolving: list[str] = []  # the chain being resolved, for the cycle message
 
-    def plugin(name: str) -> str:
-        return f"pipeline '{name}' (plugin '{reg.provider.get(f'pipeline:{name}', '?')}')"
+    def named(name: str, kind: str = "pipeline ") -> str:
+        plugin = reg.provider.get(f"pipeline:{name}")  # none for one stored after the build
+        return f"{kind}'{name}'" + (f" (plugin '{plugin}')" if plugin else "")
 
     def resolve(name: str) -> Pipeline:
         pipe = reg.pipelines[name]
@@ -255,17 +256,17 @@ def resolve_pipelines(reg: Registry) -> None:
             return pipe
         if name in resolving:
             cycle = resolving[resolving.index(name):]
-            others = [f"'{n}' (plugin '{reg.provider.get(f'pipeline:{n}', '?')}')" for n in cycle[1:]]
+            others = [named(n, kind="") for n in cycle[1:]]
             through = " through a cycle: " + " -> ".join([f"'{name}'", *others, f"'{name}'"]) if others else ""
-            raise PasskitError(f"{plugin(name)} extends itself{through}")
+            raise PasskitError(f"{named(name)} extends itself{through}")
         if pipe.extends not in declared:
             close = difflib.get_close_matches(pipe.extends, list(declared), n=1)
             hint = f"did you mean '{close[0]}'?" if close else f"installed: {', '.join(sorted(declared))}"
-            raise PasskitError(f"{plugin(name)} extends pipeline '{pipe.extends}', which no installed plugin registers ({hint})")
+            raise PasskitError(f"{named(name)} extends pipeline '{pipe.extends}', which no installed plugin registers ({hint})")
         resolving.append(name)
         base = resolve(pipe.extends)
         resolving.pop()
-        reg.pipelines[name] = extend(pipe, base, plugin(name))
+        reg.pipelines[name] = extend(pipe, base, named(name))
         reg.extends[name] = pipe.extends
         return reg.pipelines[name]
 
