@@ -118,8 +118,8 @@ class Pass:
         raise NotImplementedError
 
 
-#: The edits an extending pipeline may make to its base, as the resolution rule names them.
-PIPELINE_EDITS = ("before", "after", "replace", "remove")
+#: The edits an extending pipeline may make to its base (its fields of that name).
+_EDITS = ("before", "after", "replace", "remove")
 
 
 @dataclass(frozen=True)
@@ -174,7 +174,7 @@ class Pipeline:
             if not isinstance(given, Mapping):
                 raise PasskitError(f"{where}: {edit} must map a pass of the base pipeline to pass names, got {given!r}")
             object.__setattr__(self, edit, {str(k): _names(v, f"{where}: {edit}[{k!r}]") for k, v in given.items()})
-        edits = [edit for edit in PIPELINE_EDITS if getattr(self, edit)]
+        edits = [edit for edit in _EDITS if getattr(self, edit)]
         if self.extends is None:
             if edits:
                 raise PasskitError(f"{where}: {', '.join(edits)} edit a base pipeline: name it with extends='PIPELINE'")
