@@ -15,10 +15,10 @@ import pytest
 
 import passkit
 from passkit import BACKBUFFER, SCENE, Pass, PasskitError, Pipeline
-from passkit.core.graph import compile_graph
-from passkit.core.plugins import build_registry, discover, plugin_manager
+from passkit.core.graph.compile import compile_graph
+from passkit.core.registry import build_registry, discover, plugin_manager
 from passkit.core.renderer import Session
-from passkit.core.settings import resolve_settings
+from passkit.core.config.settings import resolve_settings
 
 from conftest import make_stage
 
