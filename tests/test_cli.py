@@ -421,10 +421,15 @@ def test_capability_exit_code_from_graph_and_render(cli, stage, tmp_path):
 
 
 def test_debug_shows_a_traceback(cli, tmp_path):
+    """--debug lets the error out: Python's traceback and its exit status 1 instead of the one line and code 2."""
     proc = cli("--debug", "check", tmp_path / "nope.usda")
-    assert proc.returncode != 0
-    assert "Traceback" in proc.stderr
-    assert "PasskitError" in proc.stderr and "no such file" in proc.stderr
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stdout == ""
+    lines = proc.stderr.splitlines()
+    assert lines[0] == "Traceback (most recent call last):"
+    assert lines[-1] == f"passkit.errors.PasskitError: {tmp_path / 'nope.usda'}: no such file"
+    assert not any(line.startswith("passkit: error:") for line in lines)
+    error(cli("check", tmp_path / "nope.usda"), 2, f"{tmp_path / 'nope.usda'}: no such file")
 
 
 def test_without_the_testplugin_its_pipeline_is_unknown(cli, stage, cli_env):
@@ -500,10 +505,24 @@ def test_bad_camera_is_one_error_line(cli, tmp_path, attrs, needle):
     assert files_in(tmp_path) == before
 
 
-def test_orthographic_camera_without_focal_length_renders(cli, tmp_path):
+def test_orthographic_camera_without_focal_length_renders(cli, tmp_path, tiny_profile_toml):
+    """Parallel rays: the 4 x 4 m ground is exactly the rectangle a hand-built orthographic camera sees (a perspective one sees a trapezoid)."""
     from pxr import UsdGeom
+
+    from passkit.core.image import read_image
 
     stage = make_stage(tmp_path, "ortho.usda")
     edit_camera(stage, projection=UsdGeom.Tokens.orthographic, focalLength=0.0, horizontalAperture=60.0, verticalAperture=45.0)
-    ok(cli("render", stage, "--profile", TINY_PROFILE, "-o", tmp_path / "ortho.png"))
-    assert (tmp_path / "ortho.png").exists()
+    ok(cli("render", stage, "--profile", tiny_profile_toml, "-o", tmp_path / "ortho.png"))
+    image = read_image(str(tmp_path / "ortho.png"))[0]
+    assert image.shape[:2] == (30, 40)
+    # the camera: at (0, 3, 5), turned -30 degrees about x; apertures in tenths of a scene unit: 6 x 4.5 m of view
+    tilt = np.radians(-30.0)
+    up, forward = np.array([0.0, np.cos(tilt), np.sin(tilt)]), np.array([0.0, np.sin(tilt), -np.cos(tilt)])
+    x = (np.arange(40) + 0.5) / 40 * 6.0 - 3.0
+    y = 2.25 - (np.arange(30) + 0.5) / 30 * 4.5
+    origins = np.array([0.0, 3.0, 5.0]) + x[None, :, None] * np.array([1.0, 0, 0]) + y[:, None, None] * up
+    hits = origins - (origins[..., 1:2] / forward[1]) * forward  # each pixel's parallel ray meets y = 0
+    expected = (np.abs(hits[..., 0]) < 2) & (np.abs(hits[..., 2]) < 2)
+    assert expected.sum() == 13 * 26  # rows 9..21, columns 7..32
+    np.testing.assert_array_equal(image[..., :3].max(axis=2) > 0, expected)

@@ -4,6 +4,7 @@ iphone4s (half float), each frame equal to its numpy twin."""
 
 from __future__ import annotations
 
+import ast
 import importlib
 import re
 import sys
@@ -56,8 +57,22 @@ def _render(example, profile: str):
 
 
 def test_example_imports_only_passkit(example):
-    source = Path(example.__file__).read_text()
-    assert "passkit.core" not in source and "import passkit" in source
+    """Of passkit the example uses the public API only: ``passkit`` and its public modules, never ``passkit.core``
+    (imported, from-imported or reached as an attribute); its other imports are the standard library and numpy."""
+    tree = ast.parse(Path(example.__file__).read_text())
+    modules = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
+    froms = [node for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)]
+    assert all(node.level == 0 for node in froms)
+    modules |= {node.module for node in froms}
+    ours = {m for m in modules if m.split(".")[0] == "passkit"}
+    assert "passkit" in ours
+    for module in ours:
+        assert module.split(".")[1:2] != ["core"] and not any(part.startswith("_") for part in module.split(".")), module
+        importlib.import_module(module)
+    assert not [alias.name for node in froms if node.module == "passkit" for alias in node.names if alias.name == "core"]
+    assert not [node for node in ast.walk(tree) if isinstance(node, ast.Attribute) and node.attr == "core"
+                and isinstance(node.value, ast.Name) and node.value.id == "passkit"]
+    assert {m.split(".")[0] for m in modules - ours} <= set(sys.stdlib_module_names) | {"numpy"}
 
 
 @pytest.mark.parametrize("inherits", ["iphone4s", "iphone4"])

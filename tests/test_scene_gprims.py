@@ -546,12 +546,31 @@ def test_bad_input_warns_once_naming_the_prim_and_never_raises(tmp_path, caplog)
     assert np.allclose(np.linalg.norm(fallback.positions[:12], axis=1), gprims.FALLBACK_WIDTH * 2 / 2)
 
 
-def test_bad_gprims_render_from_the_cli_without_a_traceback(tmp_path):
+#: the prims of BAD that are not drawn at all (the others draw what is valid of them)
+SKIPPED = ("/NegativeSphere", "/FlatCylinder", "/NegativeCone", "/BadCapsule", "/ZeroPlane", "/NanCube", "/Empty", "/Mismatch", "/Hermite", "/NoPoints")
+
+
+def test_bad_gprims_render_from_the_cli_without_a_traceback(tmp_path, capsys):
+    """One ``passkit: warning:`` line per bad prim, and the image of the stage without the prims it skips."""
+    from passkit.cli import main
+
     path = tmp_path / "bad.usda"
     path.write_text(BAD)
-    out = tmp_path / "bad.png"
-    passkit.render(str(path), str(out), profile=str(tiny_profile(tmp_path)), pipeline="forward")
-    assert out.exists()
+    profile = str(tiny_profile(tmp_path))
+    assert main(["render", str(path), "-o", str(tmp_path / "bad.png"), "--profile", profile, "--pipeline", "forward"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert all(line.startswith(("passkit: warning: /", "passkit: info: ")) for line in lines), lines
+    warned = [line.removeprefix("passkit: warning: ").split(":")[0] for line in lines if line.startswith("passkit: warning: ")]
+    assert sorted(warned) == sorted([*SKIPPED, "/TooShort", "/BadWidths", "/PointWidths", "/NoWidths"])
+    assert all(line.endswith("; not drawn") for line in lines if line.split(": ")[2] in SKIPPED)
+    stage = Usd.Stage.Open(str(path))
+    for prim in SKIPPED:
+        stage.GetPrimAtPath(prim).SetActive(False)
+    stage.GetRootLayer().Export(str(tmp_path / "valid.usda"))
+    passkit.render(str(tmp_path / "valid.usda"), str(tmp_path / "valid.png"), profile=profile, pipeline="forward")
+    image, valid = read_image(str(tmp_path / "bad.png"))[0], read_image(str(tmp_path / "valid.png"))[0]
+    assert (image[..., :3].max(axis=2) > 0).sum() > 50  # the curves, points and the capsule of height 0 are drawn
+    np.testing.assert_array_equal(image, valid)
 
 
 # --------------------------------------------------------------------------- doubleSided in every pass

@@ -327,11 +327,15 @@ def test_usdlux_diffuse_and_specular_multipliers(tmp_path, pipeline):
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 @pytest.mark.parametrize("profile", ["iphone4s", "desktop"])
 def test_sh_demo_checks(pipeline, profile):
+    """The demo stage is clean: no validator or schema warning, every program compiles in the profile's dialect."""
     proc = subprocess.run(
         [sys.executable, "-m", "passkit", "check", str(ROOT / "stages" / "sh_demo.usda"), "--pipeline", pipeline, "--profile", profile],
         capture_output=True, text=True,
     )
     assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    dialect = {"iphone4s": "glsl_es_100", "desktop": "glsl_330"}[profile]
+    assert proc.stdout.startswith(f"ok: pipeline '{pipeline}' under profile '{profile}' ({dialect}): "), proc.stdout
 
 
 def test_modifier_works_only_when_its_environment_changes(monkeypatch):
