@@ -42,6 +42,8 @@ from report import ROOT, write_results  # noqa: E402
 
 SEED = "stages/seed_scene.usda"
 RATE_HZ = 60  # mouse events a second during a drag
+MIN_FRAMES = 2  # a measurement lasts until this many frames came back, however long a loaded machine takes
+STALL_S = 300  # ... and gives up (an error naming the wait) after this many seconds; Chromium's launch and waits too
 CHROMIUM = "/usr/bin/chromium"
 
 
@@ -78,7 +80,7 @@ async def _idle(ws, hello: dict) -> None:
 
 
 async def _socket(url: str, seconds: float, mode: str) -> dict:
-    """Drive the viewer over its WebSocket for ``seconds``: ``orbit`` (a step every 1/RATE_HZ s) or ``play``."""
+    """Drive the viewer over its WebSocket for ``seconds`` (longer until ``MIN_FRAMES`` came back): ``orbit`` (a step every 1/RATE_HZ s) or ``play``."""
     async with aiohttp.ClientSession() as http:
         async with http.ws_connect(url.replace("http://", "ws://") + "ws", max_msg_size=0) as ws:
             hello = None
@@ -111,7 +113,9 @@ async def _socket(url: str, seconds: float, mode: str) -> dict:
             if mode == "play":
                 await ws.send_str(json.dumps({"time": hello["time_range"][0] + 1}))
                 sent += 1
-            while time.perf_counter() < end:
+            while time.perf_counter() < end or len(headers) < MIN_FRAMES:
+                if time.perf_counter() > start + STALL_S:
+                    raise SystemExit(f"view_bench: {len(headers)} of {MIN_FRAMES} frames in {STALL_S} s of {mode}; is the server rendering?")
                 if mode == "orbit":
                     sent += 1
                     await ws.send_str(json.dumps({"camera": "", "orbit": {"azimuth": (hello["default_orbit"]["azimuth"] + sent) % 360}}))
@@ -131,8 +135,9 @@ def _chromium(url: str, seconds: float) -> dict:
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--headless", "--no-sandbox", "--disable-gpu"])
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--headless", "--no-sandbox", "--disable-gpu"], timeout=STALL_S * 1000)
         page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.set_default_timeout(STALL_S * 1000)  # a loaded machine takes Chromium past playwright's 30 s default
         page.goto(url)
         page.wait_for_function("() => Number(document.getElementById('frame').dataset.frames) > 0")
         box = page.locator("#frame").bounding_box()

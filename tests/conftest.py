@@ -99,6 +99,9 @@ def cli_env(testplugin_path) -> dict[str, str]:
 
 # --------------------------------------------------------------------------- the browser
 
+#: how long a launch or any page wait may take before it fails: a bound for a hang, not a speed (a loaded
+#: machine once took Chromium past playwright's 30 s default to start)
+BROWSER_WAIT_MS = 300_000
 #: Debian's chromium, headless, with nothing that reaches the network by itself
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
@@ -112,14 +115,29 @@ def chromium_path() -> str:
                 "(apt-get install chromium; .ci/run does); the browser tests need a real browser")
 
 
+class _Browser:
+    """playwright's Browser whose ``new_context`` waits up to ``BROWSER_WAIT_MS`` (a page may set its own)."""
+
+    def __init__(self, browser):
+        self._browser = browser
+
+    def new_context(self, **options):
+        context = self._browser.new_context(**options)
+        context.set_default_timeout(BROWSER_WAIT_MS)
+        return context
+
+    def __getattr__(self, name):
+        return getattr(self._browser, name)
+
+
 @pytest.fixture(scope="module")
 def browser():
     """One headless Chromium per module, driven by playwright (its own browser download is never used)."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        chromium = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
-        yield chromium
+        chromium = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS, timeout=BROWSER_WAIT_MS)
+        yield _Browser(chromium)
         chromium.close()
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from conftest import TINY_PROFILE, make_stage
 
-TIMEOUT_S = 60
+TIMEOUT_S = 300  # a bound for a hung child, not a speed: a loaded 2-core machine took a CLI call past 30 s
 
 
 @pytest.fixture

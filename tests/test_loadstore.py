@@ -227,7 +227,7 @@ def test_graph_and_check_commands_show_the_actions(cli_env, tmp_path):
     stage = make_stage(tmp_path)
 
     def run(*args):
-        proc = subprocess.run([sys.executable, "-m", "passkit", *map(str, args)], capture_output=True, text=True, timeout=60, cwd=tmp_path, env=cli_env)
+        proc = subprocess.run([sys.executable, "-m", "passkit", *map(str, args)], capture_output=True, text=True, timeout=300, cwd=tmp_path, env=cli_env)
         assert proc.returncode == 0, proc.stderr
         return proc.stdout
 

@@ -412,14 +412,18 @@ def dask_cluster(tmp_path, cli_env):
     scheduler_file = tmp_path / "scheduler.json"
     procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(scheduler_file)], env=cli_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
-        deadline = time.monotonic() + 60
-        while not scheduler_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(scheduler_file.read_text())["address"]
+        deadline = time.monotonic() + 300  # a bound for a hang, not a speed
+        address = None
+        while address is None:  # the file appears before it is whole
+            assert time.monotonic() < deadline and procs[0].poll() is None, "the dask scheduler wrote no scheduler file"
+            try:
+                address = json.loads(scheduler_file.read_text())["address"]
+            except (FileNotFoundError, json.JSONDecodeError, KeyError):
+                time.sleep(0.1)
         for _ in range(2):
             procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--no-nanny", "--nthreads", "1", "--no-dashboard"], env=cli_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        with distributed.Client(address, timeout=30) as client:
-            client.wait_for_workers(2, timeout=60)
+        with distributed.Client(address, timeout=300) as client:
+            client.wait_for_workers(2, timeout=300)
         yield address
     finally:
         for proc in reversed(procs):
@@ -487,11 +491,12 @@ def test_sigterm_stops_the_run_keeping_finished_cells(tmp_path, cli_env):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "passkit", "matrix", "run", str(path), "--out", str(out), "--workers", "2"]
     proc = subprocess.Popen(cmd, env=cli_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not list((out / "cells").rglob("*.json")):
+    deadline = time.monotonic() + 600  # a bound for a hang: the signal goes once a cell is recorded
+    while not list((out / "cells").rglob("*.json")):
+        assert proc.poll() is None and time.monotonic() < deadline, "the run recorded no cell"
         time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=300)
     assert proc.returncode == 143, err
     assert err.strip().splitlines()[-1].startswith("passkit: error: matrix run terminated") and "--resume" in err
     partial = json.loads((out / "results.json").read_text())

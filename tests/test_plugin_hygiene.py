@@ -26,7 +26,7 @@ from passkit.core.plugins import API_ATTRIBUTE, api_compatible, build_registry, 
 
 from conftest import make_stage
 
-TIMEOUT_S = 60
+TIMEOUT_S = 300  # a bound for a hung child, not a speed: a loaded 2-core machine took a CLI call past 30 s
 MAJOR, MINOR = parse_api_version(passkit.API_VERSION)
 HOOKS = sorted(n for n in dir(hookspecs) if n.startswith("passkit_"))
 

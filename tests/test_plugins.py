@@ -214,7 +214,7 @@ def test_entry_point_that_fails_to_import_names_it(tmp_path, monkeypatch, source
 def test_cli_names_a_broken_plugin(tmp_path):
     site = _broken_dist(tmp_path, 'raise RuntimeError("kaboom")\n')
     proc = subprocess.run(
-        [sys.executable, "-m", "passkit", "passes"], capture_output=True, text=True, timeout=60, env={**_env(), "PYTHONPATH": str(site)}
+        [sys.executable, "-m", "passkit", "passes"], capture_output=True, text=True, timeout=300, env={**_env(), "PYTHONPATH": str(site)}
     )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()

@@ -26,12 +26,13 @@ def test_a_signal_stops_a_sequence_between_whole_frames(tmp_path, sig, status):
     profile = tiny_profile(tmp_path, 48, 32)
     proc = subprocess.Popen([sys.executable, "-m", "passkit", "render", str(ROOT / "stages" / "footik_demo.usda"), "--frames", "1:400",
                              "-o", str(out / "f_####.png"), "--profile", str(profile)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 240
-    while len(list(out.glob("f_*.png"))) < 3 and time.monotonic() < deadline and proc.poll() is None:
+    deadline = time.monotonic() + 600  # a bound for a hang: the signal goes once 3 frames are written
+    while len(list(out.glob("f_*.png"))) < 3:
+        assert proc.poll() is None, "the render ended before the signal"
+        assert time.monotonic() < deadline, "no 3 frames written in 600 s"
         time.sleep(0.05)
-    assert proc.poll() is None, "the render ended before the signal"
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=300)
     assert proc.returncode == status, err
     lines = [ln for ln in err.splitlines() if ln.startswith("passkit: error:")]
     assert len(lines) == 1 and "Traceback" not in err, err

@@ -13,7 +13,7 @@ from passkit.stage import open_stage
 from passkit.core.usdcheck import EXCLUDED, Finding, validate_stage, validator_names
 
 STAGES = Path(__file__).resolve().parents[1] / "stages"
-TIMEOUT_S = 60
+TIMEOUT_S = 300  # a bound for a hung child, not a speed: a loaded 2-core machine took a CLI call past 30 s
 
 
 def faulty_stage(path: Path) -> Path:

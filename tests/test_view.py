@@ -40,7 +40,8 @@ from passkit.view.worker import Latest
 ROOT = Path(__file__).resolve().parents[1]
 BASIC = "stages/basic.usda"
 MRT = "testplugin.mrt_demo"
-START_S = 90  # a cold start on a loaded CI machine: imports, the stage, shaders, the first frame
+START_S = 300  # a bound for a hang: a cold start on a loaded machine (imports, the stage, shaders, the first frame)
+STOP_S = 120  # ... and for the stop after SIGINT
 
 
 class Server:
@@ -69,10 +70,10 @@ class Server:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
-                self.proc.wait(timeout=30)
+                self.proc.wait(timeout=STOP_S)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
-                pytest.fail("passkit view did not stop within 30 s of SIGINT")
+                pytest.fail(f"passkit view did not stop within {STOP_S} s of SIGINT")
         self._log.close()
         return self.proc.returncode
 
@@ -99,7 +100,6 @@ class Tab:
     def __init__(self, browser, url: str):
         self.context = browser.new_context(viewport={"width": 1400, "height": 900})
         self.page = self.context.new_page()
-        self.page.set_default_timeout(30_000)
         self.requests: list[str] = []
         self.errors: list[str] = []
         self.page.on("request", lambda r: self.requests.append(r.url))
@@ -517,11 +517,12 @@ def test_the_mailbox_keeps_only_the_latest_request():
     def consumer():
         while (item := box.take()) is not None:
             taken.append(item)
-            gate.wait(5)  # a slow render
+            gate.wait(60)  # a slow render, until the test lets it finish (the bound only ends a failed test)
 
     def wait_for(count: int) -> None:
-        deadline = time.monotonic() + 5
-        while len(taken) < count and time.monotonic() < deadline:
+        deadline = time.monotonic() + 60
+        while len(taken) < count:
+            assert time.monotonic() < deadline, f"the consumer took {taken}, not {count} items, in 60 s"
             time.sleep(0.01)
 
     worker = threading.Thread(target=consumer)
@@ -534,5 +535,5 @@ def test_the_mailbox_keeps_only_the_latest_request():
     gate.set()
     wait_for(2)
     box.close()
-    worker.join(5)
+    worker.join(60)
     assert taken == [1, 11] and not worker.is_alive()
