@@ -10,6 +10,8 @@
 * ``gl``: the process-wide headless GL context.
 * ``browser``: a headless Debian ``chromium`` through playwright (module
   scope); ``keep_artifact`` copies a screenshot to ``$PASSKIT_ARTIFACTS``.
+* the markers ``gl``, ``browser``, ``slow`` and ``fast``: applied and checked by
+  the plugin ``tests/marking.py`` (``docs/testing.md``).
 * ``make_stage(tmp_path, ...)``: a small .usda (plane, SphereLight with
   ``treatAsPoint`` and passkit's linear falloff, camera, UsdRender.Settings prim) written into ``tmp_path``.
 """
@@ -24,6 +26,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+pytest_plugins = ["marking"]
 
 TESTS = Path(__file__).resolve().parent
 TESTPLUGIN_SRC = TESTS / "testplugin"

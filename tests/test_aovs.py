@@ -116,6 +116,7 @@ def grey(x):
 # --------------------------------------------------------------------------- the PNG is the view of the raw EXR layer
 
 
+@pytest.mark.gl
 def test_lpp_views_are_functions_of_the_exr(tmp_path, stage):
     aovs = ["shadow_mask", "depth", "gbuffer", "light_buffer", "scene_hdr"]
     raw, png, _ = render_both(tmp_path, stage, "lpp", aovs, **{"lpp.gbuffer.layout": "depth"})
@@ -127,6 +128,7 @@ def test_lpp_views_are_functions_of_the_exr(tmp_path, stage):
     assert_view(png["scene_hdr"], srgb_encode(raw["scene_hdr"][..., :3]), "scene_hdr")
 
 
+@pytest.mark.gl
 def test_packed_gbuffer_view_is_the_decoded_normal(tmp_path, stage):
     raw, png, _ = render_both(tmp_path, stage, "lpp", ["gbuffer", "depth"], **{"lpp.gbuffer.layout": "packed"})
     g = raw["gbuffer"].astype(np.float64)
@@ -136,6 +138,7 @@ def test_packed_gbuffer_view_is_the_decoded_normal(tmp_path, stage):
     assert_view(png["depth"], expected_depth(raw["depth"][..., 0].astype(np.float64), proj), "depth (renderbuffer of the packed layout)")
 
 
+@pytest.mark.gl
 def test_forward_views_are_functions_of_the_exr(tmp_path, stage):
     raw, png, _ = render_both(tmp_path, stage, "forward", ["normals", "depth"])
     assert_view(png["normals"], expected_normal(raw["normals"][..., :3]), "normals")
@@ -143,6 +146,7 @@ def test_forward_views_are_functions_of_the_exr(tmp_path, stage):
     assert_view(png["depth"], expected_depth(raw["depth"][..., 0].astype(np.float64), proj), "depth")
 
 
+@pytest.mark.gl
 def test_exr_keeps_depth_in_32_bit_float(tmp_path, stage):
     """Half floats step by 1/2048 near depth 1: the depth layer must be 32-bit to be raw."""
     raw, _, spec = render_both(tmp_path, stage, "forward", ["depth", "normals"])
@@ -156,6 +160,7 @@ def test_exr_keeps_depth_in_32_bit_float(tmp_path, stage):
 # --------------------------------------------------------------------------- what the pictures mean
 
 
+@pytest.mark.gl
 def test_shadow_mask_png_is_grey_and_dark_where_the_sun_is_blocked(tmp_path, stage):
     profile = str(tiny_profile(tmp_path))
     passkit.render(str(stage), str(tmp_path / "lit.exr"), profile=profile, pipeline="lpp", camera="/Camera", overrides={"csm.enable": "false"})
@@ -171,6 +176,7 @@ def test_shadow_mask_png_is_grey_and_dark_where_the_sun_is_blocked(tmp_path, sta
     assert mask[blocked, 0].mean() < 0.25 and mask[open_, 0].min() > 0.9
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("inherits", ["desktop", "iphone4"])  # rgba16f raw normals; rgba8 n * 0.5 + 0.5
 def test_normals_png_of_the_ground_is_up(tmp_path, stage, inherits):
     profile = str(tiny_profile(tmp_path, inherits=inherits))
@@ -181,6 +187,7 @@ def test_normals_png_of_the_ground_is_up(tmp_path, stage, inherits):
     assert np.all(normals[0] == 0.0)  # the top row sees past the ground: background, black
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("layout", ["depth", "packed"])
 def test_gbuffer_png_shows_the_view_space_normal(tmp_path, stage, layout):
     """The ground's normal in view space, camera pitched 45 degrees down: (0, cos 45, sin 45)."""
@@ -192,6 +199,7 @@ def test_gbuffer_png_shows_the_view_space_normal(tmp_path, stage, layout):
     np.testing.assert_allclose(g[-12:].reshape(-1, 3).mean(0), [0.5, c, c], atol=2 * STEP)
 
 
+@pytest.mark.gl
 def test_depth_png_increases_with_distance(tmp_path, stage):
     profile = str(tiny_profile(tmp_path))
     passkit.render(str(stage), str(tmp_path / "out.png"), profile=profile, pipeline="lpp", camera="/Camera", aovs=["depth"])
@@ -203,6 +211,7 @@ def test_depth_png_increases_with_distance(tmp_path, stage):
     assert np.all(depth[0] == 1.0)  # nothing drawn: white
 
 
+@pytest.mark.gl
 def test_iphone4_range_encoded_targets_are_decoded(tmp_path, stage):
     """No float targets: the light buffer and scene target hold value / 4, the 8-bit normals n * 0.5 + 0.5."""
     profile = str(tiny_profile(tmp_path, inherits="iphone4"))
@@ -226,6 +235,7 @@ def test_iphone4_range_encoded_targets_are_decoded(tmp_path, stage):
 # --------------------------------------------------------------------------- csm's packed atlas: twin against the GPU
 
 
+@pytest.mark.gl
 def test_packed_shadow_atlas_unpacks_to_its_depth_attachment(tmp_path, stage):
     """Without depth textures the atlas is depth packed in RGBA8 beside a depth24 attachment of the same draw."""
     profile = tiny_profile(tmp_path, inherits="iphone4s", extra="[caps]\ndepth_texture = false\n")
@@ -327,6 +337,8 @@ def test_broken_view_callable_is_one_line_naming_pass_and_resource():
         display.apply(lambda p, i: 1 / 0, px([0.1, 0.2, 0.3, 1.0]), info(), pass_name="my.pass", resource="r")
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_third_party_plugin_view(with_testplugin, tmp_path):
     """testplugin_b declares its own view (channel B as grey: white in the upper half)."""
     out = tmp_path / "mrt.png"

@@ -94,6 +94,8 @@ def check_lpp_comparisons(data: dict, table: str) -> None:
         assert has_row(table, label, f"{variants[label]['frame_ms']:.2f}")
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_lpp_comparisons_quick(tmp_path):
     run_quick("lpp_comparisons", tmp_path)
     data = json.loads((tmp_path / "lpp_comparisons.json").read_text())
@@ -101,6 +103,8 @@ def test_lpp_comparisons_quick(tmp_path):
     check_lpp_comparisons(data, (tmp_path / "lpp_comparisons.md").read_text())
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_skinning_bench_quick(tmp_path):
     run_quick("skinning_bench", tmp_path, "--copies", "1")
     data = json.loads((tmp_path / "skinning_bench.json").read_text())
@@ -141,6 +145,7 @@ def test_footik_bench_quick(tmp_path):
     assert "ms per character per frame" in table
 
 
+@pytest.mark.slow
 def test_triangulate_bench_quick(tmp_path):
     run_quick("triangulate_bench", tmp_path)  # exits non-zero if the seed scene's triangles changed
     data = json.loads((tmp_path / "triangulate_bench.json").read_text())
@@ -195,6 +200,8 @@ def check_post_comparison(data: dict, table: str) -> None:
         assert has_row(table, stem, f"{a:.2f}", f"{b:.2f}", f"{b / a:.2f}")
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_post_comparison_quick(tmp_path):
     run_quick("post_comparison", tmp_path)
     data = json.loads((tmp_path / "post_comparison.json").read_text())
@@ -211,6 +218,8 @@ def _strict_json(path: Path):
     return json.loads(path.read_text(), parse_constant=reject)
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_run_quick(tmp_path):
     """``benchmarks/run.py --quick``: the one benchmark command, end to end, in its CI mode."""
     run_quick("run", tmp_path, timeout=420)
@@ -294,6 +303,7 @@ def _check_trace(path: Path, passes: list[str]) -> None:
     assert trace["otherData"]["frame_ms"] > 0 and trace["otherData"]["timing"] in ("finish", "query")
 
 
+@pytest.mark.gl
 def test_bench_trace(tmp_path):
     from passkit.core.bench import bench
 
@@ -302,6 +312,7 @@ def test_bench_trace(tmp_path):
     _check_trace(out, list(res["passes_ms"]))
 
 
+@pytest.mark.gl
 def test_cli_bench_trace(tmp_path, capsys):
     from passkit.cli import main
 
@@ -313,6 +324,8 @@ def test_cli_bench_trace(tmp_path, capsys):
     assert main(["bench", str(ROOT / "stages" / "basic.usda"), "--frames", "2", "--trace", str(tmp_path / "missing" / "t.json")]) == 2
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_instancing_bench_quick(tmp_path):
     run_quick("instancing_bench", tmp_path)
     data = json.loads((tmp_path / "instancing_bench.json").read_text())
@@ -331,6 +344,8 @@ def test_instancing_bench_quick(tmp_path):
                        f"{row['ratio_to_desktop_instanced']:.2f}")
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_matrix_bench_quick(tmp_path):
     run_quick("matrix_bench", tmp_path)
     data = json.loads((tmp_path / "matrix_bench.json").read_text())
@@ -346,6 +361,8 @@ def test_matrix_bench_quick(tmp_path):
         assert has_row(table, run, f"8 {run}", f"{r['wall_s']:.1f}", f"{r['cells_ms'] / 1e3:.1f}", f"{r['overhead']:.2f}", f"{r['cells_per_minute']:.0f}")
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_sequence_bench_quick(tmp_path):
     run_quick("sequence_bench", tmp_path, timeout=600)
     data = json.loads((tmp_path / "sequence_bench.json").read_text())
@@ -375,6 +392,7 @@ def test_sequence_bench_quick(tmp_path):
     assert has_row(table, str(long_), f"{seq[str(long_)]['wall_s']:.1f}", f"{seq[str(long_)]['peak_rss_mb']:.0f}")
 
 
+@pytest.mark.slow
 def test_view_bench_quick(tmp_path):
     run_quick("view_bench", tmp_path, timeout=600)
     data = json.loads((tmp_path / "view_bench.json").read_text())

@@ -70,6 +70,7 @@ def render_quad(tmp_path, pipeline, **kwargs) -> Path:
     return out
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize(
     "pipeline, orthographic",
     [("forward", True), ("lpp", True), ("lpp", False)],
@@ -87,6 +88,7 @@ def test_the_quad_covers_half_the_width(tmp_path, pipeline, orthographic):
     assert inner.min() > 0.97 * inner.max()
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("orthographic", [True, False], ids=["orthographic", "perspective"])
 def test_aperture_offsets_shift_the_image(tmp_path, orthographic):
     """Offsets (5, 2) tenths move the window by 5/40 of its width and 2/26.67 of its height:
@@ -120,6 +122,7 @@ def exposure_stage(tmp_path: Path, exposure: float) -> Path:
     return path
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("inherits, combined", [("desktop", True), ("iphone4", False)], ids=["half-float-combined", "rgba8-separate-chain"])
 def test_camera_exposure_is_post_exposure(tmp_path, inherits, combined):
     """Camera ``exposure = 1`` doubles the radiance post grades: the image of ``post.exposure = 1``."""
@@ -179,6 +182,7 @@ def _frame(session: Session) -> np.ndarray:
         session.close()
 
 
+@pytest.mark.gl
 def test_an_explicit_camera_overrides_the_stages_without_editing_it(tmp_path, caplog):
     """A passkit.model.Camera renders exactly as the prim it was read from, reads no camera from the stage
     (no info line about the choice) and authors nothing: the session layer stays empty."""
@@ -203,6 +207,7 @@ def test_an_explicit_camera_overrides_the_stages_without_editing_it(tmp_path, ca
     assert not np.array_equal(_frame(orbiting), pixels)
 
 
+@pytest.mark.gl
 def test_a_session_with_other_settings_takes_over_the_extracted_scene(tmp_path):
     """take_scene: the second session starts without extracting again and renders what a fresh one renders;
     one with another default light or camera does not take it."""

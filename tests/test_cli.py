@@ -66,6 +66,8 @@ def files_in(folder: Path) -> set[str]:
 # --------------------------------------------------------------------------- success
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_render_writes_the_back_buffer_png(cli, stage, tmp_path):
     before = stage.read_bytes()
     out = tmp_path / "out.png"
@@ -79,6 +81,7 @@ def test_render_writes_the_back_buffer_png(cli, stage, tmp_path):
     assert files_in(tmp_path) == {stage.name, "out.png"}  # no temp file left behind
 
 
+@pytest.mark.gl
 def test_render_default_output_beside_cwd_and_stage_resolution(cli, tmp_path):
     stage = make_stage(tmp_path, "sized.usda", resolution=(40, 20))
     work = tmp_path / "work"
@@ -88,6 +91,7 @@ def test_render_default_output_beside_cwd_and_stage_resolution(cli, tmp_path):
     assert (spec.width, spec.height) == (40, 20)
 
 
+@pytest.mark.gl
 def test_render_frame_range(cli, stage, tmp_path):
     out = tmp_path / "seq"
     out.mkdir()
@@ -101,6 +105,8 @@ def test_render_frame_range(cli, stage, tmp_path):
         assert spec.get_string_attribute("passkit:time") == str(int(n[4:8]))
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_render_testplugin_pipelines_under_desktop(cli, stage, tmp_path):
     for pipeline in ("testplugin.mrt_demo", "testplugin.glsl330_demo"):
         out = tmp_path / f"{pipeline}.png"
@@ -114,11 +120,13 @@ def test_render_testplugin_pipelines_under_desktop(cli, stage, tmp_path):
             assert px[0, 0, 0] != px[0, 1, 0]  # checkerboard
 
 
+@pytest.mark.slow
 def test_check(cli, stage):
     stdout = ok(cli("check", stage, "--profile", "iphone4s", "--pipeline", "forward"))
     assert stdout.startswith("ok: pipeline 'forward' under profile 'iphone4s' (glsl_es_100)")
 
 
+@pytest.mark.slow
 def test_check_needs_no_activated_venv_nor_system_glslang(tmp_path):
     """The venv's ``passkit`` script with PATH=/usr/bin:/bin: the validator comes from the installed wheel."""
     script = Path(sys.executable).parent / "passkit"
@@ -132,6 +140,7 @@ def test_check_needs_no_activated_venv_nor_system_glslang(tmp_path):
     assert proc.stdout.startswith("ok: pipeline 'lpp' under profile 'iphone4s' (glsl_es_100)")
 
 
+@pytest.mark.slow
 def test_graph_text_dot_and_json(cli, stage, tmp_path):
     stdout = ok(cli("graph", stage, "--profile", "iphone4s", "--pipeline", "forward"))
     assert "pipeline forward under profile iphone4s" in stdout
@@ -149,6 +158,7 @@ def test_graph_text_dot_and_json(cli, stage, tmp_path):
     assert '"pass:forward.shade"' in text and '"res:scene_hdr"' in text
 
 
+@pytest.mark.slow
 def test_profiles(cli):
     stdout = ok(cli("profiles"))
     names = [line.split()[0] for line in stdout.splitlines()]
@@ -157,6 +167,7 @@ def test_profiles(cli):
     assert {p["name"] for p in data} >= {"desktop", TINY_PROFILE}
 
 
+@pytest.mark.slow
 def test_profiles_show(cli):
     stdout = ok(cli("profiles", "show", "iphone4s"))
     assert "backbuffer 480x320, internal 360x300" in stdout
@@ -189,6 +200,7 @@ def test_plugins(cli):
     assert "passkit_testplugin (passkit-testplugin)" in rows["testplugin"]
 
 
+@pytest.mark.gl
 def test_bench_json(cli, stage, tmp_path):
     out = tmp_path / "bench.json"
     stdout = ok(cli("bench", stage, "--profile", TINY_PROFILE, "--pipeline", "forward", "--frames", 2, "--json", out))
@@ -216,6 +228,8 @@ def _pixels_and_time(path: Path):
     return buf.get_pixels(oiio.FLOAT), buf.spec().get_string_attribute("passkit:time")
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_without_frame_a_stage_without_time_range_renders_its_first_sample(cli, tmp_path):
     """usdrecord records the stage's startTimeCode, 0 when none is authored (samples hold their first value
     before it): a layer sublayering CesiumMan authors no time range, and shows the walk's first sample (time 1),
@@ -235,6 +249,7 @@ def test_without_frame_a_stage_without_time_range_renders_its_first_sample(cli, 
     assert (np.abs(start - default).max(-1) > 0.1).mean() > 0.01  # the rest pose is another picture
 
 
+@pytest.mark.gl
 def test_without_frame_the_authored_start_time_code_is_rendered(tmp_path):
     """startTimeCode = 10: the time rendered is 10 (the Python render() too); default_time=True renders the default."""
     import passkit
@@ -257,6 +272,7 @@ def test_default_time_and_frames_exclude_each_other(cli, stage):
     error(cli("render", stage, "--profile", TINY_PROFILE, "--default-time", "--frame", "1"), 2, "--default-time", "--frame")
 
 
+@pytest.mark.gl
 def test_composition_errors_reach_stderr_as_one_passkit_line_each(cli, tmp_path):
     """A missing sublayer and a missing reference: OpenUSD reports each whenever the layer is opened (passkit's
     open, a stage modifier's own), passkit once, in its own form; no raw Tf line."""
@@ -333,6 +349,7 @@ def test_bad_render_frames(cli, stage, tmp_path, frames):
     assert not list(tmp_path.glob("f_*"))
 
 
+@pytest.mark.slow
 def test_bad_bench_frames(cli, stage):
     error(cli("bench", stage, "--frames", 0), 2, "--frames")
     error(cli("bench", stage, "--frames", "x"), 2, "--frames")
@@ -370,6 +387,8 @@ def test_unsupported_output_type(cli, stage, tmp_path):
     error(cli("render", stage, "-o", tmp_path / "out.bmp"), 2, ".bmp")
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_failed_render_leaves_no_file(cli, stage, tmp_path):
     before = files_in(tmp_path)
     error(cli("render", stage, "--profile", TINY_PROFILE, "-o", tmp_path / "missing" / "out.png"), 2, "does not exist")
@@ -387,6 +406,7 @@ def test_exr_refused_without_float_targets(cli, stage, tmp_path):
 # --------------------------------------------------------------------------- exit 3: capabilities
 
 
+@pytest.mark.slow
 def test_mrt_demo_check(cli, stage):
     error(
         cli("check", stage, "--pipeline", "testplugin.mrt_demo", "--profile", "iphone4s"),
@@ -400,6 +420,7 @@ def test_mrt_demo_check(cli, stage):
     assert "2 passes, 2 programs" in stdout
 
 
+@pytest.mark.slow
 def test_glsl330_demo_check(cli, stage):
     error(
         cli("check", stage, "--pipeline", "testplugin.glsl330_demo", "--profile", "iphone4s"),
@@ -413,6 +434,7 @@ def test_glsl330_demo_check(cli, stage):
     assert "(glsl_330): 1 passes, 1 programs" in stdout
 
 
+@pytest.mark.slow
 def test_capability_exit_code_from_graph_and_render(cli, stage, tmp_path):
     error(cli("graph", stage, "--pipeline", "testplugin.mrt_demo", "--profile", "iphone4s"), 3, "max_draw_buffers")
 
@@ -441,6 +463,7 @@ def test_graph_dot_into_a_missing_folder(cli, stage, tmp_path):
     error(cli("graph", stage, "--dot", tmp_path / "missing" / "g.dot"), 2, "missing")
 
 
+@pytest.mark.gl
 def test_outputs_get_the_usual_file_mode(tmp_path, stage):
     """Atomic writes go through a private temporary file; the result has the mode a plain write gives (umask)."""
     import os
@@ -471,6 +494,8 @@ def edit_camera(stage_path: Path, **attrs) -> None:
     stage.GetRootLayer().Save()
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_the_stages_only_camera_is_used_and_named_once(cli, tmp_path, tiny_profile_toml):
     import passkit
     from passkit.core.output.image import read_image
@@ -487,6 +512,7 @@ def test_the_stages_only_camera_is_used_and_named_once(cli, tmp_path, tiny_profi
     assert cli("check", stage, "--profile", str(tiny_profile_toml), "--pipeline", "forward").stderr == ""
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize(
     "attrs, needle",
     [
@@ -505,11 +531,12 @@ def test_bad_camera_is_one_error_line(cli, tmp_path, attrs, needle):
     assert files_in(tmp_path) == before
 
 
+@pytest.mark.gl
 def test_orthographic_camera_without_focal_length_renders(cli, tmp_path, tiny_profile_toml):
     """Parallel rays: the 4 x 4 m ground is exactly the rectangle a hand-built orthographic camera sees (a perspective one sees a trapezoid)."""
     from pxr import UsdGeom
 
-    from passkit.core.image import read_image
+    from passkit.core.output.image import read_image
 
     stage = make_stage(tmp_path, "ortho.usda")
     edit_camera(stage, projection=UsdGeom.Tokens.orthographic, focalLength=0.0, horizontalAperture=60.0, verticalAperture=45.0)

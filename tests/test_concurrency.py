@@ -16,9 +16,12 @@ from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit.errors import PasskitError
 
+pytestmark = pytest.mark.gl
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_parallel_processes_writing_one_path_leave_one_whole_image(tmp_path):
     out = tmp_path / "same.png"
     profile = tiny_profile(tmp_path, 48, 32)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from marking import renders
 from pxr import Gf, Usd, UsdGeom
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,6 +52,7 @@ RANK = {"rendered": 3, "refused": 2, "crashed": 1, "timeout": 0}
 
 
 @pytest.fixture(scope="module")
+@renders
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("conformance")
     return out, conformance.run(DATA, out, pipelines=conformance.PIPELINES, size=SIZE, timeout=120)
@@ -68,6 +70,8 @@ def test_finds_every_vendored_asset():
     assert [n for n, _, _ in conformance.find_assets(DATA, ["*/meshes/*"])] == [n for n in names if "/meshes/" in n]
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 @pytest.mark.parametrize("pipeline", conformance.PIPELINES)
 @pytest.mark.parametrize("name", sorted(BOUNDS))
 def test_asset_at_its_bound(run, name, pipeline):

@@ -93,6 +93,7 @@ def analytic_shadow(points_xz: np.ndarray, light_dir) -> np.ndarray:
 LIGHT = (0.5, 1.0, 0.35)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("cascades, bound", [(4, 0.95), (1, 0.6)])
 def test_box_shadow_matches_the_analytic_projection(tmp_path, cascades, bound):
     """IoU >= 0.95 with 4 cascades; the basic map spreads 256 texels over 40 m, so its bound is 0.6."""
@@ -108,6 +109,7 @@ def test_box_shadow_matches_the_analytic_projection(tmp_path, cascades, bound):
     assert iou >= bound, f"IoU {iou:.3f}"
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("light_dir", [(0.0, 1.0, 0.0), (0.3, 1.0, -0.2), (1.0, 0.8, 0.5)])
 def test_plane_facing_the_light_has_no_acne(tmp_path, light_dir):
     stage = shadow_stage(tmp_path, light_dir, box=False)
@@ -119,6 +121,7 @@ def test_plane_facing_the_light_has_no_acne(tmp_path, light_dir):
     assert false_shadow < 0.005, f"{false_shadow:.4%} falsely shadowed"
 
 
+@pytest.mark.gl
 def test_box_shadow_under_an_orthographic_camera(tmp_path):
     """Cascades fitted to the box-shaped slices of an orthographic view (6 x 4.5 m window) still
     match the analytic shadow, and the mask is finite, in [0, 1], and lit away from the box."""
@@ -137,6 +140,7 @@ def test_box_shadow_under_an_orthographic_camera(tmp_path):
     assert iou >= 0.95, f"IoU {iou:.3f}"
 
 
+@pytest.mark.gl
 def test_shadows_reach_contact(tmp_path):
     """No peter-panning: the ground right next to the box base on the shadow side is shadowed.
 
@@ -158,6 +162,7 @@ def test_shadows_reach_contact(tmp_path):
     assert (mask[near_face] < 0.5).mean() >= 0.95
 
 
+@pytest.mark.gl
 def test_cascades_are_stable_under_sub_texel_camera_motion(tmp_path):
     """Texel snapping: a camera moved by 0.3 texel gives the same shadow lookups at fixed world points."""
     def lookups(eye):
@@ -187,6 +192,7 @@ def test_cascades_are_stable_under_sub_texel_camera_motion(tmp_path):
     assert any((lit_a[in_a] < 0.5).any() for in_a, lit_a, _ in base)  # the lookups do see the shadow
 
 
+@pytest.mark.gl
 def test_hardware_and_shader_compare_agree(tmp_path):
     stage = shadow_stage(tmp_path, LIGHT)
     a = run_frame(stage, tiny(tmp_path), csm_blur="false", csm_compare="hardware")[0].read("shadow_mask")[..., 0]
@@ -195,6 +201,7 @@ def test_hardware_and_shader_compare_agree(tmp_path):
     assert np.abs(a - b).max() <= 1.0 / 255 + 1e-6
 
 
+@pytest.mark.gl
 def test_packed_atlas_without_depth_textures(tmp_path):
     """No depth textures: depth packed into RGBA8, compared in the shader; same mask as the depth atlas."""
     stage = shadow_stage(tmp_path, LIGHT)
@@ -208,6 +215,7 @@ def test_packed_atlas_without_depth_textures(tmp_path):
     assert np.mean(np.abs(packed - ref) > 0.02) < 0.01  # 32-bit packed vs 24-bit depth: a few edge texels may differ
 
 
+@pytest.mark.gl
 def test_blur_softens_but_keeps_the_shadow(tmp_path):
     stage = shadow_stage(tmp_path, LIGHT)
     sharp = run_frame(stage, tiny(tmp_path), csm_blur="false")[0].read("shadow_mask")[..., 0]
@@ -217,6 +225,7 @@ def test_blur_softens_but_keeps_the_shadow(tmp_path):
     assert abs((soft < 0.5).mean() - (sharp < 0.5).mean()) < 0.01
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("profile", ["iphone4s", "desktop"])
 @pytest.mark.parametrize("cascades", [1, 2, 3, 4])
 def test_every_cascade_count_renders(tmp_path, profile, cascades):
@@ -238,6 +247,7 @@ def test_split_scheme_hand_values():
     np.testing.assert_allclose(cz.split_distances(1.0, 100.0, 2, 0.5), [1.0, 30.25, 100.0])
 
 
+@pytest.mark.gl
 def test_shadow_proxy_is_drawn_instead_of_the_mesh(tmp_path):
     """``passkit:shadowProxy``: the shadow comes from the proxy's shape, and the proxy itself is not rendered."""
     from pxr import Sdf
@@ -264,6 +274,7 @@ def test_shadow_proxy_is_drawn_instead_of_the_mesh(tmp_path):
     assert (want & got).sum() / (want | got).sum() >= 0.9
 
 
+@pytest.mark.gl
 def test_bad_shadow_proxy_is_a_clear_error(tmp_path):
     from pxr import Sdf
 

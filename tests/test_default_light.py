@@ -51,6 +51,7 @@ def grey_card(path: Path, *, light: bool = False, frames: bool = False, lamberti
     return path
 
 
+@pytest.mark.gl
 def test_a_bare_cube_reads_storms_value(tmp_path):
     """Storm (usdrecord) shows a bare Cube's face toward the camera at 0.80: 0.5 grey + 0.1 specular + 0.004 ambient, sRGB."""
     want = float(srgb_encode(FALLBACK_GREY + FALLBACK_SPECULAR + FALLBACK_AMBIENT))
@@ -68,6 +69,7 @@ def test_a_bare_cube_reads_storms_value(tmp_path):
         assert np.ptp(face) < 2 / 255  # the highlight is at the centre: head-on, as Storm's
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("profile, lambertian, want", [("desktop", True, 0.5), ("desktop", False, 0.604), ("iphone4s", False, 0.604)])
 def test_a_card_facing_the_camera_light(tmp_path, profile, lambertian, want):
     """The camera light has no falloff: a Lambertian 0.18 card (UsdPreviewSurface, specularColor 0) reads Storm's
@@ -103,6 +105,7 @@ def test_auto_on_and_off(tmp_path):
     assert light.range >= 2.0 * scene.camera.far  # past every visible surface
 
 
+@pytest.mark.gl
 def test_off_renders_what_the_stage_has(tmp_path):
     """No light: only the fallback surface's constant ambient (0.004 linear) remains."""
     out = tmp_path / "off.png"
@@ -110,6 +113,7 @@ def test_off_renders_what_the_stage_has(tmp_path):
     assert read_image(str(out))[0][..., :3].max() == pytest.approx(float(srgb_encode(FALLBACK_AMBIENT)), abs=1 / 255)
 
 
+@pytest.mark.gl
 def test_the_info_line_appears_once_for_a_sequence(tmp_path):
     stage = grey_card(tmp_path / "seq.usda", frames=True)
     proc = subprocess.run(

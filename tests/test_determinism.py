@@ -14,6 +14,8 @@ from scenes import tiny_profile
 
 from passkit.core.output.image import read_image
 
+pytestmark = [pytest.mark.gl, pytest.mark.slow]
+
 ROOT = Path(__file__).resolve().parents[1]
 STAGES = [p.name for p in SAMPLE_STAGES]
 

@@ -14,6 +14,8 @@ from passkit.core.config.profile import ProfileRegistry
 from passkit.core.shader.dialect import load_program
 from passkit.errors import CapabilityError
 
+pytestmark = pytest.mark.gl
+
 DATA = Path(__file__).parent / "data"
 REG = ProfileRegistry()
 

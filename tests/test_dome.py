@@ -138,6 +138,7 @@ def _render(tmp_path, pipeline, **overrides) -> np.ndarray:
     return buf.get_pixels(oiio.FLOAT)[..., :3]  # top row first
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 def test_background_is_the_map_along_the_twins_directions(tmp_path, pipeline):
     img = _block_map(tmp_path / "map.exr")

@@ -89,6 +89,7 @@ def session(tmp_path, gl):
     s.close()
 
 
+@pytest.mark.gl
 def test_every_pass_starts_from_the_default_state(session):
     seen = Probe.seen
     assert seen["cull"] == 0 and seen["depth_test"] == 0 and seen["blend"] == 0 and seen["stencil_test"] == 0
@@ -96,6 +97,7 @@ def test_every_pass_starts_from_the_default_state(session):
     assert seen["stencil_writemask"] & 0xFF == 0xFF and seen["color_writemask"] == 1
 
 
+@pytest.mark.gl
 def test_declared_state_reaches_gl(session):
     masked = Messy.masked
     assert masked["color_writemask"] == 0  # colour writes off, as declared

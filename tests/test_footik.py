@@ -343,6 +343,7 @@ def test_enable_setting_and_registration():
     assert apply_modifiers(stage, [FootIK()], Usd.TimeCode(1), {"footik.enable": False}) == []
 
 
+@pytest.mark.gl
 @pytest.mark.skipif(not DEMO.exists(), reason="stages/footik_demo.usda not generated")
 def test_render_save_modified_exports_the_override(tmp_path):
     from passkit.core.renderer import render

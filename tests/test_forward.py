@@ -19,6 +19,8 @@ import passkit
 from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 
+pytestmark = pytest.mark.gl
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

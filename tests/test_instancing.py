@@ -97,6 +97,7 @@ def render_png(tmp_path: Path, stage: Path, profile: str, name: str, pipeline: s
     return read_image(str(out))[0][..., :3]
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("profile", PROFILES)
 @pytest.mark.parametrize("pipeline", ["lpp", "forward"])
 def test_point_instancer_draws_like_its_explicit_copies(tmp_path, profile, pipeline):
@@ -128,6 +129,7 @@ def test_instance_masks_and_prototype_transforms(tmp_path):
     np.testing.assert_allclose(box.instances[0][:3, 3], want_origin, atol=2e-3)  # half-float quaternions
 
 
+@pytest.mark.gl
 def test_float_quaternions_orientationsf(tmp_path):
     a = render_png(tmp_path, instancer_stage(tmp_path / "h.usda"), "desktop", "half")
     b = render_png(tmp_path, instancer_stage(tmp_path / "f.usda", half_quaternions=False), "desktop", "float")
@@ -182,6 +184,7 @@ def vertex_uploads(stage: Path, profile: str, tmp_path: Path) -> int:
         session.close()
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("profile", PROFILES)
 def test_native_instances_share_one_upload_and_draw_the_same(tmp_path, profile):
     instanced, plain = native_stage(tmp_path / "inst.usda", True), native_stage(tmp_path / "plain.usda", False)
@@ -196,6 +199,7 @@ def test_native_instances_share_one_upload_and_draw_the_same(tmp_path, profile):
     assert ((np.abs(a - b) <= 0.03).all(axis=-1)).mean() >= 0.995
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize(
     "break_it, message",
     [

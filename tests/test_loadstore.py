@@ -223,6 +223,7 @@ def test_requesting_depth_as_an_aov_stores_it_after_its_last_test():
     assert actions(graph)["forward.transparent"]["depth"] == (LOAD, STORE)
 
 
+@pytest.mark.slow
 def test_graph_and_check_commands_show_the_actions(cli_env, tmp_path):
     stage = make_stage(tmp_path)
 
@@ -304,6 +305,7 @@ def run_small(tmp_path, mode: str, declare: dict, outputs=()):
         session.close()
 
 
+@pytest.mark.gl
 def test_poison_catches_a_pass_that_declares_a_wrong_overwrite(tmp_path):
     right = {"off": run_small(tmp_path, "off", {}), "poison": run_small(tmp_path, "poison", {})}
     assert np.array_equal(right["off"][BACKBUFFER], right["poison"][BACKBUFFER])
@@ -313,6 +315,7 @@ def test_poison_catches_a_pass_that_declares_a_wrong_overwrite(tmp_path):
     assert np.allclose(wrong[BACKBUFFER][:, :8, :3], [1.0, 0.0, 0.0])  # what t.half drew is right either way
 
 
+@pytest.mark.gl
 def test_poison_after_the_last_use_spares_what_is_needed(tmp_path):
     """``t_depth`` is dead after t.fill: discarded (poisoned here); requested as an output it is stored."""
     assert np.all(run_small(tmp_path, "off", {})["t_depth"] == 1.0)
@@ -367,6 +370,7 @@ def glass_stage(tmp_path_factory):
     return path
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize(
     "pipeline, profile, overrides, aovs",
     [
@@ -398,6 +402,7 @@ def test_results_are_the_same_with_invalidation_off_on_and_poisoned(glass_stage,
             assert np.array_equal(frames[mode][name], frames["off"][name]), (mode, name)
 
 
+@pytest.mark.gl
 def test_the_lpp_depth_is_really_discarded_after_the_transparent_pass(glass_stage):
     """Poisoned after its last use unless requested: the plan's discards act on the built-in pipeline."""
     reads = {}

@@ -143,6 +143,7 @@ def plane_geometry(scene, size):
     return p, mask, scene.camera.view, scene.camera.projection(size[0] / size[1])
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("model", ["preview", "blinn-phong"])
 @pytest.mark.parametrize("orthographic", [False, True], ids=["perspective", "orthographic"])
 @pytest.mark.parametrize("layout", ["depth", "packed"])
@@ -166,6 +167,7 @@ def test_gbuffer_read_back_matches_twins(tmp_path, layout, orthographic, model):
     np.testing.assert_allclose(encoding.decode_gloss(g[..., 3][mask], model), lobe, rtol=2e-3)
 
 
+@pytest.mark.gl
 def test_depth_copy_matches_its_twin_and_round_trips(tmp_path):
     """lpp.depth_copy holds the depth buffer to 24 bits (the lights read it instead of the attached depth)."""
     from passkit.packing import unpack_unit3
@@ -204,6 +206,7 @@ def test_sampling_an_attached_resource_is_refused(tmp_path):
         Session(str(stage), "desktop", "loop", registry=reg).compile()
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize(
     "falloff, orthographic, exponent",
     [("linear", False, 1.5), ("inverse-quadratic", False, 1.5), ("linear", True, 1.5), ("linear", False, 0.0), ("linear", False, 1e-4)],
@@ -337,6 +340,7 @@ def interior(depth: np.ndarray) -> np.ndarray:
     return np.max(second, axis=0) < 1.5e-3
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize(
     "specular, white_light_only, camera_inside, shadows, orthographic, shaped, light_range",
     [
@@ -387,6 +391,7 @@ PREVIEW_BOUNDS = {
 }
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("case", list(PREVIEW_BOUNDS))
 def test_lpp_approximates_forward_preview(tmp_path, case):
     kwargs, p99, mean = PREVIEW_BOUNDS[case]
@@ -401,6 +406,7 @@ def test_lpp_approximates_forward_preview(tmp_path, case):
         assert np.quantile(rel, 0.99) > 0.05
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize(
     "k, threshold, camera_inside, shaped, specular",
     [(1.0, 1 / 256, False, False, False), (8.0, 1 / 64, False, False, False), (8.0, 1 / 64, True, False, False), (8.0, 1 / 64, False, True, False),
@@ -441,6 +447,7 @@ def test_volumes_at_the_near_plane():
     assert volumes_at_the_near_plane(ortho, centres, radii).tolist() == [True, True, False, True]
 
 
+@pytest.mark.gl
 def test_layouts_and_stencil_modes_agree_on_the_back_buffer(tmp_path):
     stage = boxes_stage(tmp_path, specular=True, white_light_only=False)
     profile = tiny_profile(tmp_path, 160, 120)
@@ -472,6 +479,7 @@ def test_iphone4s_graph_has_one_colour_attachment_per_framebuffer():
     assert graph.resources["gbuffer"].size == (360, 300)
 
 
+@pytest.mark.gl
 def test_iphone4_takes_the_documented_fallback(tmp_path):
     session = Session(str(ROOT / "stages" / "basic.usda"), "iphone4")
     graph = session.compile()
@@ -513,6 +521,7 @@ def footprint_bounds(scene, centre, radius: float, size, eps: float = 0.01) -> t
     return int(np.sum(outside < -eps)), int(np.sum(outside <= eps))
 
 
+@pytest.mark.gl
 def test_inverse_quadratic_volumes_touch_more_pixels(tmp_path):
     """The observation of "Light Pre Pass Renderer on iPhone", as counted samples: inverse-quadratic volumes are larger.
 

@@ -125,6 +125,7 @@ def test_a_variant_switch_changes_the_material(tmp_path):
     np.testing.assert_allclose(second.diffuse_color, np.array([0.1, 0.3, 0.7]) / PI, atol=1e-6)
 
 
+@pytest.mark.gl
 def test_a_malformed_mtlx_warns_once_naming_file_and_line_and_still_renders(tmp_path):
     path = mtlx_stage(tmp_path, "malformed.mtlx", "M_broken")
     out = tmp_path / "out.png"
@@ -141,6 +142,7 @@ def test_a_malformed_mtlx_warns_once_naming_file_and_line_and_still_renders(tmp_
 # --------------------------------------------------------------------------- surfaces against closed forms
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 @pytest.mark.parametrize(
     "material, base",
@@ -183,6 +185,7 @@ def test_inline_nd_networks_read_as_the_converted_mtlx(tmp_path):
 
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("shader_id, weight, rough", [
     ("ND_standard_surface_surfaceshader", "coat", "coat_roughness"),
     ("ND_open_pbr_surface_surfaceshader", "coat_weight", "coat_roughness"),
@@ -254,6 +257,7 @@ def test_an_image_through_multiply_and_add_is_a_texture_with_scale_and_bias(tmp_
     assert m.metallic == pytest.approx(1.0)  # clamp(1.7) to [0, 1]
 
 
+@pytest.mark.gl
 def test_an_unknown_node_and_a_missing_texture_each_warn_once_and_render(tmp_path, caplog):
     for material, want in (("M_noise", (0.8, 0.8, 0.8)), ("M_missing", (0.25, 0.5, 0.75))):
         path = mtlx_stage(tmp_path, "graph.mtlx", material, name=material)
@@ -345,6 +349,7 @@ def _textured_pair(tmp_path: Path) -> tuple[Path, Path]:
     return preview_path, mtlx_path
 
 
+@pytest.mark.slow
 def test_check_reports_a_materialx_material_over_the_profile_as_a_usdpreviewsurface(tmp_path):
     """Six textures of 1100 x 4 under 4 texture units and max_texture_size 1024: `passkit check` says the same for both
     (OpenUSD's own validators, which check also runs, differ: they are left out)."""
@@ -425,6 +430,7 @@ def _render_knight(tmp_path: Path, variant: str | None = None, folder: Path = KN
     return rgb * coverage[..., None], coverage
 
 
+@pytest.mark.gl
 def test_the_textured_knight_is_within_a_flip_bound_of_storms_thumbnail_and_its_variants_differ(tmp_path):
     """The Knight's Black look (marble base colour, roughness and normal maps from its .mtlx) against Storm's
     thumbnail (FLIP 0.031 here when written, 0.353 without its .mtlx: the display-colour fallback), and its White
@@ -476,6 +482,7 @@ def test_tiledimage_is_a_repeating_linear_texture_with_its_tiling_as_the_st_affi
     np.testing.assert_allclose(tex.texture.pixels, np.round(0.5 * 255) / 255 / PI, atol=1e-6)  # linear: not decoded from sRGB
 
 
+@pytest.mark.gl
 def test_save_modified_writes_the_converted_materials(tmp_path):
     import passkit
     from pxr import Usd
@@ -490,6 +497,7 @@ def test_save_modified_writes_the_converted_materials(tmp_path):
     assert "surfaces.mtlx" in path.read_text()  # the input stays as it was
 
 
+@pytest.mark.slow
 def test_mtlx_bench_quick(tmp_path):
     import json
 
@@ -502,6 +510,7 @@ def test_mtlx_bench_quick(tmp_path):
     assert all(c["median_ms"] > 0 for c in cases.values())
 
 
+@pytest.mark.slow
 def test_check_leaves_out_the_findings_that_only_usd_core_without_usdmtlx_makes(tmp_path):
     """No MissingReferenceValidator finding for the converted layer, no ShaderSdrCompliance one for ND_* ids;
     a finding of the same validators about anything else still comes through."""

@@ -210,6 +210,7 @@ def sample(tmp_path, with_testplugin, monkeypatch, testplugin_path) -> Path:
     return write_matrix(tmp_path / "m")
 
 
+@pytest.mark.slow
 def test_sample_matrix_new_accept_pass_then_fail_on_exposure(sample, tmp_path, capsys):
     out = tmp_path / "run"
     assert run(sample, out, workers=2) == 1
@@ -252,6 +253,8 @@ def test_sample_matrix_new_accept_pass_then_fail_on_exposure(sample, tmp_path, c
     assert summary["outcomes"]["fail"] == lpp_cells and summary["unexpected"] == lpp_cells
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_agreement_record_spares_flip_on_the_same_pixels(tmp_path, monkeypatch, gl):
     """ipad2 inherits iphone4s's reference (close, not identical): accept records the agreement,
     and a later run with the same pixels passes on it without evaluating FLIP."""
@@ -275,6 +278,7 @@ def test_agreement_record_spares_flip_on_the_same_pixels(tmp_path, monkeypatch, 
     assert cells_of(tmp_path / "third")["basic/ipad2/forward/default/default"]["outcome"] == "fail"
 
 
+@pytest.mark.gl
 def test_refusal_that_appears_or_stops_is_a_change(tmp_path, with_testplugin):
     stage = small_stage(ROOT / "stages" / "basic.usda", tmp_path / "s")
     path = tmp_path / "m.toml"
@@ -289,6 +293,7 @@ def test_refusal_that_appears_or_stops_is_a_change(tmp_path, with_testplugin):
     assert (cell["outcome"], cell["expected"], cell["expected_outcome"]) == ("new", False, "refused (max_draw_buffers)")
 
 
+@pytest.mark.gl
 def test_missing_scene_and_corrupt_reference_are_error_cells(tmp_path, capsys):
     stage = small_stage(ROOT / "stages" / "basic.usda", tmp_path / "s")
     path = tmp_path / "m.toml"
@@ -305,6 +310,7 @@ def test_missing_scene_and_corrupt_reference_are_error_cells(tmp_path, capsys):
     assert basic["image"] is not None  # the render itself succeeded and is kept
 
 
+@pytest.mark.gl
 def test_rerun_marks_a_cell_whose_renders_differ_flaky(tmp_path, monkeypatch):
     from passkit.matrix.worker import CellRenderer
 
@@ -329,6 +335,7 @@ def test_rerun_marks_a_cell_whose_renders_differ_flaky(tmp_path, monkeypatch):
     assert cell["outcome"] == "flaky" and "render 3 of 3 differs from the first: 1 pixels" in cell["message"]
 
 
+@pytest.mark.gl
 def test_interrupted_run_keeps_its_cells_and_resume_finishes(tmp_path, monkeypatch, capsys):
     from passkit.matrix import runner
     from passkit.matrix.worker import CellRenderer
@@ -382,6 +389,8 @@ def _same_images(a: Path, b: Path) -> None:
             assert np.array_equal(pa, pb), cid
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_serial_workers_and_merged_shards_agree(accepted_small, tmp_path):
     serial, pool = tmp_path / "serial", tmp_path / "pool"
     assert run(accepted_small, serial) == 0
@@ -432,6 +441,8 @@ def dask_cluster(tmp_path, cli_env):
             proc.wait(timeout=30)
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_dask_cluster_gives_the_serial_outcomes(accepted_small, tmp_path, dask_cluster):
     serial, remote = tmp_path / "serial", tmp_path / "remote"
     assert run(accepted_small, serial) == 0
@@ -442,6 +453,7 @@ def test_dask_cluster_gives_the_serial_outcomes(accepted_small, tmp_path, dask_c
     _same_images(serial, remote)
 
 
+@pytest.mark.gl
 def test_scene_bundle_carries_its_dependencies(tmp_path, gl):
     """No shared file system: a scene travels with its layers and textures and renders the same from the bundle."""
     from passkit.core.capture import capture
@@ -469,6 +481,7 @@ def test_unreachable_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
     assert "--scheduler tcp://127.0.0.1:9: cannot connect" in one_error_line(capsys)
 
 
+@pytest.mark.gl
 def test_unused_references_are_listed(tmp_path, capsys):
     stage = small_stage(ROOT / "stages" / "basic.usda", tmp_path / "s")
     path = tmp_path / "m.toml"
@@ -480,6 +493,8 @@ def test_unused_references_are_listed(tmp_path, capsys):
     assert summary["unused_references"] == [Path(os.path.relpath(stale, tmp_path / "run")).as_posix()]
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_sigterm_stops_the_run_keeping_finished_cells(tmp_path, cli_env):
     """A farm's SIGTERM: exit 143 with one line, the finished cells recorded, --resume completes the run."""
     import signal

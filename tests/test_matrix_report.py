@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from conftest import keep_artifact
+from marking import renders
 
 from passkit.core.output.image import write_display
 from passkit.errors import PasskitError
@@ -87,6 +88,7 @@ def _images(run_dir: Path) -> None:
 
 
 @pytest.fixture(scope="module")
+@renders
 def run(tmp_path_factory):
     """(run folder with report.html and junit.xml, cells, summary)."""
     run_dir = tmp_path_factory.mktemp("matrix-run")
@@ -345,6 +347,7 @@ def test_two_cells_with_one_id_are_refused(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.gl
 def test_report_of_a_real_run(browser, tmp_path, with_testplugin):
     """A rendered matrix (new, pass, refused and fail cells) as the report shows it: every cell, its outcome, a fail's images."""
     from matrices import ROOT as REPO, write_matrix

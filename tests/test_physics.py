@@ -182,6 +182,8 @@ def test_a_lone_frame_equals_that_frame_of_a_sequence_and_going_back_restarts_to
     assert state.sim.step == 470 and len(state.cache) == 95  # 47 frames of 10 substeps after frame 1, two cached each
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_two_runs_export_identical_motion(tmp_path, tiny):
     scene = leaning_tower(str(tmp_path / "tower.usda"))
     before = Path(scene).read_bytes()
@@ -221,6 +223,7 @@ def _session_specs(stage: Usd.Stage):
     return [s for s in out if s is not None]
 
 
+@pytest.mark.gl
 def test_a_stage_without_usdphysics_is_untouched_and_never_imports_pybullet(tiny):
     code = (
         "import sys\n"
@@ -360,6 +363,7 @@ def test_non_finite_or_degenerate_values_warn_and_never_reach_the_stage(caplog):
     assert len(written) > 20 and all(np.isfinite(m).all() for m in written)  # no non-finite matrix reaches the stage
 
 
+@pytest.mark.gl
 def test_bad_physics_is_warnings_on_the_command_line_never_a_traceback(tmp_path, tiny):
     stage = new_stage(end=3, path=str(tmp_path / "bad.usda"))
     body(stage, "/World/NoCollider", (0.0, 2.0, 0.0), collider=False)
@@ -375,6 +379,7 @@ def test_bad_physics_is_warnings_on_the_command_line_never_a_traceback(tmp_path,
 
 
 # -- the sequence renders what fresh renders do -------------------------------------------------
+@pytest.mark.gl
 def test_a_physics_sequence_renders_every_frame_as_a_fresh_render_of_its_time(tmp_path, tiny, gl):
     from passkit.core.renderer import Session
 

@@ -187,6 +187,8 @@ def _run(python: Path, *args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([str(python), *args], capture_output=True, text=True, timeout=300, cwd=cwd, env=env)
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_generated_distribution_installs_renders_checks_and_passes_its_tests(tmp_path, capsys):
     code, _, err = _new(capsys, "fx", "--dir", str(tmp_path / "passkit-fx"))
     assert code == 0, err

@@ -133,6 +133,7 @@ def ramp(w=128, h=8, top=9.0):
     return x[None, :, None] * hues[np.arange(h) % len(hues)][:, None, :]
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("curve", ["filmic", "none"])
 @pytest.mark.parametrize("profile", ["iphone4s", "desktop", "iphone4"])
 @pytest.mark.parametrize("combined", [True, False])
@@ -155,6 +156,7 @@ def test_ramp_through_tonemap_photofilter_gamma_matches_twins(tmp_path, profile,
     assert got.max() > 0.95 and got[:, 0].max() == 0.0
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("gamma", ["2.0", "2.2", "srgb"])
 def test_gamma_alone_matches_twin(tmp_path, gamma):
     """Photo filter off: the tone curve and each display encode against the twins."""
@@ -165,6 +167,7 @@ def test_gamma_alone_matches_twin(tmp_path, gamma):
     assert np.abs(reads[BACKBUFFER] - want).max() <= 1.0 / 255 + 1e-6
 
 
+@pytest.mark.gl
 def test_the_default_post_chain_is_neutral(tmp_path):
     """No look authored: no bloom (culled), no photo filter, no curve: radiance in [0, 1] shows as it is, sRGB-encoded."""
     image = ramp(64, 2, 2.0)
@@ -196,6 +199,7 @@ def _ring_stats(halo, cx, cy, r, n=64):
     return v.mean(), v.std() / v.mean()
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("filt", ["nearest", "bilinear"])
 def test_single_bright_pixel_blooms_into_a_symmetric_bounded_halo(tmp_path, filt):
     w, h, px, py, value, threshold, intensity = 192, 160, 99, 75, 64.0, 1.0, 1.0
@@ -227,6 +231,7 @@ def test_single_bright_pixel_blooms_into_a_symmetric_bounded_halo(tmp_path, filt
 # -- combined vs separate on the sample stages -------------------------------------------------
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("stage,pipeline", [("basic.usda", "forward"), ("basic.usda", "lpp"), ("lights_30.usda", "lpp")])
 def test_combined_and_separate_agree_on_sample_stages(tmp_path, stage, pipeline):
     images = {}
@@ -252,6 +257,7 @@ def test_iphone4_bloom_targets_are_range_encoded(tmp_path):
 # -- settings from the stage ---------------------------------------------------------------------
 
 
+@pytest.mark.gl
 def test_post_settings_from_the_stage_profile_and_set(tmp_path):
     staged = make_stage(tmp_path, "staged.usda", settings={"post.bloom.threshold": 2.5, "post.combined": False, "post.tonemap.bias": 1.5,
                                                           "post.tonemap.curve": "filmic", "post.photofilter.density": 0.5},

@@ -179,6 +179,7 @@ def twin_image(stage, normals, dome: float) -> np.ndarray:
     return out
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize(
     "inputs, dome",
     [
@@ -205,6 +206,7 @@ def test_forward_matches_the_twin_per_pixel(tmp_path, inputs, dome):
     # Storm's 1 / pi: the brightest diffuse stays below the light's intensity times the albedo over pi (+ specular)
 
 
+@pytest.mark.gl
 def test_lpp_matches_forward_under_a_light_at_the_eye(tmp_path):
     """The light pre-pass's fresnel is that of a light at the eye (F = F0): exact for a camera light."""
     stage = Usd.Stage.Open(sphere_stage(tmp_path / "ball.usda", diffuseColor=(0.7, 0.4, 0.2), roughness=0.35, metallic=0.2))

@@ -69,6 +69,8 @@ DIM = {
 }
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 @pytest.mark.parametrize("asset", ASSETS)
 def test_real_asset_renders_lit(tmp_path, asset):
     stage = stage_path(tmp_path, asset)

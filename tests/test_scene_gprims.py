@@ -166,6 +166,7 @@ def solids(tmp_path_factory):
     return solids_stage(tmp / "solids.usda"), tiny_profile(tmp, *SIZE)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["lpp", "forward"])
 def test_solids_match_256_segment_meshes_within_one_pixel(solids, pipeline):
     """Silhouette IoU >= 0.97 at 480x320, and every differing pixel touches the reference's edge (<= 1 px off)."""
@@ -550,6 +551,7 @@ def test_bad_input_warns_once_naming_the_prim_and_never_raises(tmp_path, caplog)
 SKIPPED = ("/NegativeSphere", "/FlatCylinder", "/NegativeCone", "/BadCapsule", "/ZeroPlane", "/NanCube", "/Empty", "/Mismatch", "/Hermite", "/NoPoints")
 
 
+@pytest.mark.gl
 def test_bad_gprims_render_from_the_cli_without_a_traceback(tmp_path, capsys):
     """One ``passkit: warning:`` line per bad prim, and the image of the stage without the prims it skips."""
     from passkit.cli import main
@@ -621,6 +623,7 @@ def quads_stage(path: Path, light_dir, facing: float, ground: bool = False) -> P
     return path
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["lpp", "forward"])
 @pytest.mark.parametrize("cull", [False, True], ids=["both-faces", "cull-back-faces"])
 def test_double_sided_quad_seen_from_behind_is_drawn_and_lit_by_its_facing_normal(tmp_path, pipeline, cull):
@@ -677,6 +680,7 @@ def shadow_behind_quads(stage: Path, tmp_path: Path, **settings) -> tuple[float,
     return float(mask[behind_double].max()), float(mask[behind_single].min())
 
 
+@pytest.mark.gl
 def test_both_faces_cast_shadows_single_sided_culled_on_request(tmp_path):
     """csm: every caster casts with both faces, as in Storm's shadow pass; with ``scene.cull_back_faces`` the merged
     batch of single-sided casters culls back faces, double-sided ones are drawn unculled.
@@ -698,6 +702,7 @@ def mirror(stage: Path, *paths: str) -> None:
     layer.GetRootLayer().Save()
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["lpp", "forward"])
 def test_mirrored_quads_keep_their_front(tmp_path, pipeline):
     """A world matrix with negative determinant turns the winding clockwise on screen: drawn with clockwise fronts,
@@ -714,6 +719,7 @@ def test_mirrored_quads_keep_their_front(tmp_path, pipeline):
         assert np.allclose(rgb[h // 2 - 3 : h // 2 + 3, x0 : x0 + 6], lambert, rtol=0.01)
 
 
+@pytest.mark.gl
 def test_mirrored_single_sided_caster_facing_the_light_shadows(tmp_path):
     """The merged caster batch reverses a mirrored mesh's triangles, so its front still faces the light."""
     stage = quads_stage(tmp_path / "mirrored_casters.usda", (0.0, 0.0, 1.0), facing=1.0, ground=True)

@@ -11,6 +11,8 @@ from passkit.core.registry import build_registry
 from passkit.core.renderer import Session
 from passkit.modifiers import StageModifier
 
+pytestmark = pytest.mark.gl
+
 FRAMES = [1, 2, 3, 4, 5, 6]
 
 

@@ -253,6 +253,7 @@ def registry():
     return build_registry()
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("stage", STAGES, ids=[p.stem for p in STAGES])
 def test_each_sample_stage_renders_pixel_identically_with_api_schemas_and_raw_attributes(stage, tmp_path, registry):
     api, raw, removed = _without_passkit_apis(stage, tmp_path)
@@ -284,6 +285,8 @@ def _render(path: Path, tmp_path: Path, registry) -> np.ndarray:
     return result.image
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_a_string_range_warns_once_naming_the_light_and_renders_with_the_derived_range(tmp_path, capsys, registry):
     good = y_up_stage(tmp_path, sphere_light("L", (0, 1, 0)).replace("    float passkit:range = 3.0\n", ""))
     reference = _render(good, tmp_path, registry)
@@ -298,6 +301,8 @@ def test_a_string_range_warns_once_naming_the_light_and_renders_with_the_derived
     assert np.array_equal(_render(bad, tmp_path, registry), reference)
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_a_light_api_on_a_mesh_warns_once_naming_the_mesh_and_changes_nothing(tmp_path, capsys, registry):
     good = y_up_stage(tmp_path, sphere_light("L", (0, 1, 0)))
     reference = _render(good, tmp_path, registry)

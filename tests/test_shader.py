@@ -207,6 +207,7 @@ def test_frag_color_and_frag_data_together_is_an_error(tmp_path):
 # --------------------------------------------------------------------------- the two languages for real
 
 
+@pytest.mark.gl
 def test_dialect_program_compiles_as_330_on_egl(ctx, profiles):
     prog = load_program("basic", "basic", [DATA], {"ENV_SCALE": 0.5})
     vs, fs = prog.translate("glsl_330", profiles["desktop"].caps, pass_name="t", profile="desktop")
@@ -225,6 +226,7 @@ def test_dialect_program_validates_as_es_100(profiles):
         assert rc == 0, output
 
 
+@pytest.mark.gl
 def test_frag_data_locations_are_colour_attachments(ctx, profiles):
     vs, fs = load_program("quad", "mrt", [DATA]).translate("glsl_330", profiles["desktop"].caps)
     assert "layout(location = 0) out vec4 pk_FragData[2];" in fs.splitlines()

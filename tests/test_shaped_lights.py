@@ -137,6 +137,7 @@ def test_shaped_lights_take_four_vectors_and_smaller_batches():
 # -- both pipelines against closed forms -----------------------------------------------------------
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 @pytest.mark.parametrize("kind, size_body, scale, area, default_area", [
     ("RectLight", "    float inputs:width = 0.5\n    float inputs:height = 0.4\n", None, 0.5 * 0.4, 1.0),
@@ -159,6 +160,7 @@ def test_rect_and_disk_lights_emit_a_one_sided_cosine_lobe(tmp_path, pipeline, k
     assert px[mask].max() > 0.5 and np.abs(px_up[mask]).max() < 1e-3
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 @pytest.mark.parametrize("kind, body, scale, storm_area, half_space", [
     ("RectLight", "    float inputs:width = 0.5\n    float inputs:height = 0.4\n", (2, 1, 1), 0.5 * 0.4, True),  # Storm ignores the scale
@@ -184,6 +186,7 @@ def test_storm_lights_fall_off_with_the_inverse_square(tmp_path, pipeline, kind,
         np.testing.assert_allclose(px_up[mask], px[mask], atol=2e-3)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 def test_cylinder_light_emits_the_sine_of_the_angle_to_its_axis(tmp_path, pipeline):
     # turned 30 degrees about Y: its axis (local X) is (cos 30, 0, -sin 30); length 1.2 m, radius 0.1 m
@@ -199,6 +202,7 @@ def test_cylinder_light_emits_the_sine_of_the_angle_to_its_axis(tmp_path, pipeli
     assert sine[lit].min() < 0.6  # the lit area reaches well along the axis, where the lobe has faded
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 @pytest.mark.parametrize("softness, focus", [(0.4, 0.0), (0.0, 3.0)])
 def test_spot_light_cone_edge_softness_and_focus(tmp_path, pipeline, softness, focus):
@@ -232,6 +236,7 @@ def rect_row(count: int) -> str:
     )
 
 
+@pytest.mark.gl
 def test_more_shaped_lights_than_one_batch_add_up(tmp_path):
     """Forward's shaped batches (four vec4 a light) split and add up like the classic ones."""
     stage = y_up_stage(tmp_path, rect_row(6))
@@ -246,6 +251,7 @@ def test_more_shaped_lights_than_one_batch_add_up(tmp_path):
     np.testing.assert_allclose(images[0], images[1], atol=2e-3)
 
 
+@pytest.mark.gl
 def test_shaped_light_volumes_on_the_per_draw_path(tmp_path):
     """Without instancing (iOS profiles) the shaped rows go to the volume shader as per-draw uniforms: same image."""
     stage = y_up_stage(tmp_path, rect_row(3) + light_prim("SphereLight", DOWN, "    bool treatAsPoint = 1\n    float inputs:shaping:cone:angle = 30\n", "ShapingAPI"))

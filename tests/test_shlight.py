@@ -277,6 +277,7 @@ def _render(tmp_path, stage, pipeline, name, **overrides):
     return read_image(str(out))[0][..., :3]
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 def test_hdr_dome_renders_in_all_three_modes(tmp_path, pipeline):
     stage = DOME / "test.usda"
@@ -289,6 +290,7 @@ def test_hdr_dome_renders_in_all_three_modes(tmp_path, pipeline):
     np.testing.assert_allclose(both, diffuse + specular, atol=5e-3)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 def test_sh_ambient_on_a_plane_matches_the_convolution(tmp_path, pipeline):
     rng = np.random.default_rng(11)
@@ -302,6 +304,7 @@ def test_sh_ambient_on_a_plane_matches_the_convolution(tmp_path, pipeline):
     np.testing.assert_allclose(centre, np.broadcast_to(want, centre.shape), rtol=5e-3)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 def test_usdlux_diffuse_and_specular_multipliers(tmp_path, pipeline):
     def stage_with(d, s, name):
@@ -324,6 +327,7 @@ def test_usdlux_diffuse_and_specular_multipliers(tmp_path, pipeline):
     np.testing.assert_allclose(half, 0.5 * diff + 2 * spec, rtol=2e-2, atol=2e-2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 @pytest.mark.parametrize("profile", ["iphone4s", "desktop"])
 def test_sh_demo_checks(pipeline, profile):

@@ -65,6 +65,7 @@ def render(tmp_path, stage, pipeline, name, **overrides):
 FRONT, BACK, DOUBLE = (44, 16), (44, 48), (18, 32)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 def test_both_faces_drawn_and_lit_as_storm(tmp_path, pipeline):
     img = render(tmp_path, sides_stage(tmp_path / "sides.usda"), pipeline, "both")
@@ -76,12 +77,14 @@ def test_both_faces_drawn_and_lit_as_storm(tmp_path, pipeline):
     assert rgb[BACK].max() < 0.005  # single-sided back: its normal faces away from the light: only the fallback surface's ambient 0.004
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 def test_single_sided_back_takes_the_ambient_along_its_own_normal(tmp_path, pipeline):
     img = render(tmp_path, sides_stage(tmp_path / "sides.usda", dome=0.5), pipeline, "dome")
     assert img[BACK][:3].min() > 0.01  # the dome lights it from behind
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 def test_cull_back_faces_setting(tmp_path, pipeline):
     stage = sides_stage(tmp_path / "sides.usda")

@@ -19,6 +19,7 @@ from passkit.core.output.image import read_image
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
 def test_a_signal_stops_a_sequence_between_whole_frames(tmp_path, sig, status):
     out = tmp_path / "frames"

@@ -287,6 +287,7 @@ def test_lbs_matches_pixar_baked_baseline_and_rigid_binding():
         np.testing.assert_allclose(cube.skin.matrices()[0], rigid, atol=1e-6)
 
 
+@pytest.mark.gl
 def test_more_than_four_influences_keep_the_four_largest(tmp_path, caplog):
     stage_path = chain_stage(tmp_path / "six.usda", joints=8, influences=6)
     with caplog.at_level(logging.WARNING, "passkit"):
@@ -316,6 +317,7 @@ def test_more_than_four_influences_keep_the_four_largest(tmp_path, caplog):
 # -- GPU readback ----------------------------------------------------------------------
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("asset", SKINNED_ASSETS, ids=lambda p: p.stem)
 def test_gpu_skinned_positions_match_usdskel(asset):
     """Transform feedback of the real mesh.vert SKINNED variant against ComputeSkinnedPoints, 1e-4 relative."""
@@ -339,6 +341,7 @@ def test_gpu_skinned_positions_match_usdskel(asset):
             assert np.abs(got_n - want_n).max() < 1e-4, mesh.path
 
 
+@pytest.mark.gl
 def test_palette_split_under_the_vertex_uniform_budget(tmp_path):
     """60 joints exceed iphone4s's 37-joint palette: the mesh is drawn in palette batches with the same result."""
     stage_path = chain_stage(tmp_path / "long.usda", joints=60, influences=2, segments=120)
@@ -375,6 +378,7 @@ def test_palette_split_under_the_vertex_uniform_budget(tmp_path):
 # -- renders against BakeSkinning ------------------------------------------------------
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("asset, times", [(LBS, (1.0, 15.0, 30.0)), (CESIUM, (1.0, 20.0, 40.0)), (RIGGED, (1.0, 25.0))], ids=["lbs", "cesium_man", "rigged_simple"])
 def test_render_matches_bake_skinning(tmp_path, asset, times):
     """Forward render (linear EXR) of the GPU-skinned stage against the same stage baked by UsdSkel.BakeSkinning."""
@@ -412,6 +416,7 @@ def _dilate(m):
     return ~_erode(~m)
 
 
+@pytest.mark.gl
 def test_lpp_renders_skinned_like_baked_on_iphone4s(tmp_path):
     """The G-buffer and material passes share the SKINNED variant (invariant positions): iphone4s light pre-pass."""
     baked = baked_copy(CESIUM, tmp_path / "baked.usda")
@@ -429,6 +434,7 @@ def test_lpp_renders_skinned_like_baked_on_iphone4s(tmp_path):
 # -- refusals and robustness -----------------------------------------------------------
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("name, message", [("blendshapes.usda", "blend shapes are not supported"), ("dqs.usda", "skinningMethod 'dualQuaternion' is not supported")])
 def test_blend_shapes_and_dqs_warn_once_and_render(tmp_path, caplog, name, message):
     src = DATA / "openusd_skel_bake" / name
@@ -474,6 +480,7 @@ def test_foot_ik_style_session_overrides_are_seen(tmp_path):
     np.testing.assert_allclose(rest, after.positions, atol=1e-6)  # identity rotations: the bind pose
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("prof", ["iphone4s", "desktop"])
 def test_check_validates_skinned_variants(tmp_path, prof):
     from passkit.core.graph.validate import validate_programs

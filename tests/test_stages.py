@@ -81,6 +81,7 @@ def test_stage_list():
     assert {"basic", "iphone_demo", "lights_3", "lights_30", "lights_100", "lights_300", "footik_demo", "sh_demo"} <= names
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("old", list(RENAMED_STAGES), ids=[p.stem for p in RENAMED_STAGES])
 def test_renamed_stage_renders_as_its_new_name(old, tmp_path, registry):
     """A renamed sample stage's old path keeps working for a release: the same picture, pixel for pixel."""
@@ -96,6 +97,7 @@ def test_renamed_stage_renders_as_its_new_name(old, tmp_path, registry):
     np.testing.assert_array_equal(pictures[0], pictures[1])
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("profile", PROFILES)
 @pytest.mark.parametrize("stage", STAGES, ids=[p.stem for p in STAGES])
 def test_stage_renders(stage, profile, tmp_path, registry, passkit_assert_matches):

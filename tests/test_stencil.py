@@ -11,6 +11,8 @@ from passkit.core.gpu.device import Device
 from passkit.core.config.profile import ProfileRegistry
 from passkit.core.shader.dialect import load_program
 
+pytestmark = pytest.mark.gl
+
 DATA = Path(__file__).parent / "data"
 SIZE = (32, 32)
 

@@ -135,6 +135,7 @@ def pixel_xy() -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------- transparency
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 @pytest.mark.parametrize("model, seen_blue", [("preview", 1.0), ("blinn-phong", 0.5)])
 def test_half_opaque_emissive_quad_over_an_emissive_background(tmp_path, pipeline, model, seen_blue):
@@ -155,6 +156,7 @@ def test_half_opaque_emissive_quad_over_an_emissive_background(tmp_path, pipelin
     np.testing.assert_allclose(px[outside], np.broadcast_to([1.0, 0.0, 0.0], px[outside].shape), atol=0.03)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 def test_blended_surfaces_sort_back_to_front(tmp_path, pipeline):
     """Two half-opaque quads in front of black: the nearer one dominates, whichever was authored first."""
@@ -171,6 +173,7 @@ def test_blended_surfaces_sort_back_to_front(tmp_path, pipeline):
     np.testing.assert_allclose(centre, np.broadcast_to([0.25, 0.5, 0.0], centre.shape), atol=0.02)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 @pytest.mark.parametrize("opacity, visible", [(0.3, False), (0.7, True)])
 def test_cut_out_below_its_threshold_shows_the_background(tmp_path, pipeline, opacity, visible):
@@ -188,6 +191,7 @@ def test_cut_out_below_its_threshold_shows_the_background(tmp_path, pipeline, op
     np.testing.assert_allclose(inside, np.broadcast_to(want, inside.shape), atol=0.01)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 def test_cut_out_casters_let_the_light_through_their_holes(tmp_path, pipeline):
     """A cut-out card between the sun and the ground shadows it only where it is not cut (every depth pass clips)."""
@@ -219,6 +223,7 @@ def test_cut_out_casters_let_the_light_through_their_holes(tmp_path, pipeline):
 # --------------------------------------------------------------------------- primvar colours
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 def test_vertex_colours_interpolate_barycentrically(tmp_path, pipeline):
     path = tmp_path / "rgb.usda"
@@ -248,6 +253,7 @@ def test_vertex_colours_interpolate_barycentrically(tmp_path, pipeline):
     assert np.percentile(err, 95) < 0.05
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 def test_uniform_colours_stay_per_face(tmp_path, pipeline):
     path = tmp_path / "faces.usda"
@@ -270,6 +276,7 @@ def test_uniform_colours_stay_per_face(tmp_path, pipeline):
 # --------------------------------------------------------------------------- normal maps
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 def test_normal_mapped_plane_under_a_grazing_light_matches_its_twin(tmp_path, pipeline):
     path = tmp_path / "bumps.usda"
@@ -308,6 +315,7 @@ def test_normal_mapped_plane_under_a_grazing_light_matches_its_twin(tmp_path, pi
 # --------------------------------------------------------------------------- textures
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", PIPELINES)
 @pytest.mark.parametrize("wrap", ["repeat", "mirror", "clamp", "black"])
 def test_texture_transform_and_wrap_match_their_twin(tmp_path, pipeline, wrap):
@@ -338,6 +346,7 @@ def test_texture_transform_and_wrap_match_their_twin(tmp_path, pipeline, wrap):
         assert (want[keep].max(axis=-1) == 0).any()  # part of the plane reads outside [0, 1]
 
 
+@pytest.mark.gl
 def test_a_material_with_more_textures_than_units_drops_the_least_visible(tmp_path, caplog):
     """A profile of 4 texture units: lpp.material binds the light buffer, leaving 3 for the material's 7
     (metallic workflow: specularColor unused), so occlusion, metallic, roughness and emissiveColor go."""
@@ -400,6 +409,7 @@ def test_each_texture_file_is_read_once_per_session(tmp_path):
     assert all(s.meshes[0].parts[0].material.textures["diffuseColor"].texture is first for s in scenes)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("content", [None, b"not an image at all"], ids=["missing", "corrupt"])
 def test_a_missing_or_corrupt_texture_is_one_warning_and_the_fallback(tmp_path, caplog, content):
     path = tmp_path / "bad.usda"
@@ -423,6 +433,7 @@ def test_a_missing_or_corrupt_texture_is_one_warning_and_the_fallback(tmp_path, 
     assert np.isfinite(px).all() and px.max() > 0.05
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("pipeline", PIPELINES)
 def test_the_heaviest_material_variant_validates_as_glsl_es(tmp_path, pipeline):
     """Every texture input through 3 UsdTransform2d sets, primvar colour and opacity, cut-out, skinned: each mesh

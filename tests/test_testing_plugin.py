@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 from matrices import ROOT, USER_PROFILE, small_stage, write_matrix
 
+pytestmark = [pytest.mark.gl, pytest.mark.slow]
+
 TIMEOUT_S = 300
 
 

@@ -186,6 +186,7 @@ def ground_points(cam, size):
     return near + t[..., None] * (far - near)
 
 
+@pytest.mark.gl
 def test_l_shape_render_matches_the_analytic_l(tmp_path):
     stage = l_stage(tmp_path)
     profile = tiny_profile(tmp_path, 480, 320)
@@ -328,6 +329,7 @@ def Mesh "C"
     assert meshes["/A"].triangle_count == 2 and meshes["/B"].triangle_count == 1 and meshes["/C"].triangle_count == 1
 
 
+@pytest.mark.gl
 def test_nan_points_render_like_the_clean_mesh(tmp_path):
     # default pipeline (light pre-pass, cascaded shadows) and the default camera, which frames
     # the scene bounds: a NaN point must change nothing, bounds included

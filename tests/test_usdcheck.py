@@ -79,6 +79,7 @@ def test_a_property_site_is_its_path(tmp_path):
     assert "Expected 'string'; got 'token'" in finding.message
 
 
+@pytest.mark.slow
 def test_check_prints_findings_as_warnings_and_succeeds(tmp_path):
     path = faulty_stage(tmp_path / "faulty.usda")
     proc = subprocess.run(
@@ -119,6 +120,7 @@ sys.exit(main(["check", sys.argv[1], "--pipeline", "forward"]))
 """
 
 
+@pytest.mark.slow
 def test_a_failing_validator_is_one_warning_naming_it():
     stage = STAGES / "basic.usda"
     proc = subprocess.run([sys.executable, "-c", _FAILING_VALIDATORS, str(stage)], capture_output=True, text=True, timeout=TIMEOUT_S)

@@ -28,6 +28,7 @@ import aiohttp
 import numpy as np
 import pytest
 from conftest import keep_artifact
+from marking import renders
 from scenes import tiny_profile
 
 from passkit.core.output.image import decode_8bit
@@ -87,6 +88,7 @@ def view_env(testplugin_path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
+@renders
 def server(view_env, tmp_path_factory):
     running = Server(BASIC, view_env, tmp_path_factory.mktemp("view"))
     yield running
@@ -156,6 +158,8 @@ def tab(browser, server):
 # --------------------------------------------------------------------------- the page in chromium
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_the_page_loads_lists_the_passes_and_stays_on_loopback(tab, server, tmp_path):
     tab.set_state(profile="iphone4s", pipeline="lpp", aov="")
     shown = tab.page.eval_on_selector_all("#passes li", "items => items.map(i => [i.dataset.pass, i.querySelector('.ms').textContent])")
@@ -219,6 +223,8 @@ def test_an_aov_shows_through_its_view_until_the_pipeline_changes(tab):
     tab.set_state(pipeline="lpp")
 
 
+@pytest.mark.gl
+@pytest.mark.slow
 def test_a_refused_capability_is_the_one_line_error_not_a_broken_image(tab):
     tab.set_state(profile="iphone4s", pipeline="lpp", aov="")
     tab.page.select_option("#pipeline", MRT)
@@ -447,6 +453,7 @@ def test_a_scene_that_fails_to_open_exits_2_before_serving(tmp_path, view_env):
         assert len(lines) == 1 and lines[0].startswith("passkit: error: ") and needle in lines[0], proc.stderr
 
 
+@pytest.mark.gl  # the viewer makes its context before it listens
 def test_a_busy_port_is_the_one_line_error(view_env):
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
