@@ -392,6 +392,7 @@ def test_sequence_bench_quick(tmp_path):
     assert has_row(table, str(long_), f"{seq[str(long_)]['wall_s']:.1f}", f"{seq[str(long_)]['peak_rss_mb']:.0f}")
 
 
+@pytest.mark.gl
 @pytest.mark.slow
 def test_view_bench_quick(tmp_path):
     run_quick("view_bench", tmp_path, timeout=600)

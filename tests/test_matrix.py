@@ -210,6 +210,7 @@ def sample(tmp_path, with_testplugin, monkeypatch, testplugin_path) -> Path:
     return write_matrix(tmp_path / "m")
 
 
+@pytest.mark.gl
 @pytest.mark.slow
 def test_sample_matrix_new_accept_pass_then_fail_on_exposure(sample, tmp_path, capsys):
     out = tmp_path / "run"

@@ -280,6 +280,7 @@ def test_a_second_tab_shares_the_session(browser, server, tab):
     tab.set_state(profile="iphone4s")
 
 
+@pytest.mark.gl
 def test_the_sh_demo_shows_its_controls_plays_and_stops_on_ctrl_c(browser, view_env, tmp_path):
     """stages/sh_demo.usda under a profile file (offered by its name): the SH light's settings
     appear by themselves and re-render the frame; the time slider scrubs the turntable; Ctrl-C stops the
