@@ -23,6 +23,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -120,7 +121,7 @@ def chromium_path() -> str:
 
 
 class _Browser:
-    """playwright's Browser whose ``new_context`` waits up to ``BROWSER_WAIT_MS`` (a page may set its own)."""
+    """playwright's Browser whose new contexts and pages wait up to ``BROWSER_WAIT_MS`` (a page may set its own)."""
 
     def __init__(self, browser):
         self._browser = browser
@@ -129,6 +130,11 @@ class _Browser:
         context = self._browser.new_context(**options)
         context.set_default_timeout(BROWSER_WAIT_MS)
         return context
+
+    def new_page(self, **options):
+        page = self._browser.new_page(**options)
+        page.set_default_timeout(BROWSER_WAIT_MS)
+        return page
 
     def __getattr__(self, name):
         return getattr(self._browser, name)
@@ -140,9 +146,24 @@ def browser():
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        chromium = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS, timeout=BROWSER_WAIT_MS)
+        chromium = _launch(pw)
         yield _Browser(chromium)
         chromium.close()
+
+
+def _launch(pw):
+    """Chromium, started a second time when the first start fails (a machine short of memory or time); a
+    failed start errors every test of the module, so one flaky start would cost 8 or 9 tests."""
+    from playwright.sync_api import Error
+
+    try:
+        return pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS, timeout=BROWSER_WAIT_MS)
+    except Error as first:
+        time.sleep(5)
+        try:
+            return pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS, timeout=BROWSER_WAIT_MS)
+        except Error as second:
+            pytest.fail(f"Chromium did not start, twice: {first}; then: {second}")
 
 
 def keep_artifact(path: Path) -> None:

@@ -6,6 +6,7 @@
   tests all render says ``pytestmark = pytest.mark.gl``; any other test says
   ``@pytest.mark.gl``. A test without it that asks for the GL context
   (``gl_context()``) or creates one, in this process or in a child process
+  started through ``subprocess`` or multiprocessing's spawn
   (``tests/gl_probe/sitecustomize.py``), fails naming where.
 * ``browser``: a test using the fixture ``browser`` gets it here.
 * ``slow``: said by the test (``@pytest.mark.slow`` or the module's
@@ -13,7 +14,7 @@
   and call took more than ``SLOW_S`` seconds (a list, never a failure: speed is
   not asserted).
 * ``fast``: given here to every test with none of the three, so
-  ``python -m pytest -m fast`` is the subset that needs no GL, no browser and
+  ``python -m pytest -n 2 -m fast`` is the subset that needs no GL, no browser and
   little time.
 """
 
@@ -35,6 +36,7 @@ NODEID_VAR, PROBE_VAR = "PASSKIT_TEST_NODEID", "PASSKIT_TEST_GL_PROBE"
 
 _PROBE_FILE = pytest.StashKey[Path]()
 _SAVED = pytest.StashKey[tuple]()
+_probe: dict[str, str | None] = {"log": None, "test": None}  # the probe file, the running test's node id
 _asked: set[str] = set()  # node ids of the tests that called gl_context() in this process
 _seconds: dict[str, float] = {}  # setup + call time of unmarked-slow tests, by node id
 _slow_unmarked: list[tuple[float, str]] = []
@@ -82,9 +84,6 @@ def probed(env) -> dict[str, str]:
         if str(GL_PROBE) not in paths:
             env["PYTHONPATH"] = os.pathsep.join([str(GL_PROBE), *filter(None, paths)])
     return env
-
-
-_probe: dict[str, str | None] = {"log": None, "test": None}
 
 
 def _popen_init(init):

@@ -1,4 +1,4 @@
-"""The ``gl`` marker's probe in the child processes of a test (``tests/conftest.py`` puts this folder on ``PYTHONPATH``).
+"""The ``gl`` marker's probe in the child processes of a test (``tests/marking.py`` puts this folder on their ``PYTHONPATH``).
 
 While ``PASSKIT_TEST_NODEID`` names a running test, every GL context that
 ``moderngl.create_standalone_context`` makes in this process is noted as one
