@@ -10,8 +10,8 @@
   (``tests/gl_probe/sitecustomize.py``), fails naming where.
 * ``browser``: a test using the fixture ``browser`` gets it here.
 * ``slow``: said by the test (``@pytest.mark.slow`` or the module's
-  ``pytestmark``); the terminal summary lists the unmarked tests whose setup
-  and call took more than ``SLOW_S`` seconds (a list, never a failure: speed is
+  ``pytestmark``); the terminal summary lists the unmarked tests whose call
+  took more than ``SLOW_S`` seconds (a list, never a failure: speed is
   not asserted).
 * ``fast``: given here to every test with none of the three, so
   ``python -m pytest -n 2 -m fast`` is the subset that needs no GL, no browser and
@@ -38,7 +38,6 @@ _PROBE_FILE = pytest.StashKey[Path]()
 _SAVED = pytest.StashKey[tuple]()
 _probe: dict[str, str | None] = {"log": None, "test": None}  # the probe file, the running test's node id
 _asked: set[str] = set()  # node ids of the tests that called gl_context() in this process
-_seconds: dict[str, float] = {}  # setup + call time of unmarked-slow tests, by node id
 _slow_unmarked: list[tuple[float, str]] = []
 
 
@@ -196,11 +195,10 @@ def pytest_runtest_teardown(item, nextitem):
 
 
 def pytest_runtest_logreport(report):
-    """Time the tests not marked slow (here, or as an xdist worker reports them)."""
-    if report.when in ("setup", "call") and "slow" not in report.keywords:
-        _seconds[report.nodeid] = _seconds.get(report.nodeid, 0.0) + report.duration
-        if report.when == "call" and _seconds[report.nodeid] > SLOW_S:
-            _slow_unmarked.append((_seconds[report.nodeid], report.nodeid))
+    """Time the calls of tests not marked slow (here, or as an xdist worker reports them); setup is left out, where
+    a session fixture's one-off cost (the test plugin's install) lands on whichever test comes first."""
+    if report.when == "call" and "slow" not in report.keywords and report.duration > SLOW_S:
+        _slow_unmarked.append((report.duration, report.nodeid))
 
 
 def pytest_terminal_summary(terminalreporter):
