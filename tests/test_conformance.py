@@ -70,7 +70,6 @@ def test_finds_every_vendored_asset():
     assert [n for n, _, _ in conformance.find_assets(DATA, ["*/meshes/*"])] == [n for n in names if "/meshes/" in n]
 
 
-@pytest.mark.gl
 @pytest.mark.slow
 @pytest.mark.parametrize("pipeline", conformance.PIPELINES)
 @pytest.mark.parametrize("name", sorted(BOUNDS))

@@ -158,7 +158,6 @@ def tab(browser, server):
 # --------------------------------------------------------------------------- the page in chromium
 
 
-@pytest.mark.gl
 @pytest.mark.slow
 def test_the_page_loads_lists_the_passes_and_stays_on_loopback(tab, server, tmp_path):
     tab.set_state(profile="iphone4s", pipeline="lpp", aov="")
@@ -223,7 +222,6 @@ def test_an_aov_shows_through_its_view_until_the_pipeline_changes(tab):
     tab.set_state(pipeline="lpp")
 
 
-@pytest.mark.gl
 @pytest.mark.slow
 def test_a_refused_capability_is_the_one_line_error_not_a_broken_image(tab):
     tab.set_state(profile="iphone4s", pipeline="lpp", aov="")
