@@ -43,7 +43,6 @@ def _render(tmp_path, edit, caplog):
     return scene, [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
 
 
-@pytest.mark.gl
 def test_huge_exposure_is_clamped_not_an_overflow(tmp_path, gl, caplog):
     def edit(stage):
         UsdLux.SphereLight.Define(stage, "/World/Hot").CreateExposureAttr(1e6)
@@ -54,7 +53,6 @@ def test_huge_exposure_is_clamped_not_an_overflow(tmp_path, gl, caplog):
     assert sum("/World/Hot" in w and "1e+06" in w for w in warnings) == 1
 
 
-@pytest.mark.gl
 @pytest.mark.parametrize("attr, value", [("intensity", float("inf")), ("intensity", float("nan")), ("color", Gf.Vec3f(float("nan"), 1, 1))])
 def test_non_finite_light_is_skipped(tmp_path, gl, caplog, attr, value):
     def edit(stage):
@@ -66,7 +64,6 @@ def test_non_finite_light_is_skipped(tmp_path, gl, caplog, attr, value):
     assert sum("/World/Bad" in w and "not finite" in w for w in warnings) == 1
 
 
-@pytest.mark.gl
 def test_negative_light_is_zero(tmp_path, gl, caplog):
     def edit(stage):
         UsdLux.SphereLight.Define(stage, "/World/Neg").CreateIntensityAttr(-5.0)
@@ -77,7 +74,6 @@ def test_negative_light_is_zero(tmp_path, gl, caplog):
     assert any("/World/Neg" in w and "negative" in w for w in warnings)
 
 
-@pytest.mark.gl
 def test_empty_mesh_draws_nothing_silently(tmp_path, gl, caplog):
     def edit(stage):
         mesh = UsdGeom.Mesh.Define(stage, "/World/Empty")
@@ -92,7 +88,6 @@ def test_empty_mesh_draws_nothing_silently(tmp_path, gl, caplog):
     assert not [w for w in warnings if "/World/Empty" in w]
 
 
-@pytest.mark.gl
 def test_primvar_count_disagreeing_with_the_topology_is_dropped_naming_the_expected_count(tmp_path, gl, caplog):
     def edit(stage):
         mesh = _quad(stage, "/World/Quad")
@@ -105,7 +100,6 @@ def test_primvar_count_disagreeing_with_the_topology_is_dropped_naming_the_expec
     assert sum("/World/Quad" in w and "normals has 7 values for faceVarying interpolation, expected 4" in w for w in warnings) == 1
 
 
-@pytest.mark.gl
 def test_zero_scale_mesh_is_not_drawn(tmp_path, gl, caplog):
     def edit(stage):
         _quad(stage, "/World/Flat").AddScaleOp().Set(Gf.Vec3f(0, 0, 0))
@@ -135,7 +129,6 @@ def test_normal_matrix_inverse_transpose_or_the_flattening_planes_normal():
     assert np.linalg.matrix_rank(n) == 1
 
 
-@pytest.mark.gl
 def test_sheared_flat_mesh_is_drawn_with_the_planes_normal(tmp_path, gl, caplog):
     """A scale of zero along one axis (rank 2) leaves a surface: drawn (as Storm draws it), lit by the plane's normal."""
     def edit(stage):
@@ -184,7 +177,6 @@ def test_without_gl_render_exits_3_in_one_line_and_gl_free_commands_work(tmp_pat
         assert proc.returncode == 0, (args, proc.stderr)
 
 
-@pytest.mark.gl
 def test_out_of_range_falloff_and_range_are_read_within_bounds(tmp_path, gl, caplog):
     from pxr import Sdf
 
@@ -215,7 +207,6 @@ def test_a_camera_with_an_infinite_focal_length_is_refused_naming_it(tmp_path, g
         session.close()
 
 
-@pytest.mark.gl
 def test_a_value_openusd_cannot_read_is_one_line_naming_the_file(tmp_path, gl, monkeypatch, capsys):
     """OpenUSD raising while a value is read mid-render (what a damaged .usdc does, e.g. fuzz case 589 of seed 1:
     "Failed to decompress data") is one error line naming the file, exit 2, no image."""

@@ -23,7 +23,6 @@ FOUND = [(1, i) for i in (33, 39, 138, 589, 678, 763, 1601, 1620, 1849, 1890, 19
 ] + [(7, i) for i in (4, 34, 46, 51)]
 
 
-@pytest.mark.gl
 @pytest.mark.slow
 def test_fixed_corpus_renders_or_refuses_every_case(tmp_path, gl):
     results = fuzz.run(CASES, SEED, keep=tmp_path / "cases")
@@ -37,7 +36,6 @@ def test_fixed_corpus_renders_or_refuses_every_case(tmp_path, gl):
     assert len(list((tmp_path / "cases").glob("case_*"))) == CASES
 
 
-@pytest.mark.gl
 @pytest.mark.slow
 def test_every_case_a_longer_run_found_now_renders_or_refuses(tmp_path, gl):
     results = fuzz.run_pairs(FOUND, keep=tmp_path / "found")
@@ -53,7 +51,6 @@ def test_a_mutation_is_deterministic(tmp_path):
     assert Path(a.path).read_bytes() == Path(b.path).read_bytes()
 
 
-@pytest.mark.gl
 def test_the_harness_catches_a_crash(tmp_path, monkeypatch, gl):
     """A case whose render raises (here: a patched extraction) is a failure, not a pass."""
     profile = tmp_path / "p.toml"

@@ -254,7 +254,6 @@ def test_sample_matrix_new_accept_pass_then_fail_on_exposure(sample, tmp_path, c
     assert summary["outcomes"]["fail"] == lpp_cells and summary["unexpected"] == lpp_cells
 
 
-@pytest.mark.gl
 @pytest.mark.slow
 def test_agreement_record_spares_flip_on_the_same_pixels(tmp_path, monkeypatch, gl):
     """ipad2 inherits iphone4s's reference (close, not identical): accept records the agreement,
@@ -454,7 +453,6 @@ def test_dask_cluster_gives_the_serial_outcomes(accepted_small, tmp_path, dask_c
     _same_images(serial, remote)
 
 
-@pytest.mark.gl
 def test_scene_bundle_carries_its_dependencies(tmp_path, gl):
     """No shared file system: a scene travels with its layers and textures and renders the same from the bundle."""
     from passkit.core.capture import capture

@@ -379,7 +379,6 @@ def test_bad_physics_is_warnings_on_the_command_line_never_a_traceback(tmp_path,
 
 
 # -- the sequence renders what fresh renders do -------------------------------------------------
-@pytest.mark.gl
 def test_a_physics_sequence_renders_every_frame_as_a_fresh_render_of_its_time(tmp_path, tiny, gl):
     from passkit.core.renderer import Session
 

@@ -75,7 +75,6 @@ def test_example_imports_only_passkit(example):
     assert {m.split(".")[0] for m in modules - ours} <= set(sys.stdlib_module_names) | {"numpy"}
 
 
-@pytest.mark.gl
 @pytest.mark.parametrize("inherits", ["iphone4s", "iphone4"])
 def test_example_matches_its_numpy_twin(example, tmp_path, gl, inherits):
     scene, grey = _render(example, str(tiny_profile(tmp_path, inherits=inherits)))
@@ -84,7 +83,6 @@ def test_example_matches_its_numpy_twin(example, tmp_path, gl, inherits):
     np.testing.assert_allclose(grey, example.grey(scene, 0.5), atol=step * 1.01 + 1e-3)
 
 
-@pytest.mark.gl
 def test_example_reads_the_same_radiance_on_every_profile(example, tmp_path, gl):
     """Without the declared encoding, the iphone4 grey would be 4x too dark."""
     _, half = _render(example, str(tiny_profile(tmp_path, inherits="iphone4s")))

@@ -376,7 +376,6 @@ def _frame(registry, tmp_path, pipeline):
         session.close()
 
 
-@pytest.mark.gl
 def test_mrt_demo_renders_both_attachments(plugin_registry, tmp_path, gl):
     graph, back, targets = _frame(plugin_registry, tmp_path, "testplugin.mrt_demo")
     assert [p.name for p in graph.passes] == ["testplugin.mrt", "testplugin.resolve"]
@@ -391,7 +390,6 @@ def test_mrt_demo_renders_both_attachments(plugin_registry, tmp_path, gl):
     assert np.allclose(back[-20:, :, :3], [1.0, 0.5, 0.0], atol=1 / 255 + 1e-6)
 
 
-@pytest.mark.gl
 def test_glsl330_demo_renders_a_checkerboard(plugin_registry, tmp_path, gl):
     _, back, _ = _frame(plugin_registry, tmp_path, "testplugin.glsl330_demo")
     h, w = back.shape[:2]

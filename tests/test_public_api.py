@@ -69,7 +69,6 @@ def test_the_contract_names_are_importable_from_passkit():
     assert passkit.Size.internal().kind == "internal" and "rgba16f" in passkit.FORMATS
 
 
-@pytest.mark.gl
 def test_the_core_implements_the_public_protocols(tmp_path, gl):
     """A pass records what setup and execute are handed; each object satisfies its protocol."""
     seen = {}

@@ -435,7 +435,6 @@ def test_points_of_every_type_in_points_types_draw_what_storm_draws(caplog):
         assert sum(w.startswith(f"/World/{name}: points hold {held},") for w in warnings) == 1, (name, warnings)
 
 
-@pytest.mark.gl
 @pytest.mark.parametrize("stem", ["normalsTypes", "pointsTypes", "weird_matrix_transform"])
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 def test_schema_test_files_cover_what_storm_covers(tmp_path, gl, stem, pipeline):

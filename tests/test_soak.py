@@ -17,7 +17,6 @@ def test_slope_per_100_frames_leaves_the_warm_up_out():
     assert soak.slope_per_100(rows, "v") == pytest.approx(2.0)
 
 
-@pytest.mark.gl
 def test_a_short_soak_samples_every_block(gl):
     rows = soak.soak(frames=6, every=3)
     assert [r["frame"] for r in rows] == [3, 6]

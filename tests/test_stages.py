@@ -97,7 +97,6 @@ def test_renamed_stage_renders_as_its_new_name(old, tmp_path, registry):
     np.testing.assert_array_equal(pictures[0], pictures[1])
 
 
-@pytest.mark.gl
 @pytest.mark.parametrize("profile", PROFILES)
 @pytest.mark.parametrize("stage", STAGES, ids=[p.stem for p in STAGES])
 def test_stage_renders(stage, profile, tmp_path, registry, passkit_assert_matches):
