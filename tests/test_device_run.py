@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "benchmarks" / "device_run.sh"
 
@@ -25,6 +27,7 @@ def test_the_script_parses():
     assert subprocess.run(["bash", "-n", str(SCRIPT)], capture_output=True).returncode == 0
 
 
+@pytest.mark.gl
 def test_on_llvmpipe_the_renderer_check_reports_it_and_exits_0(tmp_path):
     res = run_script(tmp_path, sys.executable)
     renderer = json.loads((tmp_path / "out" / "renderer.json").read_text())["gl_renderer"]

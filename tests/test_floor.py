@@ -22,6 +22,7 @@ from scenes import tiny_profile  # noqa: E402
 from test_frustum_culling import culling_stage  # noqa: E402
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["forward", "lpp"])
 def test_the_floor_draws_what_each_pass_drew(tmp_path, pipeline):
     profile = tiny_profile(tmp_path, 48, 32, inherits="iphone4s")
@@ -33,6 +34,7 @@ def test_the_floor_draws_what_each_pass_drew(tmp_path, pipeline):
     assert passes["shlight.dome"]["does"].startswith("nothing") and passes["shlight.dome"]["floor_ms"] < passes[opaque]["floor_ms"]
 
 
+@pytest.mark.gl
 def test_a_pass_that_drew_nothing_has_a_floor_of_nothing(tmp_path):
     stage = tmp_path / "opaque.usda"
     text = culling_stage(tmp_path / "glass.usda").read_text()

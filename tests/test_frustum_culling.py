@@ -103,6 +103,7 @@ def frame(stage: Path, profile: Path, pipeline: str, culling: bool) -> tuple[np.
         session.close()
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["lpp", "forward"])
 @pytest.mark.parametrize("inherits", ["desktop", "iphone4s"])
 def test_culling_on_and_off_draw_the_same_pixels(tmp_path, pipeline, inherits):
@@ -128,6 +129,7 @@ def test_outside_frustum_keeps_straddling_boxes_and_drops_outside_ones():
     assert outside_frustum(box_corners(boxes), np.eye(4)).tolist() == [False, False, True, True, True, False]
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["lpp", "forward"])
 def test_merged_static_meshes_draw_what_each_mesh_draws(tmp_path, pipeline):
     """``scene.merge_static``: the static opaque cubes and the ground in fewer world-space meshes, culled per cell."""

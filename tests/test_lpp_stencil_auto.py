@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from passkit.core.gpu.device import gl_context, is_software_renderer
 from passkit.core.renderer import Session
@@ -27,6 +28,7 @@ def shaded(mode: str) -> tuple[int, np.ndarray]:
         session.close()
 
 
+@pytest.mark.gl
 def test_auto_is_off_on_a_cpu_rasteriser_and_simple_on_a_gpu():
     counts = {mode: shaded(mode) for mode in ("auto", "simple", "off")}
     assert counts["off"][0] > counts["simple"][0] > 0  # the two modes differ here, so the check below decides
