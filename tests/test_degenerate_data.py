@@ -150,6 +150,7 @@ raise SystemExit(main(sys.argv[1:]))
 """
 
 
+@pytest.mark.slow
 def test_without_gl_render_exits_3_in_one_line_and_gl_free_commands_work(tmp_path):
     """Context creation failing (as on a machine without Mesa's EGL): commands that draw exit 3 naming what to
     install, and leave no file; check, graph, profiles and passes need no GL and still work."""

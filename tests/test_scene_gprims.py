@@ -166,6 +166,7 @@ def solids(tmp_path_factory):
     return solids_stage(tmp / "solids.usda"), tiny_profile(tmp, *SIZE)
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["lpp", "forward"])
 def test_solids_match_256_segment_meshes_within_one_pixel(solids, pipeline):
     """Silhouette IoU >= 0.97 at 480x320, and every differing pixel touches the reference's edge (<= 1 px off)."""
@@ -546,12 +547,32 @@ def test_bad_input_warns_once_naming_the_prim_and_never_raises(tmp_path, caplog)
     assert np.allclose(np.linalg.norm(fallback.positions[:12], axis=1), gprims.FALLBACK_WIDTH * 2 / 2)
 
 
-def test_bad_gprims_render_from_the_cli_without_a_traceback(tmp_path):
+#: the prims of BAD that are not drawn at all (the others draw what is valid of them)
+SKIPPED = ("/NegativeSphere", "/FlatCylinder", "/NegativeCone", "/BadCapsule", "/ZeroPlane", "/NanCube", "/Empty", "/Mismatch", "/Hermite", "/NoPoints")
+
+
+@pytest.mark.gl
+def test_bad_gprims_render_from_the_cli_without_a_traceback(tmp_path, capsys):
+    """One ``passkit: warning:`` line per bad prim, and the image of the stage without the prims it skips."""
+    from passkit.cli import main
+
     path = tmp_path / "bad.usda"
     path.write_text(BAD)
-    out = tmp_path / "bad.png"
-    passkit.render(str(path), str(out), profile=str(tiny_profile(tmp_path)), pipeline="forward")
-    assert out.exists()
+    profile = str(tiny_profile(tmp_path))
+    assert main(["render", str(path), "-o", str(tmp_path / "bad.png"), "--profile", profile, "--pipeline", "forward"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert all(line.startswith(("passkit: warning: /", "passkit: info: ")) for line in lines), lines
+    warned = [line.removeprefix("passkit: warning: ").split(":")[0] for line in lines if line.startswith("passkit: warning: ")]
+    assert sorted(warned) == sorted([*SKIPPED, "/TooShort", "/BadWidths", "/PointWidths", "/NoWidths"])
+    assert all(line.endswith("; not drawn") for line in lines if line.split(": ")[2] in SKIPPED)
+    stage = Usd.Stage.Open(str(path))
+    for prim in SKIPPED:
+        stage.GetPrimAtPath(prim).SetActive(False)
+    stage.GetRootLayer().Export(str(tmp_path / "valid.usda"))
+    passkit.render(str(tmp_path / "valid.usda"), str(tmp_path / "valid.png"), profile=profile, pipeline="forward")
+    image, valid = read_image(str(tmp_path / "bad.png"))[0], read_image(str(tmp_path / "valid.png"))[0]
+    assert (image[..., :3].max(axis=2) > 0).sum() > 50  # the curves, points and the capsule of height 0 are drawn
+    np.testing.assert_array_equal(image, valid)
 
 
 # --------------------------------------------------------------------------- doubleSided in every pass
@@ -602,6 +623,7 @@ def quads_stage(path: Path, light_dir, facing: float, ground: bool = False) -> P
     return path
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["lpp", "forward"])
 @pytest.mark.parametrize("cull", [False, True], ids=["both-faces", "cull-back-faces"])
 def test_double_sided_quad_seen_from_behind_is_drawn_and_lit_by_its_facing_normal(tmp_path, pipeline, cull):
@@ -658,6 +680,7 @@ def shadow_behind_quads(stage: Path, tmp_path: Path, **settings) -> tuple[float,
     return float(mask[behind_double].max()), float(mask[behind_single].min())
 
 
+@pytest.mark.gl
 def test_both_faces_cast_shadows_single_sided_culled_on_request(tmp_path):
     """csm: every caster casts with both faces, as in Storm's shadow pass; with ``scene.cull_back_faces`` the merged
     batch of single-sided casters culls back faces, double-sided ones are drawn unculled.
@@ -679,6 +702,7 @@ def mirror(stage: Path, *paths: str) -> None:
     layer.GetRootLayer().Save()
 
 
+@pytest.mark.gl
 @pytest.mark.parametrize("pipeline", ["lpp", "forward"])
 def test_mirrored_quads_keep_their_front(tmp_path, pipeline):
     """A world matrix with negative determinant turns the winding clockwise on screen: drawn with clockwise fronts,
@@ -695,6 +719,7 @@ def test_mirrored_quads_keep_their_front(tmp_path, pipeline):
         assert np.allclose(rgb[h // 2 - 3 : h // 2 + 3, x0 : x0 + 6], lambert, rtol=0.01)
 
 
+@pytest.mark.gl
 def test_mirrored_single_sided_caster_facing_the_light_shadows(tmp_path):
     """The merged caster batch reverses a mirrored mesh's triangles, so its front still faces the light."""
     stage = quads_stage(tmp_path / "mirrored_casters.usda", (0.0, 0.0, 1.0), facing=1.0, ground=True)
