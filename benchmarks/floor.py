@@ -144,7 +144,7 @@ class Floor:
                 gl.depth_func = "<"
                 fbo.depth_mask = True
         elif kind == "casters":
-            node.instance.execute(PassContext(node, self.resources, self.geometry, scene), scene)
+            node.execute(PassContext(node, self.resources, self.geometry, scene))
             gl.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
             gl.polygon_offset = 0.0, 0.0
 

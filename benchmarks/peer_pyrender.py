@@ -72,14 +72,10 @@ def _frame(direction):
     """A rotation whose +Z is ``direction`` (pyrender lights shine along their -Z)."""
     import numpy as np
 
-    z = np.asarray(direction, np.float64)
-    z = z / np.linalg.norm(z)
-    up = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.99 else np.array([1.0, 0.0, 0.0])
-    x = np.cross(up, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
+    from passkit.model import basis_from_direction
+
     pose = np.eye(4)
-    pose[:3, 0], pose[:3, 1], pose[:3, 2] = x, y, z
+    pose[:3, :3] = basis_from_direction(direction).T  # columns x, y, z
     return pose
 
 

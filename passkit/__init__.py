@@ -40,7 +40,8 @@ from passkit.errors import CapabilityError, PasskitError
 from passkit.hdr import LDR_RANGE, SCENE, scene_encoding, scene_format
 from passkit.hookspecs import API_VERSION
 from passkit.modifiers import StageModifier
-from passkit.passes import Pass, Pipeline, Setting
+from passkit.model import CameraMatrices, basis_from_direction
+from passkit.passes import FullscreenDraw, Pass, Pipeline, Setting, declare_fullscreen
 from passkit.resources import BACKBUFFER, FORMATS, SCENE_DEPTH, Encoding, Format, Size, format_info
 from passkit.state import DEFAULT_STATE, DrawState
 
@@ -67,12 +68,14 @@ __all__ = [
     "SCENE",
     "SCENE_DEPTH",
     "Builder",
+    "CameraMatrices",
     "CapabilityError",
     "Context",
     "DEFAULT_STATE",
     "DrawState",
     "Encoding",
     "Format",
+    "FullscreenDraw",
     "Geometry",
     "Pass",
     "PasskitError",
@@ -85,6 +88,8 @@ __all__ = [
     "StageModifier",
     "Stencil",
     "__version__",
+    "basis_from_direction",
+    "declare_fullscreen",
     "format_info",
     "hookimpl",
     "render",

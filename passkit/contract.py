@@ -22,7 +22,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import moderngl
     import numpy as np
 
-    from passkit.model import Mesh, Scene
+    from passkit.model import CameraMatrices, Mesh, Scene, Texture
     from passkit.resources import Encoding, Size
     from passkit.state import DrawState
     from passkit.views import View
@@ -191,7 +191,13 @@ class Stencil(Protocol):
 
 @runtime_checkable
 class Context(Protocol):
-    """What ``Pass.execute(ctx, scene)`` draws with: the GL objects the graph allocated for the pass."""
+    """What ``Pass.execute(ctx, data)`` draws with: the GL objects the graph allocated for the pass.
+
+    Since API 1.2 a pass reaches GL through these calls alone (``use``, ``clear``, ``set``,
+    ``uniforms``, ``set_matrix``, ``bind``, ``bind_texture``, ``draw_fullscreen``, ``state``,
+    ``geometry``): what ``program`` returns is a handle to hand back to them, not an object to
+    call. ``gl`` and ``framebuffer`` (the moderngl objects) remain for plugins written for 1.1.
+    """
 
     @property
     def pass_name(self) -> str: ...
@@ -254,4 +260,32 @@ class Context(Protocol):
 
     def count(self, name: str) -> AbstractContextManager[None]:
         """Count the samples the draws in the block write, in counting frames (benchmarks)."""
+        ...
+
+    def camera(self) -> CameraMatrices:
+        """The frame camera's (view, projection) for the back buffer's aspect, the one every pass draws with. Since API 1.2."""
+        ...
+
+    def use(self, framebuffer: str, viewport: tuple[int, int, int, int] | None = None) -> None:
+        """Draw into a declared framebuffer from now on, within ``viewport`` (x, y, width, height; default: all). Since API 1.2."""
+        ...
+
+    def clear(self, framebuffer: str, *, color: tuple[float, float, float, float] | None = None, depth: float | None = None, stencil: int | None = None) -> None:
+        """:meth:`use` the framebuffer and clear what is named (colour attachments, writable depth, stencil). Since API 1.2."""
+        ...
+
+    def set_matrix(self, program: moderngl.Program, name: str, matrix: np.ndarray) -> None:
+        """Write a (4, 4) column-vector matrix, or (N, 4, 4) of them, to a ``mat4`` uniform if the program has it. Since API 1.2."""
+        ...
+
+    def uniforms(self, program: moderngl.Program, **values: Any) -> None:
+        """:meth:`set` for each keyword. Since API 1.2."""
+        ...
+
+    def bind_texture(self, program: moderngl.Program, sampler: str, texture: Texture, unit: int, *, wrap: tuple[str, str] = ("repeat", "repeat"), filter: str = "linear") -> None:
+        """Bind an image the pass loaded (:class:`passkit.model.Texture`, uploaded once) to ``sampler`` on ``unit``. Since API 1.2."""
+        ...
+
+    def draw_fullscreen(self, program: moderngl.Program) -> None:
+        """One full-screen triangle (``fullscreen.vert``) into the framebuffer in use. Since API 1.2."""
         ...

@@ -9,7 +9,7 @@ group of its distribution::
 
 passkit's own plugins (``passkit_forward``, ``passkit_post``, ...) are
 registered exactly this way, and declare the plugin API they are written for
-(``PASSKIT_API = "1.1"``, see :data:`API_VERSION`). Every hook is called
+(``PASSKIT_API = "1.2"``, see :data:`API_VERSION`). Every hook is called
 with no arguments and returns a list; pluggy collects the lists of all
 plugins. A ``@passkit.hookimpl`` function whose name is no hook below is an
 error naming the closest hook. Hooks are small
@@ -35,7 +35,7 @@ hookspec = pluggy.HookspecMarker("passkit")
 #: goes. A plugin declares the version it is written for as a ``PASSKIT_API``
 #: attribute of the module its entry point names; it loads when the major numbers
 #: agree and its minor number is not newer than this one (docs/plugins.md).
-API_VERSION = "1.1"
+API_VERSION = "1.2"
 
 
 @hookspec

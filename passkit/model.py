@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -427,6 +427,45 @@ def ortho_matrix(left: float, right: float, bottom: float, top: float, near: flo
     m[1, 3] = -(top + bottom) / (top - bottom)
     m[2, 3] = -(far + near) / (far - near)
     return m
+
+
+#: :func:`basis_from_direction` swaps its helper axis from +Y to +X when the direction's |y| reaches this
+BASIS_HELPER_SWAP = 0.99
+
+
+def basis_from_direction(direction) -> np.ndarray:
+    """A right-handed orthonormal frame around a direction: (3, 3) rows x, y, z, z the unit ``direction``.
+
+    As a matrix it rotates world vectors into the frame (its transpose's columns are the frame's
+    axes). ``x = normalize(helper x z)`` with helper +Y, or +X once ``|z.y| >= 0.99``
+    (:data:`BASIS_HELPER_SWAP`); ``y = z x x``. Why 0.99: the helper only has to be far enough from
+    ``z`` for the cross product to keep its precision, and at 0.99 ``|helper x z| >= sin(8.1 deg) =
+    0.14`` costs under 3 of float64's 52 bits; a swap as late as that keeps the frame continuous
+    over all but the 8 degrees around the poles, and it is the frame the shadow cascades have
+    always been fitted in (``csm``), so their texel grid, and every shadow rendered with it, stays
+    as it is. The frame of a direction within those 8 degrees differs from one using a lower
+    threshold (0.9) by a rotation about ``z`` only; ``z`` is the same.
+    """
+    z = np.asarray(direction, dtype=np.float64)
+    z = z / np.linalg.norm(z)
+    helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < BASIS_HELPER_SWAP else np.array([1.0, 0.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return np.stack([x, y, z])
+
+
+class CameraMatrices(NamedTuple):
+    """The frame camera's matrices as a pass draws with them (``ctx.camera()``): column-vector (4, 4),
+    ``view`` world -> view, ``projection`` view -> clip for the back buffer's aspect."""
+
+    view: np.ndarray
+    projection: np.ndarray
+
+    @property
+    def view_projection(self) -> np.ndarray:
+        """World -> clip: ``projection @ view``."""
+        return self.projection @ self.view
 
 
 @dataclass(eq=False)

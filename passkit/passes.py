@@ -20,15 +20,27 @@ A pass is a class with
   (cleared first; covered entirely without being read; sampled after drawing, from
   another of its framebuffers), from which the graph picks load and store actions
   (``docs/loadstore.md``); undeclared attachments keep their contents;
-* ``execute(ctx, scene)``: draws, with the GL objects the graph allocated
-  for it (``ctx.texture(name)``, ``ctx.framebuffer(name)``, ``ctx.program(name)``).
-  A pass never creates GL objects itself.
+* ``setup`` returns the pass's data (plugin API 1.2): whatever ``execute`` needs
+  from it (a dataclass the pass defines, holding what it decided from the
+  settings and profile, the names it declared, caches for its frames), or
+  ``None``. The graph keeps it as long as the compiled graph lives; a pass keeps
+  no per-graph state on ``self``. A pass whose ``setup`` declares nothing is culled;
+* ``execute(ctx, data)``: draws, through the context only: ``ctx.use`` /
+  ``ctx.clear`` a declared framebuffer, ``ctx.program(name)`` (a handle the pass
+  hands back to the context), ``ctx.set`` / ``ctx.uniforms`` / ``ctx.set_matrix``,
+  ``ctx.bind``, ``ctx.draw_fullscreen``, ``ctx.geometry``; the scene is
+  ``ctx.scene``. A pass never creates GL objects, nor touches moderngl. Passes of
+  plugins declaring API 1.1 or less get ``execute(ctx, scene)`` as before.
+
+:func:`declare_fullscreen` declares the usual full-screen pass (inputs, output,
+framebuffer, program) and returns the :class:`FullscreenDraw` that runs it.
 
 A :class:`Pipeline` is a named list of pass names with default settings.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, ClassVar
@@ -108,11 +120,95 @@ class Pass:
     #: Folder of this pass's ``*.vert.glsl``/``*.frag.glsl``; searched before the shared includes.
     shader_dir: ClassVar[Path | None] = None
 
-    def setup(self, builder: "Builder", settings: "SettingsView", profile: "ProfileView") -> None:
+    def setup(self, builder: "Builder", settings: "SettingsView", profile: "ProfileView") -> Any:
+        """Declare through ``builder``; return the pass's data for ``execute`` (or ``None``)."""
         raise NotImplementedError
 
-    def execute(self, ctx: "Context", scene: "Scene") -> None:
+    def execute(self, ctx: "Context", data: Any) -> None:
+        """Draw one frame with what ``setup`` returned (API 1.1 passes: ``execute(ctx, scene)``)."""
         raise NotImplementedError
+
+
+#: the sampler filters of :func:`declare_fullscreen` inputs: ``ctx.bind``'s, and ``compare`` (``ctx.bind_compare``)
+INPUT_FILTERS = ("linear", "nearest", "compare")
+
+
+@dataclass(frozen=True)
+class FullscreenDraw:
+    """One full-screen program drawn over one framebuffer, as :func:`declare_fullscreen` declared it.
+
+    ``inputs``: (sampler, resource, filter) bound on texture units 0, 1, ... in order;
+    ``clear``: the (r, g, b, a) the framebuffer is cleared to first, or ``None`` (drawn over).
+    """
+
+    framebuffer: str
+    program: str
+    inputs: tuple[tuple[str, str, str], ...] = ()
+    clear: tuple[float, float, float, float] | None = None
+
+    def target(self, ctx: "Context") -> None:
+        """Draw into the framebuffer from now on (cleared first when ``clear`` is declared)."""
+        if self.clear is None:
+            ctx.use(self.framebuffer)
+        else:
+            ctx.clear(self.framebuffer, color=self.clear)
+
+    def begin(self, ctx: "Context") -> Any:
+        """:meth:`target`, then the inputs bound; returns the program, for more uniforms before ``ctx.draw_fullscreen``."""
+        self.target(ctx)
+        prog = ctx.program(self.program)
+        for unit, (sampler, resource, filter) in enumerate(self.inputs):
+            if filter == "compare":
+                ctx.bind_compare(prog, sampler, resource, unit)
+            else:
+                ctx.bind(prog, sampler, resource, unit, filter=filter)
+        return prog
+
+    def run(self, ctx: "Context", **uniforms: Any) -> None:
+        """The whole draw: :meth:`begin`, the ``uniforms`` (``ctx.uniforms``), one full-screen triangle."""
+        prog = self.begin(ctx)
+        ctx.uniforms(prog, **uniforms)
+        ctx.draw_fullscreen(prog)
+
+
+def declare_fullscreen(
+    builder: "Builder",
+    fragment: str,
+    output: str,
+    *,
+    inputs: Sequence[tuple[str, str] | tuple[str, str, str]] = (),
+    create: Mapping[str, Any] | None = None,
+    defines: dict[str, Any] | None = None,
+    framebuffer: str = "out",
+    program: str | None = None,
+    clear: tuple[float, float, float, float] | None = None,
+    overwrite: bool = True,
+) -> FullscreenDraw:
+    """Declare a full-screen pass in ``setup``: it samples ``inputs`` and draws ``fragment`` over ``output``.
+
+    In declaration order: each input ``(sampler, resource[, filter])`` is read (``filter``
+    ``linear``, the default, ``nearest`` or ``compare``: a depth-compare sampler; ``resource``
+    may be an interface such as :data:`passkit.resources.SCENE_DEPTH`); ``output`` is created
+    with ``builder.create(output, **create)`` when ``create`` is given (``format``, ``size``,
+    ``view``, ``encoding``), else it is another pass's (or the back buffer); framebuffer
+    ``framebuffer`` holds it, declared ``clear`` when a clear colour is given, else
+    ``overwrite`` (the triangle covers it without blending; pass ``False`` for a draw that
+    blends); program ``program`` (default: ``fragment``) is ``fullscreen.vert`` with
+    ``<fragment>.frag.glsl`` and ``defines``. Returns the :class:`FullscreenDraw` for ``execute``.
+    """
+    bound = []
+    for item in inputs:
+        sampler, resource, *rest = item
+        filter = rest[0] if rest else "linear"
+        if filter not in INPUT_FILTERS:
+            raise PasskitError(f"pass '{builder.pass_name}': input '{sampler}' filter must be one of {', '.join(INPUT_FILTERS)}, got {filter!r}")
+        bound.append((sampler, builder.read(resource, compare=filter == "compare"), filter))
+    if create is not None:
+        builder.create(output, **create)
+    builder.framebuffer(framebuffer, color=[output], clear=clear is not None, overwrite=clear is None and overwrite)
+    name = program or fragment
+    builder.program(name, "fullscreen", fragment, defines)
+    return FullscreenDraw(framebuffer, name, tuple(bound), None if clear is None else tuple(clear))
 
 
 @dataclass(frozen=True)

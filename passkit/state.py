@@ -40,14 +40,15 @@ class DrawState:
 
     ``depth_test``: a compare of :data:`COMPARES` (fragment depth against the stored
     one), or None for no test. ``blend``: ``(source, destination)`` factors of
-    :data:`BLEND_FACTORS` with an add equation, or None. ``cull``: ``"back"``,
+    :data:`BLEND_FACTORS` with an add equation, ``(source, destination, source alpha,
+    destination alpha)`` for alpha blended by factors of its own (since API 1.2), or None. ``cull``: ``"back"``,
     ``"front"`` or None (counter-clockwise front faces). ``color_write``: all
     channels or none. ``polygon_offset``: (factor, units) of ``glPolygonOffset``,
     (0, 0) for none.
     """
 
     depth_test: str | None = None
-    blend: tuple[str, str] | None = None
+    blend: tuple[str, ...] | None = None
     cull: str | None = None
     color_write: bool = True
     stencil_test: bool = False
@@ -56,8 +57,11 @@ class DrawState:
     def __post_init__(self) -> None:
         if self.depth_test is not None and self.depth_test not in COMPARES:
             raise PasskitError(f"draw state: unknown depth test {self.depth_test!r} (one of {', '.join(COMPARES)})")
-        if self.blend is not None and (len(self.blend) != 2 or any(f not in BLEND_FACTORS for f in self.blend)):
-            raise PasskitError(f"draw state: blend must be (source, destination) factors of {', '.join(BLEND_FACTORS)}, got {self.blend!r}")
+        if self.blend is not None and (len(self.blend) not in (2, 4) or any(f not in BLEND_FACTORS for f in self.blend)):
+            raise PasskitError(
+                f"draw state: blend must be (source, destination) or (source, destination, source alpha, destination alpha) "
+                f"factors of {', '.join(BLEND_FACTORS)}, got {self.blend!r}"
+            )
         if self.cull is not None and self.cull not in CULL_MODES:
             raise PasskitError(f"draw state: unknown cull {self.cull!r} (back, front or None)")
 

@@ -44,7 +44,7 @@ FILES = {
     "tests/data/demo.usda",
 }
 #: Top-level modules the generated code may import: passkit's public API, its own package, what it declares.
-ALLOWED_IMPORTS = {"passkit", "passkit_fx", "numpy", "moderngl", "pytest", "__future__", "json", "subprocess", "sys", "pathlib"}
+ALLOWED_IMPORTS = {"passkit", "passkit_fx", "numpy", "pytest", "__future__", "dataclasses", "json", "subprocess", "sys", "pathlib"}  # no moderngl: GL through ctx
 
 
 @pytest.fixture(scope="module")
@@ -74,6 +74,7 @@ def test_writes_a_distribution_that_imports_only_the_plugin_api(tmp_path, regist
     assert project["project"]["name"] == "passkit-fx"
     assert project["project"]["entry-points"]["passkit"] == {"fx": "passkit_fx"}
     assert any(dep.startswith("passkit") for dep in project["project"]["dependencies"])
+    assert "moderngl" not in project["project"]["dependencies"]  # API 1.2: GL is reached through the pass context
     assert project["tool"]["setuptools"]["package-data"] == {"passkit_fx": ["shaders/*.glsl"]}
     for path in sorted(dest.rglob("*.py")):
         tree = ast.parse(path.read_text(), str(path))

@@ -40,7 +40,7 @@ from passkit.state import DEFAULT_STATE, DrawState
 from passkit.core.geometry import SceneGeometry, attach_variants, palette_joints
 from passkit.core.graph import CompiledGraph, PassNode
 from passkit.core.loadstore import Invalidator  # load/store actions applied around each pass (docs/loadstore.md)
-from passkit.model import Scene
+from passkit.model import CameraMatrices, Scene, Texture
 from passkit.core.shader import load_program
 from passkit.errors import PasskitError
 
@@ -327,6 +327,75 @@ class PassContext:
         cam = self.scene.camera
         return cam.view, cam.projection(aspect)
 
+    # -- plugin API 1.2: GL reached only through the context ---------------------------------
+    def camera(self) -> CameraMatrices:
+        """The frame camera's matrices for the back buffer's aspect (the one every pass draws with)."""
+        w, h = self.profile.backbuffer
+        view, proj = self.view_projection(w / h)
+        return CameraMatrices(view, proj)
+
+    def _fbo(self, name: str) -> moderngl.Framebuffer:
+        fbo = self._res.framebuffers.get((self.node.name, name))
+        if fbo is None:
+            raise PasskitError(f"pass '{self.node.name}' uses framebuffer '{name}' without declaring it in setup")
+        return fbo
+
+    def use(self, framebuffer: str, viewport: tuple[int, int, int, int] | None = None) -> None:
+        """Draw into a declared framebuffer from now on, in ``viewport`` (x, y, width, height pixels; default: all of it)."""
+        fbo = self._fbo(framebuffer)
+        rect = tuple(viewport) if viewport is not None else (0, 0, *fbo.size)
+        if fbo.viewport != rect:
+            fbo.viewport = rect
+        fbo.use()
+
+    def clear(self, framebuffer: str, *, color=None, depth: float | None = None, stencil: int | None = None) -> None:
+        """Draw into ``framebuffer`` (all of it, as :meth:`use`) and clear what is named.
+
+        ``color``: (r, g, b, a) every colour attachment is set to; ``depth``: the depth attachment's value
+        (when the framebuffer writes depth: one declared ``depth_writes=False`` keeps its contents);
+        ``stencil``: the stencil bits' value. What is not named keeps its contents.
+        """
+        self.use(framebuffer)
+        fbo = self._fbo(framebuffer)
+        if color is not None or depth is not None:
+            color_mask, depth_mask = fbo.color_mask, fbo.depth_mask
+            if color is None and fbo.color_attachments:
+                fbo.color_mask = (False,) * 4 if len(fbo.color_attachments) == 1 else tuple((False,) * 4 for _ in fbo.color_attachments)
+            if depth is None and depth_mask:
+                fbo.depth_mask = False
+            r, g, b, a = color if color is not None else (0.0, 0.0, 0.0, 0.0)
+            fbo.clear(r, g, b, a, depth=1.0 if depth is None else depth)
+            if fbo.color_mask != color_mask:
+                fbo.color_mask = color_mask
+            if fbo.depth_mask != depth_mask:
+                fbo.depth_mask = depth_mask
+        if stencil is not None:
+            self.stencil.clear(fbo, stencil)
+
+    def set_matrix(self, program: moderngl.Program, name: str, matrix) -> None:
+        """Write a ``mat4`` (a (4, 4) column-vector matrix) or a ``mat4[N]`` ((N, 4, 4)) uniform, if the program uses it."""
+        uniform = self.geometry.cache.uniforms(program).get(name)
+        if uniform is not None:
+            uniform.write(np.ascontiguousarray(np.swapaxes(np.asarray(matrix, np.float32), -1, -2)).tobytes())
+
+    def uniforms(self, program: moderngl.Program, **values) -> None:
+        """:meth:`set` for each keyword: ``ctx.uniforms(prog, u_bias=2.0, u_tint=(1, 0.5, 0))``."""
+        for name, value in values.items():
+            self.set(program, name, value)
+
+    def bind_texture(self, program: moderngl.Program, sampler: str, texture: Texture, unit: int, *, wrap: tuple[str, str] = ("repeat", "repeat"), filter: str = "linear") -> None:
+        """Bind an image the pass loaded (a :class:`passkit.model.Texture`; uploaded once per ``wrap``) to ``sampler`` on ``unit``."""
+        tex = self.geometry.texture(texture, wrap)
+        mode = moderngl.NEAREST if filter == "nearest" else moderngl.LINEAR
+        tex.filter = (mode, mode)
+        tex.use(unit)
+        if sampler in program:
+            program[sampler].value = unit
+
+    def draw_fullscreen(self, program: moderngl.Program) -> None:
+        """One full-screen triangle with ``program`` (``fullscreen.vert``) into the framebuffer in use."""
+        self.geometry.fullscreen(program)
+
 
 @dataclass
 class FrameReport:
@@ -406,7 +475,7 @@ def execute(graph: CompiledGraph, resources: GraphResources, geometry: SceneGeom
 def _run(node: PassNode, ctx: PassContext) -> None:
     try:
         ctx._res.invalidator.begin(node.name)
-        node.instance.execute(ctx, ctx.scene)
+        node.execute(ctx)
         for unit in ctx._compare_units:  # a sampler object left bound would turn later plain reads into compares
             ctx.gl.clear_samplers(unit, unit + 1)
         ctx._res.invalidator.end(node.name)

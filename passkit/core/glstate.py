@@ -82,7 +82,7 @@ class GLState:
             else:
                 if self._blend is None:
                     gl.enable(moderngl.BLEND)
-                gl.blend_func = _FACTORS[state.blend[0]], _FACTORS[state.blend[1]]
+                gl.blend_func = tuple(_FACTORS[f] for f in state.blend)  # 2 factors, or 4 with alpha's own
             self._blend = state.blend
         self._set_cull(state.cull)
         if state.stencil_test != self._stencil:

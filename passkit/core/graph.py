@@ -27,7 +27,10 @@ Compiling (no GL involved, so ``passkit check`` can stop here):
 
 from __future__ import annotations
 
+import functools
 import heapq
+import inspect
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -77,6 +80,18 @@ class PassNode:
     publishes: list[str] = field(default_factory=list)  # frame data this pass provides
     consumes: dict[str, bool] = field(default_factory=dict)  # frame data it reads -> optional?
     framebuffer_decls: dict[str, Any] = field(default_factory=dict)  # framebuffer -> loadstore.FramebufferDecl
+    data: Any = None  # what setup returned: the pass's own data, handed to execute (plugin API 1.2)
+    typed: bool = False  # its plugin declares API 1.2 or later: execute(ctx, data), else execute(ctx, scene)
+
+    def execute(self, ctx) -> None:
+        """Run the pass's ``execute`` as its plugin API asks: ``(ctx, data)`` (``(ctx)`` when it takes
+        only the context) from API 1.2 on, ``(ctx, scene)`` for passes of plugins declaring 1.1 or less."""
+        if not self.typed:
+            self.instance.execute(ctx, ctx.scene)
+        elif _takes_data(type(self.instance)):
+            self.instance.execute(ctx, self.data)
+        else:
+            self.instance.execute(ctx)
 
     def touches(self) -> list[str]:
         return [*self.creates, *self.writes, *self.reads, *self.depth_tests]
@@ -293,6 +308,14 @@ class CompiledGraph:
         }
 
 
+@functools.cache
+def _takes_data(cls: type) -> bool:
+    """Whether ``cls.execute`` takes a second positional argument after the context (the pass's data)."""
+    params = list(inspect.signature(cls.execute).parameters.values())[1:]  # after self
+    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    return len(positional) >= 2 or any(p.kind is p.VAR_POSITIONAL for p in params)
+
+
 def _kind(r: Resource) -> str:
     if not format_info(r.decl.format).depth:
         return "texture"
@@ -305,10 +328,15 @@ def compile_graph(
     profile: Profile,
     settings: Any,
     outputs: tuple[str, ...] = (),
+    typed: Collection[str] = (),
 ) -> CompiledGraph:
-    """Compile ``pipeline`` for ``profile``; ``outputs`` are extra resources to keep (AOVs, EXR radiance)."""
+    """Compile ``pipeline`` for ``profile``; ``outputs`` are extra resources to keep (AOVs, EXR radiance).
+
+    ``typed``: the passes whose plugins declare plugin API 1.2 or later (``Registry.typed``): each
+    one's ``setup`` returns its data, which the node keeps for ``execute`` (docs/plugins.md).
+    """
     resources: dict[str, ResourceDecl] = {BACKBUFFER: ResourceDecl(BACKBUFFER, "rgba8", Size.backbuffer(), "")}
-    nodes = _setup_nodes(pipeline, passes, profile, settings, resources)
+    nodes = _setup_nodes(pipeline, passes, profile, settings, resources, typed)
     _check_producers(pipeline, nodes, resources, outputs)
     _check_frame_data(pipeline, nodes)
     _check_feedback_loops(nodes)
@@ -329,16 +357,16 @@ def declared_resources(pipeline: Pipeline, passes: dict[str, type[Pass]], profil
     return list(resources)
 
 
-def _setup_nodes(pipeline, passes, profile, settings, resources) -> list[PassNode]:
+def _setup_nodes(pipeline, passes, profile, settings, resources, typed: Collection[str] = ()) -> list[PassNode]:
     nodes = []
     interfaces: dict[str, str] = {}  # interface name -> resource (PassBuilder.provide)
     for index, name in enumerate(pipeline.passes):
         cls = passes.get(name)
         if cls is None:
             raise PasskitError(f"pipeline '{pipeline.name}' names pass '{name}', which no installed plugin registers")
-        node = PassNode(name, cls(), index)
+        node = PassNode(name, cls(), index, typed=name in typed)
         try:
-            node.instance.setup(PassBuilder(node, resources, interfaces), settings, profile)
+            node.data = node.instance.setup(PassBuilder(node, resources, interfaces), settings, profile)
         except PasskitError:
             raise
         except Exception as err:

@@ -55,6 +55,8 @@ class Registry:
     profiles: ProfileRegistry = field(default_factory=ProfileRegistry)
     provider: dict[str, str] = field(default_factory=dict)  # "pass:forward.shade" -> plugin name
     plugins: dict[str, str] = field(default_factory=dict)  # plugin name -> distribution/module
+    #: passes whose plugin declares plugin API 1.2 or later: ``setup`` returns the pass's data, ``execute(ctx, data)``
+    typed: set[str] = field(default_factory=set)
 
     def declared_settings(self) -> dict[str, Setting]:
         """Every setting passkit's scene extraction, any pass or any modifier declares, by key."""
@@ -149,6 +151,17 @@ def check_api_version(plugin: object, name: str, where: str | None = None) -> No
         )
 
 
+#: the first plugin API whose passes return their data from ``setup`` and receive it in ``execute``
+TYPED_DATA_SINCE = (1, 2)
+
+
+def passes_data(plugin: object) -> bool:
+    """Whether ``plugin`` (already checked) declares an API of at least :data:`TYPED_DATA_SINCE`: its passes'
+    ``execute`` receives what their ``setup`` returned; undeclared and older plugins' receives the scene."""
+    declared = getattr(plugin, API_ATTRIBUTE, None)
+    return declared is not None and parse_api_version(declared) >= TYPED_DATA_SINCE
+
+
 def check_plugins(pm: pluggy.PluginManager, where: dict[str, str] | None = None) -> None:
     """Both checks for plugins already registered on ``pm`` (in-process plugins, tests)."""
     for name, plugin in pm.list_name_plugin():
@@ -207,6 +220,8 @@ def build_registry(pm: pluggy.PluginManager | None = None, plugins: dict[str, st
             raise PasskitError(f"plugin '{plugin}': passkit_passes returned {cls!r}, not a named Pass subclass")
         _claim(reg, "pass", cls.name, plugin)
         reg.passes[cls.name] = cls
+        if passes_data(pm.get_plugin(plugin)):
+            reg.typed.add(cls.name)
     for plugin, pipe in _call(pm, "passkit_pipelines"):
         if not isinstance(pipe, Pipeline):
             raise PasskitError(f"plugin '{plugin}': passkit_pipelines returned {pipe!r}, not a Pipeline")

@@ -141,7 +141,7 @@ class Session:
 
     # -- compile (no GL) ---------------------------------------------------------------
     def compile(self, outputs: Sequence[str] = ()) -> CompiledGraph:
-        return compile_graph(self.pipeline, self.registry.passes, self.profile, self.settings, tuple(outputs))
+        return compile_graph(self.pipeline, self.registry.passes, self.profile, self.settings, tuple(outputs), self.registry.typed)
 
     # -- frames ------------------------------------------------------------------------
     def default_time(self) -> Usd.TimeCode:

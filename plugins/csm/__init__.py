@@ -21,14 +21,13 @@ Cascade math: :mod:`passkit_csm.cascades`.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from passkit import SCENE_DEPTH, DrawState, Pass, Setting, format_info, hookimpl
+from passkit import SCENE_DEPTH, DrawState, FullscreenDraw, Pass, Setting, declare_fullscreen, format_info, hookimpl
 from passkit.depth import projection_uniforms
-from passkit.model import gl_matrix
 from passkit.resources import Size
 from passkit.shadows import ATLAS, LOOKUP, MASK, ShadowLookup, compare_mode, lookup_defines, shadow_light, shadows_enabled, storage
 
@@ -40,7 +39,6 @@ ATLAS_DEPTH, RAW_MASK, BLUR_TMP, CASCADES_AOV = "shadow_atlas_depth", "shadow_ma
 #: frame data: this frame's list of :class:`~passkit_csm.cascades.Cascade` (fitted once, by csm.shadowmap)
 CASCADES = "csm.cascades"
 MAX_CASCADES = 4
-IDENTITY = gl_matrix(np.eye(4))
 
 SETTINGS = (
     Setting("csm.enable", True, "Shadows from the shadow-casting DistantLight.", kind=bool),
@@ -58,27 +56,25 @@ SETTINGS = (
 )
 
 
-def read_scene_depth(builder) -> tuple[str, int]:
-    """Read the pipeline's :data:`~passkit.resources.SCENE_DEPTH`: (its resource, SCENE_DEPTH_PACKED), 1 when it
-    is a colour target holding linear view depth in R (a packed G-buffer), 0 for a depth texture."""
-    resource = builder.read(SCENE_DEPTH)
-    return resource, int(not format_info(builder.format_of(SCENE_DEPTH)).depth)
+#: the shadow mask where nothing is shadowed (and where no shadow light shines this frame)
+LIT = (1.0, 1.0, 1.0, 1.0)
+
+
+def scene_depth_input(builder) -> tuple[tuple[str, str, str], int]:
+    """The pipeline's :data:`~passkit.resources.SCENE_DEPTH` as a full-screen input on ``u_scene_depth``
+    (nearest), and SCENE_DEPTH_PACKED: 1 when it is a colour target holding linear view depth in R (a
+    packed G-buffer), 0 for a depth texture."""
+    return ("u_scene_depth", SCENE_DEPTH, "nearest"), int(not format_info(builder.format_of(SCENE_DEPTH)).depth)
 
 
 def _padded(values, fill=0.0) -> list:
     return list(values) + [fill] * (MAX_CASCADES - len(values))
 
 
-def bind_cascade_lookup(ctx, prog, depth_res: str, cascades: list[Cascade]) -> None:
-    """What every screen-space cascade lookup needs: scene depth, projection, splits, count."""
-    w, h = ctx.profile.backbuffer
-    _, proj = ctx.view_projection(w / h)
-    depth_u, ray_u = projection_uniforms(proj)
-    ctx.set(prog, "u_proj_depth", depth_u)
-    ctx.set(prog, "u_proj_ray", ray_u)
-    ctx.set(prog, "u_splits", _padded([c.far for c in cascades]))
-    ctx.set(prog, "u_count", float(len(cascades)))
-    ctx.bind(prog, "u_scene_depth", depth_res, 0, filter="nearest")
+def set_cascade_lookup(ctx, prog, cascades: list[Cascade]) -> None:
+    """The uniforms every screen-space cascade lookup needs besides the scene depth: projection, splits, count."""
+    depth_u, ray_u = projection_uniforms(ctx.camera().projection)
+    ctx.uniforms(prog, u_proj_depth=depth_u, u_proj_ray=ray_u, u_splits=_padded([c.far for c in cascades]), u_count=float(len(cascades)))
 
 
 def frame_cascades(ctx, scene) -> list[Cascade]:
@@ -88,8 +84,7 @@ def frame_cascades(ctx, scene) -> list[Cascade]:
     the mask and the cascade AOV consume them.
     """
     light = shadow_light(scene)
-    w, h = ctx.profile.backbuffer
-    view, proj = ctx.view_projection(w / h)
+    view, proj = ctx.camera()
     cam = scene.camera
     far = min(ctx.settings["csm.distance"], cam.far)
     return fit_cascades(
@@ -98,61 +93,79 @@ def frame_cascades(ctx, scene) -> list[Cascade]:
     )
 
 
-class ShadowMapPass(Pass):
-    name = "csm.shadowmap"
-    description = "Shadow casters into the cascade atlas (culled per cascade, depth bias)."
+class ShadowPass(Pass):
+    """What the csm passes share: their shaders, and declaring nothing (so the graph culls them) with
+    ``csm.enable`` off. A pass declares in :meth:`declare` and returns its data from it."""
+
     shader_dir = SHADERS
     settings = SETTINGS
 
     def setup(self, builder, settings, profile):
-        if not shadows_enabled(settings):
-            return
+        return self.declare(builder, settings, profile) if shadows_enabled(settings) else None
+
+    def declare(self, builder, settings, profile):
+        raise NotImplementedError
+
+
+@dataclass
+class ShadowMapData:
+    """``csm.shadowmap``'s data: the atlas storage and its caches over the graph's frames."""
+
+    storage: str  # "depth" or "packed" (passkit.shadows.storage)
+    casters: tuple = (None, [], None, None)  # (scene, casters, their AABB corners, mergeable) of the last scene
+    fit: tuple = (None, [])  # (inputs key, cascades) of the last fit
+
+
+class ShadowMapPass(ShadowPass):
+    name = "csm.shadowmap"
+    description = "Shadow casters into the cascade atlas (culled per cascade, depth bias)."
+
+    def declare(self, builder, settings, profile):
         n, size = settings["csm.cascades"], settings["csm.size"]
-        self.storage = storage(profile)
+        data = ShadowMapData(storage(profile))
         atlas = Size.fixed(size * n, size)
-        if self.storage == "depth":
+        if data.storage == "depth":
             builder.create(ATLAS, "depth24", atlas, view=atlas_view)
             builder.framebuffer("atlas", depth=ATLAS, clear=True)
         else:
             builder.create(ATLAS, "rgba8", atlas, view=atlas_view)
             builder.create(ATLAS_DEPTH, "depth24", atlas, view=atlas_view)
             builder.framebuffer("atlas", color=[ATLAS], depth=ATLAS_DEPTH, clear=True)
-        builder.program("depth", "mesh", "shadow_depth", {"SHADOW_PACKED": int(self.storage == "packed")})
+        builder.program("depth", "mesh", "shadow_depth", {"SHADOW_PACKED": int(data.storage == "packed")})
         builder.publish(CASCADES)
         builder.publish(LOOKUP)
-        self._casters: tuple = (None, [], None, None)
-        self._fit: tuple = (None, [])
+        return data
 
-    def fitted(self, ctx, scene) -> list[Cascade]:
+    @staticmethod
+    def fitted(ctx, scene, data: ShadowMapData) -> list[Cascade]:
         """:func:`frame_cascades`, refitted only when its inputs change (camera, light, bounds, settings, size)."""
-        w, h = ctx.profile.backbuffer
-        view, proj = ctx.view_projection(w / h)
+        view, proj = ctx.camera()
         light = shadow_light(scene)
         key = b"".join(np.ascontiguousarray(a, np.float64).tobytes() for a in (view, proj, light.direction, scene.bounds, [scene.camera.near, scene.camera.far]))
         key += repr(tuple(ctx.settings[k] for k in ("csm.distance", "csm.cascades", "csm.lambda", "csm.size"))).encode()
-        if self._fit[0] != key:
-            self._fit = (key, frame_cascades(ctx, scene))
-        return self._fit[1]
+        if data.fit[0] != key:
+            data.fit = (key, frame_cascades(ctx, scene))
+        return data.fit[1]
 
-    def casters(self, scene) -> tuple[list, np.ndarray, np.ndarray]:
+    @staticmethod
+    def casters(scene, data: ShadowMapData) -> tuple[list, np.ndarray, np.ndarray]:
         """The scene's shadow casters (proxies substituted) and their world AABB corners, once per scene.
 
         A skinned caster's box is taken from its skinned points at this time code; the
         third list says which casters the merged batch can hold (:func:`mergeable`).
         """
-        if self._casters[0] is not scene:
+        if data.casters[0] is not scene:
             meshes = [m.shadow_proxy or m for m in scene.meshes if m.casts_shadow]
             boxes = np.array([m.world_bounds for m in meshes]).reshape(-1, 2, 3)
-            self._casters = (scene, meshes, aabb_corners(boxes[:, 0], boxes[:, 1]), np.array([mergeable(m) for m in meshes], bool))
-        return self._casters[1], self._casters[2], self._casters[3]
+            data.casters = (scene, meshes, aabb_corners(boxes[:, 0], boxes[:, 1]), np.array([mergeable(m) for m in meshes], bool))
+        return data.casters[1], data.casters[2], data.casters[3]
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("atlas")
-        fbo.use()
-        fbo.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)
+    def execute(self, ctx, data):
+        scene = ctx.scene
+        ctx.clear("atlas", color=LIT, depth=1.0)
         if shadow_light(scene) is None:
             return
-        cascades = self.fitted(ctx, scene)
+        cascades = self.fitted(ctx, scene, data)
         ctx.publish(CASCADES, cascades)
         texels = ctx.settings["csm.bias.receiver"]
         ctx.publish(LOOKUP, ShadowLookup(
@@ -161,7 +174,7 @@ class ShadowMapPass(Pass):
         ))
         prog = ctx.program("depth")
         size = ctx.settings["csm.size"]
-        casters, corners, merge = self.casters(scene)
+        casters, corners, merge = self.casters(scene, data)
         moving = merge & np.array([m.animated for m in casters], bool)  # rigid and moving: their own batch, rewritten as they move
         depth_only = DrawState(depth_test="<", polygon_offset=(ctx.settings["csm.bias.slope"], ctx.settings["csm.bias.constant"]))
         ctx.state(depth_only)
@@ -169,13 +182,13 @@ class ShadowMapPass(Pass):
             seen = casters_visible(cascade, corners)
             if not seen.any():
                 continue
-            fbo.viewport = (cascade.index * size, 0, size, size)
-            prog["u_view_proj"].write(gl_matrix(cascade.light_proj @ cascade.light_view))
+            ctx.use("atlas", viewport=(cascade.index * size, 0, size, size))
+            ctx.set_matrix(prog, "u_view_proj", cascade.light_proj @ cascade.light_view)
             static = [m for m, keep in zip(casters, seen & merge & ~moving) if keep]
             others = [m for m, keep in zip(casters, seen & ~merge) if keep]
             with ctx.count(f"casters_{cascade.index}"):
                 if static or (moving & seen).any():  # one draw for every static caster the cascade sees, one for the moving ones
-                    prog["u_model"].write(IDENTITY)
+                    ctx.set_matrix(prog, "u_model", np.eye(4))
                     # merged casters are single-sided (mergeable): both faces cast, as in Storm's shadow pass, unless
                     # scene.cull_back_faces (docs/attributes.md "Back faces")
                     ctx.state(depth_only, cull="back" if ctx.geometry.cull_back_faces else None)
@@ -186,7 +199,7 @@ class ShadowMapPass(Pass):
                     ctx.state(depth_only)
                 if others:  # skinned, instanced, double-sided, cut-out or partly blended casters, through their variants
                     ctx.geometry.draw(prog, replace(scene, meshes=others), materials=False, view_proj=cascade.light_proj @ cascade.light_view)
-        fbo.viewport = (0, 0, size * ctx.settings["csm.cascades"], size)
+        ctx.use("atlas")  # the whole atlas again
 
 
 def mergeable(mesh) -> bool:
@@ -206,104 +219,97 @@ def mergeable(mesh) -> bool:
     )
 
 
-class MaskPass(Pass):
+@dataclass(frozen=True)
+class LookupData:
+    """The data of a full-screen pass looking cascades up: its draw, and whether the atlas is compared in hardware."""
+
+    draw: FullscreenDraw
+    hardware_compare: bool = False
+
+
+class MaskPass(ShadowPass):
     name = "csm.mask"
     description = "Deferred shadow mask: position from depth, cascade select, 2x2 PCF compare."
-    shader_dir = SHADERS
-    settings = SETTINGS
 
-    def setup(self, builder, settings, profile):
-        if not shadows_enabled(settings):
-            return
-        self.compare = compare_mode(settings, profile)
-        depth_res, packed_scene = read_scene_depth(builder)
-        builder.read(ATLAS, compare=self.compare == "hardware")
+    def declare(self, builder, settings, profile):
+        hardware = compare_mode(settings, profile) == "hardware"
+        depth, packed_scene = scene_depth_input(builder)
         builder.consume(CASCADES)
         out = RAW_MASK if settings["csm.blur"] else MASK
-        builder.create(out, "rgba8", Size.internal(), view="mask")
-        builder.framebuffer("mask", color=[out], clear=True)
-        self.depth_res = depth_res
         defines = {"MAX_CASCADES": MAX_CASCADES, "SCENE_DEPTH_PACKED": packed_scene, **lookup_defines(settings, profile, self.name)}
-        builder.program("mask", "fullscreen", "shadow_mask", defines)
+        draw = declare_fullscreen(
+            builder, "shadow_mask", out, inputs=[depth, ("u_atlas", ATLAS, "compare" if hardware else "nearest")],
+            create={"format": "rgba8", "size": Size.internal(), "view": "mask"}, defines=defines, framebuffer="mask", program="mask", clear=LIT,
+        )
+        return LookupData(draw, hardware)
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("mask")
-        fbo.use()
-        fbo.clear(1.0, 1.0, 1.0, 1.0)
+    def execute(self, ctx, data):
+        scene = ctx.scene
         cascades = ctx.consume(CASCADES)
         if cascades is None:  # no shadow light this frame: the mask stays lit
+            data.draw.target(ctx)
             return
-        prog = ctx.program("mask")
-        bind_cascade_lookup(ctx, prog, self.depth_res, cascades)
+        prog = data.draw.begin(ctx)
+        set_cascade_lookup(ctx, prog, cascades)
         inv_view = np.linalg.inv(scene.camera.view)
-        mats = _padded([c.world_to_atlas @ inv_view for c in cascades], np.eye(4))
-        prog["u_view_to_atlas"].write(b"".join(gl_matrix(m) for m in mats))
+        ctx.set_matrix(prog, "u_view_to_atlas", _padded([c.world_to_atlas @ inv_view for c in cascades], np.eye(4)))
         texels = ctx.settings["csm.bias.receiver"]
-        ctx.set(prog, "u_receiver_bias", _padded([texels * c.texel / c.depth_range for c in cascades]))
-        ctx.set(prog, "u_atlas_size", ctx.size(ATLAS))
-        ctx.set(prog, "u_depth_scale", scene.camera.far)
-        if self.compare == "hardware":
-            ctx.bind_compare(prog, "u_atlas", ATLAS, 1)
-        else:
-            ctx.bind(prog, "u_atlas", ATLAS, 1, filter="nearest")
-        ctx.geometry.fullscreen(prog)
+        ctx.uniforms(
+            prog, u_receiver_bias=_padded([texels * c.texel / c.depth_range for c in cascades]), u_atlas_size=ctx.size(ATLAS), u_depth_scale=scene.camera.far,
+        )
+        ctx.draw_fullscreen(prog)
 
 
-class BlurPass(Pass):
+class BlurPass(ShadowPass):
     name = "csm.blur"
     description = "Separable depth-aware Gaussian blur of the shadow mask."
-    shader_dir = SHADERS
-    settings = SETTINGS
 
-    def setup(self, builder, settings, profile):
-        if not (shadows_enabled(settings) and settings["csm.blur"]):
-            return
+    def declare(self, builder, settings, profile):
+        if not settings["csm.blur"]:
+            return None
         builder.read(RAW_MASK)
         builder.create(BLUR_TMP, "rgba8", Size.internal(), view="mask")
         builder.create(MASK, "rgba8", Size.internal(), view="mask")
         builder.framebuffer("h", color=[BLUR_TMP], overwrite=True, samples_after=True)  # the vertical pass samples it
         builder.framebuffer("v", color=[MASK], overwrite=True)
         builder.program("blur", "fullscreen", "shadow_blur", {"BLUR_RADIUS": settings["csm.blur.radius"]})
+        return None
 
-    def execute(self, ctx, scene):
+    def execute(self, ctx, data):
         prog = ctx.program("blur")
         ctx.set(prog, "u_depth_tolerance", ctx.settings["csm.blur.depth_tolerance"])
         mw, mh = ctx.size(MASK)
         for fb, source, step in (("h", RAW_MASK, (1.0 / mw, 0.0)), ("v", BLUR_TMP, (0.0, 1.0 / mh))):
-            ctx.framebuffer(fb).use()
+            ctx.use(fb)
             ctx.bind(prog, "u_mask", source, 1, filter="nearest")
             ctx.set(prog, "u_step", step)
-            ctx.geometry.fullscreen(prog)
+            ctx.draw_fullscreen(prog)
 
 
-class CascadesAOV(Pass):
+class CascadesAOV(ShadowPass):
     name = "csm.cascades"
     description = "Cascade-index visualisation AOV (culled unless requested)."
-    shader_dir = SHADERS
+    settings = ()
 
-    def setup(self, builder, settings, profile):
-        if not shadows_enabled(settings):
-            return
-        depth_res, packed_scene = read_scene_depth(builder)
-        self.depth_res = depth_res
+    def declare(self, builder, settings, profile):
+        depth, packed_scene = scene_depth_input(builder)
         builder.consume(CASCADES)
-        builder.create(CASCADES_AOV, "rgba8", Size.internal(), view="color")
-        builder.framebuffer("aov", color=[CASCADES_AOV], clear=True)
-        builder.program("debug", "fullscreen", "cascade_debug", {"SCENE_DEPTH_PACKED": packed_scene})
+        return LookupData(declare_fullscreen(
+            builder, "cascade_debug", CASCADES_AOV, inputs=[depth], create={"format": "rgba8", "size": Size.internal(), "view": "color"},
+            defines={"SCENE_DEPTH_PACKED": packed_scene}, framebuffer="aov", program="debug", clear=(0.0, 0.0, 0.0, 1.0),
+        ))
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("aov")
-        fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, 1.0)
+    def execute(self, ctx, data):
         cascades = ctx.consume(CASCADES)
         if cascades is None:
+            data.draw.target(ctx)
             return
-        prog = ctx.program("debug")
-        bind_cascade_lookup(ctx, prog, self.depth_res, cascades)
-        ctx.geometry.fullscreen(prog)
+        prog = data.draw.begin(ctx)
+        set_cascade_lookup(ctx, prog, cascades)
+        ctx.draw_fullscreen(prog)
 
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
+PASSKIT_API = "1.2"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from passkit.depth import view_position
-from passkit.model import ortho_matrix
+from passkit.model import basis_from_direction, ortho_matrix
 
 RADIUS_QUANTUM = 1.0 / 16.0  # metres
 
@@ -48,17 +48,6 @@ def frustum_slice_corners(view: np.ndarray, proj: np.ndarray, d0: float, d1: flo
     d, x, y = np.meshgrid([d0, d1], [-1.0, 1.0], [-1.0, 1.0], indexing="ij")
     view_pts = view_position(np.stack([x.ravel(), y.ravel()], 1), d.ravel(), proj)
     return view_pts @ inv_view[:3, :3].T + inv_view[:3, 3]
-
-
-def light_basis(light_dir: np.ndarray) -> np.ndarray:
-    """World -> light rotation (3x3): rows are the light's x, y and z (z = toward the light)."""
-    z = np.asarray(light_dir, dtype=np.float64)
-    z = z / np.linalg.norm(z)
-    helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.99 else np.array([1.0, 0.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return np.stack([x, y, z])
 
 
 @dataclass(frozen=True)
@@ -91,7 +80,7 @@ def fit_cascades(
 ) -> list[Cascade]:
     """The cascades of one frame (see the module docstring for every step)."""
     splits = split_distances(near, far, count, lam)
-    rot = light_basis(light_dir)
+    rot = basis_from_direction(light_dir)  # world -> light space: rows x, y, z (z toward the light)
     bounds = np.asarray(scene_bounds, dtype=np.float64)
     box = np.array([[x, y, z] for x in bounds[:, 0] for y in bounds[:, 1] for z in bounds[:, 2]])
     box_z = box @ rot[2]

@@ -20,7 +20,7 @@ from .solver import solve_two_joint, solve_two_joint_detail
 __all__ = ["FootIK", "solve_two_joint", "solve_two_joint_detail"]
 
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
+PASSKIT_API = "1.2"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @passkit.hookimpl

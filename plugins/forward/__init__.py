@@ -15,12 +15,12 @@ two-vec4 program and its batch size.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from passkit import Pass, Pipeline, hookimpl
-from passkit.model import gl_matrix
 from passkit.resources import Size
 from passkit.hdr import SCENE, scene_encoding, scene_format
 from passkit.resources import SCENE_DEPTH
@@ -52,13 +52,13 @@ def lights_per_batch(max_fragment_uniform_vectors: int, vectors_per_light: int =
     return max(1, min(MAX_LIGHTS_CAP, (max_fragment_uniform_vectors - reserved) // vectors_per_light))
 
 
-def write_light_batch(prog, arrays, start: int, size: int) -> int:
+def write_light_batch(ctx, prog, arrays, start: int, size: int) -> int:
     """Write lights ``start .. start + size`` of ``arrays`` into the program's light arrays; returns the count."""
     count = len(arrays[0][start : start + size])
     for name, table in zip(("u_light_a", "u_light_b", "u_light_c", "u_light_d"), arrays):
         batch = np.zeros((size, 4), np.float32)
         batch[:count] = table[start : start + size]
-        prog[name].write(batch.tobytes())
+        ctx.set(prog, name, batch)
     return count
 
 
@@ -96,15 +96,31 @@ class ForwardDepth(Pass):
         builder.provide(SCENE_DEPTH, "depth")
         builder.program("depth", "mesh", "depth")
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("depth")
-        fbo.use()
-        fbo.clear(depth=1.0)
+    def execute(self, ctx, data):
+        ctx.clear("depth", depth=1.0)
         prog = ctx.program("depth")
-        view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
-        prog["u_view_proj"].write(gl_matrix(proj @ view))
+        view_proj = ctx.camera().view_projection
+        ctx.set_matrix(prog, "u_view_proj", view_proj)
         ctx.state(depth_test="<")
-        ctx.geometry.draw(prog, scene, materials=False, view_proj=proj @ view)
+        ctx.geometry.draw(prog, ctx.scene, materials=False, view_proj=view_proj)
+
+
+@dataclass(frozen=True)
+class ShadeData:
+    """What a forward shading pass decided in setup: the point falloff, whether the shadow light is
+    shadowed, the lights one draw takes (by program: classic or ``SHAPED``), and for the transparent
+    pass whether the atlas is compared in hardware."""
+
+    falloff: PointFalloff
+    shadows: bool
+    max_lights: dict[bool, int]
+    hardware_compare: bool = False
+
+
+def _frame_lights(lights) -> tuple[list, bool]:
+    """The lights a forward program shades (distant and point), and whether any is shaped (the ``SHAPED`` variant)."""
+    shaded = [light for light in lights if light.kind in ("distant", "point")]
+    return shaded, any(light.shaped for light in shaded)
 
 
 class ForwardShade(Pass):
@@ -114,43 +130,40 @@ class ForwardShade(Pass):
     settings = (*FALLOFF_SETTINGS, *SURFACE_SETTINGS)  # shared with lpp: passkit.falloff, passkit.surface_model
 
     def setup(self, builder, settings, profile):
-        self.falloff = PointFalloff.from_settings(settings)
+        falloff = PointFalloff.from_settings(settings)
         fmt, _ = scene_format(profile)
         builder.create(SCENE, fmt, Size.internal(), view="radiance", encoding=scene_encoding(profile))
         builder.framebuffer("main", color=[SCENE], depth="depth", depth_writes=False, clear=[SCENE])
-        self.shadows = shadows_enabled(settings)
-        if self.shadows:
+        shadows = shadows_enabled(settings)
+        if shadows:
             builder.read(SHADOW_MASK)
         vectors = profile.caps["max_fragment_uniform_vectors"]
-        self.max_lights = {False: lights_per_batch(vectors), True: lights_per_batch(vectors, VECTORS_PER_SHAPED_LIGHT)}
+        data = ShadeData(falloff, shadows, {False: lights_per_batch(vectors), True: lights_per_batch(vectors, VECTORS_PER_SHAPED_LIGHT)})
         for shaped, name in ((False, "shade"), (True, "shade_shaped")):
-            builder.program(name, "mesh", "forward", {"MAX_LIGHTS": self.max_lights[shaped], "SHADOWS": int(self.shadows), "SHAPED": int(shaped),
-                                                       **self.falloff.defines(), **surface_model.defines(settings)})
+            builder.program(name, "mesh", "forward", {"MAX_LIGHTS": data.max_lights[shaped], "SHADOWS": int(shadows), "SHAPED": int(shaped),
+                                                       **falloff.defines(), **surface_model.defines(settings)})
+        return data
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("main")
-        fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, 1.0)  # colour only: the pre-pass owns the depth
-        lights = [light for light in scene.lights if light.kind in ("distant", "point")]
-        shaped = any(light.shaped for light in lights)
+    def execute(self, ctx, data):
+        scene = ctx.scene
+        ctx.clear("main", color=(0.0, 0.0, 0.0, 1.0))  # colour only: the pre-pass owns the depth
+        lights, shaped = _frame_lights(scene.lights)
         prog = ctx.program("shade_shaped" if shaped else "shade")
-        if self.shadows:
+        if data.shadows:
             ctx.bind(prog, "u_shadow_mask", SHADOW_MASK, 1, filter="nearest")
             sw, sh = ctx.size(SHADOW_MASK)
             ctx.set(prog, "u_inv_size", (1.0 / sw, 1.0 / sh))
-        view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
-        prog["u_view_proj"].write(gl_matrix(proj @ view))
-        ctx.set(prog, "u_eye", scene.camera.eye)
-        ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
-        ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
-        arrays = light_arrays(lights, shadow_light(scene) if self.shadows else None, shaped, self.falloff)
-        size = self.max_lights[shaped]
+        view_proj = ctx.camera().view_projection
+        ctx.set_matrix(prog, "u_view_proj", view_proj)
+        ctx.uniforms(prog, u_eye=scene.camera.eye, u_sh=scene_sh_uniform(scene), u_output_scale=ctx.encoding(SCENE).scale)  # u_sh: SH ambient, or the DomeLight constant (sh.glsl)
+        arrays = light_arrays(lights, shadow_light(scene) if data.shadows else None, shaped, data.falloff)
+        size = data.max_lights[shaped]
         for index, start in enumerate(range(0, max(len(arrays[0]), 1), size)):
-            count = write_light_batch(prog, arrays, start, size)
+            count = write_light_batch(ctx, prog, arrays, start, size)
             ctx.set(prog, "u_light_count", count)
             ctx.set(prog, "u_base", 1.0 if index == 0 else 0.0)
             ctx.state(depth_test="<=", blend=None if index == 0 else ("one", "one"))  # later batches add
-            ctx.geometry.draw(prog, scene, view_proj=proj @ view)
+            ctx.geometry.draw(prog, scene, view_proj=view_proj)
 
 
 class ForwardTransparent(Pass):
@@ -173,59 +186,58 @@ class ForwardTransparent(Pass):
     settings = (*FALLOFF_SETTINGS, *SURFACE_SETTINGS)  # shared with lpp: passkit.falloff, passkit.surface_model
 
     def setup(self, builder, settings, profile):
-        self.falloff = PointFalloff.from_settings(settings)
+        falloff = PointFalloff.from_settings(settings)
         builder.write(SCENE)
         builder.framebuffer("over", color=[SCENE], depth="depth", depth_writes=False)
-        self.shadows = shadows_enabled(settings)
-        defines = {"TRANSPARENT": 1, "SHADOWS": int(self.shadows), **self.falloff.defines(), **surface_model.defines(settings)}
-        if self.shadows:
-            self.compare = compare_mode(settings, profile, self.name)
-            builder.read(ATLAS, compare=self.compare == "hardware")
+        shadows = shadows_enabled(settings)
+        defines = {"TRANSPARENT": 1, "SHADOWS": int(shadows), **falloff.defines(), **surface_model.defines(settings)}
+        hardware = False
+        if shadows:
+            hardware = compare_mode(settings, profile, self.name) == "hardware"
+            builder.read(ATLAS, compare=hardware)
             builder.consume(LOOKUP, optional=True)
             defines.update(SHADOW_WORLD_LOOKUP=1, **lookup_defines(settings, profile, self.name))
         vectors = profile.caps["max_fragment_uniform_vectors"]
         reserved = RESERVED_FRAGMENT_VECTORS + TRANSPARENT_EXTRA_VECTORS
-        self.max_lights = {False: lights_per_batch(vectors, VECTORS_PER_LIGHT, reserved), True: lights_per_batch(vectors, VECTORS_PER_SHAPED_LIGHT, reserved)}
+        max_lights = {False: lights_per_batch(vectors, VECTORS_PER_LIGHT, reserved), True: lights_per_batch(vectors, VECTORS_PER_SHAPED_LIGHT, reserved)}
         for shaped, name in ((False, "transparent"), (True, "transparent_shaped")):
-            builder.program(name, "mesh", "forward", {**defines, "MAX_LIGHTS": self.max_lights[shaped], "SHAPED": int(shaped)})
+            builder.program(name, "mesh", "forward", {**defines, "MAX_LIGHTS": max_lights[shaped], "SHAPED": int(shaped)})
+        return ShadeData(falloff, shadows, max_lights, hardware)
 
-    def execute(self, ctx, scene):
+    def execute(self, ctx, data):
+        scene = ctx.scene
         if not any(p.material.blended for m in scene.meshes for p in m.parts):
             return
-        ctx.framebuffer("over").use()  # depth attached for testing only
-        lights = [light for light in scene.lights if light.kind in ("distant", "point")]
-        shaped = any(light.shaped for light in lights)
+        ctx.use("over")  # depth attached for testing only
+        lights, shaped = _frame_lights(scene.lights)
         prog = ctx.program("transparent_shaped" if shaped else "transparent")
-        view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
-        prog["u_view_proj"].write(gl_matrix(proj @ view))
-        ctx.set(prog, "u_eye", scene.camera.eye)
-        ctx.set(prog, "u_sh", scene_sh_uniform(scene))
-        ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
-        ctx.set(prog, "u_base", 1.0)
-        lookup = ctx.consume(LOOKUP) if self.shadows else None
+        camera = ctx.camera()
+        ctx.set_matrix(prog, "u_view_proj", camera.view_projection)
+        ctx.uniforms(prog, u_eye=scene.camera.eye, u_sh=scene_sh_uniform(scene), u_output_scale=ctx.encoding(SCENE).scale, u_base=1.0)
+        lookup = ctx.consume(LOOKUP) if data.shadows else None
         if lookup is not None:
-            if self.compare == "hardware":
+            if data.hardware_compare:
                 ctx.bind_compare(prog, "u_atlas", ATLAS, 1)
             else:
                 ctx.bind(prog, "u_atlas", ATLAS, 1, filter="nearest")
             ctx.set(prog, "u_atlas_size", lookup.atlas_size)
         shadowed = shadow_light(scene) if lookup is not None else None
-        size = self.max_lights[shaped]
+        size = data.max_lights[shaped]
 
         def per_copy(mesh, copy):
             lo, hi = mesh.instance_bounds[copy]
-            arrays = light_arrays(nearest_lights(lights, lo, hi, size, self.falloff), shadowed, shaped, self.falloff)
-            ctx.set(prog, "u_light_count", write_light_batch(prog, arrays, 0, size))
-            if self.shadows:
+            arrays = light_arrays(nearest_lights(lights, lo, hi, size, data.falloff), shadowed, shaped, data.falloff)
+            ctx.set(prog, "u_light_count", write_light_batch(ctx, prog, arrays, 0, size))
+            if data.shadows:
                 shadow = lookup.object_uniforms(lo, hi) if lookup is not None else {"u_shadow_tile": np.zeros(4)}
                 for name, value in shadow.items():
                     if name == "u_shadow_world_to_atlas":
-                        ctx.set(prog, name, np.asarray(value).T)  # column-major for GL
+                        ctx.set_matrix(prog, name, value)
                     else:
                         ctx.set(prog, name, value)
 
         ctx.state(depth_test="<=", blend=("one", "one_minus_src_alpha"))  # premultiplied over
-        ctx.geometry.draw_blended(prog, scene, view, proj @ view, per_copy)
+        ctx.geometry.draw_blended(prog, scene, camera.view, camera.view_projection, per_copy)
 
 
 def nearest_lights(lights, lo, hi, limit: int, falloff: PointFalloff = LINEAR) -> list:
@@ -242,6 +254,13 @@ def nearest_lights(lights, lo, hi, limit: int, falloff: PointFalloff = LINEAR) -
     return (distant + [light for _, light in reach[:TRANSPARENT_POINT_LIGHTS]])[:limit]
 
 
+@dataclass(frozen=True)
+class NormalsData:
+    """``forward.normals``' data: whether the normals are encoded into rgba8 (no half-float targets)."""
+
+    encode: bool
+
+
 class ForwardNormals(Pass):
     """The ``normals`` AOV: world-space unit normals (``n * 0.5 + 0.5`` in an rgba8 target).
 
@@ -253,26 +272,25 @@ class ForwardNormals(Pass):
     shader_dir = SHADERS
 
     def setup(self, builder, settings, profile):
-        self.encode = not profile.caps["color_half_float"]
-        builder.create("normals", "rgba8" if self.encode else "rgba16f", Size.internal(), view="normal")
+        encode = not profile.caps["color_half_float"]
+        builder.create("normals", "rgba8" if encode else "rgba16f", Size.internal(), view="normal")
         builder.create("normals_depth", "depth24", Size.internal(), view="depth")
         builder.framebuffer("aov", color=["normals"], depth="normals_depth", clear=True)
         builder.program("normals", "mesh", "normals")
+        return NormalsData(encode)
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("aov")
-        fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+    def execute(self, ctx, data):
+        ctx.clear("aov", color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         prog = ctx.program("normals")
-        view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])
-        prog["u_view_proj"].write(gl_matrix(proj @ view))
-        prog["u_encode"].value = 1.0 if self.encode else 0.0
+        view_proj = ctx.camera().view_projection
+        ctx.set_matrix(prog, "u_view_proj", view_proj)
+        ctx.set(prog, "u_encode", 1.0 if data.encode else 0.0)
         ctx.state(depth_test="<")
-        ctx.geometry.draw(prog, scene, materials=False, view_proj=proj @ view)
+        ctx.geometry.draw(prog, ctx.scene, materials=False, view_proj=view_proj)
 
 
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
+PASSKIT_API = "1.2"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

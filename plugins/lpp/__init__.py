@@ -22,14 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from passkit import SCENE, SCENE_DEPTH, CapabilityError, Encoding, Pass, Pipeline, Setting, Size, hookimpl, scene_encoding, scene_format
+from passkit import SCENE, SCENE_DEPTH, CapabilityError, Encoding, Pass, Pipeline, Setting, Size, declare_fullscreen, hookimpl, scene_encoding, scene_format
 from passkit.depth import projection_uniforms
 from passkit.falloff import SETTINGS as FALLOFF_SETTINGS
 from passkit import surface_model
 from passkit.surface_model import SETTINGS as SURFACE_SETTINGS
 from passkit.falloff import PointFalloff
 from passkit.lighting import encode_entry, light_entries, shape_entry
-from passkit.model import gl_matrix
 from passkit.sh import scene_sh_uniform
 from passkit.shadows import MASK as SHADOW_MASK
 from passkit.shadows import shadow_light, shadows_enabled
@@ -116,13 +115,6 @@ def gbuffer_layout(settings, profile) -> Layout:
     return Layout(name, fmt, depth_format)
 
 
-def camera_uniforms(ctx) -> tuple[np.ndarray, np.ndarray]:
-    """(view, projection) of the frame; the projection uses the back buffer's aspect."""
-    w, h = ctx.profile.backbuffer
-    return ctx.view_projection(w / h)
-
-
-
 class GBufferPass(Pass):
     name = "lpp.gbuffer"
     description = "View-space normal + gloss in one colour target, and depth."
@@ -134,25 +126,23 @@ class GBufferPass(Pass):
     )
 
     def setup(self, builder, settings, profile):
-        self.layout = gbuffer_layout(settings, profile)
-        builder.create(GBUFFER, self.layout.format, Size.internal(), view=packed_gbuffer_view if self.layout.packed else "normal")
-        builder.create(DEPTH, self.layout.depth_format, Size.internal(), view="depth")
+        layout = gbuffer_layout(settings, profile)
+        builder.create(GBUFFER, layout.format, Size.internal(), view=packed_gbuffer_view if layout.packed else "normal")
+        builder.create(DEPTH, layout.depth_format, Size.internal(), view="depth")
         builder.framebuffer("gbuffer", color=[GBUFFER], depth=DEPTH, clear=True)
-        builder.provide(SCENE_DEPTH, GBUFFER if self.layout.packed else DEPTH)  # linear depth in R, or window depth
-        builder.program("gbuffer", "mesh", "gbuffer", {**self.layout.defines(), **surface_model.defines(settings)})
+        builder.provide(SCENE_DEPTH, GBUFFER if layout.packed else DEPTH)  # linear depth in R, or window depth
+        builder.program("gbuffer", "mesh", "gbuffer", {**layout.defines(), **surface_model.defines(settings)})
+        return layout
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("gbuffer")
-        fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        if self.layout.depth_format == "depth24_stencil8":
-            ctx.stencil.clear(fbo, 0)
+    def execute(self, ctx, layout):
+        stencil = 0 if layout.depth_format == "depth24_stencil8" else None
+        ctx.clear("gbuffer", color=(0.0, 0.0, 0.0, 0.0), depth=1.0, stencil=stencil)
         prog = ctx.program("gbuffer")
-        view, proj = camera_uniforms(ctx)
-        prog["u_view_proj"].write(gl_matrix(proj @ view))
-        prog["u_view"].write(gl_matrix(view))
+        camera = ctx.camera()
+        ctx.set_matrix(prog, "u_view_proj", camera.view_projection)
+        ctx.set_matrix(prog, "u_view", camera.view)
         ctx.state(depth_test="<")
-        ctx.geometry.draw(prog, scene, view_proj=proj @ view)
+        ctx.geometry.draw(prog, ctx.scene, view_proj=camera.view_projection)
 
 
 class DepthCopyPass(Pass):
@@ -162,16 +152,24 @@ class DepthCopyPass(Pass):
 
     def setup(self, builder, settings, profile):
         # the packed layout keeps linear depth in the G-buffer: nobody reads the copy and the graph culls this pass
-        builder.read(DEPTH)
-        builder.create(DEPTH_COPY, "rgba8", Size.internal())
-        builder.framebuffer("copy", color=[DEPTH_COPY], overwrite=True)
-        builder.program("copy", "fullscreen", "depth_copy")
+        return declare_fullscreen(
+            builder, "depth_copy", DEPTH_COPY, inputs=[("u_depth", DEPTH, "nearest")], create={"format": "rgba8", "size": Size.internal()},
+            framebuffer="copy", program="copy",
+        )
 
-    def execute(self, ctx, scene):
-        ctx.framebuffer("copy").use()
-        prog = ctx.program("copy")
-        ctx.bind(prog, "u_depth", DEPTH, 0, filter="nearest")
-        ctx.geometry.fullscreen(prog)
+    def execute(self, ctx, draw):
+        draw.run(ctx)
+
+
+@dataclass(frozen=True)
+class LightsConfig:
+    """``lpp.lights``' data: what it decided from the settings and profile."""
+
+    layout: Layout
+    mode: str  # lpp.stencil: simple, full or off
+    falloff: PointFalloff
+    store_scale: float  # light buffer texel = light * store_scale (rgba8: 1 / LIGHT_RANGE)
+    shadows: bool
 
 
 class LightsPass(Pass):
@@ -185,31 +183,29 @@ class LightsPass(Pass):
     )
 
     def setup(self, builder, settings, profile):
-        self.layout = gbuffer_layout(settings, profile)
-        self.mode = settings["lpp.stencil"]
-        self.falloff = PointFalloff.from_settings(settings)
         half = profile.caps["color_half_float"]
-        self.store_scale = 1.0 if half else 1.0 / LIGHT_RANGE
-        builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal(), view=StoredRadiance(self.store_scale), encoding=Encoding(self.store_scale))
+        cfg = LightsConfig(gbuffer_layout(settings, profile), settings["lpp.stencil"], PointFalloff.from_settings(settings), 1.0 if half else 1.0 / LIGHT_RANGE, shadows_enabled(settings))
+        builder.create(LIGHT_BUFFER, "rgba16f" if half else "rgba8", Size.internal(), view=StoredRadiance(cfg.store_scale), encoding=Encoding(cfg.store_scale))
         builder.read(GBUFFER)
-        if not self.layout.packed:
+        if not cfg.layout.packed:
             builder.read(DEPTH_COPY)
         # the stencil is scratch, back to 0 after every light group, and depth is only tested:
         # to the graph the pass leaves `depth` as it found it, so it orders as a reader
         builder.framebuffer("lights", color=[LIGHT_BUFFER], depth=DEPTH, depth_writes=False, clear=[LIGHT_BUFFER])
-        self.shadows = shadows_enabled(settings)
-        if self.shadows:
+        if cfg.shadows:
             builder.read(SHADOW_MASK)
-        defines = {**self.layout.defines(), **self.falloff.defines(), **surface_model.defines(settings)}
-        builder.program("directional", "fullscreen", "light_directional", {**defines, "SHADOWS": int(self.shadows), "MAX_DIRECTIONAL": MAX_DIRECTIONAL})
+        defines = {**cfg.layout.defines(), **cfg.falloff.defines(), **surface_model.defines(settings)}
+        builder.program("directional", "fullscreen", "light_directional", {**defines, "SHADOWS": int(cfg.shadows), "MAX_DIRECTIONAL": MAX_DIRECTIONAL})
         # shaped lights (area lobes, ShapingAPI) take a variant with two more vec4 per volume;
         # a frame without any keeps the classic program
         builder.program("point", "light_volume", "light_point", {**defines, "SHAPED": 0})
         builder.program("point_shaped", "light_volume", "light_point", {**defines, "SHAPED": 1})
-        if self.mode == "simple":
+        if cfg.mode == "simple":
             builder.program("mark", "light_volume", "stencil_mark", {**defines, "SHAPED": 0})
+        return cfg
 
-    def point_data(self, scene, view: np.ndarray, shaped: bool) -> np.ndarray:
+    @staticmethod
+    def point_data(cfg, scene, view: np.ndarray, shaped: bool) -> np.ndarray:
         """Instance rows: (position, volume radius, colour, exponent or k) per point light entry,
         and with ``shaped`` (:func:`passkit.lighting.shape_entry`) the light's frame as a
         view-space quaternion and its shape row.
@@ -220,38 +216,38 @@ class LightsPass(Pass):
         rows = []
         for light in scene.lights:
             if light.kind == "point":
-                r = self.falloff.radius(light)
+                r = cfg.falloff.radius(light)
                 extra = shape_entry(light, view[:3, :3]) if shaped else ()
                 for color, lights_diffuse, lights_specular in light_entries(light.color, light.diffuse, light.specular):
-                    rgb, e = encode_entry(color, self.falloff.parameter(light), lights_diffuse, lights_specular)
+                    rgb, e = encode_entry(color, cfg.falloff.parameter(light), lights_diffuse, lights_specular)
                     rows.append([*light.position, r, *rgb, e, *extra])
         return np.array(rows, np.float32).reshape(-1, 16 if shaped else 8)
 
-    def _bind_gbuffer(self, ctx, prog, proj) -> None:
+    @staticmethod
+    def _bind_gbuffer(ctx, cfg, prog, proj) -> None:
         ctx.bind(prog, "u_gbuffer", GBUFFER, 0, filter="nearest")
-        if not self.layout.packed:
+        if not cfg.layout.packed:
             ctx.bind(prog, "u_depth_copy", DEPTH_COPY, 1, filter="nearest")
         depth_u, ray_u = projection_uniforms(proj)
         ctx.set(prog, "u_proj_depth", depth_u)
         ctx.set(prog, "u_proj_ray", ray_u)
-        ctx.set(prog, "u_store_scale", self.store_scale)
+        ctx.set(prog, "u_store_scale", cfg.store_scale)
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("lights")
-        fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, 0.0)  # colour only: the depth is attached for testing (the G-buffer's)
-        view, proj = camera_uniforms(ctx)
-        self.directional(ctx, scene, view, proj)
+    def execute(self, ctx, cfg):
+        scene = ctx.scene
+        ctx.clear("lights", color=(0.0, 0.0, 0.0, 0.0))  # colour only: the depth is attached for testing (the G-buffer's)
+        view, proj = ctx.camera()
+        self.directional(ctx, cfg, scene, view, proj)
         shaped = any(light.shaped for light in scene.lights)
-        data = self.point_data(scene, view, shaped)
+        data = self.point_data(cfg, scene, view, shaped)
         if len(data):
-            self.points(ctx, data, view, proj, shaped)
+            self.points(ctx, cfg, data, view, proj, shaped)
 
-    def directional(self, ctx, scene, view, proj) -> None:
+    def directional(self, ctx, cfg, scene, view, proj) -> None:
         prog = ctx.program("directional")
-        self._bind_gbuffer(ctx, prog, proj)
+        self._bind_gbuffer(ctx, cfg, prog, proj)
         ctx.state(blend=ADD)
-        shadowed = shadow_light(scene) if self.shadows else None
+        shadowed = shadow_light(scene) if cfg.shadows else None
         if shadowed is not None:
             ctx.bind(prog, "u_shadow_mask", SHADOW_MASK, 2, filter="nearest")
         lights = [light for light in scene.lights if light.kind == "distant"]
@@ -266,28 +262,28 @@ class LightsPass(Pass):
             ctx.set(prog, "u_dir", dirs)
             ctx.set(prog, "u_dir_color", colors)
             ctx.set(prog, "u_dir_terms", terms)
-            ctx.geometry.fullscreen(prog)
+            ctx.draw_fullscreen(prog)
 
-    def points(self, ctx, data, view, proj, shaped: bool) -> None:
+    def points(self, ctx, cfg, data, view, proj, shaped: bool) -> None:
         positions, triangles = light_volume()
         if shaped:
             shape = ctx.geometry.shape("lpp.light_volume_shaped", positions, triangles, ("i_light_a", "i_light_b", "i_light_c", "i_light_d"))
         else:
             shape = ctx.geometry.shape("lpp.light_volume", positions, triangles, ("i_light_a", "i_light_b"))
         point = ctx.program("point_shaped" if shaped else "point")
-        self._bind_gbuffer(ctx, point, proj)
+        self._bind_gbuffer(ctx, cfg, point, proj)
         w, h = ctx.size(LIGHT_BUFFER)
         ctx.set(point, "u_inv_size", (1.0 / w, 1.0 / h))
-        programs = [point] + ([ctx.program("mark")] if self.mode == "simple" else [])
+        programs = [point] + ([ctx.program("mark")] if cfg.mode == "simple" else [])
         for prog in programs:
-            prog["u_view"].write(gl_matrix(view))
-            prog["u_proj"].write(gl_matrix(proj))
+            ctx.set_matrix(prog, "u_view", view)
+            ctx.set_matrix(prog, "u_proj", proj)
         radii = data[:, 3] * VOLUME_CIRCUMRADIUS
         unbounded = volumes_past_the_far_plane(ctx.scene.camera, data[:, :3], radii)
         if unbounded.any():
             self.unbounded(ctx, shape, point, data[unbounded])
         data, radii = data[~unbounded], radii[~unbounded]
-        if self.mode == "off":
+        if cfg.mode == "off":
             # back faces behind the scene surface: the surface lies in front of the volume's far side
             ctx.state(blend=ADD, cull="front", depth_test=">=")
             with ctx.count("shaded_pixels"):
@@ -358,26 +354,24 @@ class MaterialPass(Pass):
         builder.framebuffer("scene", color=[SCENE], depth=DEPTH, depth_writes=False, clear=[SCENE])
         builder.program("material", "mesh", "material", surface_model.defines(settings))
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("scene")
-        fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, 1.0)  # colour only: the depth is attached for testing (the G-buffer's)
+    def execute(self, ctx, data):
+        scene = ctx.scene
+        ctx.clear("scene", color=(0.0, 0.0, 0.0, 1.0))  # colour only: the depth is attached for testing (the G-buffer's)
         prog = ctx.program("material")
-        view, proj = camera_uniforms(ctx)
-        prog["u_view_proj"].write(gl_matrix(proj @ view))
+        view_proj = ctx.camera().view_projection
+        ctx.set_matrix(prog, "u_view_proj", view_proj)
         w, h = ctx.size(SCENE)
-        ctx.set(prog, "u_inv_size", (1.0 / w, 1.0 / h))
-        ctx.set(prog, "u_light_decode", ctx.encoding(LIGHT_BUFFER).decode)
-        ctx.set(prog, "u_sh", scene_sh_uniform(scene))  # SH ambient, or the DomeLight constant (sh.glsl)
-        ctx.set(prog, "u_spec_chroma", specular_chroma(scene.lights))
-        ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
-        ctx.set(prog, "u_eye", scene.camera.eye)
+        ctx.uniforms(
+            prog, u_inv_size=(1.0 / w, 1.0 / h), u_light_decode=ctx.encoding(LIGHT_BUFFER).decode,
+            u_sh=scene_sh_uniform(scene),  # SH ambient, or the DomeLight constant (sh.glsl)
+            u_spec_chroma=specular_chroma(scene.lights), u_output_scale=ctx.encoding(SCENE).scale, u_eye=scene.camera.eye,
+        )
         ctx.bind(prog, "u_light_buffer", LIGHT_BUFFER, 1, filter="nearest")
         ctx.state(depth_test="<=")
-        ctx.geometry.draw(prog, scene, view_proj=proj @ view)
+        ctx.geometry.draw(prog, scene, view_proj=view_proj)
 
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
+PASSKIT_API = "1.2"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

@@ -21,7 +21,7 @@ from .modifier import Physics
 
 __all__ = ["Physics"]
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
+PASSKIT_API = "1.2"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @passkit.hookimpl

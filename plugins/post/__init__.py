@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from passkit import Pass, Setting, hookimpl
+from passkit import FullscreenDraw, Pass, Setting, declare_fullscreen, hookimpl
 from passkit.color import gamma_uniform, parse_gamma, srgb_encode
 from passkit.resources import BACKBUFFER, Size
 from passkit.hdr import SCENE, scene_format
@@ -151,6 +151,13 @@ def ldr_view(pixels, info) -> np.ndarray:
     return srgb_encode(c * c if info.format == "rgba8" else c)
 
 
+@dataclass(frozen=True)
+class BloomData:
+    """``post.bloom``'s data: the post configuration."""
+
+    cfg: PostConfig
+
+
 class Bloom(Pass):
     name = "post.bloom"
     description = "Bright pass, downsample chain, separable Gaussian per level, accumulation into bloom0 (half internal size)."
@@ -164,9 +171,9 @@ class Bloom(Pass):
     )
 
     def setup(self, builder, settings, profile):
-        self.cfg = cfg = post_config(settings, profile)
+        cfg = post_config(settings, profile)
         if not cfg.bloom:
-            return
+            return None
         builder.read(SCENE)
         source = SCENE
         for level in range(cfg.levels):
@@ -178,26 +185,24 @@ class Bloom(Pass):
         builder.program("down", "fullscreen", "bloom_down")
         builder.program("combine", "fullscreen", "bloom_combine")
         builder.program("blur", "fullscreen", "bloom_blur", {"TAPS": len(cfg.taps)})
+        return BloomData(cfg)
 
-    def execute(self, ctx, scene):
-        cfg, levels = self.cfg, self.cfg.levels
+    def execute(self, ctx, data):
+        cfg, levels = data.cfg, data.cfg.levels
         down = [bloom_name(level) + "_down" for level in range(levels)]
         # bright pass: scene -> bloom0_down
-        ctx.framebuffer(down[0]).use()
+        ctx.use(down[0])
         prog = ctx.program("bright")
         ctx.bind(prog, "u_scene", SCENE, 0, filter="nearest")
         w, h = ctx.size(SCENE)
-        ctx.set(prog, "u_src_texel", (1.0 / w, 1.0 / h))
-        ctx.set(prog, "u_scale", _scale(ctx))
-        ctx.set(prog, "u_threshold", ctx.settings["post.bloom.threshold"])
-        ctx.set(prog, "u_store_scale", cfg.store)
-        ctx.geometry.fullscreen(prog)
+        ctx.uniforms(prog, u_src_texel=(1.0 / w, 1.0 / h), u_scale=_scale(ctx), u_threshold=ctx.settings["post.bloom.threshold"], u_store_scale=cfg.store)
+        ctx.draw_fullscreen(prog)
         # downsample chain: 2x2 box averages
         prog = ctx.program("down")
         for level in range(1, levels):
-            ctx.framebuffer(down[level]).use()
+            ctx.use(down[level])
             ctx.bind(prog, "u_src", down[level - 1], 0)
-            ctx.geometry.fullscreen(prog)
+            ctx.draw_fullscreen(prog)
         # coarsest first: (level + coarser result upsampled, as a running mean) -> Gaussian H -> V
         blur = ctx.program("blur")
         ctx.set(blur, "u_taps", cfg.taps.astype(np.float32))
@@ -208,20 +213,33 @@ class Bloom(Pass):
             coarser = levels - 1 - level  # levels already accumulated in `result`
             if coarser:
                 prog = ctx.program("combine")
-                ctx.framebuffer(pong).use()
+                ctx.use(pong)
                 ctx.bind(prog, "u_src", ping, 0, filter="nearest")
                 ctx.bind(prog, "u_coarse", result, 1)
                 ctx.set(prog, "u_mix", (1.0 / (coarser + 1), coarser / (coarser + 1)))
-                ctx.geometry.fullscreen(prog)
+                ctx.draw_fullscreen(prog)
                 ping, pong = pong, ping
             w, h = ctx.size(ping)
             for src, dst, direction in ((ping, pong, (1.0 / w, 0.0)), (pong, ping, (0.0, 1.0 / h))):
-                ctx.framebuffer(dst).use()
+                ctx.use(dst)
                 ctx.bind(blur, "u_src", src, 0, filter=filt)
                 ctx.set(blur, "u_dir", direction)
-                ctx.geometry.fullscreen(blur)
+                ctx.draw_fullscreen(blur)
             result = ping
         assert result == bloom_name(0)
+
+
+@dataclass(frozen=True)
+class PostStepData:
+    """A post pass's data: the post configuration and its full-screen draw."""
+
+    cfg: PostConfig
+    draw: FullscreenDraw
+
+
+def _bloom_input(cfg: PostConfig) -> list[tuple[str, str, str]]:
+    """The bloom result, when bloom is on, as the input after the scene (bilinear: it is at half size)."""
+    return [("u_bloom", bloom_name(0), "linear")] if cfg.bloom else []
 
 
 class Present(Pass):
@@ -244,118 +262,119 @@ class Present(Pass):
     )
 
     def setup(self, builder, settings, profile):
-        self.cfg = cfg = post_config(settings, profile)
-        builder.framebuffer("out", color=[BACKBUFFER], overwrite=True)
+        cfg = post_config(settings, profile)
         defines = {"COMBINED": int(cfg.combined), "BLOOM": int(cfg.bloom), "LDR_SQRT": int(cfg.ldr_sqrt), "FILMIC": int(cfg.filmic)}
         if cfg.combined:
-            builder.read(SCENE)
-            if cfg.bloom:
-                builder.read(bloom_name(0))
-        else:
-            builder.read(GRADED)
-        builder.program("present", "fullscreen", "present", defines)
-
-    def execute(self, ctx, scene):
-        cfg = self.cfg
-        ctx.framebuffer("out").use()
-        prog = ctx.program("present")
-        ctx.set(prog, "u_gamma", gamma_uniform(ctx.settings["post.gamma"]))
-        if cfg.combined:
-            ctx.bind(prog, "u_scene", SCENE, 0, filter="nearest")
-            ctx.set(prog, "u_src_size", ctx.size(SCENE))
-            ctx.set(prog, "u_scale", _scale(ctx))
-            ctx.set(prog, "u_bias", ctx.settings["post.tonemap.bias"])
-            ctx.set(prog, "u_tint", ctx.settings["post.photofilter.color"])
-            ctx.set(prog, "u_density", ctx.settings["post.photofilter.density"])
-            if cfg.bloom:
-                ctx.bind(prog, "u_bloom", bloom_name(0), 1)
-                ctx.set(prog, "u_bloom_scale", _bloom_scale(ctx, cfg))
+            inputs = [("u_scene", SCENE, "nearest"), *_bloom_input(cfg)]
         else:  # sqrt-encoded rgba8: decoded per texel before the interpolation, so nearest taps
-            ctx.bind(prog, "u_graded", GRADED, 0, filter="nearest" if cfg.ldr_sqrt else "linear")
-            ctx.set(prog, "u_src_size", ctx.size(GRADED))
-        ctx.geometry.fullscreen(prog)
+            inputs = [("u_graded", GRADED, "nearest" if cfg.ldr_sqrt else "linear")]
+        return PostStepData(cfg, declare_fullscreen(builder, "present", BACKBUFFER, inputs=inputs, defines=defines))
+
+    def execute(self, ctx, data):
+        cfg = data.cfg
+        uniforms = {"u_gamma": gamma_uniform(ctx.settings["post.gamma"])}
+        if cfg.combined:
+            uniforms.update(
+                u_src_size=ctx.size(SCENE), u_scale=_scale(ctx), u_bias=ctx.settings["post.tonemap.bias"],
+                u_tint=ctx.settings["post.photofilter.color"], u_density=ctx.settings["post.photofilter.density"],
+            )
+            if cfg.bloom:
+                uniforms["u_bloom_scale"] = _bloom_scale(ctx, cfg)
+        else:
+            uniforms["u_src_size"] = ctx.size(GRADED)
+        data.draw.run(ctx, **uniforms)
 
 
-class BloomAdd(Pass):
+class SeparateStep(Pass):
+    """One step of the separate chain (``post.combined = false``): a full-screen program from its inputs
+    into its own target at the internal size. In combined mode it declares nothing, and is culled.
+
+    A step names its ``fragment`` program and ``output`` target and says, from the
+    :class:`PostConfig`, what it reads (:meth:`inputs`), its target's format and view
+    (:meth:`target`), its ``#define`` s and its uniforms for a frame.
+    """
+
+    shader_dir = SHADERS
+    fragment: str = ""  # <fragment>.frag.glsl
+    output: str = ""  # the target it creates
+    program: str | None = None  # the program's name (default: the fragment's)
+
+    def inputs(self, cfg: PostConfig) -> list[tuple[str, str, str]]:
+        raise NotImplementedError
+
+    def target(self, cfg: PostConfig, settings) -> dict:
+        """``builder.create`` keywords of the output besides its name and size (format, view)."""
+        return {"format": cfg.ldr_format, "view": ldr_view}
+
+    def defines(self, cfg: PostConfig) -> dict:
+        return {"LDR_SQRT": int(cfg.ldr_sqrt)}
+
+    def uniforms(self, ctx, cfg: PostConfig) -> dict:
+        raise NotImplementedError
+
+    def setup(self, builder, settings, profile):
+        cfg = post_config(settings, profile)
+        if cfg.combined:
+            return None
+        create = {**self.target(cfg, settings), "size": Size.internal()}
+        draw = declare_fullscreen(builder, self.fragment, self.output, inputs=self.inputs(cfg), create=create, defines=self.defines(cfg), program=self.program)
+        return PostStepData(cfg, draw)
+
+    def execute(self, ctx, data):
+        data.draw.run(ctx, **self.uniforms(ctx, data.cfg))
+
+
+class BloomAdd(SeparateStep):
     name = "post.bloom_add"
     description = "(post.combined = false) Exposed scene radiance + intensity * bloom into post_hdr, internal size."
-    shader_dir = SHADERS
+    fragment, output, program = "bloom_add", HDR, "add"
 
-    def setup(self, builder, settings, profile):
-        self.cfg = cfg = post_config(settings, profile)
-        if cfg.combined:
-            return
-        builder.read(SCENE)
-        if cfg.bloom:
-            builder.read(bloom_name(0))
-        builder.create(HDR, cfg.hdr_format, Size.internal(), view=StoredRadiance(_hdr_store(cfg, 2.0 ** settings["post.exposure"])))  # the camera's exposure is not known at setup
-        builder.framebuffer("out", color=[HDR], overwrite=True)
-        builder.program("add", "fullscreen", "bloom_add", {"BLOOM": int(cfg.bloom)})
+    def inputs(self, cfg):
+        return [("u_scene", SCENE, "nearest"), *_bloom_input(cfg)]
 
-    def execute(self, ctx, scene):
-        cfg = self.cfg
-        ctx.framebuffer("out").use()
-        prog = ctx.program("add")
-        ctx.bind(prog, "u_scene", SCENE, 0, filter="nearest")
-        ctx.set(prog, "u_scale", _scale(ctx))
-        ctx.set(prog, "u_store_scale", _hdr_store(cfg, exposure(ctx)))
-        if cfg.bloom:
-            ctx.bind(prog, "u_bloom", bloom_name(0), 1)
-            ctx.set(prog, "u_bloom_scale", _bloom_scale(ctx, cfg))
-        ctx.geometry.fullscreen(prog)
+    def target(self, cfg, settings):  # the camera's exposure is not known at setup
+        return {"format": cfg.hdr_format, "view": StoredRadiance(_hdr_store(cfg, 2.0 ** settings["post.exposure"]))}
+
+    def defines(self, cfg):
+        return {"BLOOM": int(cfg.bloom)}
+
+    def uniforms(self, ctx, cfg):
+        bloom = {"u_bloom_scale": _bloom_scale(ctx, cfg)} if cfg.bloom else {}
+        return {"u_scale": _scale(ctx), "u_store_scale": _hdr_store(cfg, exposure(ctx)), **bloom}
 
 
-class ToneMap(Pass):
+class ToneMap(SeparateStep):
     name = "post.tonemap"
     description = "(post.combined = false) The tone curve of post.tonemap.curve, post_hdr -> post_ldr, internal size."
-    shader_dir = SHADERS
+    fragment, output, program = "tonemap", LDR, "tonemap"
 
-    def setup(self, builder, settings, profile):
-        self.cfg = cfg = post_config(settings, profile)
-        if cfg.combined:
-            return
-        builder.read(HDR)
-        builder.create(LDR, cfg.ldr_format, Size.internal(), view=ldr_view)
-        builder.framebuffer("out", color=[LDR], overwrite=True)
-        builder.program("tonemap", "fullscreen", "tonemap", {"LDR_SQRT": int(cfg.ldr_sqrt), "FILMIC": int(cfg.filmic)})
+    def inputs(self, cfg):
+        return [("u_hdr", HDR, "nearest")]
 
-    def execute(self, ctx, scene):
-        ctx.framebuffer("out").use()
-        prog = ctx.program("tonemap")
-        ctx.bind(prog, "u_hdr", HDR, 0, filter="nearest")
-        ctx.set(prog, "u_decode", 1.0 / _hdr_store(self.cfg, exposure(ctx)))
-        ctx.set(prog, "u_bias", ctx.settings["post.tonemap.bias"])
-        ctx.geometry.fullscreen(prog)
+    def defines(self, cfg):
+        return {"LDR_SQRT": int(cfg.ldr_sqrt), "FILMIC": int(cfg.filmic)}
+
+    def uniforms(self, ctx, cfg):
+        return {"u_decode": 1.0 / _hdr_store(cfg, exposure(ctx)), "u_bias": ctx.settings["post.tonemap.bias"]}
 
 
-class PhotoFilter(Pass):
+class PhotoFilter(SeparateStep):
     name = "post.photofilter"
     description = "(post.combined = false) Photo filter with luminosity preserved, post_ldr -> post_graded, internal size."
-    shader_dir = SHADERS
+    fragment, output, program = "photofilter", GRADED, "photofilter"
 
-    def setup(self, builder, settings, profile):
-        self.cfg = cfg = post_config(settings, profile)
-        if cfg.combined:
-            return
-        builder.read(LDR)
-        builder.create(GRADED, cfg.ldr_format, Size.internal(), view=ldr_view)
-        builder.framebuffer("out", color=[GRADED], overwrite=True)
-        builder.program("photofilter", "fullscreen", "photofilter", {"LDR_SQRT": int(cfg.ldr_sqrt)})
+    def inputs(self, cfg):
+        return [("u_ldr", LDR, "nearest")]
 
-    def execute(self, ctx, scene):
-        ctx.framebuffer("out").use()
-        prog = ctx.program("photofilter")
-        ctx.bind(prog, "u_ldr", LDR, 0, filter="nearest")
-        ctx.set(prog, "u_tint", ctx.settings["post.photofilter.color"])
-        ctx.set(prog, "u_density", ctx.settings["post.photofilter.density"])
-        ctx.geometry.fullscreen(prog)
+    def uniforms(self, ctx, cfg):
+        return {"u_tint": ctx.settings["post.photofilter.color"], "u_density": ctx.settings["post.photofilter.density"]}
 
 
 #: Every post pass, in the order pipelines list them (the graph culls the mode not in use).
 POST_PASSES = ("post.bloom", "post.bloom_add", "post.tonemap", "post.photofilter", "post.present")
 
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
+PASSKIT_API = "1.2"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

@@ -35,6 +35,7 @@ from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdLux, Vt
 from passkit import PasskitError, Setting, StageModifier, hookimpl
 from passkit import dome
 from passkit.dome import nearest_rotation
+from passkit.model import basis_from_direction
 from passkit.lighting import clamp_light_color, light_color
 from passkit.textures import load_texture
 from passkit.sh import irradiance, sh_basis
@@ -227,13 +228,8 @@ def environment_sh(stage: Usd.Stage, time=Usd.TimeCode.Default(), cache: Project
 
 def _light_transform(direction_stage: np.ndarray) -> Gf.Matrix4d:
     """Row-vector matrix whose +Z row is ``direction_stage`` (a right-handed orthonormal frame)."""
-    z = direction_stage / np.linalg.norm(direction_stage)
-    helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
     m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = x, y, z
+    m[:3, :3] = basis_from_direction(direction_stage)
     return Gf.Matrix4d(*m.ravel().tolist())
 
 
@@ -445,7 +441,7 @@ class SHLightModifier(StageModifier):
         dl.CreateSpecularAttr().Set(1.0)
 
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
+PASSKIT_API = "1.2"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @hookimpl

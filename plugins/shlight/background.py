@@ -14,6 +14,7 @@ blended surfaces land over the sky.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +55,16 @@ def _downsampled(pixels: np.ndarray, width: int) -> np.ndarray:
     return np.ascontiguousarray(p[..., :3] if p.shape[2] >= 3 else np.repeat(p[..., :1], 3, axis=2), np.float32)
 
 
+@dataclass(frozen=True)
+class DomeData:
+    """``shlight.dome``'s data: the scene depth it reads, the largest map the profile holds (texels), and the
+    maps decoded for the graph's frames (by path, modification time and width)."""
+
+    depth: str
+    max_size: int
+    maps: dict[tuple, Texture | None] = field(default_factory=dict)
+
+
 class DomeBackground(Pass):
     name = "shlight.dome"
     description = "The DomeLight's lat-long map behind the geometry, in the HDR scene target (Storm's domeLightCameraVisibility)."
@@ -62,49 +73,42 @@ class DomeBackground(Pass):
     )
     shader_dir = Path(__file__).parent / "shaders"
 
-    def __init__(self):
-        self._maps: dict[tuple, Texture | None] = {}
-
     def setup(self, builder, settings, profile):
-        self.visible = bool(settings["shlight.dome.visible"])
-        if not self.visible:
-            return  # declares nothing: the graph drops the pass, and its load and store of the scene target
+        if not settings["shlight.dome.visible"]:
+            return None  # declares nothing: the graph drops the pass, and its load and store of the scene target
         depth = builder.read(SCENE_DEPTH)
-        self.depth = depth
         packed = int(not format_info(builder.format_of(SCENE_DEPTH)).depth)
         builder.write(SCENE)
         builder.framebuffer("scene", color=[SCENE])
         builder.program("dome", "fullscreen", "dome_background", {"SCENE_DEPTH_PACKED": packed})
-        self.max_size = int(profile.caps["max_texture_size"])
+        return DomeData(depth=depth, max_size=int(profile.caps["max_texture_size"]))
 
-    def _map(self, light, width: int) -> Texture | None:
+    @staticmethod
+    def _map(maps: dict, light, width: int) -> Texture | None:
         path = light.texture
         stamp = os.path.getmtime(path) if os.path.isfile(path) else 0.0
         key = (path, stamp, width)
-        if key not in self._maps:
+        if key not in maps:
             image = read_image(path, "auto", path, why="; the dome is not drawn")
-            self._maps[key] = None if image is None else Texture(path=path, pixels=_downsampled(image.pixels, width))
-        return self._maps[key]
+            maps[key] = None if image is None else Texture(path=path, pixels=_downsampled(image.pixels, width))
+        return maps[key]
 
-    def execute(self, ctx, scene):
-        light = dome_light(scene) if self.visible else None
+    def execute(self, ctx, data):
+        light = dome_light(ctx.scene)
         if light is None:
             return
         w, h = ctx.size(SCENE)
-        tex = self._map(light, min(self.max_size, TEXELS_PER_PIXEL * max(w, h)))
+        tex = self._map(data.maps, light, min(data.max_size, TEXELS_PER_PIXEL * max(w, h)))
         if tex is None:
             return
-        gl_tex = ctx.geometry.texture(tex, ("repeat", "clamp"))
-        gl_tex.filter = (ctx.gl.LINEAR, ctx.gl.LINEAR)  # no mipmaps: the u seam would pick the coarsest level
-        view, proj = ctx.view_projection(ctx.profile.backbuffer[0] / ctx.profile.backbuffer[1])  # the aspect every pass draws with
+        view, proj = ctx.camera()  # the aspect every pass draws with
         prog = ctx.program("dome")
         depth_u, ray_u = projection_uniforms(proj)
-        ctx.set(prog, "u_proj_depth", depth_u)
-        ctx.set(prog, "u_proj_ray", ray_u)
-        ctx.set(prog, "u_view_to_dome", tuple(view_to_dome(view, light.frame).T.astype(np.float32).ravel()))
-        ctx.set(prog, "u_output_scale", ctx.encoding(SCENE).scale)
-        ctx.bind(prog, "u_scene_depth", self.depth, 0, filter="nearest")
-        gl_tex.use(1)
-        prog["u_dome"].value = 1  # a sampler: an int, which ctx.set (float32) does not write
-        ctx.framebuffer("scene").use()
-        ctx.geometry.fullscreen(prog)
+        ctx.uniforms(
+            prog, u_proj_depth=depth_u, u_proj_ray=ray_u, u_view_to_dome=tuple(view_to_dome(view, light.frame).T.astype(np.float32).ravel()),
+            u_output_scale=ctx.encoding(SCENE).scale,
+        )
+        ctx.bind(prog, "u_scene_depth", data.depth, 0, filter="nearest")
+        ctx.bind_texture(prog, "u_dome", tex, 1, wrap=("repeat", "clamp"))  # no mipmaps: the u seam would pick the coarsest level
+        ctx.use("scene")
+        ctx.draw_fullscreen(prog)

@@ -49,7 +49,7 @@ from pxr import Usd, UsdLux
 
 from passkit.dome import dome_frame
 from passkit.lighting import clamp_light_color, light_color
-from passkit.model import Light
+from passkit.model import Light, basis_from_direction
 from passkit.schema import properties, values
 from passkit.stage import stage_up_axis
 
@@ -200,7 +200,7 @@ def light_frame(m3: np.ndarray) -> np.ndarray:
     z = z / np.linalg.norm(z)
     x = m3[:, 0] - np.dot(m3[:, 0], z) * z
     if np.linalg.norm(x) < 1e-12:
-        x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1.0, 0.0, 0.0], z)
+        x = basis_from_direction(z)[0]
     x = x / np.linalg.norm(x)
     return np.stack([x, np.cross(z, x), z], axis=1)
 

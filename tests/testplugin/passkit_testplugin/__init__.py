@@ -59,11 +59,9 @@ class MrtPass(Pass):
         builder.framebuffer("mrt", color=[MRT_A, MRT_B], clear=True)
         builder.program("mrt", "fullscreen", "mrt")
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("mrt")
-        fbo.use()
-        fbo.clear(0.0, 0.0, 0.0, 1.0)
-        ctx.geometry.fullscreen(ctx.program("mrt"))
+    def execute(self, ctx):  # a pass without data may take the context alone
+        ctx.clear("mrt", color=(0.0, 0.0, 0.0, 1.0))
+        ctx.draw_fullscreen(ctx.program("mrt"))
 
 
 class ResolvePass(Pass):
@@ -72,18 +70,10 @@ class ResolvePass(Pass):
     shader_dir = SHADERS
 
     def setup(self, builder, settings, profile):
-        builder.read(MRT_A)
-        builder.read(MRT_B)
-        builder.framebuffer("out", color=[BACKBUFFER])
-        builder.program("resolve", "fullscreen", "resolve")
+        return passkit.declare_fullscreen(builder, "resolve", BACKBUFFER, inputs=[("u_a", MRT_A), ("u_b", MRT_B)], overwrite=False)
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("out")
-        fbo.use()
-        prog = ctx.program("resolve")
-        ctx.bind(prog, "u_a", MRT_A, 0)
-        ctx.bind(prog, "u_b", MRT_B, 1)
-        ctx.geometry.fullscreen(prog)
+    def execute(self, ctx, draw):
+        draw.run(ctx)
 
 
 class BitsPass(Pass):
@@ -92,13 +82,10 @@ class BitsPass(Pass):
     shader_dir = SHADERS
 
     def setup(self, builder, settings, profile):
-        builder.framebuffer("out", color=[BACKBUFFER])
-        builder.program("bits", "fullscreen", "bits")
+        return passkit.declare_fullscreen(builder, "bits", BACKBUFFER, overwrite=False)
 
-    def execute(self, ctx, scene):
-        fbo = ctx.framebuffer("out")
-        fbo.use()
-        ctx.geometry.fullscreen(ctx.program("bits"))
+    def execute(self, ctx, draw):
+        draw.run(ctx)
 
 
 class TagModifier(StageModifier):
@@ -133,7 +120,7 @@ class ReaderModifier(StageModifier):
         prim.CreateAttribute(SEEN_ATTR, Sdf.ValueTypeNames.String, custom=True).Set(value or "missing")
 
 
-PASSKIT_API = "1.1"  # the passkit plugin API this plugin is written for (docs/plugins.md)
+PASSKIT_API = "1.2"  # the passkit plugin API this plugin is written for (docs/plugins.md)
 
 
 @passkit.hookimpl
