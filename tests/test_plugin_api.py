@@ -96,7 +96,33 @@ def _passes(shaders: Path):
         def execute(self, ctx):  # pragma: no cover - culled
             SEEN.append(("nothing", None))
 
-    return LegacyFill, TypedShow, Nothing
+    class Clears(Pass):
+        """ctx.clear of what is named only, ctx.use with a viewport (API 1.2)."""
+
+        name = "typed.clears"
+        settings = (Setting("typed.clears.second", "color", "what the second clear names", choices=("color", "depth")),)
+        shader_dir = shaders
+
+        def setup(self, builder, settings, profile):
+            builder.create("api_c", "rgba8", Size.fixed(16, 16))
+            builder.create("api_d", "depth24", Size.fixed(16, 16), view="depth")
+            builder.framebuffer("fb", color=["api_c"], depth="api_d", clear=True)
+            builder.program("fill", "fullscreen", "fill")
+            builder.side_effect()
+            return settings["typed.clears.second"]
+
+        def execute(self, ctx, second):
+            ctx.clear("fb", color=(1.0, 0.0, 0.0, 1.0), depth=0.5)
+            if second == "color":
+                ctx.clear("fb", color=(0.0, 0.0, 1.0, 1.0))
+            else:
+                ctx.clear("fb", depth=0.25)
+            ctx.use("fb", viewport=(0, 0, 4, 8))
+            prog = ctx.program("fill")
+            ctx.uniforms(prog, u_color=(0.0, 1.0, 0.0, 1.0))
+            ctx.draw_fullscreen(prog)
+
+    return LegacyFill, TypedShow, Nothing, Clears
 
 
 def _plugin(api: str | None, passes: list) -> types.SimpleNamespace:
@@ -115,12 +141,13 @@ def registry(tmp_path):
     shaders.mkdir()
     (shaders / "fill.frag.glsl").write_text(FILL)
     (shaders / "show.frag.glsl").write_text(SHOW)
-    legacy, typed, nothing = _passes(shaders)
+    legacy, typed, nothing, clears = _passes(shaders)
     pm, plugins = discover()
     pm.register(_plugin("1.1", [legacy]), name="legacy")
-    pm.register(_plugin(passkit.API_VERSION, [typed, nothing]), name="typed")
+    pm.register(_plugin(passkit.API_VERSION, [typed, nothing, clears]), name="typed")
     reg = build_registry(pm, {**plugins, "legacy": "in-process", "typed": "in-process"})
     reg.pipelines["api.demo"] = Pipeline("api.demo", ("legacy.fill", "typed.nothing", "typed.show"))
+    reg.pipelines["api.clears"] = Pipeline("api.clears", ("legacy.fill", "typed.show", "typed.clears"))
     return reg
 
 
@@ -157,6 +184,24 @@ def test_each_compile_runs_setup_again_and_keeps_its_own_data(registry, tmp_path
     first, second = session.compile(), session.compile()
     data = [next(n for n in g.passes if n.name == "typed.show").data for g in (first, second)]
     assert data[0] is not data[1] and data[0]["gain"] == data[1]["gain"] == 2.0
+
+
+@pytest.mark.parametrize("second", ["color", "depth"])
+def test_clear_keeps_what_it_does_not_name_and_use_draws_in_its_viewport(registry, tmp_path, gl, second):
+    session = Session(str(STAGE), str(tiny_profile(tmp_path, 32, 24)), "api.clears", registry=registry, overrides={"typed.clears.second": second})
+    graph = session.compile(("api_c", "api_d"))
+    session.prepare(graph)
+    try:
+        session.draw(graph, session.scene_at(session.default_time()))
+        color, depth = session.read("api_c")[..., :3], session.read("api_d")[..., 0]
+    finally:
+        session.close()
+    cleared = (0.0, 0.0, 1.0) if second == "color" else (1.0, 0.0, 0.0)  # the colour clear named last
+    inside = np.zeros((16, 16), bool)
+    inside[-8:, :4] = True  # viewport (0, 0, 4, 8): GL rows from the bottom, image rows from the top
+    np.testing.assert_array_equal(color[inside], np.broadcast_to((0.0, 1.0, 0.0), (inside.sum(), 3)))
+    np.testing.assert_array_equal(color[~inside], np.broadcast_to(cleared, ((~inside).sum(), 3)))
+    np.testing.assert_allclose(depth, 0.5 if second == "color" else 0.25, atol=1e-6)  # the depth clear named last
 
 
 # --------------------------------------------------------------------------- no moderngl in shipped plugins
@@ -252,6 +297,27 @@ def execute(self, ctx, data):
     assert gl_uses(ok) == []
 
 
+def pass_state_on_self(source: str) -> list[str]:
+    """Attributes a pass sets on ``self`` in ``setup`` or ``execute`` (per-graph state belongs in its data)."""
+    found = []
+    for func in ast.walk(ast.parse(source)):
+        if isinstance(func, ast.FunctionDef) and func.name in ("setup", "execute"):
+            for node in ast.walk(func):
+                targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, (ast.AugAssign, ast.AnnAssign)) else []
+                for t in targets:
+                    for leaf in ast.walk(t):
+                        if isinstance(leaf, ast.Attribute) and isinstance(leaf.value, ast.Name) and leaf.value.id == "self":
+                            found.append(f"{node.lineno}: {func.name} sets self.{leaf.attr}")
+    return found
+
+
+def test_the_self_state_scan_finds_state_set_in_setup():
+    assert pass_state_on_self("def setup(self, b, s, p):\n    self.cfg = 1\n    self.a, self.b = 2, 3\n") == [
+        "2: setup sets self.cfg", "3: setup sets self.a", "3: setup sets self.b",
+    ]
+    assert pass_state_on_self("def setup(self, b, s, p):\n    cfg = 1\n    return cfg\n") == []
+
+
 def _shipped_modules(tmp_path) -> list[Path]:
     from passkit import scaffold
 
@@ -267,4 +333,9 @@ def test_no_shipped_plugin_touches_a_moderngl_object(tmp_path):
     modules = _shipped_modules(tmp_path)
     assert len(modules) > 20 and any(m.name == "example.py" for m in modules)
     found = {str(m.relative_to(ROOT) if m.is_relative_to(ROOT) else m.name): gl_uses(m.read_text()) for m in modules}
+    assert {name: uses for name, uses in found.items() if uses} == {}
+
+
+def test_no_shipped_pass_keeps_per_graph_state_on_self(tmp_path):
+    found = {m.name: pass_state_on_self(m.read_text()) for m in _shipped_modules(tmp_path)}
     assert {name: uses for name, uses in found.items() if uses} == {}
