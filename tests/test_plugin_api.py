@@ -339,3 +339,32 @@ def test_no_shipped_plugin_touches_a_moderngl_object(tmp_path):
 def test_no_shipped_pass_keeps_per_graph_state_on_self(tmp_path):
     found = {m.name: pass_state_on_self(m.read_text()) for m in _shipped_modules(tmp_path)}
     assert {name: uses for name, uses in found.items() if uses} == {}
+
+
+# --------------------------------------------------------------------------- the public helpers
+
+
+@pytest.mark.parametrize("direction", [(0.3, 0.8, -0.5), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (0.1, 0.995, 0.0), (0.0, 0.0, -2.0)])
+def test_basis_from_direction_is_a_right_handed_frame_around_the_direction(direction):
+    m = passkit.basis_from_direction(direction)
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    np.testing.assert_allclose(m @ m.T, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(m), 1.0, atol=1e-12)
+    np.testing.assert_allclose(m[2], d, atol=1e-15)  # z is the direction itself
+    np.testing.assert_allclose(m @ d, (0.0, 0.0, 1.0), atol=1e-12)  # world -> frame
+
+
+def test_basis_from_direction_swaps_its_helper_at_0_99():
+    below = passkit.basis_from_direction((0.0, 0.98, np.sqrt(1 - 0.98**2)))  # helper +Y: x = normalize(Y x z), horizontal
+    np.testing.assert_allclose(below[0], (1.0, 0.0, 0.0), atol=1e-12)
+    above = passkit.basis_from_direction((0.0, 0.995, np.sqrt(1 - 0.995**2)))  # helper +X: x = normalize(X x z), in the YZ plane
+    assert abs(above[0][0]) < 1e-12 and abs(np.linalg.norm(above[0]) - 1.0) < 1e-12
+    np.testing.assert_allclose(passkit.basis_from_direction((0.0, 0.0, 1.0)), np.eye(3), atol=1e-15)  # +Z: the identity
+
+
+def test_camera_matrices_unpack_as_view_and_projection():
+    view, proj = np.diag([1.0, 2.0, 3.0, 1.0]), np.diag([4.0, 5.0, 6.0, 1.0])
+    cam = passkit.CameraMatrices(view, proj)
+    v, p = cam
+    assert v is view and p is proj
+    np.testing.assert_array_equal(cam.view_projection, proj @ view)
