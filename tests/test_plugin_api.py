@@ -19,8 +19,9 @@ import pytest
 from scenes import tiny_profile
 
 import passkit
+from passkit import scaffold
 from passkit import BACKBUFFER, Pass, Pipeline, Setting, Size, declare_fullscreen
-from passkit.core.plugins import build_registry, discover
+from passkit.core.registry import build_registry, discover
 from passkit.core.renderer import Session
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -319,8 +320,6 @@ def test_the_self_state_scan_finds_state_set_in_setup():
 
 
 def _shipped_modules(tmp_path) -> list[Path]:
-    from passkit import scaffold
-
     generated = scaffold.new_plugin("scan", tmp_path / "passkit-scan", registry=build_registry())
     return [
         *sorted((ROOT / "plugins").rglob("*.py")),
