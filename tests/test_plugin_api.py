@@ -123,7 +123,19 @@ def _passes(shaders: Path):
             ctx.uniforms(prog, u_color=(0.0, 1.0, 0.0, 1.0))
             ctx.draw_fullscreen(prog)
 
-    return LegacyFill, TypedShow, Nothing, Clears
+    class Undeclared(Pass):
+        """Draws into a framebuffer it never declared."""
+
+        name = "typed.undeclared"
+
+        def setup(self, builder, settings, profile):
+            builder.write(BACKBUFFER)
+            builder.framebuffer("out", color=[BACKBUFFER])
+
+        def execute(self, ctx):
+            ctx.use("elsewhere")
+
+    return LegacyFill, TypedShow, Nothing, Clears, Undeclared
 
 
 def _plugin(api: str | None, passes: list) -> types.SimpleNamespace:
@@ -142,13 +154,14 @@ def registry(tmp_path):
     shaders.mkdir()
     (shaders / "fill.frag.glsl").write_text(FILL)
     (shaders / "show.frag.glsl").write_text(SHOW)
-    legacy, typed, nothing, clears = _passes(shaders)
+    legacy, typed, nothing, clears, undeclared = _passes(shaders)
     pm, plugins = discover()
     pm.register(_plugin("1.1", [legacy]), name="legacy")
-    pm.register(_plugin(passkit.API_VERSION, [typed, nothing, clears]), name="typed")
+    pm.register(_plugin(passkit.API_VERSION, [typed, nothing, clears, undeclared]), name="typed")
     reg = build_registry(pm, {**plugins, "legacy": "in-process", "typed": "in-process"})
     reg.pipelines["api.demo"] = Pipeline("api.demo", ("legacy.fill", "typed.nothing", "typed.show"))
     reg.pipelines["api.clears"] = Pipeline("api.clears", ("legacy.fill", "typed.show", "typed.clears"))
+    reg.pipelines["api.undeclared"] = Pipeline("api.undeclared", ("legacy.fill", "typed.show", "typed.undeclared"))
     return reg
 
 
@@ -203,6 +216,17 @@ def test_clear_keeps_what_it_does_not_name_and_use_draws_in_its_viewport(registr
     np.testing.assert_array_equal(color[inside], np.broadcast_to((0.0, 1.0, 0.0), (inside.sum(), 3)))
     np.testing.assert_array_equal(color[~inside], np.broadcast_to(cleared, ((~inside).sum(), 3)))
     np.testing.assert_allclose(depth, 0.5 if second == "color" else 0.25, atol=1e-6)  # the depth clear named last
+
+
+def test_a_framebuffer_the_pass_did_not_declare_is_an_error_naming_both(registry, tmp_path, gl):
+    session = Session(str(STAGE), str(tiny_profile(tmp_path, 32, 24)), "api.undeclared", registry=registry)
+    graph = session.compile()
+    session.prepare(graph)
+    try:
+        with pytest.raises(passkit.PasskitError, match=r"^pass 'typed.undeclared' uses framebuffer 'elsewhere' without declaring it in setup$"):
+            session.draw(graph, session.scene_at(session.default_time()))
+    finally:
+        session.close()
 
 
 # --------------------------------------------------------------------------- no moderngl in shipped plugins
