@@ -61,6 +61,7 @@ class GraphResources:
         self._queries: dict[tuple, moderngl.Query] = {}
         self._samplers: dict[str, moderngl.Sampler] = {}
         self._pbos: dict[str, list] = {}  # resource -> [pixel buffer, pixel buffer, next index]
+        self.narrowed: set[moderngl.Framebuffer] = set()  # framebuffers a pass left drawing into part of (PassContext.use)
         language_caps = dict(device.profile.caps)
         for node in graph.passes:
             for fb, (color, depth) in node.framebuffers.items():
@@ -312,10 +313,16 @@ class PassContext:
 
     def use(self, framebuffer: str, viewport: tuple[int, int, int, int] | None = None) -> None:
         """Draw into a declared framebuffer from now on, in ``viewport`` (x, y, width, height pixels; default: all of it)."""
-        fbo = self._fbo(framebuffer)
-        rect = tuple(viewport) if viewport is not None else (0, 0, *fbo.size)
-        if fbo.viewport != rect:
-            fbo.viewport = rect
+        self._use(self._fbo(framebuffer), viewport)
+
+    def _use(self, fbo: moderngl.Framebuffer, viewport) -> None:
+        narrowed = self._res.narrowed  # framebuffers left with a viewport smaller than themselves
+        if viewport is not None:
+            fbo.viewport = tuple(viewport)
+            narrowed.add(fbo)
+        elif fbo in narrowed:
+            fbo.viewport = (0, 0, *fbo.size)
+            narrowed.discard(fbo)
         fbo.use()
 
     def clear(self, framebuffer: str, *, color=None, depth: float | None = None, stencil: int | None = None) -> None:
@@ -325,20 +332,22 @@ class PassContext:
         (when the framebuffer writes depth: one declared ``depth_writes=False`` keeps its contents);
         ``stencil``: the stencil bits' value. What is not named keeps its contents.
         """
-        self.use(framebuffer)
         fbo = self._fbo(framebuffer)
+        self._use(fbo, None)
         if color is not None or depth is not None:
-            color_mask, depth_mask = fbo.color_mask, fbo.depth_mask
-            if color is None and fbo.color_attachments:
+            # moderngl clears what the framebuffer's masks let through: mask what is not named, for the clear only
+            kept_colors = fbo.color_mask if color is None and fbo.color_attachments else None
+            kept_depth = depth is None and fbo.depth_mask
+            if kept_colors is not None:
                 fbo.color_mask = (False,) * 4 if len(fbo.color_attachments) == 1 else tuple((False,) * 4 for _ in fbo.color_attachments)
-            if depth is None and depth_mask:
+            if kept_depth:
                 fbo.depth_mask = False
             r, g, b, a = color if color is not None else (0.0, 0.0, 0.0, 0.0)
             fbo.clear(r, g, b, a, depth=1.0 if depth is None else depth)
-            if fbo.color_mask != color_mask:
-                fbo.color_mask = color_mask
-            if fbo.depth_mask != depth_mask:
-                fbo.depth_mask = depth_mask
+            if kept_colors is not None:
+                fbo.color_mask = kept_colors
+            if kept_depth:
+                fbo.depth_mask = True
         if stencil is not None:
             self.stencil.clear(fbo, stencil)
 
