@@ -359,8 +359,11 @@ class PassContext:
 
     def uniforms(self, program: moderngl.Program, **values) -> None:
         """:meth:`set` for each keyword: ``ctx.uniforms(prog, u_bias=2.0, u_tint=(1, 0.5, 0))``."""
+        uniforms = self.geometry.cache.uniforms(program)
         for name, value in values.items():
-            self.set(program, name, value)
+            uniform = uniforms.get(name)
+            if uniform is not None:
+                uniform.write(np.asarray(value, np.float32).tobytes())
 
     def bind_texture(self, program: moderngl.Program, sampler: str, texture: Texture, unit: int, *, wrap: tuple[str, str] = ("repeat", "repeat"), filter: str = "linear") -> None:
         """Bind an image the pass loaded (a :class:`passkit.model.Texture`; uploaded once per ``wrap``) to ``sampler`` on ``unit``."""
