@@ -325,7 +325,7 @@ class PassContext:
             narrowed.discard(fbo)
         fbo.use()
 
-    def clear(self, framebuffer: str, *, color=None, depth: float | None = None, stencil: int | None = None) -> None:
+    def clear(self, framebuffer: str, *, color: tuple[float, float, float, float] | None = None, depth: float | None = None, stencil: int | None = None) -> None:
         """Draw into ``framebuffer`` (all of it, as :meth:`use`) and clear what is named.
 
         ``color``: (r, g, b, a) every colour attachment is set to; ``depth``: the depth attachment's value
@@ -351,13 +351,13 @@ class PassContext:
         if stencil is not None:
             self.stencil.clear(fbo, stencil)
 
-    def set_matrix(self, program: moderngl.Program, name: str, matrix) -> None:
+    def set_matrix(self, program: moderngl.Program, name: str, matrix: np.ndarray) -> None:
         """Write a ``mat4`` (a (4, 4) column-vector matrix) or a ``mat4[N]`` ((N, 4, 4)) uniform, if the program uses it."""
         uniform = self.geometry.cache.uniforms(program).get(name)
         if uniform is not None:
             uniform.write(np.ascontiguousarray(np.swapaxes(np.asarray(matrix, np.float32), -1, -2)).tobytes())
 
-    def uniforms(self, program: moderngl.Program, **values) -> None:
+    def uniforms(self, program: moderngl.Program, **values: Any) -> None:
         """:meth:`set` for each keyword: ``ctx.uniforms(prog, u_bias=2.0, u_tint=(1, 0.5, 0))``."""
         uniforms = self.geometry.cache.uniforms(program)
         for name, value in values.items():
