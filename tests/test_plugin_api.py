@@ -21,6 +21,9 @@ from scenes import tiny_profile
 import passkit
 from passkit import scaffold
 from passkit import BACKBUFFER, Pass, Pipeline, Setting, Size, declare_fullscreen
+from passkit.core.config.profile import ProfileRegistry
+from passkit.core.config.settings import resolve_settings
+from passkit.core.graph.compile import compile_graph
 from passkit.core.registry import build_registry, discover
 from passkit.core.renderer import Session
 
@@ -227,6 +230,49 @@ def test_a_framebuffer_the_pass_did_not_declare_is_an_error_naming_both(registry
             session.draw(graph, session.scene_at(session.default_time()))
     finally:
         session.close()
+
+
+def test_declare_fullscreen_declares_reads_target_framebuffer_and_program():
+    class Source(Pass):
+        name = "t.source"
+
+        def setup(self, builder, settings, profile):
+            builder.create("src", "depth24", Size.internal())
+            builder.create("more", "rgba8", Size.internal())
+            builder.framebuffer("src", color=["more"], depth="src", clear=True)
+
+    class Step(Pass):
+        name = "t.step"
+
+        def setup(self, builder, settings, profile):
+            return declare_fullscreen(
+                builder, "look", "dst", inputs=[("u_depth", "src", "compare"), ("u_more", "more")],
+                create={"format": "rgba8", "size": Size.internal(), "view": "mask"}, clear=(1.0, 1.0, 1.0, 1.0), framebuffer="fb", program="p",
+            )
+
+    passes = {"t.source": Source, "t.step": Step}
+    graph = compile_graph(Pipeline("t", tuple(passes)), passes, *_desktop(), ("dst",), set(passes))
+    node = next(n for n in graph.passes if n.name == "t.step")
+    assert node.data == passkit.FullscreenDraw("fb", "p", (("u_depth", "src", "compare"), ("u_more", "more", "linear")), (1.0, 1.0, 1.0, 1.0))
+    assert node.reads == {"src": True, "more": False} and node.creates == ["dst"]
+    assert node.framebuffers["fb"] == (["dst"], None)
+    assert (node.programs["p"].vertex, node.programs["p"].fragment) == ("fullscreen", "look")
+    assert graph.resources["dst"].decl.view == "mask"
+
+
+def test_declare_fullscreen_refuses_an_unknown_filter_naming_pass_and_sampler():
+    class Bad(Pass):
+        name = "t.bad"
+
+        def setup(self, builder, settings, profile):
+            return declare_fullscreen(builder, "look", BACKBUFFER, inputs=[("u_src", BACKBUFFER, "bilinear")])
+
+    with pytest.raises(passkit.PasskitError, match=r"^pass 't.bad': input 'u_src' filter must be one of linear, nearest, compare, got 'bilinear'$"):
+        compile_graph(Pipeline("t", ("t.bad",)), {"t.bad": Bad}, *_desktop(), (), {"t.bad"})
+
+
+def _desktop():
+    return ProfileRegistry().resolve("desktop"), resolve_settings({}, [])
 
 
 # --------------------------------------------------------------------------- no moderngl in shipped plugins
