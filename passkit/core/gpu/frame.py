@@ -355,7 +355,8 @@ class PassContext:
         """Write a ``mat4`` (a (4, 4) column-vector matrix) or a ``mat4[N]`` ((N, 4, 4)) uniform, if the program uses it."""
         uniform = self.geometry.cache.uniforms(program).get(name)
         if uniform is not None:
-            uniform.write(np.ascontiguousarray(np.swapaxes(np.asarray(matrix, np.float32), -1, -2)).tobytes())
+            m = np.asarray(matrix, np.float32)
+            uniform.write((m.T if m.ndim == 2 else np.swapaxes(m, -1, -2)).tobytes())  # tobytes: C order, so column-major
 
     def uniforms(self, program: moderngl.Program, **values: Any) -> None:
         """:meth:`set` for each keyword: ``ctx.uniforms(prog, u_bias=2.0, u_tint=(1, 0.5, 0))``."""
