@@ -247,6 +247,12 @@ class Context(Protocol):
         """Count the samples the draws in the block write, in counting frames (benchmarks)."""
         ...
 
+    @property
+    def software_rasterizer(self) -> bool:
+        """Whether a CPU rasteriser (llvmpipe) draws the frame, not a GPU: for a pass choosing between methods
+        that draw the same pixels at different costs (``lpp.stencil = auto``). Since API 1.2."""
+        ...
+
     def camera(self) -> CameraMatrices:
         """The frame camera's (view, projection) for the back buffer's aspect, the one every pass draws with. Since API 1.2."""
         ...

@@ -8,7 +8,9 @@ entry point names, normally its module) is checked against
 ``check_pending()`` refuses a hook implementation no hook specification
 matches (a misspelt hook), naming the closest real hook. Hooks are called
 implementation by implementation: an exception inside a plugin's hook becomes
-a one-line error naming it. docs/plugins.md describes the rules.
+a one-line error naming it. Pipelines that extend another pipeline are
+resolved to their full pass lists once every plugin's pipelines are collected
+(:func:`resolve_pipelines`). docs/plugins.md describes the rules.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from passkit.core.config.profile import ProfileRegistry
 from passkit.core.scene.default_light import SETTINGS as DEFAULT_LIGHT_SETTINGS
 from passkit.core.scene.gprims import SETTINGS as TESSELLATION_SETTINGS
 from passkit.core.scene.sides import SETTINGS as SIDES_SETTINGS
+from passkit.core.scene.culling import SETTINGS as CULLING_SETTINGS
 from passkit.errors import PasskitError
 from passkit.modifiers import StageModifier
 from passkit.passes import Pass, Pipeline, Setting
@@ -42,7 +45,7 @@ class CoreSettings:
 
     name = "scene"
     description = "Scene extraction and graph execution (passkit core)."
-    settings = (*DEFAULT_LIGHT_SETTINGS, *SIDES_SETTINGS, *TESSELLATION_SETTINGS, *LOADSTORE_SETTINGS)
+    settings = (*DEFAULT_LIGHT_SETTINGS, *SIDES_SETTINGS, *CULLING_SETTINGS, *TESSELLATION_SETTINGS, *LOADSTORE_SETTINGS)
 
 
 @dataclass
@@ -57,6 +60,7 @@ class Registry:
     plugins: dict[str, str] = field(default_factory=dict)  # plugin name -> distribution/module
     #: passes whose plugin declares plugin API 1.2 or later: ``setup`` returns the pass's data, ``execute(ctx, data)``
     typed: set[str] = field(default_factory=set)
+    extends: dict[str, str] = field(default_factory=dict)  # extending pipeline -> the pipeline it extends
 
     def declared_settings(self) -> dict[str, Setting]:
         """Every setting passkit's scene extraction, any pass or any modifier declares, by key."""
@@ -70,10 +74,15 @@ class Registry:
         return out
 
     def pipeline(self, name: str) -> Pipeline:
+        """The resolved pipeline ``name`` (one stored unresolved after the build, as tests do, is resolved here)."""
         try:
-            return self.pipelines[name]
+            pipe = self.pipelines[name]
         except KeyError:
             raise PasskitError(f"unknown pipeline '{name}' (installed: {', '.join(sorted(self.pipelines)) or 'none'})") from None
+        if pipe.extends is not None:
+            resolve_pipelines(self)
+            pipe = self.pipelines[name]
+        return pipe
 
 
 def plugin_manager() -> pluggy.PluginManager:
@@ -238,7 +247,75 @@ def build_registry(pm: pluggy.PluginManager | None = None, plugins: dict[str, st
             raise PasskitError(f"plugin '{plugin}': passkit_stage_modifiers returned {mod!r}, not a named StageModifier instance")
         _claim(reg, "modifier", mod.name, plugin)
         reg.modifiers[mod.name] = mod
+    resolve_pipelines(reg)
     return reg
+
+
+def resolve_pipelines(reg: Registry) -> None:
+    """Replace every extending pipeline of ``reg`` by its full pass list (:class:`Pipeline` states the rule).
+
+    Extensions resolve base first, whatever order the plugins registered them in;
+    ``reg.extends`` records each one's base. An unknown base, an unknown anchor
+    pass, a cycle or a pass listed twice is a :class:`PasskitError` naming the
+    pipeline, its plugin and the missing name.
+    """
+    declared = dict(reg.pipelines)
+    resolving: list[str] = []  # the chain being resolved, for the cycle message
+
+    def named(name: str, kind: str = "pipeline ") -> str:
+        plugin = reg.provider.get(f"pipeline:{name}")  # none for one stored after the build
+        return f"{kind}'{name}'" + (f" (plugin '{plugin}')" if plugin else "")
+
+    def resolve(name: str) -> Pipeline:
+        pipe = reg.pipelines[name]
+        if pipe.extends is None:
+            return pipe
+        if name in resolving:
+            cycle = resolving[resolving.index(name):]
+            others = [named(n, kind="") for n in cycle[1:]]
+            through = " through a cycle: " + " -> ".join([f"'{name}'", *others, f"'{name}'"]) if others else ""
+            raise PasskitError(f"{named(name)} extends itself{through}")
+        if pipe.extends not in declared:
+            close = difflib.get_close_matches(pipe.extends, list(declared), n=1)
+            hint = f"did you mean '{close[0]}'?" if close else f"installed: {', '.join(sorted(declared))}"
+            raise PasskitError(f"{named(name)} extends pipeline '{pipe.extends}', which no installed plugin registers ({hint})")
+        resolving.append(name)
+        base = resolve(pipe.extends)
+        resolving.pop()
+        reg.pipelines[name] = extend(pipe, base, named(name))
+        reg.extends[name] = pipe.extends
+        return reg.pipelines[name]
+
+    for name in declared:
+        resolve(name)
+
+
+def extend(pipe: Pipeline, base: Pipeline, who: str | None = None) -> Pipeline:
+    """``pipe``'s edits applied to the resolved ``base``: a list-form :class:`Pipeline`.
+
+    ``who`` names ``pipe`` in errors (default: ``pipeline 'NAME'``).
+    """
+    who = who or f"pipeline '{pipe.name}'"
+    anchors = [("inserts before", pipe.before), ("inserts after", pipe.after), ("replaces", pipe.replace), ("removes", dict.fromkeys(pipe.remove))]
+    for verb, edits in anchors:
+        for anchor in edits:
+            if anchor not in base.passes:
+                close = difflib.get_close_matches(anchor, base.passes, n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else f" (it lists {', '.join(base.passes)})"
+                raise PasskitError(f"{who} {verb} pass '{anchor}', which its base pipeline '{base.name}' does not list{hint}")
+    out: list[str] = []
+    for name in base.passes:
+        out += pipe.before.get(name, ())
+        if name not in pipe.remove:
+            out += pipe.replace.get(name, (name,))
+        out += pipe.after.get(name, ())
+    out += pipe.passes
+    seen: set[str] = set()
+    for name in out:
+        if name in seen:
+            raise PasskitError(f"{who} lists pass '{name}' twice once it extends pipeline '{base.name}'")
+        seen.add(name)
+    return Pipeline(pipe.name, tuple(out), pipe.description or base.description, {**base.settings, **pipe.settings})
 
 
 def _claim(reg: Registry, kind: str, name: str, plugin: str) -> None:
