@@ -10,6 +10,8 @@
 * ``gl``: the process-wide headless GL context.
 * ``browser``: a headless Debian ``chromium`` through playwright (module
   scope); ``keep_artifact`` copies a screenshot to ``$PASSKIT_ARTIFACTS``.
+* the markers ``gl``, ``browser``, ``slow`` and ``fast``: applied and checked by
+  the plugin ``tests/marking.py`` (``docs/testing.md``).
 * ``make_stage(tmp_path, ...)``: a small .usda (plane, SphereLight with
   ``treatAsPoint`` and passkit's linear falloff, camera, UsdRender.Settings prim) written into ``tmp_path``.
 """
@@ -21,9 +23,12 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
+
+pytest_plugins = ["marking"]
 
 TESTS = Path(__file__).resolve().parent
 TESTPLUGIN_SRC = TESTS / "testplugin"
@@ -99,6 +104,9 @@ def cli_env(testplugin_path) -> dict[str, str]:
 
 # --------------------------------------------------------------------------- the browser
 
+#: how long a launch or any page wait may take before it fails: a bound for a hang, not a speed (a loaded
+#: machine once took Chromium past playwright's 30 s default to start)
+BROWSER_WAIT_MS = 300_000
 #: Debian's chromium, headless, with nothing that reaches the network by itself
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
@@ -112,15 +120,50 @@ def chromium_path() -> str:
                 "(apt-get install chromium; .ci/run does); the browser tests need a real browser")
 
 
+class _Browser:
+    """playwright's Browser whose new contexts and pages wait up to ``BROWSER_WAIT_MS`` (a page may set its own)."""
+
+    def __init__(self, browser):
+        self._browser = browser
+
+    def new_context(self, **options):
+        context = self._browser.new_context(**options)
+        context.set_default_timeout(BROWSER_WAIT_MS)
+        return context
+
+    def new_page(self, **options):
+        page = self._browser.new_page(**options)
+        page.set_default_timeout(BROWSER_WAIT_MS)
+        return page
+
+    def __getattr__(self, name):
+        return getattr(self._browser, name)
+
+
 @pytest.fixture(scope="module")
 def browser():
     """One headless Chromium per module, driven by playwright (its own browser download is never used)."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        chromium = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
-        yield chromium
+        chromium = _launch(pw)
+        yield _Browser(chromium)
         chromium.close()
+
+
+def _launch(pw):
+    """Chromium, started a second time when the first start fails (a machine short of memory or time); a
+    failed start errors every test of the module, so one flaky start would cost 8 or 9 tests."""
+    from playwright.sync_api import Error
+
+    try:
+        return pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS, timeout=BROWSER_WAIT_MS)
+    except Error as first:
+        time.sleep(5)
+        try:
+            return pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS, timeout=BROWSER_WAIT_MS)
+        except Error as second:
+            pytest.fail(f"Chromium did not start, twice: {first}; then: {second}")
 
 
 def keep_artifact(path: Path) -> None:

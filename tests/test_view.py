@@ -28,6 +28,7 @@ import aiohttp
 import numpy as np
 import pytest
 from conftest import keep_artifact
+from marking import renders
 from scenes import tiny_profile
 
 from passkit.core.output.image import decode_8bit
@@ -40,7 +41,8 @@ from passkit.view.worker import Latest
 ROOT = Path(__file__).resolve().parents[1]
 BASIC = "stages/basic.usda"
 MRT = "testplugin.mrt_demo"
-START_S = 90  # a cold start on a loaded CI machine: imports, the stage, shaders, the first frame
+START_S = 300  # a bound for a hang: a cold start on a loaded machine (imports, the stage, shaders, the first frame)
+STOP_S = 120  # ... and for the stop after SIGINT
 
 
 class Server:
@@ -69,10 +71,10 @@ class Server:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
-                self.proc.wait(timeout=30)
+                self.proc.wait(timeout=STOP_S)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
-                pytest.fail("passkit view did not stop within 30 s of SIGINT")
+                pytest.fail(f"passkit view did not stop within {STOP_S} s of SIGINT")
         self._log.close()
         return self.proc.returncode
 
@@ -86,6 +88,7 @@ def view_env(testplugin_path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
+@renders
 def server(view_env, tmp_path_factory):
     running = Server(BASIC, view_env, tmp_path_factory.mktemp("view"))
     yield running
@@ -99,7 +102,6 @@ class Tab:
     def __init__(self, browser, url: str):
         self.context = browser.new_context(viewport={"width": 1400, "height": 900})
         self.page = self.context.new_page()
-        self.page.set_default_timeout(30_000)
         self.requests: list[str] = []
         self.errors: list[str] = []
         self.page.on("request", lambda r: self.requests.append(r.url))
@@ -156,6 +158,7 @@ def tab(browser, server):
 # --------------------------------------------------------------------------- the page in chromium
 
 
+@pytest.mark.slow
 def test_the_page_loads_lists_the_passes_and_stays_on_loopback(tab, server, tmp_path):
     tab.set_state(profile="iphone4s", pipeline="lpp", aov="")
     shown = tab.page.eval_on_selector_all("#passes li", "items => items.map(i => [i.dataset.pass, i.querySelector('.ms').textContent])")
@@ -219,6 +222,7 @@ def test_an_aov_shows_through_its_view_until_the_pipeline_changes(tab):
     tab.set_state(pipeline="lpp")
 
 
+@pytest.mark.slow
 def test_a_refused_capability_is_the_one_line_error_not_a_broken_image(tab):
     tab.set_state(profile="iphone4s", pipeline="lpp", aov="")
     tab.page.select_option("#pipeline", MRT)
@@ -274,6 +278,7 @@ def test_a_second_tab_shares_the_session(browser, server, tab):
     tab.set_state(profile="iphone4s")
 
 
+@pytest.mark.gl
 def test_the_sh_demo_shows_its_controls_plays_and_stops_on_ctrl_c(browser, view_env, tmp_path):
     """stages/sh_demo.usda under a profile file (offered by its name): the SH light's settings
     appear by themselves and re-render the frame; the time slider scrubs the turntable; Ctrl-C stops the
@@ -447,6 +452,7 @@ def test_a_scene_that_fails_to_open_exits_2_before_serving(tmp_path, view_env):
         assert len(lines) == 1 and lines[0].startswith("passkit: error: ") and needle in lines[0], proc.stderr
 
 
+@pytest.mark.gl  # the viewer makes its context before it listens
 def test_a_busy_port_is_the_one_line_error(view_env):
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
@@ -517,11 +523,12 @@ def test_the_mailbox_keeps_only_the_latest_request():
     def consumer():
         while (item := box.take()) is not None:
             taken.append(item)
-            gate.wait(5)  # a slow render
+            gate.wait(60)  # a slow render, until the test lets it finish (the bound only ends a failed test)
 
     def wait_for(count: int) -> None:
-        deadline = time.monotonic() + 5
-        while len(taken) < count and time.monotonic() < deadline:
+        deadline = time.monotonic() + 60
+        while len(taken) < count:
+            assert time.monotonic() < deadline, f"the consumer took {taken}, not {count} items, in 60 s"
             time.sleep(0.01)
 
     worker = threading.Thread(target=consumer)
@@ -534,5 +541,5 @@ def test_the_mailbox_keeps_only_the_latest_request():
     gate.set()
     wait_for(2)
     box.close()
-    worker.join(5)
+    worker.join(60)
     assert taken == [1, 11] and not worker.is_alive()
