@@ -40,7 +40,7 @@ from passkit.core.gpu.geometry import SceneGeometry, attach_variants
 from passkit.core.graph.compile import CompiledGraph, PassNode
 from passkit.core.graph.programs import has_variants, program_source, variant_program_source
 from passkit.core.gpu.invalidate import Invalidator  # load/store actions applied around each pass (docs/loadstore.md)
-from passkit.model import Scene
+from passkit.model import CameraMatrices, Scene, Texture
 from passkit.errors import PasskitError
 
 class GraphResources:
@@ -61,6 +61,7 @@ class GraphResources:
         self._queries: dict[tuple, moderngl.Query] = {}
         self._samplers: dict[str, moderngl.Sampler] = {}
         self._pbos: dict[str, list] = {}  # resource -> [pixel buffer, pixel buffer, next index]
+        self.narrowed: set[moderngl.Framebuffer] = set()  # framebuffers a pass left drawing into part of (PassContext.use)
         language_caps = dict(device.profile.caps)
         for node in graph.passes:
             for fb, (color, depth) in node.framebuffers.items():
@@ -303,6 +304,87 @@ class PassContext:
         cam = self.scene.camera
         return cam.view, cam.projection(aspect)
 
+    # -- plugin API 1.2: GL reached only through the context ---------------------------------
+    def camera(self) -> CameraMatrices:
+        """The frame camera's matrices for the back buffer's aspect (the one every pass draws with)."""
+        w, h = self.profile.backbuffer
+        view, proj = self.view_projection(w / h)
+        return CameraMatrices(view, proj)
+
+    def _fbo(self, name: str) -> moderngl.Framebuffer:
+        fbo = self._res.framebuffers.get((self.node.name, name))
+        if fbo is None:
+            raise PasskitError(f"pass '{self.node.name}' uses framebuffer '{name}' without declaring it in setup")
+        return fbo
+
+    def use(self, framebuffer: str, viewport: tuple[int, int, int, int] | None = None) -> None:
+        """Draw into a declared framebuffer from now on, in ``viewport`` (x, y, width, height pixels; default: all of it)."""
+        self._use(self._fbo(framebuffer), viewport)
+
+    def _use(self, fbo: moderngl.Framebuffer, viewport) -> None:
+        narrowed = self._res.narrowed  # framebuffers left with a viewport smaller than themselves
+        if viewport is not None:
+            fbo.viewport = tuple(viewport)
+            narrowed.add(fbo)
+        elif fbo in narrowed:
+            fbo.viewport = (0, 0, *fbo.size)
+            narrowed.discard(fbo)
+        fbo.use()
+
+    def clear(self, framebuffer: str, *, color: tuple[float, float, float, float] | None = None, depth: float | None = None, stencil: int | None = None) -> None:
+        """Draw into ``framebuffer`` (all of it, as :meth:`use`) and clear what is named.
+
+        ``color``: (r, g, b, a) every colour attachment is set to; ``depth``: the depth attachment's value
+        (when the framebuffer writes depth: one declared ``depth_writes=False`` keeps its contents);
+        ``stencil``: the stencil bits' value. What is not named keeps its contents.
+        """
+        fbo = self._fbo(framebuffer)
+        self._use(fbo, None)
+        if color is not None or depth is not None:
+            # moderngl clears what the framebuffer's masks let through: mask what is not named, for the clear only
+            kept_colors = fbo.color_mask if color is None and fbo.color_attachments else None
+            kept_depth = depth is None and fbo.depth_mask
+            if kept_colors is not None:
+                fbo.color_mask = (False,) * 4 if len(fbo.color_attachments) == 1 else tuple((False,) * 4 for _ in fbo.color_attachments)
+            if kept_depth:
+                fbo.depth_mask = False
+            r, g, b, a = color if color is not None else (0.0, 0.0, 0.0, 0.0)
+            fbo.clear(r, g, b, a, depth=1.0 if depth is None else depth)
+            if kept_colors is not None:
+                fbo.color_mask = kept_colors
+            if kept_depth:
+                fbo.depth_mask = True
+        if stencil is not None:
+            self.stencil.clear(fbo, stencil)
+
+    def set_matrix(self, program: moderngl.Program, name: str, matrix: np.ndarray) -> None:
+        """Write a ``mat4`` (a (4, 4) column-vector matrix) or a ``mat4[N]`` ((N, 4, 4)) uniform, if the program uses it."""
+        uniform = self.geometry.cache.uniforms(program).get(name)
+        if uniform is not None:
+            m = np.asarray(matrix, np.float32)
+            uniform.write((m.T if m.ndim == 2 else np.swapaxes(m, -1, -2)).tobytes())  # tobytes: C order, so column-major
+
+    def uniforms(self, program: moderngl.Program, **values: Any) -> None:
+        """:meth:`set` for each keyword: ``ctx.uniforms(prog, u_bias=2.0, u_tint=(1, 0.5, 0))``."""
+        uniforms = self.geometry.cache.uniforms(program)
+        for name, value in values.items():
+            uniform = uniforms.get(name)
+            if uniform is not None:
+                uniform.write(np.asarray(value, np.float32).tobytes())
+
+    def bind_texture(self, program: moderngl.Program, sampler: str, texture: Texture, unit: int, *, wrap: tuple[str, str] = ("repeat", "repeat"), filter: str = "linear") -> None:
+        """Bind an image the pass loaded (a :class:`passkit.model.Texture`; uploaded once per ``wrap``) to ``sampler`` on ``unit``."""
+        tex = self.geometry.texture(texture, wrap)
+        mode = moderngl.NEAREST if filter == "nearest" else moderngl.LINEAR
+        tex.filter = (mode, mode)
+        tex.use(unit)
+        if sampler in program:
+            program[sampler].value = unit
+
+    def draw_fullscreen(self, program: moderngl.Program) -> None:
+        """One full-screen triangle with ``program`` (``fullscreen.vert``) into the framebuffer in use."""
+        self.geometry.fullscreen(program)
+
 
 @dataclass
 class FrameReport:
@@ -382,7 +464,7 @@ def execute(graph: CompiledGraph, resources: GraphResources, geometry: SceneGeom
 def _run(node: PassNode, ctx: PassContext) -> None:
     try:
         ctx._res.invalidator.begin(node.name)
-        node.instance.execute(ctx, ctx.scene)
+        node.execute(ctx)
         for unit in ctx._compare_units:  # a sampler object left bound would turn later plain reads into compares
             ctx.gl.clear_samplers(unit, unit + 1)
         ctx._res.invalidator.end(node.name)
