@@ -4,6 +4,7 @@ fixtures mark by themselves; ``-m fast`` is what is left. Run on a small suite o
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -71,8 +72,9 @@ def test_unmarked_gl_fails_naming_where(inner):
     result.assert_outcomes(passed=4, failed=3)
     out = result.stdout.str()
     assert "test_suite.py::test_asks_unmarked used a GL context (this process) but is not marked gl" in out
-    assert "test_suite.py::test_child_of_its_own_environment_unmarked used a GL context (child python -c" in out
-    assert "test_suite.py::test_child_unmarked used a GL context (child python -c import moderngl; moderngl.create_standalone_contex...) but is not marked gl" in out
+    python = os.path.basename(sys.executable)  # the child's argv[0] as the message names it (python, python3, ...)
+    assert f"test_suite.py::test_child_of_its_own_environment_unmarked used a GL context (child {python} -c" in out
+    assert f"test_suite.py::test_child_unmarked used a GL context (child {python} -c import moderngl; moderngl.create_standalone_contex...) but is not marked gl" in out
 
 
 def test_fast_is_what_is_not_marked(inner):
