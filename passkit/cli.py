@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import json
 import logging
+import os
 import signal
 import sys
 import threading
@@ -520,6 +521,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PREFIX}: error: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # stdout closed early (| head): not an error of ours
+        # what is still buffered would fail again at exit: point stdout at /dev/null (Python's documented recipe)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except Exception as err:
         from pxr import Tf
 
@@ -531,9 +536,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = getattr(args, "scene", None) or "the stage"
         print(f"{PREFIX}: error: {where}: OpenUSD could not read it: {tf_error_line(err)}", file=sys.stderr)
         return 2
-    except BrokenPipeError:  # stdout closed early (| head): not an error of ours
-        sys.stderr.close()
-        return 0
     finally:  # in-process callers (tests, embedding) get the logger back as it was
         logger.removeHandler(handler)
         logger.propagate, _ = saved

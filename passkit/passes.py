@@ -275,7 +275,7 @@ class Pipeline:
         edits = [edit for edit in _EDITS if getattr(self, edit)]
         if self.extends is None:
             if edits:
-                raise PasskitError(f"{where}: {', '.join(edits)} edit a base pipeline: name it with extends='PIPELINE'")
+                raise PasskitError(f"{where}: {', '.join(f'{e}=' for e in edits)} edits a base pipeline; name the base with extends='PIPELINE'")
             return
         if not isinstance(self.extends, str) or not self.extends:
             raise PasskitError(f"{where}: extends must name a pipeline, got {self.extends!r}")

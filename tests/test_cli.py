@@ -159,6 +159,17 @@ def test_graph_text_dot_and_json(cli, stage, tmp_path):
 
 
 @pytest.mark.slow
+def test_output_into_a_closed_pipe_is_no_error():
+    """``passkit passes | head``: a reader that stops early is not the user's mistake, nor a traceback."""
+    import os
+
+    read, write = os.pipe()
+    os.close(read)  # every write of the child fails with EPIPE
+    proc = subprocess.run([sys.executable, "-m", "passkit", "passes"], stdout=write, stderr=subprocess.PIPE, text=True, timeout=300)
+    os.close(write)
+    assert proc.returncode == 0 and proc.stderr == ""
+
+
 def test_profiles(cli):
     stdout = ok(cli("profiles"))
     names = [line.split()[0] for line in stdout.splitlines()]

@@ -166,8 +166,8 @@ def test_a_cycle_names_every_pipeline_on_it_and_its_plugin():
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        (dict(after={"b.one": "e.x"}), "pipeline 'p': after edit a base pipeline: name it with extends='PIPELINE'"),
-        (dict(remove=("b.one",), replace={"b.two": "e.x"}), "pipeline 'p': replace, remove edit a base pipeline"),
+        (dict(after={"b.one": "e.x"}), "pipeline 'p': after= edits a base pipeline; name the base with extends='PIPELINE'"),
+        (dict(remove=("b.one",), replace={"b.two": "e.x"}), "pipeline 'p': replace=, remove= edits a base pipeline"),
         (dict(extends="b", replace={"b.one": "e.x"}, remove=["b.one"]), "pipeline 'p': pass 'b.one' is both replaced and removed"),
         (dict(extends="b", replace={"b.one": ()}), "pipeline 'p': replace['b.one'] names no pass (to leave a pass out, list it in remove)"),
         (dict(extends="b", after=["b.one", "e.x"]), "pipeline 'p': after must map a pass of the base pipeline to pass names"),
