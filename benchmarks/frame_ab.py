@@ -36,7 +36,7 @@ from report import ROOT, write_results  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results"
 
 # module name -> folder in a source tree (pyproject's package-dir)
-PACKAGES = {"passkit": "passkit", **{f"passkit_{p}": f"plugins/{p}" for p in ("csm", "forward", "lpp", "post", "shlight", "footik")}}
+PACKAGES = {"passkit": "passkit", **{f"passkit_{p}": f"plugins/{p}" for p in ("csm", "forward", "lpp", "post", "shlight", "footik", "physics")}}
 
 _CHILD = r"""
 import json, sys, statistics, logging
