@@ -32,7 +32,6 @@ import moderngl
 import numpy as np
 
 from passkit.core.gpu.device import Device, is_software_renderer
-
 from passkit.core.output.image import to_8bit
 from passkit.resources import Encoding, format_info
 from passkit.drawstate import DEFAULT_STATE, DrawState
@@ -42,6 +41,7 @@ from passkit.core.graph.programs import has_variants, program_source, variant_pr
 from passkit.core.gpu.invalidate import Invalidator  # load/store actions applied around each pass (docs/loadstore.md)
 from passkit.model import CameraMatrices, Scene, Texture
 from passkit.errors import PasskitError
+
 
 class GraphResources:
     """The GL objects of one compiled graph: aliased targets, framebuffers, programs."""
@@ -283,12 +283,7 @@ class PassContext:
         A program that declares ``float <sampler>_decode`` gets the resource's decode factor
         (:meth:`encoding`) there.
         """
-        tex = self.texture(resource)
-        mode = moderngl.NEAREST if filter == "nearest" else moderngl.LINEAR
-        tex.filter = (mode, mode)
-        tex.use(unit)
-        if sampler in program:
-            program[sampler].value = unit
+        _sample(program, sampler, self.texture(resource), unit, filter)
         decode = sampler + "_decode"
         if decode in program:
             program[decode].value = self.encoding(resource).decode
@@ -374,16 +369,20 @@ class PassContext:
 
     def bind_texture(self, program: moderngl.Program, sampler: str, texture: Texture, unit: int, *, wrap: tuple[str, str] = ("repeat", "repeat"), filter: str = "linear") -> None:
         """Bind an image the pass loaded (a :class:`passkit.model.Texture`; uploaded once per ``wrap``) to ``sampler`` on ``unit``."""
-        tex = self.geometry.texture(texture, wrap)
-        mode = moderngl.NEAREST if filter == "nearest" else moderngl.LINEAR
-        tex.filter = (mode, mode)
-        tex.use(unit)
-        if sampler in program:
-            program[sampler].value = unit
+        _sample(program, sampler, self.geometry.texture(texture, wrap), unit, filter)
 
     def draw_fullscreen(self, program: moderngl.Program) -> None:
         """One full-screen triangle with ``program`` (``fullscreen.vert``) into the framebuffer in use."""
         self.geometry.fullscreen(program)
+
+
+def _sample(program: moderngl.Program, sampler: str, texture: moderngl.Texture, unit: int, filter: str) -> None:
+    """``texture`` on ``unit`` with ``filter`` (``nearest``, else linear), and ``sampler`` pointed at it when the program uses it."""
+    mode = moderngl.NEAREST if filter == "nearest" else moderngl.LINEAR
+    texture.filter = (mode, mode)
+    texture.use(unit)
+    if sampler in program:
+        program[sampler].value = unit
 
 
 @dataclass
