@@ -166,7 +166,7 @@ class LightsConfig:
     """``lpp.lights``' data: what it decided from the settings and profile."""
 
     layout: Layout
-    mode: str  # lpp.stencil: simple, full or off
+    mode: str  # lpp.stencil: auto, simple, full or off (auto is chosen per frame: ctx.software_rasterizer)
     falloff: PointFalloff
     store_scale: float  # light buffer texel = light * store_scale (rgba8: 1 / LIGHT_RANGE)
     shadows: bool
