@@ -387,8 +387,9 @@ class StageTerrain:
     edit of a terrain mesh, of an ancestor of one, of a prototype, of the stage's metadata, a
     resync that adds a mesh, or an edit of another mesh's ``passkit:terrain`` or metadata (it
     may become terrain) marks the scan stale; anything else (the physics modifier moving
-    crates, another modifier's lights, the foot IK's own SkelAnimation overrides, an empty
-    ``over`` appearing for them) leaves the cached terrain alone.
+    crates, their first ``xformOp`` attribute created on a non-terrain mesh, another modifier's
+    lights, the foot IK's own SkelAnimation overrides, an empty ``over`` appearing for them)
+    leaves the cached terrain alone.
     """
 
     def __init__(self, stage, cell_size: float | None = None):
@@ -484,7 +485,7 @@ class StageTerrain:
             stale = (prim_path == Sdf.Path.absoluteRootPath or prim_path in self._watched
                      or prim_path.pathString.startswith("/__Prototype")
                      or prim_path in self._meshes and (not path.IsPropertyPath() or path.name.startswith("passkit:terrain")))
-            if not stale and resync:
+            if not stale and resync and not path.IsPropertyPath():  # a property added or removed adds no mesh
                 prim = stage.GetPrimAtPath(prim_path)
                 stale = bool(prim) and any(p.IsA(UsdGeom.Mesh) for p in Usd.PrimRange(prim, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
             if stale:

@@ -239,6 +239,27 @@ def test_stage_terrain_is_kept_while_static_and_follows_edits(tmp_path):
     assert _height_under(cache.at(stage, Usd.TimeCode(2))) == 1.0
 
 
+def test_stage_terrain_is_kept_when_a_crate_gets_its_first_xform_op(tmp_path):
+    """A non-terrain mesh gaining an attribute (the physics modifier's first xformOp on a crate: a property
+    resync) adds no mesh: the terrain is kept; the same mesh gaining ``passkit:terrain = true`` is picked up."""
+    from passkit.terrain import StageTerrain
+
+    stage = _ground_stage(tmp_path / "ground.usda")
+    crate = UsdGeom.Mesh.Define(stage, "/World/Crate")
+    crate.CreatePointsAttr([Gf.Vec3f(0, 2, 0), Gf.Vec3f(1, 2, 0), Gf.Vec3f(1, 2, 1), Gf.Vec3f(0, 2, 1)])
+    crate.CreateFaceVertexCountsAttr([4])
+    crate.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    cache = StageTerrain(stage)
+    first = cache.at(stage, Usd.TimeCode(1))
+    stage.SetEditTarget(stage.GetSessionLayer())
+    op = UsdGeom.Xformable(crate.GetPrim()).AddTransformOp(opSuffix="physics")
+    op.Set(Gf.Matrix4d().SetTranslate(Gf.Vec3d(0, -0.5, 0)), Usd.TimeCode(2))
+    assert cache.at(stage, Usd.TimeCode(2)) is first
+    assert _height_under(first, 0.5, 0.5) == 0.0
+    crate.GetPrim().CreateAttribute("passkit:terrain", Sdf.ValueTypeNames.Bool).Set(True)
+    assert _height_under(cache.at(stage, Usd.TimeCode(2)), 0.5, 0.5) == 1.5
+
+
 def test_stage_terrain_rebuilds_time_varying_terrain_every_frame(tmp_path):
     from passkit.terrain import StageTerrain
 
