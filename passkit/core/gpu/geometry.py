@@ -201,15 +201,17 @@ class GpuMesh:
         self.uploads = 1  # vertex data uploaded: once, at creation
         self._pose(mesh)
 
-    def _pose(self, mesh: Mesh) -> None:
+    def _pose(self, mesh: Mesh, copy: tuple[list[tuple[str, bytes]], bool] | None = None) -> None:
         """Take ``mesh``'s matrices (and, instanced, its copies'): the per-frame state of a resident mesh.
 
-        Instanced draws use one buffer of :func:`instance_rows` when the profile has
+        ``copy``: :func:`_copy_uniforms` of ``mesh.world`` when the caller has it (computed for
+        several meshes at once). Instanced draws use one buffer of :func:`instance_rows` when the profile has
         ``instancing`` and every copy has the same handedness (one winding per draw);
         else each copy is its own draw.
         """
         self.mesh = mesh
-        self.transform_uniforms, self.mirrored = _copy_uniforms(mesh.world)
+        self.copy = copy if copy is not None else _copy_uniforms(mesh.world)  # the world matrix's uniforms and handedness
+        self.transform_uniforms, self.mirrored = self.copy
         self.per_instance: list[tuple[list[tuple[str, bytes]], bool]] = []
         self._scratch_key: bytes | None = None
         if mesh.instances is None:
@@ -227,7 +229,7 @@ class GpuMesh:
             self.mirrored = bool(flips[0])
         else:
             self._drop_instances()
-            self.per_instance = [_copy_uniforms(m) for m in mesh.instances]
+            self.per_instance = copy_uniforms_of(mesh.instances)
 
     def _drop_instances(self) -> None:
         for buf in (self.instance_vbo, self._scratch):
@@ -248,8 +250,9 @@ class GpuMesh:
             same = same and old.skin.joint_indices is mesh.skin.joint_indices and old.skin.weights is mesh.skin.weights and np.array_equal(old.skin.geom_bind, mesh.skin.geom_bind)
         return same
 
-    def follow(self, mesh: Mesh) -> None:
-        """Take a new version of the mesh whose vertex data this copy :meth:`holds`: matrices, palette, materials."""
+    def follow(self, mesh: Mesh, copy: tuple[list[tuple[str, bytes]], bool] | None = None) -> None:
+        """Take a new version of the mesh whose vertex data this copy :meth:`holds`: matrices, palette, materials
+        (``copy``: as for :meth:`_pose`)."""
         if mesh.skin is not None and mesh.skin.palette is not self.mesh.skin.palette:
             limit = palette_joints(self._device.profile.caps["max_vertex_uniform_vectors"])
             for batch in self.batches:
@@ -258,7 +261,7 @@ class GpuMesh:
         for batch in self.batches:
             batch.parts = [p if materials.get(id(p.material), p.material) is p.material else GpuPart(p.ibo, p.count, materials[id(p.material)]) for p in batch.parts]
         self.parts = [part for batch in self.batches for part in batch.parts]
-        self._pose(mesh)
+        self._pose(mesh, copy)
 
     def visible_instances(self, view_proj: np.ndarray | None) -> tuple[moderngl.Buffer, int]:
         """The instance buffer of the copies whose box is in ``view_proj``'s frustum, and their count.
@@ -300,9 +303,23 @@ def _copy_uniforms(world: np.ndarray) -> tuple[list[tuple[str, bytes]], bool]:
 
     A mirroring world matrix turns counter-clockwise triangles clockwise on screen.
     """
-    world = np.asarray(world, np.float64)
-    uniforms = [("u_model", gl_matrix(world)), ("u_normal_matrix", gl_matrix(normal_matrix(world)))]
-    return uniforms, bool(np.linalg.det(world[:3, :3]) < 0)
+    return copy_uniforms_of([world])[0]
+
+
+def _same_values(a: np.ndarray, b: np.ndarray) -> bool:
+    """The same array contents, byte for byte (so -0.0 differs from 0.0 and a NaN matches itself)."""
+    return a is b or (a.shape == b.shape and a.dtype == b.dtype and a.tobytes() == b.tobytes())
+
+
+def copy_uniforms_of(worlds) -> list[tuple[list[tuple[str, bytes]], bool]]:
+    """:func:`_copy_uniforms` of each of ``worlds`` ((N, 4, 4)), computed together: the same bytes as one
+    at a time (the normal matrices and determinants are per row), in one numpy call each."""
+    worlds = np.asarray(worlds, np.float64).reshape(-1, 4, 4)
+    if not len(worlds):
+        return []
+    normals = normal_matrices(worlds)
+    flips = np.linalg.det(worlds[:, :3, :3]) < 0
+    return [([("u_model", gl_matrix(w)), ("u_normal_matrix", gl_matrix(n))], bool(f)) for w, n, f in zip(worlds, normals, flips)]
 
 
 def _gpu_part(device: Device, indices: np.ndarray, material: Material) -> GpuPart:
@@ -452,13 +469,14 @@ class SceneGeometry:
         rank: dict[str, int] = {}
         self.uploads = 0
         proxies = [m.shadow_proxy for m in scene.meshes if m.shadow_proxy is not None]
+        follows: list[tuple[GpuMesh, Mesh]] = []  # resident copies taking a new version of their mesh
         for mesh in [*scene.meshes, *proxies]:
             n = rank[mesh.path] = rank.get(mesh.path, -1) + 1
             key = (mesh.path, n)
             gpu = self._resident.get(key)
             if gpu is None or gpu.mesh is not mesh:
                 if gpu is not None and gpu.holds(mesh):
-                    gpu.follow(mesh)
+                    follows.append((gpu, mesh))
                 else:
                     if gpu is not None:
                         gpu.release()
@@ -466,6 +484,11 @@ class SceneGeometry:
                     self.uploads += 1
             live[key] = gpu
             by_id[id(mesh)] = gpu
+        # the moved ones' matrices in one go; a copy whose world matrix holds the same values keeps its uniforms
+        moved = [(gpu, mesh) for gpu, mesh in follows if not _same_values(gpu.mesh.world, mesh.world)]
+        copies = {id(gpu): copy for (gpu, _), copy in zip(moved, copy_uniforms_of([mesh.world for _, mesh in moved]))}
+        for gpu, mesh in follows:
+            gpu.follow(mesh, copies.get(id(gpu), gpu.copy))
         for key, gpu in self._resident.items():
             if key not in live:
                 gpu.release()
@@ -829,9 +852,10 @@ class MergedBatch:
 
     def __init__(self, device: Device, meshes: list[Mesh]):
         self.meshes = list(meshes)
+        self._mirrored = [_mirrored(m) for m in meshes]
         indices, base = [], 0
-        for m in meshes:
-            winding = [0, 2, 1] if _mirrored(m) else [0, 1, 2]  # mirrored: keep fronts counter-clockwise
+        for m, mirrored in zip(meshes, self._mirrored):
+            winding = [0, 2, 1] if mirrored else [0, 1, 2]  # mirrored: keep fronts counter-clockwise
             indices.extend(part.indices[:, winding].astype(np.uint32) + base for part in m.parts if part.indices.size)
             base += len(m.positions)
         self.count = int(sum(i.size for i in indices))
@@ -843,9 +867,9 @@ class MergedBatch:
     def holds(self, meshes: list[Mesh]) -> bool:
         """Whether ``meshes`` are this batch's geometry (the same arrays, the same handedness) whatever their matrices."""
         return len(meshes) == len(self.meshes) and all(
-            a.positions is b.positions and len(a.parts) == len(b.parts) and all(p.indices is q.indices for p, q in zip(a.parts, b.parts))
-            and _mirrored(a) == _mirrored(b)
-            for a, b in zip(self.meshes, meshes)
+            a is b or a.positions is b.positions and len(a.parts) == len(b.parts) and all(p.indices is q.indices for p, q in zip(a.parts, b.parts))
+            and mirrored == _mirrored(b)
+            for a, b, mirrored in zip(self.meshes, meshes, self._mirrored)
         )
 
     def move(self, meshes: list[Mesh]) -> None:
