@@ -257,7 +257,8 @@ class BulletWorld:
 
     def frames(self) -> tuple[np.ndarray, np.ndarray]:
         """The dynamic bodies' prim frames now: positions (B, 3) in metres and rotations (B, 4)."""
-        raw = [self._call("getBasePositionAndOrientation", self.ids[body.path]) for body in self.dynamic]
+        get, client, ids = self.pb.getBasePositionAndOrientation, self.client, self.ids
+        raw = [get(ids[body.path], physicsClientId=client) for body in self.dynamic]
         if not raw:
             return np.zeros((0, 3)), np.zeros((0, 4))
         rotations = qmul(np.array([q for _, q in raw]), self._principal_back)

@@ -76,6 +76,7 @@ __all__ = [
 log = logging.getLogger("passkit")
 
 ROOT = "/passkit"
+_ROOT_PATH = Sdf.Path(ROOT)
 ENVIRONMENT = "/passkit/Environment"
 LIGHT = "/passkit/DominantLight"
 COEFFS_ATTR = "passkit:sh:coefficients"
@@ -309,6 +310,7 @@ class _Watch:
         self.stale = True
         self.done: tuple | None = None  # the settings the session layer holds the result of
         self.environments: list[Usd.Prim] = []
+        self._environment_paths: list[Sdf.Path] = []
         self.varies = False
         self.turned = False  # a prim has the turntable op (from an earlier frame or file)
         self._listener = Tf.Notice.Register(Usd.Notice.ObjectsChanged, self._changed, stage)
@@ -317,18 +319,19 @@ class _Watch:
         resynced = list(notice.GetResyncedPaths())
         for path in [*resynced, *notice.GetChangedInfoOnlyPaths()]:
             prim_path = path.GetPrimPath()
-            if prim_path.HasPrefix(Sdf.Path(ROOT)):
+            if prim_path.HasPrefix(_ROOT_PATH):
                 continue
             structural = not path.IsPropertyPath() and path in resynced
             if not structural and not path.IsPropertyPath():
                 continue  # prim metadata (an over spec created by an edit): no value changed
-            if structural or any(p.GetPath().HasPrefix(prim_path) for p in self.environments):
+            if structural or any(p.HasPrefix(prim_path) for p in self._environment_paths):
                 self.stale, self.done = True, None
                 return
 
     def refresh(self) -> None:
         """Find the environment prims again (after an edit or a structural change)."""
         self.environments = [p for p in self.stage.Traverse() if (_is_dome(p) or values.readable(p, COEFFS_ATTR)) and not str(p.GetPath()).startswith(ROOT)]
+        self._environment_paths = [p.GetPath() for p in self.environments]
         self.varies = any(_varies(p) for p in self.environments)
         self.turned = any(p.HasAttribute(TURNTABLE_OP) for p in self.stage.Traverse())
         self.stale = False

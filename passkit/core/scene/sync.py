@@ -223,6 +223,7 @@ class SceneSync:
         self._records: list[_Record] = []
         self._record_index: _RecordIndex | None = None
         self._lights: list[tuple[Usd.Prim, Light]] = []
+        self._light_index = _PathIndex()  # light indices by prim path (built with each extraction)
         self._light_varies: list[bool] = []
         self._watched: list[Usd.Prim] = []  # hidden subtrees and lights whose visibility might change
         self._camera: Camera | None = None
@@ -272,6 +273,9 @@ class SceneSync:
         self._records = [self._record(mesh, source) for mesh, source in zip(ex.meshes, ex.sources)]
         self._record_index = None
         self._lights = list(zip(ex.light_prims, ex.lights))
+        self._light_index = _PathIndex()
+        for i, prim in enumerate(ex.light_prims):
+            self._light_index.add(prim.GetPath(), i)
         self._light_varies = [transform_might_vary(p) or _attributes_vary(p) for p in ex.light_prims]
         self._watched = [p for p in [*ex.hidden, *ex.light_prims] if _visibility_varies(p)]
         self._camera_varies = bool(self.camera_path) and self._camera_prim_varies()
@@ -317,7 +321,6 @@ class SceneSync:
         if changes.structural:
             return None
         plan = _Plan()
-        lights = {p.GetPath(): i for i, (p, _) in enumerate(self._lights)}
         camera = Sdf.Path(self.camera_path) if self.camera_path else None
         for path, names in changes.props.items():
             prim = self.stage.GetPrimAtPath(path)
@@ -345,10 +348,10 @@ class SceneSync:
             if styled:
                 plan.restyled |= styled
                 known = True
-            for light_path, i in lights.items():
-                if light_path.HasPrefix(path):
-                    plan.lights.add(i)
-                    known = True
+            lit = self._light_index.at_or_below(path)  # the lights at or below the edited prim
+            if lit:
+                plan.lights |= lit
+                known = True
             if not known and self._matters(prim):
                 return None
         return plan
