@@ -168,7 +168,8 @@ def bench_animated(
     when it does not run), the scene sync
     (``sync_ms``), the frame's passes until the GPU is done (``draw_ms``),
     and collecting the back buffer (``readback_ms``: the pixel-buffer copy
-    started after the frame, collected after the next one is issued); with
+    started after the frame, collected as 8-bit bytes, as ``render`` collects a
+    display frame, after the next one is issued); with
     ``write``, PNGs on the writer thread into a temporary folder. The first
     frame (the one full extraction, shader compilation) is reported apart
     (``first_frame_ms``); medians and ``fps`` are over the others (wall
@@ -204,7 +205,7 @@ def bench_animated(
                 collect = 0.0
                 if pending is not None:
                     c0 = _time.perf_counter()
-                    pixels = pending.pixels()
+                    pixels = pending.pixels8()  # the stored bytes, as render collects a display frame
                     collect = (_time.perf_counter() - c0) * 1e3
                     if folder is not None:
                         target = str(Path(folder.name) / f"f{index:05d}.png")
@@ -219,7 +220,7 @@ def bench_animated(
                 if index == 0:
                     first_end = _time.perf_counter()
                     counts.append(sum(session._device.live_objects().values()))
-            pending.pixels()
+            pending.pixels8()
         end = _time.perf_counter()
         counts.append(sum(session._device.live_objects().values()))
     finally:
