@@ -317,3 +317,36 @@ def test_modifier_value_edits_at_the_default_time_are_seen(tmp_path, tiny, gl):
         assert np.array_equal(pixels, _fresh(scene, tiny, "forward", t, registry)), f"frame {t}"
     assert frames[1][1].lights == 2 and not frames[1][1].full  # the sun read again (and the animated lamp), not extracted again
     assert frames[1][0].mean() < frames[0][0].mean() - 0.01  # the sun dimmed at frame 2
+
+
+def test_moved_copies_take_the_uniforms_of_their_new_matrices(tmp_path, tiny, gl):
+    """``SceneGeometry.frame`` computes the moved meshes' ``u_model`` / ``u_normal_matrix`` together: the bytes
+    ``_copy_uniforms`` gives each matrix alone (mirrored and flattening matrices too); a new version whose world
+    matrix holds the same values keeps its copy's uniforms."""
+    from dataclasses import replace
+
+    from passkit.core.gpu.geometry import _copy_uniforms, copy_uniforms_of
+
+    worlds = [np.eye(4), np.diag([-1.0, 2.0, 1.0, 1.0]), np.diag([1.0, 0.0, 3.0, 1.0]), np.zeros((4, 4))]
+    worlds[0][:3, 3] = (1.0, -2.0, 0.5)
+    assert copy_uniforms_of(worlds) == [_copy_uniforms(w) for w in worlds] and copy_uniforms_of(np.zeros((0, 4, 4))) == []
+    assert [mirrored for _, mirrored in copy_uniforms_of(worlds)] == [False, True, False, False]
+    session = Session(animated_stage(tmp_path), tiny, "forward")
+    graph = session.compile()
+    session.prepare(graph)
+    try:
+        geometry = session._geometry
+        for t in (1, 2, 3):
+            scene = session.scene_at(Usd.TimeCode(t))
+            session.draw(graph, scene)
+            assert t == 1 or session.sync.stats.moved >= 1  # the mover's copy followed a new matrix
+            for gpu in geometry.meshes(scene):
+                assert (gpu.transform_uniforms, gpu.mirrored) == _copy_uniforms(gpu.mesh.world), (t, gpu.mesh.path)
+        index = next(i for i, m in enumerate(scene.meshes) if m.path == "/World/Mover")
+        mover = geometry.meshes(scene)[index]
+        kept = mover.copy
+        again = replace(scene, meshes=[replace(m, world=m.world.copy()) if i == index else m for i, m in enumerate(scene.meshes)])
+        geometry.frame(again)
+        assert mover.mesh is again.meshes[index] and mover.copy is kept and geometry.uploads == 0
+    finally:
+        session.close()
