@@ -453,7 +453,7 @@ def test_layouts_and_stencil_modes_agree_on_the_back_buffer(tmp_path):
     profile = tiny_profile(tmp_path, 160, 120)
     images = {}
     for layout in ("depth", "packed"):
-        for mode in ("simple", "full", "off", "auto"):
+        for mode in ("simple", "full", "off", "silhouette", "auto"):
             out = tmp_path / f"{layout}_{mode}.png"
             passkit.render(str(stage), str(out), profile=str(profile), pipeline="lpp", camera="/Camera",
                            overrides={"lpp.gbuffer.layout": layout, "lpp.stencil": mode})

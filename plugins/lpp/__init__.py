@@ -36,7 +36,7 @@ from passkit.display import StoredRadiance
 
 from .encoding import LIGHT_RANGE, specular_chroma
 from .display import packed_gbuffer_view
-from .volume import VOLUME_CIRCUMRADIUS, light_volume
+from .volume import VOLUME_CIRCUMRADIUS, light_volume, silhouette_polygon
 
 SHADERS = Path(__file__).parent / "shaders"
 STENCIL_BITS = 8  # lights marked per stencil sweep: one bit each
@@ -111,7 +111,7 @@ def gbuffer_layout(settings, profile) -> Layout:
     else:
         precision = settings["lpp.gbuffer.precision"]
         fmt = "rgba16f" if (precision == 16 or (precision == 0 and half)) else "rgba8"
-    depth_format = "depth24" if settings["lpp.stencil"] == "off" else "depth24_stencil8"
+    depth_format = "depth24" if settings["lpp.stencil"] in ("off", "silhouette") else "depth24_stencil8"
     return Layout(name, fmt, depth_format)
 
 
@@ -166,7 +166,7 @@ class LightsConfig:
     """``lpp.lights``' data: what it decided from the settings and profile."""
 
     layout: Layout
-    mode: str  # lpp.stencil: auto, simple, full or off (auto is chosen per frame: ctx.software_rasterizer)
+    mode: str  # lpp.stencil: auto, simple, full, off or silhouette (auto is chosen per frame: ctx.software_rasterizer)
     falloff: PointFalloff
     store_scale: float  # light buffer texel = light * store_scale (rgba8: 1 / LIGHT_RANGE)
     shadows: bool
@@ -177,7 +177,7 @@ class LightsPass(Pass):
     description = "Directional lights full-screen, point lights as stencil-culled volumes, into the light buffer."
     shader_dir = SHADERS
     settings = (
-        Setting("lpp.stencil", "auto", "Point-light culling: simple (mark the volume in the stencil with a minimal shader, then light), full (mark with the full lighting shader, the slower variant 'Light Pre Pass Renderer on iPhone' measured), off (volumes without stencil), auto (default: off on a CPU rasteriser such as llvmpipe, where marking costs more than it saves, else simple). Every mode lights the same pixels alike.", choices=("auto", "simple", "full", "off")),
+        Setting("lpp.stencil", "auto", "Point-light culling: simple (mark the volume in the stencil with a minimal shader, then light), full (mark with the full lighting shader, the slower variant 'Light Pre Pass Renderer on iPhone' measured), off (the volumes' back faces without stencil), silhouette (no stencil; a flat 8-sided polygon around each volume's silhouette at the volume's far depth: 6 triangles instead of the volume's 80), auto (default: silhouette on a CPU rasteriser such as llvmpipe, where marking costs more than it saves and every triangle edge costs shading, else simple). Every mode lights the same pixels alike.", choices=("auto", "simple", "full", "off", "silhouette")),
         *FALLOFF_SETTINGS,  # shared with forward: passkit.falloff
         *SURFACE_SETTINGS,
     )
@@ -195,11 +195,14 @@ class LightsPass(Pass):
         if cfg.shadows:
             builder.read(SHADOW_MASK)
         defines = {**cfg.layout.defines(), **cfg.falloff.defines(), **surface_model.defines(settings)}
-        builder.program("directional", "fullscreen", "light_directional", {**defines, "SHADOWS": int(cfg.shadows), "MAX_DIRECTIONAL": MAX_DIRECTIONAL})
+        builder.program("directional", "fullscreen", "light_directional", {**defines, "SHADOWS": int(cfg.shadows), "MAX_DIRECTIONAL": MAX_DIRECTIONAL, "FULLSCREEN_FAR": 1})
         # shaped lights (area lobes, ShapingAPI) take a variant with two more vec4 per volume;
         # a frame without any keeps the classic program
         builder.program("point", "light_volume", "light_point", {**defines, "SHAPED": 0})
         builder.program("point_shaped", "light_volume", "light_point", {**defines, "SHAPED": 1})
+        if cfg.mode in ("silhouette", "auto"):
+            builder.program("point_silhouette", "light_volume", "light_point", {**defines, "SHAPED": 0, "SILHOUETTE": 1})
+            builder.program("point_shaped_silhouette", "light_volume", "light_point", {**defines, "SHAPED": 1, "SILHOUETTE": 1})
         if cfg.mode in ("simple", "auto"):
             builder.program("mark", "light_volume", "stencil_mark", {**defines, "SHAPED": 0})
         return cfg
@@ -243,13 +246,15 @@ class LightsPass(Pass):
         if len(data):
             mode = cfg.mode
             if mode == "auto":
-                mode = "off" if ctx.software_rasterizer else "simple"
+                mode = "silhouette" if ctx.software_rasterizer else "simple"
             self.points(ctx, cfg, data, view, proj, shaped, mode)
 
     def directional(self, ctx, cfg, scene, view, proj) -> None:
         prog = ctx.program("directional")
         self._bind_gbuffer(ctx, cfg, prog, proj)
-        ctx.state(blend=ADD)
+        # on the far plane, tested `>` against the G-buffer's depth: pixels where nothing was drawn
+        # (they would add 0) are not shaded
+        ctx.state(blend=ADD, depth_test=">")
         shadowed = shadow_light(scene) if cfg.shadows else None
         if shadowed is not None:
             ctx.bind(prog, "u_shadow_mask", SHADOW_MASK, 2, filter="nearest")
@@ -267,18 +272,25 @@ class LightsPass(Pass):
             ctx.set(prog, "u_dir_terms", terms)
             ctx.draw_fullscreen(prog)
 
+    @staticmethod
+    def _shape(ctx, kind: str, shaped: bool):
+        """The instanced light volume (``kind`` "volume") or silhouette polygon ("silhouette")."""
+        positions, triangles = light_volume() if kind == "volume" else silhouette_polygon()
+        names = ("i_light_a", "i_light_b", "i_light_c", "i_light_d") if shaped else ("i_light_a", "i_light_b")
+        return ctx.geometry.shape(f"lpp.light_{kind}{'_shaped' if shaped else ''}", positions, triangles, names)
+
     def points(self, ctx, cfg, data, view, proj, shaped: bool, mode: str) -> None:
-        positions, triangles = light_volume()
-        if shaped:
-            shape = ctx.geometry.shape("lpp.light_volume_shaped", positions, triangles, ("i_light_a", "i_light_b", "i_light_c", "i_light_d"))
-        else:
-            shape = ctx.geometry.shape("lpp.light_volume", positions, triangles, ("i_light_a", "i_light_b"))
+        shape = self._shape(ctx, "volume", shaped)
         point = ctx.program("point_shaped" if shaped else "point")
-        self._bind_gbuffer(ctx, cfg, point, proj)
+        lighting = [point]  # the programs that light, and so read the G-buffer
+        if mode == "silhouette":
+            lighting.append(ctx.program("point_shaped_silhouette" if shaped else "point_silhouette"))
         w, h = ctx.size(LIGHT_BUFFER)
-        ctx.set(point, "u_inv_size", (1.0 / w, 1.0 / h))
-        programs = [point] + ([ctx.program("mark")] if mode == "simple" else [])
-        for prog in programs:
+        for prog in lighting:
+            self._bind_gbuffer(ctx, cfg, prog, proj)
+            ctx.set(prog, "u_inv_size", (1.0 / w, 1.0 / h))
+        mark = ctx.program("mark") if mode == "simple" else point  # the minimal shader, or (full) the lighting shader itself
+        for prog in lighting if mark is point else [*lighting, mark]:
             ctx.set_matrix(prog, "u_view", view)
             ctx.set_matrix(prog, "u_proj", proj)
         radii = data[:, 3] * VOLUME_CIRCUMRADIUS
@@ -292,11 +304,16 @@ class LightsPass(Pass):
             with ctx.count("shaded_pixels"):
                 shape.draw(point, data)
             return
-        mark = programs[-1]  # the minimal shader (simple) or the lighting shader itself (full)
         inside = volumes_at_the_near_plane(ctx.scene.camera, data[:, :3], radii)
         if inside.any():
             self.inside(ctx, shape, point, data[inside])
         outside = data[~inside]
+        if mode == "silhouette":
+            # the polygon faces the eye either way round: no culling; its depth is the volume's farthest
+            ctx.state(blend=ADD, depth_test=">=")
+            with ctx.count("shaded_pixels"):
+                self._shape(ctx, "silhouette", shaped).draw(lighting[-1], outside)
+            return
         for start in range(0, len(outside), STENCIL_BITS):
             self.outside(ctx, shape, mark, point, outside[start : start + STENCIL_BITS])
 

@@ -1,4 +1,5 @@
-"""Light volumes: a low-poly convex sphere that encloses the unit sphere."""
+"""Light volumes: a low-poly convex sphere that encloses the unit sphere, and the flat polygon
+drawn around a volume's silhouette instead (``lpp.stencil = silhouette``)."""
 
 from __future__ import annotations
 
@@ -49,3 +50,49 @@ def light_volume(subdivisions: int = 1) -> tuple[np.ndarray, np.ndarray]:
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     inradius = float(np.min(np.sum(normals * pos[tri[:, 0]], axis=1)))
     return (pos / inradius).astype(np.float32), tri
+
+
+#: sides of the silhouette polygon: its area is 1.055 times the circle's, in 6 triangles
+SILHOUETTE_SIDES = 8
+
+
+@lru_cache(maxsize=None)
+def silhouette_polygon(sides: int = SILHOUETTE_SIDES) -> tuple[np.ndarray, np.ndarray]:
+    """(corners (sides, 3) with z = 0, triangles (sides - 2, 3)) of a regular polygon of *inradius* 1 in xy.
+
+    ``light_volume.vert.glsl`` (``SILHOUETTE 1``) places it around a volume's silhouette
+    (:func:`silhouette_clip`); a fan from corner 0, so each covered pixel is drawn once.
+    """
+    angles = 2.0 * np.pi * np.arange(sides) / sides
+    corners = np.stack([np.cos(angles), np.sin(angles), np.zeros(sides)], axis=1) / np.cos(np.pi / sides)
+    fan = np.array([(0, i, i + 1) for i in range(1, sides - 1)], dtype=np.uint32)
+    return corners.astype(np.float32), fan
+
+
+def silhouette_clip(centre: np.ndarray, radius: float, proj: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Clip coordinates (N, 4) of the silhouette polygon's ``corners`` (N, 2 or 3; unit inradius) for a
+    sphere of view-space ``centre`` and ``radius`` (metres) under the GL projection ``proj``
+    (numpy twin of ``silhouette_vertex`` in ``light_volume.vert.glsl``).
+
+    The polygon lies in the plane through the centre perpendicular to the axis from the eye
+    (-Z for an orthographic ``proj``), circumscribing the circle where the sphere's tangent cone
+    from the eye meets that plane; every corner's window depth is that of the view depth
+    ``centre.z - radius``, the sphere's farthest. Valid for spheres whose every point is farther
+    than ``radius`` from the eye.
+    """
+    c = np.asarray(centre, np.float64)
+    proj = np.asarray(proj, np.float64)
+    ortho = proj[3, 3] > 0.5
+    d = float(np.linalg.norm(c))
+    axis = np.array([0.0, 0.0, -1.0]) if ortho else c / d
+    rho = radius if ortho else radius * d / np.sqrt(max(d * d - radius * radius, 1e-12))
+    helper = np.array([0.0, 1.0, 0.0]) if abs(axis[1]) < 0.99 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(axis, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    xy = np.asarray(corners, np.float64)[:, :2]
+    points = c + rho * (xy[:, :1] * u + xy[:, 1:2] * v)
+    clip = np.concatenate([points, np.ones((len(points), 1))], axis=1) @ proj.T
+    z_far = c[2] - radius
+    clip[:, 2] = (proj[2, 2] * z_far + proj[2, 3]) / (proj[3, 2] * z_far + proj[3, 3]) * clip[:, 3]
+    return clip

@@ -843,8 +843,9 @@ class MergedBatch:
     def holds(self, meshes: list[Mesh]) -> bool:
         """Whether ``meshes`` are this batch's geometry (the same arrays, the same handedness) whatever their matrices."""
         return len(meshes) == len(self.meshes) and all(
-            a.positions is b.positions and len(a.parts) == len(b.parts) and all(p.indices is q.indices for p, q in zip(a.parts, b.parts))
-            and _mirrored(a) == _mirrored(b)
+            a is b  # the same mesh (a static caster, every frame): nothing to compare
+            or (a.positions is b.positions and len(a.parts) == len(b.parts) and all(p.indices is q.indices for p, q in zip(a.parts, b.parts))
+                and _mirrored(a) == _mirrored(b))
             for a, b in zip(self.meshes, meshes)
         )
 
