@@ -39,7 +39,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 PACKAGES = {"passkit": "passkit", **{f"passkit_{p}": f"plugins/{p}" for p in ("csm", "forward", "lpp", "post", "shlight", "footik", "physics")}}
 
 _CHILD = r"""
-import json, sys, statistics, logging
+import json, sys, statistics, logging, resource
 import passkit
 assert passkit.__file__.startswith(sys.argv[4]), (passkit.__file__, sys.argv[4])
 logging.getLogger("passkit").setLevel(logging.ERROR)
@@ -59,15 +59,18 @@ for line in sys.stdin:
         for name, ms in session.draw(graph, frame, timing="finish").passes.items():
             passes.setdefault(name, []).append(ms)
     frames, cpu = [], {}
+    start = resource.getrusage(resource.RUSAGE_SELF)
     for _ in range(n):
         rep = session.draw(graph, frame)
         frames.append(rep.frame_ms)
         for name, ms in getattr(rep, "passes_cpu", {}).items():
             cpu.setdefault(name, []).append(ms)
+    end = resource.getrusage(resource.RUSAGE_SELF)
+    work = (end.ru_utime + end.ru_stime - start.ru_utime - start.ru_stime) * 1000.0 / n
     from passkit.core.bench import _draws_stubbed
     with _draws_stubbed():
         python = [session.draw(graph, frame).cpu_ms for _ in range(n)]
-    print(json.dumps({"passes": {k: statistics.median(v) for k, v in passes.items()}, "cpu": {k: statistics.median(v) for k, v in cpu.items()}, "frame_ms": statistics.median(frames), "python_ms": statistics.median(python)}), flush=True)
+    print(json.dumps({"passes": {k: statistics.median(v) for k, v in passes.items()}, "cpu": {k: statistics.median(v) for k, v in cpu.items()}, "frame_ms": statistics.median(frames), "work_ms": work, "python_ms": statistics.median(python)}), flush=True)
 """
 
 
@@ -83,12 +86,19 @@ def source_tree(rev: str | None, scratch: Path) -> Path:
     root = ROOT
     if rev is not None:
         root = scratch / f"src-{rev.replace('/', '_').replace('~', '_')}"
+        if root.exists():  # another variant of the same revision (other settings): one tree serves both
+            return source_tree_links(root, scratch)
         root.mkdir()
         archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "passkit", "plugins"], check=True, capture_output=True).stdout
         tar = scratch / "rev.tar"
         tar.write_bytes(archive)
         with tarfile.open(tar) as t:
             t.extractall(root, filter="data")
+    return source_tree_links(root, scratch)
+
+
+def source_tree_links(root: Path, scratch: Path) -> Path:
+    """A fresh folder of symlinks to the importable packages under ``root``."""
     links = scratch / f"path-{len(list(scratch.iterdir()))}"
     links.mkdir()
     for module, folder in PACKAGES.items():
@@ -134,6 +144,7 @@ def main() -> int:
         names = list(blocks[0]["passes"])
         summary[label] = {
             "frame_ms": statistics.median(b["frame_ms"] for b in blocks),
+            "work_ms": statistics.median(b["work_ms"] for b in blocks),
             "python_ms": statistics.median(b["python_ms"] for b in blocks),
             "passes_ms": {n: statistics.median(b["passes"].get(n, 0.0) for b in blocks) for n in names},
             "passes_cpu_ms": {n: statistics.median(b["cpu"].get(n, 0.0) for b in blocks) for n in names},
@@ -148,6 +159,7 @@ def main() -> int:
         "",
         f"{args.rounds} interleaved rounds of {args.frames} frames per variant; medians over rounds; ratio to {variants[0][0]}.",
         "Per pass: wall ms with finish timing; CPU: the issuing thread's time in unsynchronised frames (Python, driver front end, llvmpipe's vertex shading and binning).",
+        "CPU work: the process's CPU time over the unsynchronised frames, every thread (llvmpipe's rasteriser threads too), per frame: the frame's work, which other load on the machine moves far less than wall time.",
         "",
         head,
         "|---|" + "---|---|" * len(summary) + "---|" * len(summary),
@@ -162,6 +174,7 @@ def main() -> int:
         lines.append(f"| {title} | " + " | ".join(cells) + " | " + " | ".join(cpus) + " |")
 
     row("frame (unsynchronised)", lambda s: s["frame_ms"], lambda s: sum(s["passes_cpu_ms"].values()))
+    row("CPU work, all threads", lambda s: s["work_ms"])
     row("sum of passes (finish)", lambda s: sum(s["passes_ms"].values()))
     row("Python and state calls (draws stubbed)", lambda s: s["python_ms"])
     for name in names:
