@@ -12,7 +12,7 @@ Comparisons (``stages/lights_30.usda`` under ``iphone4s`` unless noted):
 
 * G-buffer layout ``depth`` vs ``packed``;
 * 8- vs 16-bit normals in the ``depth`` layout;
-* stencil ``off`` / ``full`` / ``simple``;
+* stencil ``off`` / ``full`` / ``simple`` / ``silhouette``;
 * falloff linear vs inverse-quadratic: ms and pixels shaded per point light;
 * light scaling: ``stages/lights_{3,30,100,300}.usda``, ``lpp`` vs ``forward``.
 """
@@ -47,7 +47,7 @@ def run(frames: int, warmup: int, profile: str = "iphone4s", counts=LIGHT_COUNTS
         measure(f"layout={layout}", SCENE, **{"lpp.gbuffer.layout": layout})
     for bits in (8, 16):
         measure(f"precision={bits}", SCENE, **{"lpp.gbuffer.layout": "depth", "lpp.gbuffer.precision": str(bits)})
-    for mode in ("off", "full", "simple"):
+    for mode in ("off", "full", "simple", "silhouette"):
         measure(f"stencil={mode}", SCENE, **{"lpp.stencil": mode})
     for falloff in ("linear", "inverse-quadratic"):
         measure(f"falloff={falloff}", SCENE, **{"lpp.falloff": falloff})
@@ -78,7 +78,7 @@ def markdown(results: dict) -> str:
         "| variant | frame ms | lpp.gbuffer ms | lpp.lights ms | lpp.material ms | frame ratio |",
         "|---|---|---|---|---|---|",
     ]
-    groups = [("layout=depth", "layout=packed"), ("precision=8", "precision=16"), ("stencil=simple", "stencil=full", "stencil=off")]
+    groups = [("layout=depth", "layout=packed"), ("precision=8", "precision=16"), ("stencil=simple", "stencil=full", "stencil=off", "stencil=silhouette")]
     for group in groups:
         base = v[group[0]]["frame_ms"]
         for label in group:

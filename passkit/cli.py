@@ -426,12 +426,13 @@ def cmd_bench(args) -> int:
     )
     print(f"{res['scene']}: pipeline {res['pipeline']}, profile {res['profile']}, {res['triangles']} triangles, {res['lights']} lights, {res['renderer']}")
     print(f"frame {res['frame_ms']:.2f} ms median (p5 {res['frame_ms_p5']:.2f}, p95 {res['frame_ms_p95']:.2f}), {res['fps']:.1f} fps")
-    print(f"CPU {res['cpu_ms']:.2f} ms/frame issuing (Python + driver), {res['python_ms']:.2f} ms in Python and state calls alone")
-    print(f"render targets {res['render_target_bytes'] / 1024:.0f} KiB; per pass ({res['timing']} timing; issuing CPU of unsynchronised frames):")
+    print(f"CPU {res['cpu_ms']:.2f} ms/frame issuing (Python + driver), {res['python_ms']:.2f} ms in Python and state calls alone; work {res['work_ms']:.2f} ms/frame over every thread")
+    print(f"render targets {res['render_target_bytes'] / 1024:.0f} KiB; per pass ({res['timing']} timing; issuing CPU of unsynchronised frames; work over every thread):")
     for name, ms in res["passes_ms"].items():
         counts = "".join(f"  {k} {v}" for k, v in res["counters"].get(name, {}).items())
-        cpu = res["passes_cpu_ms"].get(name)
+        cpu, work = res["passes_cpu_ms"].get(name), res["passes_work_ms"].get(name)
         cpu_text = f"  (CPU {cpu:6.3f} ms)" if cpu is not None else ""
+        cpu_text += f"  (work {work:6.3f} ms)" if work is not None else ""
         print(f"  {name:24} {ms:8.3f} ms{cpu_text}{counts}")
     if args.json_file:
         from passkit.core.output.image import write_text_atomic

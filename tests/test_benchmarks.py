@@ -37,7 +37,7 @@ def check_bench_result(res: dict, *, frames: int = QUICK_FRAMES, profile: str | 
         assert res["settings"] == settings
     assert res["fps"] == pytest.approx(1000.0 / res["frame_ms"])
     assert res["frame_ms_p5"] <= res["frame_ms"] <= res["frame_ms_p95"]
-    assert set(res["passes_cpu_ms"]) == set(res["passes_ms"])  # both loops ran the same passes
+    assert set(res["passes_cpu_ms"]) == set(res["passes_ms"]) == set(res["passes_work_ms"])  # the loops ran the same passes
 
 
 def run_quick(script: str, out: Path, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
@@ -54,7 +54,7 @@ def lpp_variant_settings() -> dict[str, tuple[str, str, dict]]:
     """benchmarks/lpp_comparisons.py's variants: label -> (stage, pipeline, settings)."""
     out = {f"layout={x}": ("lights_30.usda", "lpp", {"lpp.gbuffer.layout": x}) for x in ("depth", "packed")}
     out |= {f"precision={b}": ("lights_30.usda", "lpp", {"lpp.gbuffer.layout": "depth", "lpp.gbuffer.precision": str(b)}) for b in (8, 16)}
-    out |= {f"stencil={m}": ("lights_30.usda", "lpp", {"lpp.stencil": m}) for m in ("off", "full", "simple")}
+    out |= {f"stencil={m}": ("lights_30.usda", "lpp", {"lpp.stencil": m}) for m in ("off", "full", "simple", "silhouette")}
     out |= {f"falloff={f}": ("lights_30.usda", "lpp", {"lpp.falloff": f}) for f in ("linear", "inverse-quadratic")}
     out |= {f"lights={n} {p}": (f"lights_{n}.usda", p, {}) for n in (3, 30, 100, 300) for p in ("lpp", "forward")}
     return out
@@ -72,9 +72,10 @@ def check_lpp_comparisons(data: dict, table: str) -> None:
         assert variants[f"lights={n} lpp"]["lights"] == variants[f"lights={n} forward"]["lights"] == n + 1
     shaded = {label: res["counters"].get("lpp.lights", {}).get("shaded_pixels") for label, res in variants.items()}
     # the G-buffer layout, normal precision and marking shader cannot change which pixels a volume shades
-    # (the default lpp.stencil = auto culls with the stencil on a GPU and not on llvmpipe: one of the two)
+    # (the default lpp.stencil = auto culls with the stencil on a GPU and draws silhouettes on llvmpipe: one of the two)
     same = ("layout=depth", "layout=packed", "precision=8", "precision=16", "falloff=linear", "lights=30 lpp")
-    assert len({shaded[label] for label in same}) == 1 and shaded["layout=depth"] in (shaded["stencil=simple"], shaded["stencil=off"])
+    assert len({shaded[label] for label in same}) == 1 and shaded["layout=depth"] in (shaded["stencil=simple"], shaded["stencil=silhouette"])
+    assert shaded["stencil=silhouette"] > shaded["stencil=off"]  # the flat polygon passes surfaces behind the sphere near its rim
     assert shaded["stencil=full"] == shaded["stencil=simple"] > 0
     assert shaded["stencil=off"] > shaded["stencil=simple"]  # without the stencil, surfaces in front of a volume are shaded too
     assert shaded["falloff=inverse-quadratic"] > 5 * shaded["falloff=linear"]  # the observation of "Light Pre Pass Renderer on iPhone", as a pixel count

@@ -225,7 +225,10 @@ def test_bench_json(cli, stage, tmp_path):
     # issuing CPU per pass: the same passes, each part of the frame's CPU
     assert set(data["passes_cpu_ms"]) == set(data["passes_ms"])
     assert 0 <= sum(data["passes_cpu_ms"].values()) <= data["cpu_ms"] * 1.05 + 0.1
-    assert "(CPU" in stdout
+    assert "(CPU" in stdout and "(work" in stdout
+    # work per pass (finish timing: every thread of the process) and per frame (unsynchronised frames)
+    assert set(data["passes_work_ms"]) == set(data["passes_ms"]) and all(ms >= 0 for ms in data["passes_work_ms"].values())
+    assert data["work_ms"] >= data["cpu_ms"] * 0.5  # the issuing thread's time is part of the process's
     assert data["frames"] == 2 and data["profile"] == TINY_PROFILE
 
 

@@ -56,7 +56,10 @@ def bench(
     * per-pass medians with per-pass ``finish`` timing (``auto``: timer queries on GPUs);
     * unsynchronised frames: median frame ms, p5/p95, fps, and ``cpu_ms``, the
       issuing thread's CPU time (Python plus the driver's front end), also per
-      pass (``passes_cpu_ms``);
+      pass (``passes_cpu_ms``), and ``work_ms``, the process's CPU time per frame
+      over every thread (on llvmpipe the rasteriser threads too: the frame's work,
+      which other load moves far less than its wall time; per pass under finish
+      timing, ``passes_work_ms``);
     * the same frames with every draw call stubbed out: ``python_ms``, what the
       frame costs in Python and GL state calls alone;
     * one counting frame: the passes' sample counters (``counters``).
@@ -73,19 +76,24 @@ def bench(
         for _ in range(warmup):
             session.draw(graph, scene)
         per_pass: dict[str, list[float]] = {}
+        per_pass_work: dict[str, list[float]] = {}
         timing = "finish"
         for _ in range(frames):
             rep = session.draw(graph, scene, timing="auto")
             timing = rep.timing
             for name, ms in rep.passes.items():
                 per_pass.setdefault(name, []).append(ms)
+            for name, ms in rep.passes_work.items():
+                per_pass_work.setdefault(name, []).append(ms)
         frame_ms, cpu_ms, per_pass_cpu = [], [], {}
+        work_start = _time.process_time()
         for _ in range(frames):
             rep = session.draw(graph, scene)
             frame_ms.append(rep.frame_ms)
             cpu_ms.append(rep.cpu_ms)
             for name, ms in rep.passes_cpu.items():
                 per_pass_cpu.setdefault(name, []).append(ms)
+        work_ms = (_time.process_time() - work_start) * 1e3 / frames
         with _draws_stubbed():
             python_ms = [session.draw(graph, scene).cpu_ms for _ in range(frames)]
         counters = session.draw(graph, scene, count=True).counters
@@ -104,11 +112,13 @@ def bench(
         "timing": timing,
         "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
         "passes_cpu_ms": {name: statistics.median(v) for name, v in per_pass_cpu.items()},
+        "passes_work_ms": {name: statistics.median(v) for name, v in per_pass_work.items()},
         "frame_ms": med,
         "frame_ms_p5": q[0],
         "frame_ms_p95": q[-1],
         "fps": 1000.0 / med if med > 0 else float("inf"),
         "cpu_ms": statistics.median(cpu_ms),
+        "work_ms": work_ms,
         "python_ms": statistics.median(python_ms),
         "counters": counters,
         "render_target_bytes": graph.total_bytes,

@@ -393,17 +393,22 @@ class FrameReport:
     ``passes_cpu``: with timing ``off``, each pass's CPU time on the issuing thread
     (Python plus the driver's front end: on llvmpipe vertex shading and binning
     too), the part of the frame the rasteriser threads may wait for.
+    ``passes_work``: with timing ``finish``, each pass's CPU time summed over every
+    thread of the process (on llvmpipe the rasteriser threads too): the pass's work
+    on a CPU rasteriser, which other load on the machine moves far less than its
+    wall time.
     """
 
     timing: str
     passes: dict[str, float] = field(default_factory=dict)
     passes_cpu: dict[str, float] = field(default_factory=dict)
+    passes_work: dict[str, float] = field(default_factory=dict)
     frame_ms: float = 0.0
     cpu_ms: float = 0.0
     counters: dict[str, dict[str, int]] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"timing": self.timing, "passes_ms": self.passes, "passes_cpu_ms": self.passes_cpu, "frame_ms": self.frame_ms, "cpu_ms": self.cpu_ms, "counters": self.counters}
+        return {"timing": self.timing, "passes_ms": self.passes, "passes_cpu_ms": self.passes_cpu, "passes_work_ms": self.passes_work, "frame_ms": self.frame_ms, "cpu_ms": self.cpu_ms, "counters": self.counters}
 
 
 def resolve_timing(mode: str, gl: moderngl.Context) -> str:
@@ -436,10 +441,11 @@ def execute(graph: CompiledGraph, resources: GraphResources, geometry: SceneGeom
         ctx = PassContext(node, resources, geometry, scene, counters, frame_data)
         if timing == "finish":
             gl.finish()
-            t0 = time.perf_counter()
+            t0, w0 = time.perf_counter(), time.process_time()
             _run(node, ctx)
             gl.finish()
             report.passes[node.name] = (time.perf_counter() - t0) * 1e3
+            report.passes_work[node.name] = (time.process_time() - w0) * 1e3
         elif timing == "query":
             query = resources.query(("time", node.name), time=True)
             with query:
