@@ -867,8 +867,9 @@ class MergedBatch:
     def holds(self, meshes: list[Mesh]) -> bool:
         """Whether ``meshes`` are this batch's geometry (the same arrays, the same handedness) whatever their matrices."""
         return len(meshes) == len(self.meshes) and all(
-            a is b or a.positions is b.positions and len(a.parts) == len(b.parts) and all(p.indices is q.indices for p, q in zip(a.parts, b.parts))
-            and mirrored == _mirrored(b)
+            a is b  # the same mesh (a static caster, every frame): nothing to compare
+            or (a.positions is b.positions and len(a.parts) == len(b.parts) and all(p.indices is q.indices for p, q in zip(a.parts, b.parts))
+                and mirrored == _mirrored(b))  # a moved caster: its handedness against the batch's, kept from when it was built
             for a, b, mirrored in zip(self.meshes, meshes, self._mirrored)
         )
 
