@@ -109,6 +109,34 @@ def test_zero_scale_mesh_is_not_drawn(tmp_path, gl, caplog):
     assert sum("/World/Flat" in w and "singular" in w for w in warnings) == 1
 
 
+def test_cofactors_are_np_cross_bit_for_bit_and_a_batch_is_each_alone():
+    """The cofactor rows are ``np.cross``'s numbers (signed zeros, infinities and NaNs included), and
+    ``normal_matrices`` of a batch (invertible or not) gives each matrix's ``normal_matrix`` bytes."""
+    from passkit.core.scene.transforms import cofactors, normal_matrices
+
+    rng = np.random.default_rng(9)
+    worlds = rng.standard_normal((600, 4, 4)) * rng.choice([1e-120, 1e-5, 1.0, 1e5, 1e100], (600, 1, 1))
+    worlds[::3] = np.round(worlds[::3])
+    worlds[::7, 1, :3] = -0.0
+    worlds[::11, :3, 2] = 0.0  # rank 2
+    worlds[::13, 0, 0] = np.inf
+    worlds[::17, 2, 1] = np.nan
+    worlds[::19] = -0.0  # every entry a negative zero
+    a = worlds[:, :3, :3]
+    with np.errstate(all="ignore"):
+        by_numpy = np.stack([np.cross(a[:, 1], a[:, 2]), np.cross(a[:, 2], a[:, 0]), np.cross(a[:, 0], a[:, 1])], axis=1)
+        np.testing.assert_array_equal(cofactors(a).view(np.uint64), by_numpy.view(np.uint64))
+        invertible = rng.standard_normal((50, 4, 4)) * 3.0
+        for batch in (worlds, worlds[1::3], invertible):  # singular and non-finite rows among them, and none
+            np.testing.assert_array_equal(normal_matrices(batch).view(np.uint64), np.array([normal_matrix(w) for w in batch]).view(np.uint64))
+    # invertible: the cofactors over the determinant, each computed as np.cross and einsum compute them
+    b = invertible[:, :3, :3]
+    cof = np.stack([np.cross(b[:, 1], b[:, 2]), np.cross(b[:, 2], b[:, 0]), np.cross(b[:, 0], b[:, 1])], axis=1)
+    by_numpy = cof / np.einsum("nj,nj->n", b[:, 0], cof[:, 0])[:, None, None]
+    np.testing.assert_array_equal(normal_matrices(invertible).view(np.uint64), by_numpy.view(np.uint64))
+    np.testing.assert_allclose(normal_matrices(invertible), np.linalg.inv(b).transpose(0, 2, 1), rtol=1e-9)
+
+
 def test_normal_matrix_inverse_transpose_or_the_flattening_planes_normal():
     np.testing.assert_array_equal(normal_matrix(np.diag([0.0, 0.0, 0.0, 1.0])), np.zeros((3, 3)))  # a point
     np.testing.assert_array_equal(normal_matrix(np.diag([3.0, 0.0, 0.0, 1.0])), np.zeros((3, 3)))  # a line

@@ -23,10 +23,12 @@ def normal_matrices(models: np.ndarray) -> np.ndarray:
     The shaders normalise the transformed normal, so the scale is free. Rows ``C[i] = A[j] x A[k]``.
     """
     a = np.asarray(models, np.float64)[:, :3, :3]
-    cof = np.stack([np.cross(a[:, 1], a[:, 2]), np.cross(a[:, 2], a[:, 0]), np.cross(a[:, 0], a[:, 1])], axis=1)
+    cof = cofactors(a)
     det = np.einsum("nj,nj->n", a[:, 0], cof[:, 0])
     scale = np.abs(a).max(axis=(1, 2))
     invertible = np.isfinite(det) & (np.abs(det) > SINGULAR_DET * scale**3) & (scale > 0.0)
+    if invertible.all():  # the usual case: the inverse transpose of every one
+        return cof / det[:, None, None]
     out = np.zeros_like(cof)
     out[invertible] = cof[invertible] / det[invertible, None, None]
     rest = ~invertible & np.isfinite(cof).all(axis=(1, 2))
@@ -35,6 +37,22 @@ def normal_matrices(models: np.ndarray) -> np.ndarray:
     rows = np.flatnonzero(rest)[keep]
     out[rows] = cof[rows] / size[keep, None, None]
     return out
+
+
+#: rows (and, within a row, components) j and k of the cross products ``C[i] = A[j] x A[k]``, for i = 0, 1, 2
+_NEXT, _AFTER = [1, 2, 0], [2, 0, 1]
+
+
+def cofactors(a: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) cofactor matrices of (N, 3, 3) float64 matrices: rows ``C[i] = A[j] x A[k]`` ((i, j, k) cyclic).
+
+    All nine components in one product and one difference of index-permuted arrays, each computed as
+    ``np.cross`` computes it (``x[j] * y[k] - x[k] * y[j]``: the same numbers, signed zeros included),
+    in a few numpy calls instead of ``np.cross``'s dozens (a frame's handful of moved meshes).
+    """
+    x, y = a[:, _NEXT], a[:, _AFTER]
+    # C order, as np.stack gives: the determinant's einsum sums in an order that depends on the strides
+    return np.ascontiguousarray(x[..., _NEXT] * y[..., _AFTER] - x[..., _AFTER] * y[..., _NEXT])
 
 
 def normal_matrix(model: np.ndarray) -> np.ndarray:
