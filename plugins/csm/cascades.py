@@ -30,6 +30,8 @@ from passkit.depth import view_position
 from passkit.model import basis_from_direction, ortho_matrix
 
 RADIUS_QUANTUM = 1.0 / 16.0  # metres
+#: texels around a slice's outline whose casters are still drawn: the mask's 2x2 PCF footprint reaches one
+HULL_MARGIN_TEXELS = 4
 
 
 def split_distances(near: float, far: float, count: int, lam: float) -> np.ndarray:
@@ -61,6 +63,10 @@ class Cascade:
     light_view: np.ndarray
     light_proj: np.ndarray
     atlas: np.ndarray  # clip -> atlas uv/depth (tile ``index`` of ``count`` side by side)
+    #: the slice's outline in light clip x, y: its corners' convex hull (K, 2), counter-clockwise, and how far
+    #: (clip units) a caster may lie outside it and still be read (:data:`HULL_MARGIN_TEXELS`); None: the whole map
+    hull: np.ndarray | None = None
+    hull_margin: float = 0.0
 
     @property
     def world_to_atlas(self) -> np.ndarray:
@@ -103,8 +109,27 @@ def fit_cascades(
         atlas[0, 0], atlas[0, 3] = 0.5 / count, (i + 0.5) / count
         atlas[1, 1], atlas[1, 3] = 0.5, 0.5
         atlas[2, 2], atlas[2, 3] = 0.5, 0.5
-        out.append(Cascade(i, float(splits[i]), float(splits[i + 1]), float(radius), float(texel), float(top - bottom), light_view, light_proj, atlas))
+        outline = convex_hull_2d((np.c_[corners, np.ones(8)] @ (light_proj @ light_view).T)[:, :2])
+        out.append(Cascade(i, float(splits[i]), float(splits[i + 1]), float(radius), float(texel), float(top - bottom), light_view, light_proj, atlas,
+                           outline, HULL_MARGIN_TEXELS * 2.0 / size))
     return out
+
+
+def convex_hull_2d(points: np.ndarray) -> np.ndarray:
+    """The convex hull (K, 2) of 2D ``points``, counter-clockwise, collinear points dropped (monotone chain)."""
+    pts = sorted({(float(x), float(y)) for x, y in np.asarray(points, np.float64)})
+    if len(pts) < 3:
+        return np.array(pts)
+
+    def chain(seq):
+        out: list[tuple[float, float]] = []
+        for q in seq:
+            while len(out) >= 2 and (out[-1][0] - out[-2][0]) * (q[1] - out[-2][1]) - (out[-1][1] - out[-2][1]) * (q[0] - out[-2][0]) <= 0:
+                out.pop()
+            out.append(q)
+        return out[:-1]
+
+    return np.array(chain(pts) + chain(reversed(pts)))
 
 
 def aabb_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -115,10 +140,30 @@ def aabb_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def casters_visible(cascade: Cascade, corners: np.ndarray) -> np.ndarray:
-    """Which AABBs ((N, 8, 4) corners) overlap the cascade's light-space box in x and y (any depth)."""
+    """Which AABBs ((N, 8, 4) corners) may shadow the cascade's slice: overlap, in light x and y (any depth),
+    the slice's outline grown by its margin (``cascade.hull``), else the cascade's whole box.
+
+    Each box is taken as its light-space rectangle in x and y, and tested against the outline by
+    separating axes (the rectangle's two, the outline's edge normals). A receiver in the slice
+    reads the map at its own light x, y, inside the outline, and its 2x2 filter a texel around
+    it: a caster outside the grown outline writes no texel the slice reads, although the
+    cascade's square (around the slice's bounding sphere) may hold it.
+    """
     clip = corners @ (cascade.light_proj @ cascade.light_view).T
     lo, hi = clip[..., :2].min(axis=1), clip[..., :2].max(axis=1)
-    return np.all(hi >= -1.0, axis=1) & np.all(lo <= 1.0, axis=1)
+    seen = np.all(hi >= -1.0, axis=1) & np.all(lo <= 1.0, axis=1)
+    if cascade.hull is None or len(cascade.hull) < 3:
+        return seen
+    hull, m = cascade.hull, cascade.hull_margin
+    seen &= np.all(hi >= hull.min(axis=0) - m, axis=1) & np.all(lo <= hull.max(axis=0) + m, axis=1)
+    edges = np.roll(hull, -1, axis=0) - hull
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)  # outward for a counter-clockwise outline
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    # the rectangle's corner farthest against each outward normal, and its distance past that edge
+    near_x = np.where(normals[None, :, 0] > 0, lo[:, None, 0], hi[:, None, 0])
+    near_y = np.where(normals[None, :, 1] > 0, lo[:, None, 1], hi[:, None, 1])
+    past = (near_x - hull[None, :, 0]) * normals[None, :, 0] + (near_y - hull[None, :, 1]) * normals[None, :, 1]
+    return seen & np.all(past <= m, axis=1)
 
 
 def pcf_2x2(atlas_depth: np.ndarray, uv: np.ndarray, ref: np.ndarray) -> np.ndarray:
