@@ -114,6 +114,21 @@ class ShadowMapData:
     storage: str  # "depth" or "packed" (passkit.shadows.storage)
     casters: tuple = (None, [], None, None)  # (scene, casters, their AABB corners, mergeable) of the last scene
     fit: tuple = (None, [])  # (inputs key, cascades) of the last fit
+    lookup: tuple = (None, None, None)  # (cascades, receiver texels, ShadowLookup) of the last frame
+    plan: tuple = (None, None, [])  # (casters' scene, cascades, CascadeDraws of each) of the last frame
+
+
+@dataclass(frozen=True)
+class CascadeDraws:
+    """What one cascade draws: its cascade, its view-projection (world -> clip), the static casters it
+    sees (merged), whether it sees a moving rigid caster (the moving batch, all of them), and the
+    other casters it sees as a scene of their own (``None`` when none), drawn through their variants."""
+
+    cascade: Cascade
+    view_proj: np.ndarray
+    static: list
+    moving: bool
+    others: object
 
 
 class ShadowMapPass(ShadowPass):
@@ -160,6 +175,41 @@ class ShadowMapPass(ShadowPass):
             data.casters = (scene, meshes, aabb_corners(boxes[:, 0], boxes[:, 1]), np.array([mergeable(m) for m in meshes], bool))
         return data.casters[1], data.casters[2], data.casters[3]
 
+    @classmethod
+    def plan(cls, scene, cascades: list[Cascade], data: ShadowMapData) -> tuple[list[CascadeDraws], list]:
+        """Each cascade's :class:`CascadeDraws` (the cascades that see no caster left out) and the moving
+        rigid casters, kept while the scene and the fit are the same ones: a static frame culls once."""
+        casters, corners, merge = cls.casters(scene, data)
+        moving_mask = merge & np.array([m.animated for m in casters], bool)  # rigid and moving: their own batch, rewritten as they move
+        moving = [m for m, keep in zip(casters, moving_mask) if keep]
+        if data.plan[0] is not scene or data.plan[1] is not cascades:
+            draws, subsets = [], {}  # one scene per distinct list of other casters: the geometry's caches hold across cascades
+            for cascade in cascades:
+                seen = casters_visible(cascade, corners)
+                if not seen.any():
+                    continue
+                others = seen & ~merge
+                if others.any() and others.tobytes() not in subsets:
+                    subsets[others.tobytes()] = replace(scene, meshes=[m for m, keep in zip(casters, others) if keep])
+                draws.append(CascadeDraws(
+                    cascade, cascade.light_proj @ cascade.light_view, [m for m, keep in zip(casters, seen & merge & ~moving_mask) if keep],
+                    bool((moving_mask & seen).any()), subsets.get(others.tobytes()),
+                ))
+            data.plan = (scene, cascades, draws)
+        return data.plan[2], moving
+
+    @staticmethod
+    def lookup(ctx, scene, cascades: list[Cascade], data: ShadowMapData) -> ShadowLookup:
+        """This frame's :class:`~passkit.shadows.ShadowLookup`, made again only when the fit, the camera's view or the bias change."""
+        texels, view = ctx.settings["csm.bias.receiver"], scene.camera.view
+        old = data.lookup
+        if old[0] is not cascades or old[1] != texels or not np.array_equal(old[2].view, view):
+            data.lookup = (cascades, texels, ShadowLookup(
+                world_to_atlas=np.array([c.world_to_atlas for c in cascades]), far=np.array([c.far for c in cascades]),
+                receiver_bias=np.array([texels * c.texel / c.depth_range for c in cascades]), view=view, atlas_size=ctx.size(ATLAS),
+            ))
+        return data.lookup[2]
+
     def execute(self, ctx, data):
         scene = ctx.scene
         ctx.clear("atlas", color=LIT, depth=1.0)
@@ -167,38 +217,28 @@ class ShadowMapPass(ShadowPass):
             return
         cascades = self.fitted(ctx, scene, data)
         ctx.publish(CASCADES, cascades)
-        texels = ctx.settings["csm.bias.receiver"]
-        ctx.publish(LOOKUP, ShadowLookup(
-            world_to_atlas=np.array([c.world_to_atlas for c in cascades]), far=np.array([c.far for c in cascades]),
-            receiver_bias=np.array([texels * c.texel / c.depth_range for c in cascades]), view=scene.camera.view, atlas_size=ctx.size(ATLAS),
-        ))
+        ctx.publish(LOOKUP, self.lookup(ctx, scene, cascades, data))
         prog = ctx.program("depth")
         size = ctx.settings["csm.size"]
-        casters, corners, merge = self.casters(scene, data)
-        moving = merge & np.array([m.animated for m in casters], bool)  # rigid and moving: their own batch, rewritten as they move
+        draws, moving = self.plan(scene, cascades, data)
         depth_only = DrawState(depth_test="<", polygon_offset=(ctx.settings["csm.bias.slope"], ctx.settings["csm.bias.constant"]))
         ctx.state(depth_only)
-        for cascade in cascades:
-            seen = casters_visible(cascade, corners)
-            if not seen.any():
-                continue
-            ctx.use("atlas", viewport=(cascade.index * size, 0, size, size))
-            ctx.set_matrix(prog, "u_view_proj", cascade.light_proj @ cascade.light_view)
-            static = [m for m, keep in zip(casters, seen & merge & ~moving) if keep]
-            others = [m for m, keep in zip(casters, seen & ~merge) if keep]
-            with ctx.count(f"casters_{cascade.index}"):
-                if static or (moving & seen).any():  # one draw for every static caster the cascade sees, one for the moving ones
+        for d in draws:
+            ctx.use("atlas", viewport=(d.cascade.index * size, 0, size, size))
+            ctx.set_matrix(prog, "u_view_proj", d.view_proj)
+            with ctx.count(f"casters_{d.cascade.index}"):
+                if d.static or d.moving:  # one draw for every static caster the cascade sees, one for the moving ones
                     ctx.set_matrix(prog, "u_model", np.eye(4))
                     # merged casters are single-sided (mergeable): both faces cast, as in Storm's shadow pass, unless
                     # scene.cull_back_faces (docs/attributes.md "Back faces")
                     ctx.state(depth_only, cull="back" if ctx.geometry.cull_back_faces else None)
-                    if static:
-                        ctx.geometry.merged(static).draw(prog)
-                    if (moving & seen).any():  # all of them, so the batch is the same one each cascade and frame
-                        ctx.geometry.merged([m for m, keep in zip(casters, moving) if keep]).draw(prog)
+                    if d.static:
+                        ctx.geometry.merged(d.static).draw(prog)
+                    if d.moving:  # all of them, so the batch is the same one each cascade and frame
+                        ctx.geometry.merged(moving).draw(prog)
                     ctx.state(depth_only)
-                if others:  # skinned, instanced, double-sided, cut-out or partly blended casters, through their variants
-                    ctx.geometry.draw(prog, replace(scene, meshes=others), materials=False, view_proj=cascade.light_proj @ cascade.light_view)
+                if d.others is not None:  # skinned, instanced, double-sided, cut-out or partly blended casters, through their variants
+                    ctx.geometry.draw(prog, d.others, materials=False, view_proj=d.view_proj)
         ctx.use("atlas")  # the whole atlas again
 
 

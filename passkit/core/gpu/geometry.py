@@ -843,7 +843,8 @@ class MergedBatch:
     def holds(self, meshes: list[Mesh]) -> bool:
         """Whether ``meshes`` are this batch's geometry (the same arrays, the same handedness) whatever their matrices."""
         return len(meshes) == len(self.meshes) and all(
-            a.positions is b.positions and len(a.parts) == len(b.parts) and all(p.indices is q.indices for p, q in zip(a.parts, b.parts))
+            a is b  # the same mesh: nothing to compare (a static frame's casters, every frame)
+            or a.positions is b.positions and len(a.parts) == len(b.parts) and all(p.indices is q.indices for p, q in zip(a.parts, b.parts))
             and _mirrored(a) == _mirrored(b)
             for a, b in zip(self.meshes, meshes)
         )
