@@ -280,6 +280,7 @@ class Context(Protocol):
         """Bind an image the pass loaded (:class:`passkit.model.Texture`, uploaded once) to ``sampler`` on ``unit``. Since API 1.2."""
         ...
 
-    def draw_fullscreen(self, program: moderngl.Program) -> None:
-        """One full-screen triangle (``fullscreen.vert``) into the framebuffer in use. Since API 1.2."""
+    def draw_fullscreen(self, program: moderngl.Program, rect: tuple[int, int, int, int] | None = None) -> None:
+        """One full-screen triangle (``fullscreen.vert``) into the framebuffer in use; with ``rect`` (x, y, width,
+        height pixels from the bottom left) only inside it. Since API 1.2."""
         ...

@@ -32,12 +32,15 @@ from passkit.resources import Size
 from passkit.shadows import ATLAS, LOOKUP, MASK, ShadowLookup, compare_mode, lookup_defines, shadow_light, shadows_enabled, storage
 
 from .cascades import Cascade, aabb_corners, casters_visible, fit_cascades
+from .coverage import NOTHING, covered_rect
 from .display import atlas_view
 
 SHADERS = Path(__file__).parent / "shaders"
 ATLAS_DEPTH, RAW_MASK, BLUR_TMP, CASCADES_AOV = "shadow_atlas_depth", "shadow_mask_raw", "shadow_mask_tmp", "shadow_cascades"
 #: frame data: this frame's list of :class:`~passkit_csm.cascades.Cascade` (fitted once, by csm.shadowmap)
 CASCADES = "csm.cascades"
+#: frame data: the pixel rectangle csm.mask drew (:func:`passkit_csm.coverage.covered_rect`); outside it the mask is NOTHING
+COVERED = "csm.covered"
 MAX_CASCADES = 4
 
 SETTINGS = (
@@ -267,6 +270,28 @@ class LookupData:
     hardware_compare: bool = False
 
 
+@dataclass
+class MaskData:
+    """``csm.mask``'s data: its draw, whether the atlas is compared in hardware, and caches over frames:
+    the scene's mesh box corners and the covered rectangle of the last frame."""
+
+    draw: FullscreenDraw
+    hardware_compare: bool = False
+    boxes: tuple = (None, None)  # (scene, (N, 8, 4) corners of its meshes' world boxes)
+    covered: tuple = (None, None)  # (key: scene, view-projection and size, rectangle)
+
+    def rect(self, ctx, scene, size: tuple[int, int]) -> tuple[int, int, int, int]:
+        """:func:`~passkit_csm.coverage.covered_rect` of the scene's meshes for this frame's camera and the mask's ``size``."""
+        if self.boxes[0] is not scene:
+            bounds = np.array([m.world_bounds for m in scene.meshes], np.float64).reshape(-1, 2, 3)
+            self.boxes = (scene, aabb_corners(bounds[:, 0], bounds[:, 1]))
+        view_proj = np.asarray(ctx.camera().view_projection, np.float64)
+        key = (scene, view_proj.tobytes(), size)
+        if self.covered[0] != key:
+            self.covered = (key, covered_rect(self.boxes[1], view_proj, size))
+        return self.covered[1]
+
+
 class MaskPass(ShadowPass):
     name = "csm.mask"
     description = "Deferred shadow mask: position from depth, cascade select, 2x2 PCF compare."
@@ -279,17 +304,20 @@ class MaskPass(ShadowPass):
         defines = {"MAX_CASCADES": MAX_CASCADES, "SCENE_DEPTH_PACKED": packed_scene, **lookup_defines(settings, profile, self.name)}
         draw = declare_fullscreen(
             builder, "shadow_mask", out, inputs=[depth, ("u_atlas", ATLAS, "compare" if hardware else "nearest")],
-            create={"format": "rgba8", "size": Size.internal(), "view": "mask"}, defines=defines, framebuffer="mask", program="mask", clear=LIT,
+            create={"format": "rgba8", "size": Size.internal(), "view": "mask"}, defines=defines, framebuffer="mask", program="mask", clear=NOTHING,
         )
-        return LookupData(draw, hardware)
+        builder.publish(COVERED)
+        return MaskData(draw, hardware)
 
     def execute(self, ctx, data):
         scene = ctx.scene
         cascades = ctx.consume(CASCADES)
         if cascades is None:  # no shadow light this frame: the mask stays lit
-            data.draw.target(ctx)
+            ctx.clear(data.draw.framebuffer, color=LIT)
             return
-        prog = data.draw.begin(ctx)
+        rect = data.rect(ctx, scene, ctx.size(RAW_MASK if ctx.settings["csm.blur"] else MASK))
+        ctx.publish(COVERED, rect)
+        prog = data.draw.begin(ctx)  # cleared to NOTHING: what the shader writes where no mesh can be
         set_cascade_lookup(ctx, prog, cascades)
         inv_view = np.linalg.inv(scene.camera.view)
         ctx.set_matrix(prog, "u_view_to_atlas", _padded([c.world_to_atlas @ inv_view for c in cascades], np.eye(4)))
@@ -297,7 +325,7 @@ class MaskPass(ShadowPass):
         ctx.uniforms(
             prog, u_receiver_bias=_padded([texels * c.texel / c.depth_range for c in cascades]), u_atlas_size=ctx.size(ATLAS), u_depth_scale=scene.camera.far,
         )
-        ctx.draw_fullscreen(prog)
+        ctx.draw_fullscreen(prog, rect)
 
 
 class BlurPass(ShadowPass):
@@ -310,20 +338,24 @@ class BlurPass(ShadowPass):
         builder.read(RAW_MASK)
         builder.create(BLUR_TMP, "rgba8", Size.internal(), view="mask")
         builder.create(MASK, "rgba8", Size.internal(), view="mask")
-        builder.framebuffer("h", color=[BLUR_TMP], overwrite=True, samples_after=True)  # the vertical pass samples it
-        builder.framebuffer("v", color=[MASK], overwrite=True)
+        # both cleared to NOTHING and drawn inside the mask's covered rectangle: outside it every tap reads
+        # NOTHING (depth 0), and the blur of NOTHING over NOTHING is NOTHING
+        builder.framebuffer("h", color=[BLUR_TMP], clear=True, samples_after=True)  # the vertical pass samples it
+        builder.framebuffer("v", color=[MASK], clear=True)
+        builder.consume(COVERED)
         builder.program("blur", "fullscreen", "shadow_blur", {"BLUR_RADIUS": settings["csm.blur.radius"]})
         return None
 
     def execute(self, ctx, data):
         prog = ctx.program("blur")
         ctx.set(prog, "u_depth_tolerance", ctx.settings["csm.blur.depth_tolerance"])
+        rect = ctx.consume(COVERED)  # None (no shadow light): the whole mask
         mw, mh = ctx.size(MASK)
         for fb, source, step in (("h", RAW_MASK, (1.0 / mw, 0.0)), ("v", BLUR_TMP, (0.0, 1.0 / mh))):
-            ctx.use(fb)
+            ctx.clear(fb, color=NOTHING)
             ctx.bind(prog, "u_mask", source, 1, filter="nearest")
             ctx.set(prog, "u_step", step)
-            ctx.draw_fullscreen(prog)
+            ctx.draw_fullscreen(prog, rect)
 
 
 class CascadesAOV(ShadowPass):

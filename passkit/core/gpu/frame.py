@@ -371,9 +371,23 @@ class PassContext:
         """Bind an image the pass loaded (a :class:`passkit.model.Texture`; uploaded once per ``wrap``) to ``sampler`` on ``unit``."""
         _sample(program, sampler, self.geometry.texture(texture, wrap), unit, filter)
 
-    def draw_fullscreen(self, program: moderngl.Program) -> None:
-        """One full-screen triangle with ``program`` (``fullscreen.vert``) into the framebuffer in use."""
-        self.geometry.fullscreen(program)
+    def draw_fullscreen(self, program: moderngl.Program, rect: tuple[int, int, int, int] | None = None) -> None:
+        """One full-screen triangle with ``program`` (``fullscreen.vert``) into the framebuffer in use.
+
+        ``rect`` (x, y, width, height pixels from the bottom left): only the pixels inside it are
+        drawn (a scissor, so ``v_uv`` is what the whole triangle gives there); the rest keeps its contents.
+        """
+        if rect is None:
+            self.geometry.fullscreen(program)
+            return
+        if rect[2] <= 0 or rect[3] <= 0:
+            return
+        fbo = self.device.gl.fbo
+        fbo.scissor = tuple(rect)
+        try:
+            self.geometry.fullscreen(program)
+        finally:
+            fbo.scissor = None
 
 
 def _sample(program: moderngl.Program, sampler: str, texture: moderngl.Texture, unit: int, filter: str) -> None:
