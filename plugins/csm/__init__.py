@@ -31,7 +31,7 @@ from passkit.depth import projection_uniforms
 from passkit.resources import Size
 from passkit.shadows import ATLAS, LOOKUP, MASK, ShadowLookup, compare_mode, lookup_defines, shadow_light, shadows_enabled, storage
 
-from .cascades import Cascade, aabb_corners, casters_visible, fit_cascades
+from .cascades import Cascade, aabb_corners, casters_visible, fit_cascades, shared_basis
 from .coverage import NOTHING, covered_rect
 from .display import atlas_view
 
@@ -319,11 +319,13 @@ class MaskPass(ShadowPass):
         ctx.publish(COVERED, rect)
         prog = data.draw.begin(ctx)  # cleared to NOTHING: what the shader writes where no mesh can be
         set_cascade_lookup(ctx, prog, cascades)
-        inv_view = np.linalg.inv(scene.camera.view)
-        ctx.set_matrix(prog, "u_view_to_atlas", _padded([c.world_to_atlas @ inv_view for c in cascades], np.eye(4)))
+        basis, scale, offset = shared_basis(cascades)
+        ctx.set_matrix(prog, "u_view_to_light", basis @ np.linalg.inv(scene.camera.view))
         texels = ctx.settings["csm.bias.receiver"]
+        offset[:, 2] -= [texels * c.texel / c.depth_range for c in cascades]  # the receiver bias, in atlas depth units
         ctx.uniforms(
-            prog, u_receiver_bias=_padded([texels * c.texel / c.depth_range for c in cascades]), u_atlas_size=ctx.size(ATLAS), u_depth_scale=scene.camera.far,
+            prog, u_cascade_scale=_padded(scale, (0.0, 0.0, 0.0)), u_cascade_offset=_padded(offset, (0.0, 0.0, 0.0)),
+            u_atlas_size=ctx.size(ATLAS), u_depth_scale=scene.camera.far,
         )
         ctx.draw_fullscreen(prog, rect)
 

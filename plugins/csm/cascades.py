@@ -107,6 +107,49 @@ def fit_cascades(
     return out
 
 
+def shared_basis(cascades: list[Cascade]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The cascades' atlas transforms as one light basis and a per-cascade scale and offset.
+
+    Every cascade of :func:`fit_cascades` looks along the same light basis, and its light
+    projection and atlas tile are per-axis scales and offsets, so
+    ``world_to_atlas[i] @ (x, 1) = scale[i] * (basis @ (x, 1))[:3] + offset[i]`` with
+    ``basis`` the light rotation (a (4, 4) affine, no translation), ``scale`` and ``offset``
+    (C, 3). The mask applies one matrix and then picks the cascade's scale and offset
+    (``shadow_mask.frag.glsl``). Raises ``ValueError`` for cascades of different bases.
+    """
+    rot = cascades[0].light_view[:3, :3]
+    basis = np.eye(4)
+    basis[:3, :3] = rot
+    scale, offset = [], []
+    for c in cascades:
+        proj = (c.atlas @ c.light_proj)[:3]
+        if not np.allclose(c.light_view[:3, :3], rot, atol=1e-12) or not np.allclose(proj[:, :3], np.diag(np.diag(proj[:, :3])), atol=1e-12):
+            raise ValueError("cascades do not share one light basis with axis-aligned projections")
+        full = c.world_to_atlas
+        scale.append(np.diag(proj[:, :3]))
+        offset.append(full[:3, 3])
+    return basis, np.array(scale), np.array(offset)
+
+
+def cascade_coords(view_points: np.ndarray, depth: np.ndarray, view_to_light: np.ndarray, scale: np.ndarray, offset: np.ndarray,
+                   far: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """numpy twin of the cascade pick in ``shadow_mask.frag.glsl``: atlas (u, v, depth) and cascade index per point.
+
+    ``view_points`` (N, 3) view-space positions at positive view depths ``depth`` (N,);
+    ``view_to_light`` the (4, 4) light basis after the inverse view; ``scale``, ``offset``
+    (C, 3) per cascade (:func:`shared_basis`; the offset's z already less the receiver
+    bias); ``far`` (C,) where each cascade ends. The cascade is the first with
+    ``depth < far``; index -1 (coordinates 0) where none is.
+    """
+    q = view_points @ view_to_light[:3, :3].T + view_to_light[:3, 3]
+    index = np.full(len(depth), -1)
+    for i in range(len(far) - 1, -1, -1):
+        index = np.where(depth < far[i], i, index)
+    picked = np.clip(index, 0, None)
+    coords = np.where((index >= 0)[:, None], q * scale[picked] + offset[picked], 0.0)
+    return coords, index
+
+
 def aabb_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(N, 8, 4) homogeneous corners of N world AABBs given as (N, 3) minima and maxima."""
     pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)

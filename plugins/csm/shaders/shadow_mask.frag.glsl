@@ -7,25 +7,28 @@
 VARYING vec2 v_uv;
 
 uniform vec4 u_proj_ray;
-uniform mat4 u_view_to_atlas[MAX_CASCADES];  // view space -> atlas (uv, depth) of each cascade
+uniform mat4 u_view_to_light;  // view space -> the cascades' shared light basis (passkit_csm.cascades.shared_basis)
+uniform vec3 u_cascade_scale[MAX_CASCADES];  // light basis -> atlas (uv, depth) of each cascade: q * scale + offset
+uniform vec3 u_cascade_offset[MAX_CASCADES];  // its z less the receiver bias (csm.bias.receiver texels)
 uniform vec4 u_splits;  // far view depth of cascades 0..3
-uniform vec4 u_receiver_bias;  // per cascade, in atlas depth units (csm.bias.receiver texels)
 uniform float u_count;
 uniform float u_depth_scale;  // metres: view depths are stored divided by it
 
 void main() {
     float depth = scene_view_depth(v_uv);
     vec3 p = view_position(v_uv * 2.0 - 1.0, max(depth, 1e-3), u_proj_ray, u_proj_depth);
-    vec4 coord = vec4(0.0);
+    // the first cascade reaching past the depth, picked from the last down (twin: passkit_csm.cascades.cascade_coords)
     float tile = -1.0;
-    for (int i = 0; i < MAX_CASCADES; i++) {
-        if (tile < 0.0 && float(i) < u_count && depth < u_splits[i]) {
-            coord = u_view_to_atlas[i] * vec4(p, 1.0);
-            coord.z -= u_receiver_bias[i];
-            tile = float(i);
-        }
+    vec3 scale = vec3(0.0);
+    vec3 offset = vec3(0.0);
+    for (int i = MAX_CASCADES - 1; i >= 0; i--) {
+        bool here = float(i) < u_count && depth < u_splits[i];
+        tile = here ? float(i) : tile;
+        scale = here ? u_cascade_scale[i] : scale;
+        offset = here ? u_cascade_offset[i] : offset;
     }
+    vec3 coord = (u_view_to_light * vec4(p, 1.0)).xyz * scale + offset;
     float lit = 1.0;
-    if (depth > 0.0 && tile >= 0.0) lit = shadow_in_tile(coord.xyz, tile / u_count, (tile + 1.0) / u_count);
+    if (depth > 0.0 && tile >= 0.0) lit = shadow_in_tile(coord, tile / u_count, (tile + 1.0) / u_count);
     FRAG_COLOR = vec4(lit, pack_unit3(clamp(depth / u_depth_scale, 0.0, 0.999999)));
 }
