@@ -279,6 +279,18 @@ class MaskData:
     hardware_compare: bool = False
     boxes: tuple = (None, None)  # (scene, (N, 8, 4) corners of its meshes' world boxes)
     covered: tuple = (None, None)  # (key: scene, view-projection and size, rectangle)
+    coords: tuple = (None, None, None, None)  # (cascades, view, receiver texels, lookup uniforms)
+
+    def lookup(self, cascades: list[Cascade], view: np.ndarray, texels: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The mask's cascade uniforms, made again only when the fit, the view or the bias change: view space -> the
+        light basis (4, 4), and each cascade's scale and offset (MAX_CASCADES, 3; the offset's z less the receiver bias)."""
+        old = self.coords
+        if old[0] is not cascades or old[2] != texels or not np.array_equal(old[1], view):
+            basis, scale, offset = shared_basis(cascades)
+            offset[:, 2] -= [texels * c.texel / c.depth_range for c in cascades]  # the receiver bias, in atlas depth units
+            pad = np.zeros((MAX_CASCADES - len(cascades), 3))
+            self.coords = (cascades, np.array(view), texels, (basis @ np.linalg.inv(view), np.vstack([scale, pad]), np.vstack([offset, pad])))
+        return self.coords[3]
 
     def rect(self, ctx, scene, size: tuple[int, int]) -> tuple[int, int, int, int]:
         """:func:`~passkit_csm.coverage.covered_rect` of the scene's meshes for this frame's camera and the mask's ``size``."""
@@ -319,14 +331,9 @@ class MaskPass(ShadowPass):
         ctx.publish(COVERED, rect)
         prog = data.draw.begin(ctx)  # cleared to NOTHING: what the shader writes where no mesh can be
         set_cascade_lookup(ctx, prog, cascades)
-        basis, scale, offset = shared_basis(cascades)
-        ctx.set_matrix(prog, "u_view_to_light", basis @ np.linalg.inv(scene.camera.view))
-        texels = ctx.settings["csm.bias.receiver"]
-        offset[:, 2] -= [texels * c.texel / c.depth_range for c in cascades]  # the receiver bias, in atlas depth units
-        ctx.uniforms(
-            prog, u_cascade_scale=_padded(scale, (0.0, 0.0, 0.0)), u_cascade_offset=_padded(offset, (0.0, 0.0, 0.0)),
-            u_atlas_size=ctx.size(ATLAS), u_depth_scale=scene.camera.far,
-        )
+        view_to_light, scale, offset = data.lookup(cascades, scene.camera.view, ctx.settings["csm.bias.receiver"])
+        ctx.set_matrix(prog, "u_view_to_light", view_to_light)
+        ctx.uniforms(prog, u_cascade_scale=scale, u_cascade_offset=offset, u_atlas_size=ctx.size(ATLAS), u_depth_scale=scene.camera.far)
         ctx.draw_fullscreen(prog, rect)
 
 
