@@ -16,6 +16,7 @@ from passkit.core.output.image import read_image
 from passkit.core.renderer import Session
 from passkit_csm import cascades as cz
 from passkit_csm import frame_cascades
+from passkit_csm.coverage import NOTHING, covered_rect
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "stages"))
@@ -286,3 +287,93 @@ def test_bad_shadow_proxy_is_a_clear_error(tmp_path):
     stage.GetRootLayer().Save()
     with pytest.raises(PasskitError, match="/Box: passkit:shadowProxy target /Sun is not a Mesh"):
         run_frame(stage_path, tiny(tmp_path))
+
+
+def test_shared_basis_is_each_cascades_atlas_transform():
+    """One light basis, then a per-cascade scale and offset (what the mask applies), reproduce world_to_atlas."""
+    view = np.eye(4)
+    view[:3, 3] = (0.3, -1.2, -4.0)
+    proj = np.array([[1.5, 0, 0, 0], [0, 2, 0, 0], [0, 0, -1.002, -0.2002], [0, 0, -1, 0]])
+    cascades = cz.fit_cascades(view, proj, np.array(LIGHT), 0.1, 40.0, 4, 0.75, 256, np.array([[-15, -1, -15], [15, 3, 15]]))
+    basis, scale, offset = cz.shared_basis(cascades)
+    np.testing.assert_array_equal(basis[:3, 3], 0.0)
+    points = np.c_[np.random.default_rng(0).uniform(-20, 20, (200, 3)), np.ones(200)]
+    for i, c in enumerate(cascades):
+        np.testing.assert_allclose((points @ basis.T)[:, :3] * scale[i] + offset[i], (points @ c.world_to_atlas.T)[:, :3], atol=1e-12)
+    # the pick: the first cascade whose far end lies past the depth; none beyond the last
+    coords, index = cz.cascade_coords(np.zeros((4, 3)), np.array([0.05, cascades[0].far, 39.0, 41.0]), basis, scale, offset,
+                                      np.array([c.far for c in cascades]))
+    assert index.tolist() == [0, 1, 3, -1]
+    np.testing.assert_array_equal(coords[3], 0.0)
+    np.testing.assert_allclose(coords[1], offset[1])
+    tilted = cz.Cascade(**{**cascades[1].__dict__, "light_view": cascades[1].light_view @ np.diag([1.0, -1.0, -1.0, 1.0])})
+    with pytest.raises(ValueError, match="light basis"):
+        cz.shared_basis([cascades[0], tilted])
+
+
+@pytest.mark.gl
+def test_mask_matches_its_numpy_twin(tmp_path):
+    """The GPU mask against cascade_coords + lit_in_tile on the read-back depth and atlas."""
+    stage = shadow_stage(tmp_path, LIGHT)
+    session, graph, scene = run_frame(stage, tiny(tmp_path), csm_blur="false")
+    ctx = PassContext(next(n for n in graph.passes if n.name == "csm.mask"), session._resources, session._geometry, scene)
+    cascades = frame_cascades(ctx, scene)
+    w, h = SIZE
+    d = session.read("depth")[..., 0]
+    proj = scene.camera.projection(w / h)
+    xs, ys = (np.arange(w) + 0.5) / w * 2 - 1, 1 - (np.arange(h) + 0.5) / h * 2
+    depth = depth_twin.linear_depth(d, proj)
+    view_pos = depth_twin.view_position(np.stack(np.meshgrid(xs, ys), -1), depth, proj)
+    basis, scale, offset = cz.shared_basis(cascades)
+    offset[:, 2] -= [c.texel / c.depth_range for c in cascades]  # csm.bias.receiver = 1 texel
+    coords, index = cz.cascade_coords(view_pos.reshape(-1, 3), depth.ravel(), basis @ np.linalg.inv(scene.camera.view), scale, offset,
+                                      np.array([c.far for c in cascades]))
+    atlas = session.read("shadow_atlas")[..., 0][::-1]  # GL order: row 0 at v = 0
+    twin = cz.lit_in_tile(atlas, coords, index, len(cascades)).reshape(h, w)
+    mask = session.read("shadow_mask")[..., 0]
+    drawn = d < 1.0
+    assert (mask[drawn] < 0.5).mean() > 0.01 and len(set(index[drawn.ravel()].tolist())) >= 2
+    assert np.all(mask[~drawn] == 1.0)
+    close = np.abs(mask - twin)[drawn] <= 2.0 / 255
+    assert close.mean() >= 0.995  # float32 against float64: a compare at a texel's depth may flip
+
+
+def test_covered_rect_hand_cases():
+    """covered_rect: a box's projected bounds rounded outward plus a pixel; empty when nothing can show; whole
+    target when a box reaches behind the camera."""
+    n, f = 1.0, 100.0  # a 90-degree frustum, near 1, far 100, looking down -Z from the origin
+    view_proj = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)], [0, 0, -1, 0]], float)
+
+    def rect(lo, hi):
+        return covered_rect(cz.aabb_corners(np.array([lo], float), np.array([hi], float)), view_proj, (100, 80))
+
+    # x, y in [-1, 1] at depths 9..10: ndc +-1/9 -> pixels x 44.4..55.6, y 35.6..44.4
+    assert rect((-1, -1, -10), (1, 1, -9)) == (43, 34, 14, 12)
+    assert rect((-1, -1, 5), (1, 1, 6)) == (0, 0, 0, 0)  # behind the camera
+    assert rect((50, -1, -10), (51, 1, -9)) == (0, 0, 0, 0)  # beside the frustum
+    assert rect((-1, -1, -5), (1, 1, 5)) == (0, 0, 100, 80)  # through the camera plane
+    assert rect((-100, -100, -50), (100, 100, -20)) == (0, 0, 100, 80)  # clamped to the target
+    assert covered_rect(np.zeros((0, 8, 4)), view_proj, (100, 80)) == (0, 0, 0, 0)
+
+
+@pytest.mark.gl
+def test_covered_rectangle_changes_no_pixel(tmp_path, monkeypatch):
+    """The mask and blur drawn inside the covered rectangle equal them drawn over the whole target, channel for channel."""
+    import passkit_csm
+
+    stage = shadow_stage(tmp_path, LIGHT, eye=(-3.0, 1.2, -3.5))  # low: the sky above the ground's far edge
+    rects = []
+    real = passkit_csm.covered_rect
+    monkeypatch.setattr(passkit_csm, "covered_rect", lambda *a: rects.append(real(*a)) or rects[-1])
+    for blur in ("true", "false"):
+        part = run_frame(stage, tiny(tmp_path), outputs=("shadow_mask",), csm_blur=blur)[0].read("shadow_mask")
+        x, y, w, h = rects[-1]
+        assert 0 < h < SIZE[1] - 10 and w > 0  # the sky rows are left out
+        monkeypatch.setattr(passkit_csm, "covered_rect", lambda corners, view_proj, size: (0, 0, *size))
+        whole = run_frame(stage, tiny(tmp_path), outputs=("shadow_mask",), csm_blur=blur)[0].read("shadow_mask")
+        monkeypatch.setattr(passkit_csm, "covered_rect", lambda *a: rects.append(real(*a)) or rects[-1])
+        assert (whole[..., 0] < 0.5).mean() > 0.01
+        np.testing.assert_array_equal(part, whole)
+        outside = np.ones(SIZE[::-1], bool)
+        outside[SIZE[1] - (y + h): SIZE[1] - y, x: x + w] = False  # image rows top first
+        np.testing.assert_array_equal(part[outside], np.broadcast_to(NOTHING, part[outside].shape))

@@ -150,6 +150,22 @@ def cascade_coords(view_points: np.ndarray, depth: np.ndarray, view_to_light: np
     return coords, index
 
 
+def lit_in_tile(atlas_depth: np.ndarray, coords: np.ndarray, index: np.ndarray, count: int) -> np.ndarray:
+    """numpy twin of ``shadow_in_tile`` (``shadow_lookup.glsl``) after the mask's cascade pick: the lit fraction.
+
+    ``coords`` (N, 3) atlas (u, v, depth) and ``index`` (N,) from :func:`cascade_coords`; ``count``
+    cascades side by side in ``atlas_depth`` ((H, W), row 0 at v = 0). The 2x2 footprint is
+    kept inside the tile (u clamped to half a texel inside ``[i / count, (i + 1) / count]``);
+    1 beyond the cascade's depth (``depth >= 1``) and where no cascade holds the point (index -1).
+    """
+    h, w = atlas_depth.shape
+    lo = np.clip(index, 0, None) / count
+    u = np.clip(coords[:, 0], lo + 0.5 / w, lo + 1.0 / count - 0.5 / w)
+    v = np.clip(coords[:, 1], 0.5 / h, 1.0 - 0.5 / h)
+    lit = pcf_2x2(atlas_depth, np.stack([u, v], 1), coords[:, 2])
+    return np.where((index >= 0) & (coords[:, 2] < 1.0), lit, 1.0)
+
+
 def aabb_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(N, 8, 4) homogeneous corners of N world AABBs given as (N, 3) minima and maxima."""
     pick = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], bool)

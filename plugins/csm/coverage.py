@@ -20,28 +20,38 @@ NOTHING = (1.0, 0.0, 0.0, 0.0)
 MARGIN = 1  # pixels added on every side, past the rounding outward
 
 
+#: the 12 edges of a box, as pairs of corner indices (corner i has bits x, y, z: aabb_corners' order)
+EDGES = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit])
+
+
 def covered_rect(corners: np.ndarray, view_proj: np.ndarray, size: tuple[int, int]) -> tuple[int, int, int, int]:
     """The pixel rectangle of a ``size`` (width, height) target that holds every pixel the boxes can cover.
 
     ``corners``: (N, 8, 4) homogeneous box corners (:func:`passkit_csm.cascades.aabb_corners`).
-    Boxes wholly beyond one clip plane are left out; a kept box with a corner at or behind the
-    camera plane (clip w <= 0) may cover any pixel, so the rectangle is then the whole target.
-    The projected corners' bounds are rounded outward and widened by :data:`MARGIN` pixels, then
-    clamped to the target; with no box kept the rectangle is empty (width and height 0).
+    Each box is cut at the near clip plane (``z + w >= 0`` in clip space), as the rasteriser
+    clips what it draws: what is left is bounded by its corners in front of the plane and the
+    points where its edges cross it, all at ``w > 0``. The bounds of those points' projections
+    are rounded outward, widened by :data:`MARGIN` pixels and clamped to the target; with
+    nothing in front of the near plane, or every box wholly beyond one side of the frustum,
+    the rectangle is empty (width and height 0).
     """
     width, height = size
     corners = np.asarray(corners, np.float64).reshape(-1, 8, 4)
     clip = corners @ np.asarray(view_proj, np.float64).T
     w = clip[..., 3:4]
     clip = clip[~np.any(np.all(clip[..., :3] > w, axis=1) | np.all(clip[..., :3] < -w, axis=1), axis=1)]
-    if not len(clip):
+    near = clip[..., 2] + clip[..., 3]  # >= 0 in front of the near plane
+    a, b = clip[:, EDGES[:, 0]], clip[:, EDGES[:, 1]]  # (N, 12, 4)
+    da, db = near[:, EDGES[:, 0]], near[:, EDGES[:, 1]]
+    crosses = (da < 0) != (db < 0)
+    t = np.where(crosses, da / np.where(crosses, da - db, 1.0), 0.0)
+    points = np.concatenate([clip, a + t[..., None] * (b - a)], axis=1).reshape(-1, 4)
+    keep = np.concatenate([near >= 0, crosses], axis=1).ravel() & (points[:, 3] > 1e-12)
+    if not keep.any():
         return (0, 0, 0, 0)
-    w = clip[..., 3]
-    if np.any(w <= 1e-9):
-        return (0, 0, width, height)
-    ndc = clip[..., :2] / w[..., None]
-    lo = (ndc.reshape(-1, 2).min(axis=0) * 0.5 + 0.5) * (width, height)
-    hi = (ndc.reshape(-1, 2).max(axis=0) * 0.5 + 0.5) * (width, height)
+    ndc = points[keep, :2] / points[keep, 3:4]
+    lo = (ndc.min(axis=0) * 0.5 + 0.5) * (width, height)
+    hi = (ndc.max(axis=0) * 0.5 + 0.5) * (width, height)
     x0, y0 = (int(np.clip(np.floor(v) - MARGIN, 0, n)) for v, n in zip(lo, (width, height)))
     x1, y1 = (int(np.clip(np.ceil(v) + MARGIN, 0, n)) for v, n in zip(hi, (width, height)))
     return (x0, y0, max(x1 - x0, 0), max(y1 - y0, 0))
