@@ -7,9 +7,10 @@ Passes, in dependency order (used by ``lpp`` and ``forward``):
     (side by side), culled per cascade, with constant and slope-scaled bias;
 ``csm.mask``
     screen-space deferred shadow mask at the internal size: position from
-    depth, cascade by view depth, 2x2 PCF compare (hardware or in the shader);
+    depth, cascade by view depth, 2x2 PCF compare (hardware or in the shader),
+    drawn inside the screen rectangle the scene's meshes can cover (:mod:`passkit_csm.coverage`);
 ``csm.blur``
-    separable, depth-aware Gaussian blur of the mask (``csm.blur``);
+    separable, depth-aware Gaussian blur of the mask (``csm.blur``), inside the same rectangle;
 ``csm.cascades``
     the cascade-index AOV (culled unless ``--aov shadow_cascades``).
 
