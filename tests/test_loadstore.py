@@ -200,7 +200,8 @@ def test_lpp_figures_under_iphone4s_by_hand():
         "lpp.depth_copy": ({"depth_copy": (DONT_CARE, STORE)}, D, C),  # samples depth, draws it in full
         "csm.shadowmap": ({"shadow_atlas": (CLEAR, STORE)}, 0, A),
         "csm.mask": ({"shadow_mask_raw": (CLEAR, STORE)}, D + A, M),  # samples depth and the atlas
-        "csm.blur": ({"shadow_mask_tmp": (DONT_CARE, STORE), "shadow_mask": (DONT_CARE, STORE)}, M + M, M + M),  # samples raw and tmp
+        # cleared, then drawn inside the covered rectangle (docs/csm.md); samples raw and tmp
+        "csm.blur": ({"shadow_mask_tmp": (CLEAR, STORE), "shadow_mask": (CLEAR, STORE)}, M + M, M + M),
         "lpp.lights": ({"light_buffer": (CLEAR, STORE), "depth": (LOAD, STORE)}, G + C + M + D, L + D),  # samples G-buffer, copy, mask; tests depth
         "lpp.material": ({"scene_hdr": (CLEAR, STORE), "depth": (LOAD, STORE)}, L + D, S + D),
         "shlight.dome": ({"scene_hdr": (LOAD, STORE)}, D + S, S),  # samples depth, draws the dome over what is there
