@@ -279,7 +279,7 @@ class MaskData:
     draw: FullscreenDraw
     hardware_compare: bool = False
     boxes: tuple = (None, None)  # (scene, (N, 8, 4) corners of its meshes' world boxes)
-    covered: tuple = (None, None)  # (key: scene, view-projection and size, rectangle)
+    covered: tuple = (None, None, None)  # (the corners it was made from, view-projection bytes and size, rectangle)
     coords: tuple = (None, None, None, None)  # (cascades, view, receiver texels, lookup uniforms)
 
     def lookup(self, cascades: list[Cascade], view: np.ndarray, texels: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -299,10 +299,10 @@ class MaskData:
             bounds = np.array([m.world_bounds for m in scene.meshes], np.float64).reshape(-1, 2, 3)
             self.boxes = (scene, aabb_corners(bounds[:, 0], bounds[:, 1]))
         view_proj = np.asarray(ctx.camera().view_projection, np.float64)
-        key = (scene, view_proj.tobytes(), size)
-        if self.covered[0] != key:
-            self.covered = (key, covered_rect(self.boxes[1], view_proj, size))
-        return self.covered[1]
+        key = (view_proj.tobytes(), tuple(size))
+        if self.covered[0] is not self.boxes[1] or self.covered[1] != key:
+            self.covered = (self.boxes[1], key, covered_rect(self.boxes[1], view_proj, size))
+        return self.covered[2]
 
 
 class MaskPass(ShadowPass):
