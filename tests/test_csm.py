@@ -377,3 +377,14 @@ def test_covered_rectangle_changes_no_pixel(tmp_path, monkeypatch):
         outside = np.ones(SIZE[::-1], bool)
         outside[SIZE[1] - (y + h): SIZE[1] - y, x: x + w] = False  # image rows top first
         np.testing.assert_array_equal(part[outside], np.broadcast_to(NOTHING, part[outside].shape))
+
+
+@pytest.mark.gl
+@pytest.mark.parametrize("blur", ["true", "false"])
+def test_without_a_shadow_light_the_mask_is_lit(tmp_path, blur):
+    stage_path = shadow_stage(tmp_path, LIGHT, name=f"unlit_{blur}.usda")
+    stage = Usd.Stage.Open(str(stage_path))
+    UsdLux.ShadowAPI(stage.GetPrimAtPath("/Sun")).GetShadowEnableAttr().Set(False)
+    stage.GetRootLayer().Save()
+    mask = run_frame(stage_path, tiny(tmp_path), outputs=("shadow_mask",), csm_blur=blur)[0].read("shadow_mask")
+    np.testing.assert_array_equal(mask[..., 0], 1.0)
