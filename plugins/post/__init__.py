@@ -89,6 +89,12 @@ def gaussian_taps(sigma: float, bilinear: bool) -> np.ndarray:
     return np.array(rows, np.float64)
 
 
+def blur_taps_define(taps: np.ndarray) -> str:
+    """``BLUR_TAPS`` of ``bloom_blur.frag.glsl``: the (offset, weight) rows as ``TAP(o, w) ...``, each
+    number the float32 the uniform table held (so the unrolled sum adds the same terms in the same order)."""
+    return " ".join(f"TAP({float(np.float32(o))!r}, {float(np.float32(w))!r})" for o, w in taps)
+
+
 @dataclass(frozen=True)
 class PostConfig:
     """What the post passes decide from the settings and the profile (same in every pass)."""
@@ -184,7 +190,7 @@ class Bloom(Pass):
         builder.program("bright", "fullscreen", "bloom_bright")
         builder.program("down", "fullscreen", "bloom_down")
         builder.program("combine", "fullscreen", "bloom_combine")
-        builder.program("blur", "fullscreen", "bloom_blur", {"TAPS": len(cfg.taps)})
+        builder.program("blur", "fullscreen", "bloom_blur", {"BLUR_TAPS": blur_taps_define(cfg.taps)})
         return BloomData(cfg)
 
     def execute(self, ctx, data):
@@ -205,7 +211,6 @@ class Bloom(Pass):
             ctx.draw_fullscreen(prog)
         # coarsest first: (level + coarser result upsampled, as a running mean) -> Gaussian H -> V
         blur = ctx.program("blur")
-        ctx.set(blur, "u_taps", cfg.taps.astype(np.float32))
         filt = "linear" if cfg.bilinear_taps else "nearest"
         result = ""
         for level in reversed(range(levels)):

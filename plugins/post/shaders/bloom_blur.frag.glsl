@@ -1,14 +1,15 @@
-// bloom_blur.frag.glsl: one direction of the separable Gaussian: TAPS taps of (offset, weight),
-// bilinear pairs or single texels (passkit_post.gaussian_taps).
+// bloom_blur.frag.glsl: one direction of the separable Gaussian. BLUR_TAPS is the tap table of
+// passkit_post.gaussian_taps written out as TAP(offset, weight) TAP(offset, weight) ... (offsets in
+// source texels along u_dir; bilinear pairs or single texels): the sum is unrolled with constant
+// offsets and weights, which llvmpipe runs in about 0.6 of the time of a loop over a uniform table.
 VARYING vec2 v_uv;
 uniform sampler2D u_src;
 uniform vec2 u_dir;  // one texel of the source along the blur direction
-uniform vec2 u_taps[TAPS];
+
+#define TAP(offset, weight) sum += TEXTURE2D(u_src, v_uv + u_dir * (offset)).rgb * (weight);
 
 void main() {
     vec3 sum = vec3(0.0);
-    for (int i = 0; i < TAPS; i++) {
-        sum += TEXTURE2D(u_src, v_uv + u_dir * u_taps[i].x).rgb * u_taps[i].y;
-    }
+    BLUR_TAPS
     FRAG_COLOR = vec4(sum, 1.0);
 }
