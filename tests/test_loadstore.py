@@ -193,6 +193,7 @@ def test_lpp_figures_under_iphone4s_by_hand():
     G, D, C, L, S, M = px * rgba16f, px * depth, px * rgba8, px * rgba16f, px * rgba16f, px * rgba8  # G-buffer, depth, its copy, light, scene, masks
     A = 1024 * 256 * depth  # the atlas
     B0, B1, B2 = 180 * 150 * rgba16f, 90 * 75 * rgba16f, 45 * 38 * rgba16f
+    P = px * rgba16f  # post_graded
     BB = 480 * 320 * rgba8
     bloom = 2 * (B0 + B1 + B2)  # each level and its _down target
     expected = {  # pass: ({attachment: (load, store)}, bytes loaded, bytes stored)
@@ -206,16 +207,17 @@ def test_lpp_figures_under_iphone4s_by_hand():
         "shlight.dome": ({"scene_hdr": (LOAD, STORE)}, D + S, S),  # samples depth, draws the dome over what is there
         "forward.transparent": ({"scene_hdr": (LOAD, STORE), "depth": (LOAD, DISCARD)}, A + S + D, S),  # the last depth test
         "post.bloom": ({n: (DONT_CARE, STORE) for n in ("bloom0_down", "bloom0", "bloom1_down", "bloom1", "bloom2_down", "bloom2")}, S + bloom, bloom),
-        "post.present": ({BACKBUFFER: (DONT_CARE, STORE)}, S + B0, BB),
+        # post.grade = internal: every internal texel graded into post_graded, sampled by the upsample
+        "post.present": ({"post_graded": (DONT_CARE, STORE), BACKBUFFER: (DONT_CARE, STORE)}, S + B0 + P, P + BB),
     }
     plan = graph.load_store()
     assert [t.name for t in plan.passes] == list(expected)
     assert actions(graph) == {name: acts for name, (acts, _, _) in expected.items()}
     assert {t.name: (t.bytes_loaded, t.bytes_stored) for t in plan.passes} == {name: (lo, st) for name, (_, lo, st) in expected.items()}
-    assert plan.bytes_per_frame == sum(lo + st for _, lo, st in expected.values()) == 19_798_848 + 360 * 300 * (4 + 2 * 8)
+    assert plan.bytes_per_frame == sum(lo + st for _, lo, st in expected.values()) == 19_798_848 + 360 * 300 * (4 + 2 * 8) + 2 * P
     by_pass = {p["name"]: p for p in graph.as_dict()["passes"]}
     assert by_pass["forward.transparent"]["bytes_loaded"] == A + S + D
-    assert graph.as_dict()["bytes_per_frame"] == 19_798_848 + 360 * 300 * (4 + 2 * 8)
+    assert graph.as_dict()["bytes_per_frame"] == 19_798_848 + 360 * 300 * (4 + 2 * 8) + 2 * P
 
 
 def test_requesting_depth_as_an_aov_stores_it_after_its_last_test():
@@ -238,7 +240,10 @@ def test_graph_and_check_commands_show_the_actions(cli_env, tmp_path):
     data = json.loads(run("graph", stage, "--profile", "iphone4s", "--pipeline", "forward", "--json"))
     assert data["bytes_per_frame"] == sum(p["bytes_loaded"] + p["bytes_stored"] for p in data["passes"]) > 0
     assert f"memory traffic per frame (tile model, docs/loadstore.md): {data['bytes_per_frame']} bytes" in text
-    assert data["passes"][-1]["load_store"] == {"out": {BACKBUFFER: {"point": "color0", "load": DONT_CARE, "store": STORE}}}
+    assert data["passes"][-1]["load_store"] == {  # post.present: the internal grade (post.grade), then the back buffer
+        "graded": {"post_graded": {"point": "color0", "load": DONT_CARE, "store": STORE}},
+        "out": {BACKBUFFER: {"point": "color0", "load": DONT_CARE, "store": STORE}},
+    }
     check = run("check", stage, "--profile", "iphone4s", "--pipeline", "forward")
     assert "glDiscardFramebufferEXT (GL_EXT_discard_framebuffer)" in check.splitlines()[1]
 

@@ -247,6 +247,32 @@ def _bloom_input(cfg: PostConfig) -> list[tuple[str, str, str]]:
     return [("u_bloom", bloom_name(0), "linear")] if cfg.bloom else []
 
 
+@dataclass(frozen=True)
+class PresentData:
+    """``post.present``'s data: the configuration and its draws.
+
+    ``grade``: the draw of every internal texel's grade into ``post_graded`` (combined,
+    ``post.grade = internal``), else ``None``; ``final``: the draw into the back buffer
+    (the four-texel grade of ``post.grade = backbuffer``, or the upsample of ``post_graded``).
+    """
+
+    cfg: PostConfig
+    grade: FullscreenDraw | None
+    final: FullscreenDraw
+
+
+GRADE_METHODS = ("auto", "internal", "backbuffer")
+
+
+def grade_method(setting: str, cfg: PostConfig) -> str:
+    """``post.grade`` resolved: ``auto`` is ``internal`` where ``post_graded`` is a float target,
+    ``backbuffer`` where it would be rgba8 (stored as ``sqrt(c)`` clipped to [0, 1], it would clip the
+    photo filter's values above 1 before the interpolation: up to 13/255 on ``lights_300`` under iphone4)."""
+    if setting == "auto":
+        return "backbuffer" if cfg.ldr_sqrt else "internal"
+    return setting
+
+
 class Present(Pass):
     name = "post.present"
     description = "Last post pass, internal size -> back buffer: (combined) bloom add, tone curve, photo filter; display gamma; upsample."
@@ -259,7 +285,16 @@ class Present(Pass):
             "Display encoding: 'srgb' for the sRGB curve, or a power-law gamma ('Light Pre Pass Renderer on iPhone' uses 2.0).",
             parse=parse_gamma,
         ),
-        Setting("post.combined", True, "true: bloom add, tone map, photo filter, gamma and upsample in one full-screen pass; false: bloom add, tone map and photo filter as separate passes with their own targets.", kind=bool),
+        Setting("post.combined", True, "true: bloom add, tone map, photo filter, gamma and upsample in post.present (post.grade says how); false: bloom add, tone map and photo filter as separate passes with their own targets.", kind=bool),
+        Setting(
+            "post.grade",
+            "auto",
+            "Where post.present grades (post.combined = true): internal (once per internal texel into post_graded, then one filtered tap per back-buffer pixel), "
+            "backbuffer (for each of the four internal texels under every back-buffer pixel, in one draw: no intermediate target, four times the grading), "
+            "auto (default: internal where post_graded is a half-float target, backbuffer on rgba8-only profiles such as iphone4, where it would clip "
+            "values above 1 before the interpolation). See docs/post.md.",
+            choices=GRADE_METHODS,
+        ),
         Setting("post.tonemap.curve", "none", "Tone curve: none (default; the exposed radiance clipped to [0, 1], as usdrecord writes Storm's picture) or filmic (Hable's curve; 'Light Pre Pass Renderer on iPhone').", choices=("none", "filmic")),
         Setting("post.tonemap.bias", 2.0, "Exposure bias of the filmic curve: ldr = f(bias * hdr) / f(11.2) (Hable uses 2); white is reached at hdr = 11.2 / bias.", kind=float, minimum=1e-3),
         Setting("post.photofilter.color", WARMING_85, "Photo filter colour 'r,g,b' in [0, 1] (default: Warming Filter (85), 236,138,0 / 255).", parse=parse_color),
@@ -268,26 +303,39 @@ class Present(Pass):
 
     def setup(self, builder, settings, profile):
         cfg = post_config(settings, profile)
-        defines = {"COMBINED": int(cfg.combined), "BLOOM": int(cfg.bloom), "LDR_SQRT": int(cfg.ldr_sqrt), "FILMIC": int(cfg.filmic)}
-        if cfg.combined:
-            inputs = [("u_scene", SCENE, "nearest"), *_bloom_input(cfg)]
-        else:  # sqrt-encoded rgba8: decoded per texel before the interpolation, so nearest taps
-            inputs = [("u_graded", GRADED, "nearest" if cfg.ldr_sqrt else "linear")]
-        return PostStepData(cfg, declare_fullscreen(builder, "present", BACKBUFFER, inputs=inputs, defines=defines))
+        defines = {"BLOOM": int(cfg.bloom), "LDR_SQRT": int(cfg.ldr_sqrt), "FILMIC": int(cfg.filmic), "DISPLAY_SQRT": int(settings["post.gamma"] == 2.0)}
+        # post_graded: sqrt-encoded rgba8 is decoded per texel before the interpolation, so nearest taps
+        graded = [("u_graded", GRADED, "nearest" if cfg.ldr_sqrt else "linear")]
+        if not cfg.combined:  # the separate chain's post.photofilter made post_graded
+            return PresentData(cfg, None, declare_fullscreen(builder, "present", BACKBUFFER, inputs=graded, defines={**defines, "COMBINED": 0}))
+        sources = [("u_scene", SCENE, "nearest"), *_bloom_input(cfg)]
+        if grade_method(settings["post.grade"], cfg) == "backbuffer":
+            return PresentData(cfg, None, declare_fullscreen(builder, "present", BACKBUFFER, inputs=sources, defines={**defines, "COMBINED": 1}))
+        inputs = tuple((sampler, builder.read(resource), filt) for sampler, resource, filt in sources)
+        builder.create(GRADED, cfg.ldr_format, Size.internal(), view=ldr_view)
+        builder.framebuffer("graded", color=[GRADED], overwrite=True, samples_after=True)  # sampled by the upsample below
+        builder.program("grade", "fullscreen", "grade", defines)
+        builder.framebuffer("out", color=[BACKBUFFER], overwrite=True)
+        builder.program("upsample", "fullscreen", "present", {**defines, "COMBINED": 0})
+        return PresentData(cfg, FullscreenDraw("graded", "grade", inputs), FullscreenDraw("out", "upsample", tuple(graded)))
 
     def execute(self, ctx, data):
         cfg = data.cfg
-        uniforms = {"u_gamma": gamma_uniform(ctx.settings["post.gamma"])}
-        if cfg.combined:
-            uniforms.update(
-                u_src_size=ctx.size(SCENE), u_scale=_scale(ctx), u_bias=ctx.settings["post.tonemap.bias"],
-                u_tint=ctx.settings["post.photofilter.color"], u_density=ctx.settings["post.photofilter.density"],
-            )
-            if cfg.bloom:
-                uniforms["u_bloom_scale"] = _bloom_scale(ctx, cfg)
+        display = {"u_gamma": gamma_uniform(ctx.settings["post.gamma"])}
+        if not cfg.combined:
+            data.final.run(ctx, u_src_size=ctx.size(GRADED), **display)
+            return
+        grade = {
+            "u_scale": _scale(ctx), "u_bias": ctx.settings["post.tonemap.bias"],
+            "u_tint": ctx.settings["post.photofilter.color"], "u_density": ctx.settings["post.photofilter.density"],
+        }
+        if cfg.bloom:
+            grade["u_bloom_scale"] = _bloom_scale(ctx, cfg)
+        if data.grade is None:  # post.grade = backbuffer
+            data.final.run(ctx, u_src_size=ctx.size(SCENE), **grade, **display)
         else:
-            uniforms["u_src_size"] = ctx.size(GRADED)
-        data.draw.run(ctx, **uniforms)
+            data.grade.run(ctx, **grade)
+            data.final.run(ctx, u_src_size=ctx.size(GRADED), **display)
 
 
 class SeparateStep(Pass):

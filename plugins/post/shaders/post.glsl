@@ -4,6 +4,19 @@
 #ifndef LDR_SQRT
 #define LDR_SQRT 0
 #endif
+#ifndef DISPLAY_SQRT
+#define DISPLAY_SQRT 0
+#endif
+
+// The display encode of post.gamma (color.glsl). DISPLAY_SQRT 1 (post.gamma = 2, the iOS profiles):
+// c^(1/2) as sqrt, the same curve without pow's exp2(log2) (about a quarter of an upsample's cost on llvmpipe).
+vec3 post_display_encode(vec3 c, float gamma) {
+#if DISPLAY_SQRT
+    return sqrt(saturate(c));
+#else
+    return display_encode(c, gamma);
+#endif
+}
 
 // Bright-pass weight: the part of c above the luminance threshold, hue kept.
 vec3 bright_part(vec3 c, float threshold) {

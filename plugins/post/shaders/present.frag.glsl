@@ -1,28 +1,20 @@
-// present.frag.glsl: the last post pass, internal size -> back buffer.
-//   COMBINED 1: per texel of the 2x2 bilinear footprint of the scene target, exposed radiance
-//     + intensity * bloom -> filmic tone map -> photo filter; the four results are interpolated
-//     bilinearly, then display-encoded. Grading each texel before the interpolation is what the
-//     separate chain does (its passes run at the internal size), so the two agree.
-//   COMBINED 0: the graded target of the separate chain, bilinear, display-encoded; with LDR_SQRT
-//     (rgba8, sqrt-encoded) the four texels are decoded before the interpolation, as above.
-#include "post.glsl"
+// present.frag.glsl: the last post pass's draw into the back buffer, internal size -> back buffer.
+//   COMBINED 1 (post.grade = backbuffer): per texel of the 2x2 bilinear footprint of the scene
+//     target, exposed radiance + intensity * bloom -> filmic tone map -> photo filter; the four
+//     results are interpolated bilinearly, then display-encoded. Grading each texel before the
+//     interpolation is what the separate chain does (its passes run at the internal size), so the
+//     two agree.
+//   COMBINED 0: post_graded (the separate chain's, or post.grade = internal's draw), bilinear,
+//     display-encoded; with LDR_SQRT (rgba8, sqrt-encoded) the four texels are decoded before the
+//     interpolation, as above.
+#include "grade.glsl"
 
 VARYING vec2 v_uv;
 uniform float u_gamma;  // > 0: power law; <= 0: sRGB curve
 uniform vec2 u_src_size;  // the internal size: of the scene target, or of the graded target
 #if COMBINED
-uniform sampler2D u_scene;
-uniform float u_scale;  // decode * 2^post.exposure * the camera's exposure scale
-uniform float u_bias;
-uniform vec3 u_tint;
-uniform float u_density;
-#if BLOOM
-uniform sampler2D u_bloom;
-uniform float u_bloom_scale;  // intensity * decode of the bloom targets
-#endif
-
 vec3 grade(vec2 uv, vec3 bloom) {
-    return post_grade(TEXTURE2D(u_scene, uv).rgb * u_scale + bloom, u_bias, u_tint, u_density);
+    return grade_texel(uv, bloom);
 }
 #else
 uniform sampler2D u_graded;
@@ -35,8 +27,8 @@ vec3 grade(vec2 uv, vec3 bloom) {
 void main() {
 #if COMBINED || LDR_SQRT
     vec3 bloom = vec3(0.0);
-#if COMBINED && BLOOM
-    bloom = TEXTURE2D(u_bloom, v_uv).rgb * u_bloom_scale;
+#if COMBINED
+    bloom = bloom_term(v_uv);
 #endif
     vec2 lo, hi, f;
     bilinear_footprint(v_uv, u_src_size, lo, hi, f);
@@ -46,5 +38,5 @@ void main() {
 #else
     vec3 ldr = TEXTURE2D(u_graded, v_uv).rgb;
 #endif
-    FRAG_COLOR = vec4(display_encode(ldr, u_gamma), 1.0);
+    FRAG_COLOR = vec4(post_display_encode(ldr, u_gamma), 1.0);
 }
