@@ -136,10 +136,13 @@ def ramp(w=128, h=8, top=9.0):
 @pytest.mark.gl
 @pytest.mark.parametrize("curve", ["filmic", "none"])
 @pytest.mark.parametrize("profile", ["iphone4s", "desktop", "iphone4"])
-@pytest.mark.parametrize("combined", [True, False])
-def test_ramp_through_tonemap_photofilter_gamma_matches_twins(tmp_path, profile, combined, curve):
+@pytest.mark.parametrize("mode", ["internal", "backbuffer", "separate"])
+def test_ramp_through_tonemap_photofilter_gamma_matches_twins(tmp_path, profile, mode, curve):
+    """Each way of running the chain (post.grade's two methods, the separate passes) against the twins."""
     image = ramp()
-    settings = {"post.combined": str(combined), "post.bloom.intensity": "0", "post.exposure": "0.5", "post.tonemap.curve": curve,
+    combined = mode != "separate"
+    grade = {"post.grade": mode} if combined else {}
+    settings = {"post.combined": str(combined), **grade, "post.bloom.intensity": "0", "post.exposure": "0.5", "post.tonemap.curve": curve,
                 "post.photofilter.density": "0.6", "post.photofilter.color": "0.2,0.6,1.0"}
     session, graph, reads = run_image(tmp_path, image, profile, **settings)
     s = session.settings
@@ -234,16 +237,31 @@ def test_single_bright_pixel_blooms_into_a_symmetric_bounded_halo(tmp_path, filt
 @pytest.mark.gl
 @pytest.mark.parametrize("stage,pipeline", [("basic.usda", "forward"), ("basic.usda", "lpp"), ("lights_30.usda", "lpp")])
 def test_combined_and_separate_agree_on_sample_stages(tmp_path, stage, pipeline):
+    """The separate chain and both methods of post.grade, at iphone4s's upsample (360x300 -> 480x320)."""
     images = {}
-    for combined in (True, False):
-        out = tmp_path / f"{combined}.png"
-        result = passkit.render(str(ROOT / "stages" / stage), str(out), pipeline=pipeline, overrides={"post.combined": str(combined)})
+    for mode, overrides in (("separate", {"post.combined": "false"}), ("internal", {"post.grade": "internal"}), ("backbuffer", {"post.grade": "backbuffer"})):
+        out = tmp_path / f"{mode}.png"
+        result = passkit.render(str(ROOT / "stages" / stage), str(out), pipeline=pipeline, overrides=overrides)
         names = [p.name for p in result.graph.passes]
         assert names[-1] == "post.present" and "post.bloom" in names
-        assert ({"post.bloom_add", "post.tonemap", "post.photofilter"} <= set(names)) == (not combined)
-        images[combined] = read_image(str(out))[0]
-    assert images[True].max() > 0.3
-    assert np.abs(images[True] - images[False]).max() <= 1.0 / 255 + 1e-6
+        assert ({"post.bloom_add", "post.tonemap", "post.photofilter"} <= set(names)) == (mode == "separate")
+        assert ("post_graded" in result.graph.resources) == (mode != "backbuffer")
+        images[mode] = read_image(str(out))[0]
+    assert images["internal"].max() > 0.3
+    for a, b in (("internal", "backbuffer"), ("internal", "separate"), ("backbuffer", "separate")):
+        assert np.abs(images[a] - images[b]).max() <= 1.0 / 255 + 1e-6, (a, b)
+
+
+def test_grade_auto_grades_at_the_internal_size_where_post_graded_is_half_float():
+    """post.grade = auto: post.present creates post_graded (rgba16f) on iphone4s; on iphone4 (rgba8 only,
+    which would clip graded values above 1 before the interpolation) it grades under each back-buffer pixel."""
+    graph = Session(str(ROOT / "stages" / "basic.usda"), "iphone4s").compile()
+    assert graph.resources["post_graded"].decl.format == "rgba16f" and graph.resources["post_graded"].decl.size.kind == "internal"
+    present = next(p for p in graph.passes if p.name == "post.present")
+    assert set(present.programs) == {"grade", "upsample"} and set(present.framebuffers) == {"graded", "out"}
+    assert "post_graded" not in Session(str(ROOT / "stages" / "basic.usda"), "iphone4").compile().resources
+    graph = Session(str(ROOT / "stages" / "basic.usda"), "iphone4", overrides={"post.grade": "internal"}).compile()
+    assert graph.resources["post_graded"].decl.format == "rgba8"
 
 
 def test_iphone4_bloom_targets_are_range_encoded(tmp_path):
