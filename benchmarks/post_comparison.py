@@ -11,6 +11,8 @@ compare within one run).
 Variants, ``lpp`` under ``iphone4s`` (360x300 internal, 480x320 back buffer):
 
 * ``post.combined`` true vs false on ``stages/basic.usda`` and ``stages/lights_30.usda``;
+* ``post.grade = backbuffer`` (combined: the four texels under each back-buffer pixel graded) on
+  ``basic`` beside the default, ``internal`` (each internal texel graded once, then upsampled);
 * bloom blur taps ``nearest`` vs ``bilinear`` (the bilinear-tap trick), and bloom off;
 * the ``iphone4`` fallback (rgba8 range-encoded targets), combined.
 
@@ -57,6 +59,7 @@ def run(frames: int, warmup: int, log=print) -> dict:
         stem = stage.split(".")[0]
         for combined in ("true", "false"):
             measure(f"{stem} combined={combined}", stage, **{"post.combined": combined})
+    measure("basic grade=backbuffer", "basic.usda", **{"post.grade": "backbuffer"})
     for filt in ("nearest", "bilinear"):
         measure(f"basic bloom.filter={filt}", "basic.usda", **{"post.bloom.filter": filt})
     measure("basic bloom off", "basic.usda", **{"post.bloom.intensity": "0"})

@@ -174,6 +174,7 @@ POST_VARIANTS = {
     "basic combined=false": ("basic.usda", "iphone4s", {"post.combined": "false"}),
     "lights_30 combined=true": ("lights_30.usda", "iphone4s", {"post.combined": "true"}),
     "lights_30 combined=false": ("lights_30.usda", "iphone4s", {"post.combined": "false"}),
+    "basic grade=backbuffer": ("basic.usda", "iphone4s", {"post.grade": "backbuffer"}),
     "basic bloom.filter=nearest": ("basic.usda", "iphone4s", {"post.bloom.filter": "nearest"}),
     "basic bloom.filter=bilinear": ("basic.usda", "iphone4s", {"post.bloom.filter": "bilinear"}),
     "basic bloom off": ("basic.usda", "iphone4s", {"post.bloom.intensity": "0"}),
@@ -194,7 +195,7 @@ def check_post_comparison(data: dict, table: str) -> None:
         assert has_row(table, label, f"{res['frame_ms']:.2f}", f"{res['post_ms']:.2f}", f"{100 * res['post_share']:.1f} %")
     separate = set(variants["basic combined=false"]["passes_ms"])
     assert {"post.bloom_add", "post.tonemap", "post.photofilter", "post.present"} <= separate
-    for label in ("basic combined=true", "lights_30 combined=true", "basic iphone4 combined=true"):
+    for label in ("basic combined=true", "lights_30 combined=true", "basic grade=backbuffer", "basic iphone4 combined=true"):
         assert not {"post.bloom_add", "post.tonemap", "post.photofilter"} & set(variants[label]["passes_ms"])
     assert "post.bloom" not in variants["basic bloom off"]["passes_ms"]  # intensity 0: the graph culls the bloom
     for stem in ("basic", "lights_30"):
