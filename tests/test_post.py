@@ -310,3 +310,17 @@ def test_bad_post_settings_are_errors(tmp_path):
     for key, value in (("post.bloom.levels", "2"), ("post.photofilter.density", "1.5"), ("post.photofilter.color", "red"), ("post.combined", "maybe")):
         with pytest.raises(passkit.PasskitError, match=key.replace(".", r"\.")):
             Session(stage, overrides={key: value})
+
+
+def test_blur_taps_define_writes_the_float32_table_in_order():
+    """BLUR_TAPS (the blur's unrolled sum) holds gaussian_taps' rows as the float32 the uniform table held."""
+    from passkit_post import blur_taps_define
+
+    for sigma in (0.5, 2.0, 3.7):
+        for bilinear in (False, True):
+            taps = gaussian_taps(sigma, bilinear)
+            text = blur_taps_define(taps)
+            rows = [tuple(float(v) for v in item.split(",")) for item in text.replace("TAP(", "").split(")") if item.strip()]
+            assert len(rows) == len(taps) and text.count("TAP(") == len(taps)
+            np.testing.assert_array_equal(np.array(rows, np.float32), taps.astype(np.float32))
+    assert blur_taps_define(np.array([[-1.0, 0.25], [0.0, 0.5], [1.0, 0.25]])) == "TAP(-1.0, 0.25) TAP(0.0, 0.5) TAP(1.0, 0.25)"
