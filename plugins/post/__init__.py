@@ -16,8 +16,11 @@ filter at 0.25).
 ``post.present``
     The last pass, internal size -> back buffer. ``post.combined = true``
     (default): bloom add + tone curve + photo filter + display encode + bilinear
-    upsample, in one full-screen pass. ``false``: only the display encode and
-    the upsample of the separate chain's result.
+    upsample; ``post.grade`` says where the grade runs: ``internal`` (once per
+    internal texel into ``post_graded``, then one filtered tap per back-buffer
+    pixel; ``auto`` where ``post_graded`` is half-float) or ``backbuffer`` (the
+    four texels under each back-buffer pixel graded in one draw). ``false``: only
+    the display encode and the upsample of the separate chain's result.
 ``post.bloom_add``, ``post.tonemap``, ``post.photofilter``
     The separate chain (``post.combined = false``), each into its own target at
     the internal size; they declare nothing (and are culled) in combined mode.
