@@ -7,9 +7,10 @@ Passes, in dependency order (used by ``lpp`` and ``forward``):
     (side by side), culled per cascade, with constant and slope-scaled bias;
 ``csm.mask``
     screen-space deferred shadow mask at the internal size: position from
-    depth, cascade by view depth, 2x2 PCF compare (hardware or in the shader);
+    depth, cascade by view depth, 2x2 PCF compare (hardware or in the shader),
+    drawn inside the screen rectangle the scene's meshes can cover (:mod:`passkit_csm.coverage`);
 ``csm.blur``
-    separable, depth-aware Gaussian blur of the mask (``csm.blur``);
+    separable, depth-aware Gaussian blur of the mask (``csm.blur``), inside the same rectangle;
 ``csm.cascades``
     the cascade-index AOV (culled unless ``--aov shadow_cascades``).
 
@@ -31,13 +32,16 @@ from passkit.depth import projection_uniforms
 from passkit.resources import Size
 from passkit.shadows import ATLAS, LOOKUP, MASK, ShadowLookup, compare_mode, lookup_defines, shadow_light, shadows_enabled, storage
 
-from .cascades import Cascade, aabb_corners, casters_visible, fit_cascades
+from .cascades import Cascade, aabb_corners, casters_visible, fit_cascades, shared_basis
+from .coverage import NOTHING, covered_rect
 from .display import atlas_view
 
 SHADERS = Path(__file__).parent / "shaders"
 ATLAS_DEPTH, RAW_MASK, BLUR_TMP, CASCADES_AOV = "shadow_atlas_depth", "shadow_mask_raw", "shadow_mask_tmp", "shadow_cascades"
 #: frame data: this frame's list of :class:`~passkit_csm.cascades.Cascade` (fitted once, by csm.shadowmap)
 CASCADES = "csm.cascades"
+#: frame data: the pixel rectangle csm.mask drew (:func:`passkit_csm.coverage.covered_rect`); outside it the mask is NOTHING
+COVERED = "csm.covered"
 MAX_CASCADES = 4
 
 SETTINGS = (
@@ -114,6 +118,21 @@ class ShadowMapData:
     storage: str  # "depth" or "packed" (passkit.shadows.storage)
     casters: tuple = (None, [], None, None)  # (scene, casters, their AABB corners, mergeable) of the last scene
     fit: tuple = (None, [])  # (inputs key, cascades) of the last fit
+    lookup: tuple = (None, None, None)  # (cascades, receiver texels, ShadowLookup) of the last frame
+    plan: tuple = (None, None, [])  # (casters' scene, cascades, CascadeDraws of each) of the last frame
+
+
+@dataclass(frozen=True)
+class CascadeDraws:
+    """What one cascade draws: its cascade, its view-projection (world -> clip), the static casters it
+    sees (merged), whether it sees a moving rigid caster (the moving batch, all of them), and the
+    other casters it sees as a scene of their own (``None`` when none), drawn through their variants."""
+
+    cascade: Cascade
+    view_proj: np.ndarray
+    static: list
+    moving: bool
+    others: object
 
 
 class ShadowMapPass(ShadowPass):
@@ -160,6 +179,41 @@ class ShadowMapPass(ShadowPass):
             data.casters = (scene, meshes, aabb_corners(boxes[:, 0], boxes[:, 1]), np.array([mergeable(m) for m in meshes], bool))
         return data.casters[1], data.casters[2], data.casters[3]
 
+    @classmethod
+    def plan(cls, scene, cascades: list[Cascade], data: ShadowMapData) -> tuple[list[CascadeDraws], list]:
+        """Each cascade's :class:`CascadeDraws` (the cascades that see no caster left out) and the moving
+        rigid casters, kept while the scene and the fit are the same ones: a static frame culls once."""
+        casters, corners, merge = cls.casters(scene, data)
+        moving_mask = merge & np.array([m.animated for m in casters], bool)  # rigid and moving: their own batch, rewritten as they move
+        moving = [m for m, keep in zip(casters, moving_mask) if keep]
+        if data.plan[0] is not scene or data.plan[1] is not cascades:
+            draws, subsets = [], {}  # one scene per distinct list of other casters: the geometry's caches hold across cascades
+            for cascade in cascades:
+                seen = casters_visible(cascade, corners)
+                if not seen.any():
+                    continue
+                others = seen & ~merge
+                if others.any() and others.tobytes() not in subsets:
+                    subsets[others.tobytes()] = replace(scene, meshes=[m for m, keep in zip(casters, others) if keep])
+                draws.append(CascadeDraws(
+                    cascade, cascade.light_proj @ cascade.light_view, [m for m, keep in zip(casters, seen & merge & ~moving_mask) if keep],
+                    bool((moving_mask & seen).any()), subsets.get(others.tobytes()),
+                ))
+            data.plan = (scene, cascades, draws)
+        return data.plan[2], moving
+
+    @staticmethod
+    def lookup(ctx, scene, cascades: list[Cascade], data: ShadowMapData) -> ShadowLookup:
+        """This frame's :class:`~passkit.shadows.ShadowLookup`, made again only when the fit, the camera's view or the bias change."""
+        texels, view = ctx.settings["csm.bias.receiver"], scene.camera.view
+        old = data.lookup
+        if old[0] is not cascades or old[1] != texels or not np.array_equal(old[2].view, view):
+            data.lookup = (cascades, texels, ShadowLookup(
+                world_to_atlas=np.array([c.world_to_atlas for c in cascades]), far=np.array([c.far for c in cascades]),
+                receiver_bias=np.array([texels * c.texel / c.depth_range for c in cascades]), view=view, atlas_size=ctx.size(ATLAS),
+            ))
+        return data.lookup[2]
+
     def execute(self, ctx, data):
         scene = ctx.scene
         ctx.clear("atlas", color=LIT, depth=1.0)
@@ -167,38 +221,28 @@ class ShadowMapPass(ShadowPass):
             return
         cascades = self.fitted(ctx, scene, data)
         ctx.publish(CASCADES, cascades)
-        texels = ctx.settings["csm.bias.receiver"]
-        ctx.publish(LOOKUP, ShadowLookup(
-            world_to_atlas=np.array([c.world_to_atlas for c in cascades]), far=np.array([c.far for c in cascades]),
-            receiver_bias=np.array([texels * c.texel / c.depth_range for c in cascades]), view=scene.camera.view, atlas_size=ctx.size(ATLAS),
-        ))
+        ctx.publish(LOOKUP, self.lookup(ctx, scene, cascades, data))
         prog = ctx.program("depth")
         size = ctx.settings["csm.size"]
-        casters, corners, merge = self.casters(scene, data)
-        moving = merge & np.array([m.animated for m in casters], bool)  # rigid and moving: their own batch, rewritten as they move
+        draws, moving = self.plan(scene, cascades, data)
         depth_only = DrawState(depth_test="<", polygon_offset=(ctx.settings["csm.bias.slope"], ctx.settings["csm.bias.constant"]))
         ctx.state(depth_only)
-        for cascade in cascades:
-            seen = casters_visible(cascade, corners)
-            if not seen.any():
-                continue
-            ctx.use("atlas", viewport=(cascade.index * size, 0, size, size))
-            ctx.set_matrix(prog, "u_view_proj", cascade.light_proj @ cascade.light_view)
-            static = [m for m, keep in zip(casters, seen & merge & ~moving) if keep]
-            others = [m for m, keep in zip(casters, seen & ~merge) if keep]
-            with ctx.count(f"casters_{cascade.index}"):
-                if static or (moving & seen).any():  # one draw for every static caster the cascade sees, one for the moving ones
+        for d in draws:
+            ctx.use("atlas", viewport=(d.cascade.index * size, 0, size, size))
+            ctx.set_matrix(prog, "u_view_proj", d.view_proj)
+            with ctx.count(f"casters_{d.cascade.index}"):
+                if d.static or d.moving:  # one draw for every static caster the cascade sees, one for the moving ones
                     ctx.set_matrix(prog, "u_model", np.eye(4))
                     # merged casters are single-sided (mergeable): both faces cast, as in Storm's shadow pass, unless
                     # scene.cull_back_faces (docs/attributes.md "Back faces")
                     ctx.state(depth_only, cull="back" if ctx.geometry.cull_back_faces else None)
-                    if static:
-                        ctx.geometry.merged(static).draw(prog)
-                    if (moving & seen).any():  # all of them, so the batch is the same one each cascade and frame
-                        ctx.geometry.merged([m for m, keep in zip(casters, moving) if keep]).draw(prog)
+                    if d.static:
+                        ctx.geometry.merged(d.static).draw(prog)
+                    if d.moving:  # all of them, so the batch is the same one each cascade and frame
+                        ctx.geometry.merged(moving).draw(prog)
                     ctx.state(depth_only)
-                if others:  # skinned, instanced, double-sided, cut-out or partly blended casters, through their variants
-                    ctx.geometry.draw(prog, replace(scene, meshes=others), materials=False, view_proj=cascade.light_proj @ cascade.light_view)
+                if d.others is not None:  # skinned, instanced, double-sided, cut-out or partly blended casters, through their variants
+                    ctx.geometry.draw(prog, d.others, materials=False, view_proj=d.view_proj)
         ctx.use("atlas")  # the whole atlas again
 
 
@@ -227,6 +271,40 @@ class LookupData:
     hardware_compare: bool = False
 
 
+@dataclass
+class MaskData:
+    """``csm.mask``'s data: its draw, whether the atlas is compared in hardware, and caches over frames:
+    the scene's mesh box corners and the covered rectangle of the last frame."""
+
+    draw: FullscreenDraw
+    hardware_compare: bool = False
+    boxes: tuple = (None, None)  # (scene, (N, 8, 4) corners of its meshes' world boxes)
+    covered: tuple = (None, None, None)  # (the corners it was made from, view-projection bytes and size, rectangle)
+    coords: tuple = (None, None, None, None)  # (cascades, view, receiver texels, lookup uniforms)
+
+    def lookup(self, cascades: list[Cascade], view: np.ndarray, texels: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The mask's cascade uniforms, made again only when the fit, the view or the bias change: view space -> the
+        light basis (4, 4), and each cascade's scale and offset (MAX_CASCADES, 3; the offset's z less the receiver bias)."""
+        old = self.coords
+        if old[0] is not cascades or old[2] != texels or not np.array_equal(old[1], view):
+            basis, scale, offset = shared_basis(cascades)
+            offset[:, 2] -= [texels * c.texel / c.depth_range for c in cascades]  # the receiver bias, in atlas depth units
+            pad = np.zeros((MAX_CASCADES - len(cascades), 3))
+            self.coords = (cascades, np.array(view), texels, (basis @ np.linalg.inv(view), np.vstack([scale, pad]), np.vstack([offset, pad])))
+        return self.coords[3]
+
+    def rect(self, ctx, scene, size: tuple[int, int]) -> tuple[int, int, int, int]:
+        """:func:`~passkit_csm.coverage.covered_rect` of the scene's meshes for this frame's camera and the mask's ``size``."""
+        if self.boxes[0] is not scene:
+            bounds = np.array([m.world_bounds for m in scene.meshes], np.float64).reshape(-1, 2, 3)
+            self.boxes = (scene, aabb_corners(bounds[:, 0], bounds[:, 1]))
+        view_proj = np.asarray(ctx.camera().view_projection, np.float64)
+        key = (view_proj.tobytes(), tuple(size))
+        if self.covered[0] is not self.boxes[1] or self.covered[1] != key:
+            self.covered = (self.boxes[1], key, covered_rect(self.boxes[1], view_proj, size))
+        return self.covered[2]
+
+
 class MaskPass(ShadowPass):
     name = "csm.mask"
     description = "Deferred shadow mask: position from depth, cascade select, 2x2 PCF compare."
@@ -239,25 +317,25 @@ class MaskPass(ShadowPass):
         defines = {"MAX_CASCADES": MAX_CASCADES, "SCENE_DEPTH_PACKED": packed_scene, **lookup_defines(settings, profile, self.name)}
         draw = declare_fullscreen(
             builder, "shadow_mask", out, inputs=[depth, ("u_atlas", ATLAS, "compare" if hardware else "nearest")],
-            create={"format": "rgba8", "size": Size.internal(), "view": "mask"}, defines=defines, framebuffer="mask", program="mask", clear=LIT,
+            create={"format": "rgba8", "size": Size.internal(), "view": "mask"}, defines=defines, framebuffer="mask", program="mask", clear=NOTHING,
         )
-        return LookupData(draw, hardware)
+        builder.publish(COVERED)
+        return MaskData(draw, hardware)
 
     def execute(self, ctx, data):
         scene = ctx.scene
         cascades = ctx.consume(CASCADES)
         if cascades is None:  # no shadow light this frame: the mask stays lit
-            data.draw.target(ctx)
+            ctx.clear(data.draw.framebuffer, color=LIT)
             return
-        prog = data.draw.begin(ctx)
+        rect = data.rect(ctx, scene, ctx.size(RAW_MASK if ctx.settings["csm.blur"] else MASK))
+        ctx.publish(COVERED, rect)
+        prog = data.draw.begin(ctx)  # cleared to NOTHING: what the shader writes where no mesh can be
         set_cascade_lookup(ctx, prog, cascades)
-        inv_view = np.linalg.inv(scene.camera.view)
-        ctx.set_matrix(prog, "u_view_to_atlas", _padded([c.world_to_atlas @ inv_view for c in cascades], np.eye(4)))
-        texels = ctx.settings["csm.bias.receiver"]
-        ctx.uniforms(
-            prog, u_receiver_bias=_padded([texels * c.texel / c.depth_range for c in cascades]), u_atlas_size=ctx.size(ATLAS), u_depth_scale=scene.camera.far,
-        )
-        ctx.draw_fullscreen(prog)
+        view_to_light, scale, offset = data.lookup(cascades, scene.camera.view, ctx.settings["csm.bias.receiver"])
+        ctx.set_matrix(prog, "u_view_to_light", view_to_light)
+        ctx.uniforms(prog, u_cascade_scale=scale, u_cascade_offset=offset, u_atlas_size=ctx.size(ATLAS), u_depth_scale=scene.camera.far)
+        ctx.draw_fullscreen(prog, rect)
 
 
 class BlurPass(ShadowPass):
@@ -270,20 +348,24 @@ class BlurPass(ShadowPass):
         builder.read(RAW_MASK)
         builder.create(BLUR_TMP, "rgba8", Size.internal(), view="mask")
         builder.create(MASK, "rgba8", Size.internal(), view="mask")
-        builder.framebuffer("h", color=[BLUR_TMP], overwrite=True, samples_after=True)  # the vertical pass samples it
-        builder.framebuffer("v", color=[MASK], overwrite=True)
+        # both cleared to NOTHING and drawn inside the mask's covered rectangle: outside it every tap reads
+        # NOTHING (depth 0), and the blur of NOTHING over NOTHING is NOTHING
+        builder.framebuffer("h", color=[BLUR_TMP], clear=True, samples_after=True)  # the vertical pass samples it
+        builder.framebuffer("v", color=[MASK], clear=True)
+        builder.consume(COVERED)
         builder.program("blur", "fullscreen", "shadow_blur", {"BLUR_RADIUS": settings["csm.blur.radius"]})
         return None
 
     def execute(self, ctx, data):
         prog = ctx.program("blur")
         ctx.set(prog, "u_depth_tolerance", ctx.settings["csm.blur.depth_tolerance"])
+        rect = ctx.consume(COVERED)  # None (no shadow light): the whole mask
         mw, mh = ctx.size(MASK)
         for fb, source, step in (("h", RAW_MASK, (1.0 / mw, 0.0)), ("v", BLUR_TMP, (0.0, 1.0 / mh))):
-            ctx.use(fb)
+            ctx.clear(fb, color=NOTHING)
             ctx.bind(prog, "u_mask", source, 1, filter="nearest")
             ctx.set(prog, "u_step", step)
-            ctx.draw_fullscreen(prog)
+            ctx.draw_fullscreen(prog, rect)
 
 
 class CascadesAOV(ShadowPass):

@@ -115,6 +115,65 @@ def fit_cascades(
     return out
 
 
+def shared_basis(cascades: list[Cascade]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The cascades' atlas transforms as one light basis and a per-cascade scale and offset.
+
+    Every cascade of :func:`fit_cascades` looks along the same light basis, and its light
+    projection and atlas tile are per-axis scales and offsets, so
+    ``world_to_atlas[i] @ (x, 1) = scale[i] * (basis @ (x, 1))[:3] + offset[i]`` with
+    ``basis`` the light rotation (a (4, 4) affine, no translation), ``scale`` and ``offset``
+    (C, 3). The mask applies one matrix and then picks the cascade's scale and offset
+    (``shadow_mask.frag.glsl``). Raises ``ValueError`` for cascades of different bases.
+    """
+    rot = cascades[0].light_view[:3, :3]
+    basis = np.eye(4)
+    basis[:3, :3] = rot
+    scale, offset = [], []
+    for c in cascades:
+        proj = (c.atlas @ c.light_proj)[:3]
+        if not np.allclose(c.light_view[:3, :3], rot, atol=1e-12) or not np.allclose(proj[:, :3], np.diag(np.diag(proj[:, :3])), atol=1e-12):
+            raise ValueError("cascades do not share one light basis with axis-aligned projections")
+        full = c.world_to_atlas
+        scale.append(np.diag(proj[:, :3]))
+        offset.append(full[:3, 3])
+    return basis, np.array(scale), np.array(offset)
+
+
+def cascade_coords(view_points: np.ndarray, depth: np.ndarray, view_to_light: np.ndarray, scale: np.ndarray, offset: np.ndarray,
+                   far: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """numpy twin of the cascade pick in ``shadow_mask.frag.glsl``: atlas (u, v, depth) and cascade index per point.
+
+    ``view_points`` (N, 3) view-space positions at positive view depths ``depth`` (N,);
+    ``view_to_light`` the (4, 4) light basis after the inverse view; ``scale``, ``offset``
+    (C, 3) per cascade (:func:`shared_basis`; the offset's z already less the receiver
+    bias); ``far`` (C,) where each cascade ends. The cascade is the first with
+    ``depth < far``; index -1 (coordinates 0) where none is.
+    """
+    q = view_points @ view_to_light[:3, :3].T + view_to_light[:3, 3]
+    index = np.full(len(depth), -1)
+    for i in range(len(far) - 1, -1, -1):
+        index = np.where(depth < far[i], i, index)
+    picked = np.clip(index, 0, None)
+    coords = np.where((index >= 0)[:, None], q * scale[picked] + offset[picked], 0.0)
+    return coords, index
+
+
+def lit_in_tile(atlas_depth: np.ndarray, coords: np.ndarray, index: np.ndarray, count: int) -> np.ndarray:
+    """numpy twin of ``shadow_in_tile`` (``shadow_lookup.glsl``) after the mask's cascade pick: the lit fraction.
+
+    ``coords`` (N, 3) atlas (u, v, depth) and ``index`` (N,) from :func:`cascade_coords`; ``count``
+    cascades side by side in ``atlas_depth`` ((H, W), row 0 at v = 0). The 2x2 footprint is
+    kept inside the tile (u clamped to half a texel inside ``[i / count, (i + 1) / count]``);
+    1 beyond the cascade's depth (``depth >= 1``) and where no cascade holds the point (index -1).
+    """
+    h, w = atlas_depth.shape
+    lo = np.clip(index, 0, None) / count
+    u = np.clip(coords[:, 0], lo + 0.5 / w, lo + 1.0 / count - 0.5 / w)
+    v = np.clip(coords[:, 1], 0.5 / h, 1.0 - 0.5 / h)
+    lit = pcf_2x2(atlas_depth, np.stack([u, v], 1), coords[:, 2])
+    return np.where((index >= 0) & (coords[:, 2] < 1.0), lit, 1.0)
+
+
 def convex_hull_2d(points: np.ndarray) -> np.ndarray:
     """The convex hull (K, 2) of 2D ``points``, counter-clockwise, collinear points dropped (monotone chain)."""
     pts = sorted({(float(x), float(y)) for x, y in np.asarray(points, np.float64)})
