@@ -12,9 +12,8 @@ stand in a 28 x 24 grid in front of the camera, wholly in view; the other third,
 rocks behind it cast their shadows away from what it sees (the shadow map's per-cascade
 caster culling drops them too). Under ``desktop`` (1280x720, lpp, four 1024\\ :sup:`2`
 cascades), ``passkit.core.bench.bench`` times the frame with ``scene.frustum_culling``
-on, off, on with ``scene.cull_back_faces`` (the rocks are closed and single-sided) and on
-with ``scene.merge_static`` (the rocks merged per cell of a 4x4x4 grid: one draw per cell
-instead of one per rock), interleaved (A B C D D C B A) in one process, and the script records the meshes the frustum
+on, off and on with ``scene.cull_back_faces`` (the rocks are closed and single-sided),
+interleaved (A B C C B A) in one process, and the script records the meshes the frustum
 test keeps, the visible triangles and the cost per visible triangle (frame ms / visible
 triangles). Compare within one run.
 """
@@ -42,7 +41,6 @@ VARIANTS = {
     "culling on": {"scene.frustum_culling": True},
     "culling off": {"scene.frustum_culling": False},
     "culling on, back faces culled": {"scene.frustum_culling": True, "scene.cull_back_faces": True},
-    "culling on, static meshes merged": {"scene.frustum_culling": True, "scene.merge_static": True},
 }
 
 
@@ -139,7 +137,7 @@ def run(frames: int, warmup: int) -> dict:
         out["visible_meshes"], out["visible_triangles"] = visible_counts(stage, profile)
         out["outside_meshes"] = out["meshes"] + 1 - out["visible_meshes"]  # + the ground
         rounds: dict[str, list[dict]] = {label: [] for label in VARIANTS}
-        order = list(VARIANTS) + list(VARIANTS)[::-1]  # A B C D D C B A: drift falls on every variant alike
+        order = list(VARIANTS) + list(VARIANTS)[::-1]  # A B C C B A: drift falls on every variant alike
         for label in order:
             rounds[label].append(bench(str(stage), profile=profile, camera="/Cam", frames=frames, warmup=warmup, overrides=VARIANTS[label]))
     for label, results in rounds.items():

@@ -127,27 +127,3 @@ def test_outside_frustum_keeps_straddling_boxes_and_drops_outside_ones():
         [(-3.0, 0.8, -0.1), (-0.8, 3.0, 0.1)],  # across the corner x = -1, y = 1: kept
     ])
     assert outside_frustum(box_corners(boxes), np.eye(4)).tolist() == [False, False, True, True, True, False]
-
-
-@pytest.mark.gl
-@pytest.mark.parametrize("pipeline", ["lpp", "forward"])
-def test_merged_static_meshes_draw_what_each_mesh_draws(tmp_path, pipeline):
-    """``scene.merge_static``: the static opaque cubes and the ground in fewer world-space meshes, culled per cell."""
-    stage = culling_stage(tmp_path / "culling.usda")
-    profile = tiny_profile(tmp_path, W, H, inherits="iphone4s")
-    images, counts = {}, {}
-    for merge in (False, True):
-        session = Session(str(stage), str(profile), pipeline, camera="/Cam", overrides={"scene.merge_static": merge})
-        graph = session.compile()
-        session.prepare(graph)
-        try:
-            scene = session.scene_at(session.default_time())
-            session.draw(graph, scene)
-            images[merge] = np.array(session.read(BACKBUFFER))
-            counts[merge] = len(session._geometry.surfaces(scene))
-        finally:
-            session.close()
-    assert counts[True] < len(scene.meshes)  # the static meshes were merged
-    diff = np.abs(images[True] - images[False]).max(axis=-1)
-    # the vertices are transformed on the CPU instead of the GPU: at most an edge pixel may differ
-    assert (diff > 1.5 / 255).mean() <= 1e-3 and images[True].std() > 0

@@ -161,7 +161,6 @@ class Session:
         self._resources = GraphResources(graph, self._device)
         self._geometry = SceneGeometry(
             self._device, cull_back_faces=bool(self.settings["scene.cull_back_faces"]), frustum_culling=bool(self.settings["scene.frustum_culling"]),
-            merge_static=bool(self.settings["scene.merge_static"]),
         )
 
     def camera_path(self, time: Usd.TimeCode) -> str | None:

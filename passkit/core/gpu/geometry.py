@@ -39,9 +39,9 @@ import numpy as np
 
 from passkit.core.gpu.device import Device
 from passkit.core.gpu.glext import set_texture_wrap
-from passkit.model import Material, Mesh, MeshPart, Scene, Texture, gl_matrix
+from passkit.model import Material, Mesh, Scene, Texture, gl_matrix
 from passkit.core.scene.sides import flips_back_normal, mesh_cull
-from passkit.core.scene.transforms import normal_matrices, normal_matrix
+from passkit.core.scene.transforms import normal_matrices
 from passkit.core.shader.variants import BASE, MATERIAL_UNIT_BASE, Variant, constant_uniforms, material_variant, palette_joints, variant_defines
 from passkit.errors import CapabilityError
 from passkit.core.scene.culling import box_corners, outside_frustum
@@ -412,14 +412,8 @@ class SceneGeometry:
     ``uploads`` counts the meshes uploaded since.
     """
 
-    def __init__(self, device: Device, cull_back_faces: bool = False, frustum_culling: bool = True, merge_static: bool = False):
+    def __init__(self, device: Device, cull_back_faces: bool = False, frustum_culling: bool = True):
         self.device = device
-        self.merge_static = merge_static  # scene.merge_static (passkit.core.scene.culling): see surfaces()
-        self._surfaces_key: tuple | None = None
-        self._surfaces_scene: Scene | None = None
-        self._surfaces: list[GpuMesh] = []
-        self._surfaces_merged: list[GpuMesh] = []
-        self._surfaces_corners = np.zeros((0, 8, 4))
         self.cull_back_faces = cull_back_faces  # scene.cull_back_faces (passkit.core.scene.sides)
         self.frustum_culling = frustum_culling  # scene.frustum_culling (passkit.core.scene.culling)
         self._resident: dict[tuple[str, int], GpuMesh] = {}
@@ -583,39 +577,6 @@ class SceneGeometry:
         outside = outside_frustum(self._corners, view_proj)
         return [gpu for gpu, out in zip(meshes, outside) if not out]
 
-    def surfaces(self, scene: Scene) -> list[GpuMesh]:
-        """``scene.merge_static``: the scene's meshes for the camera passes, static opaque ones merged.
-
-        Meshes :func:`mergeable_surface` holds (unskinned, single copy, not moved by the
-        scene sync, no per-vertex colours or tangents, not mirrored, no blended part) are
-        grouped by ``doubleSided``, texture coordinates and a cell of a
-        :data:`MERGE_GRID` cubed grid over their box centres, and each group becomes one
-        world-space mesh (:func:`merge_meshes`) with one part per material: one draw per
-        material and cell, culled by the cell's box. Rebuilt when the meshes or their
-        matrices change; the others are drawn as they are.
-        """
-        if scene is self._surfaces_scene:
-            return self._surfaces
-        meshes = self.by_material(scene)
-        static = [g.mesh for g in meshes if mergeable_surface(g.mesh)]
-        key = tuple((m.path, id(m.positions), m.world.tobytes()) for m in static)
-        if key != self._surfaces_key:
-            for gpu in self._surfaces_merged:
-                gpu.release()
-            groups: dict[tuple, list[Mesh]] = {}
-            if static:
-                centres = np.array([m.world_bounds for m in static]).reshape(-1, 2, 3).mean(axis=1)
-                lo, hi = centres.min(axis=0), centres.max(axis=0)
-                cells = np.clip(((centres - lo) / np.maximum(hi - lo, 1e-9) * MERGE_GRID).astype(int), 0, MERGE_GRID - 1)
-                for m, cell in zip(static, cells):
-                    groups.setdefault((m.double_sided, m.uvs is not None, *cell.tolist()), []).append(m)
-            self._surfaces_merged = [GpuMesh(self.device, merge_meshes(group, f"<merged {i}>")) for i, group in enumerate(groups.values())]
-            self._surfaces_key = key
-        self._surfaces = [g for g in meshes if not mergeable_surface(g.mesh)] + self._surfaces_merged
-        self._surfaces_corners = box_corners(np.array([g.mesh.world_bounds for g in self._surfaces]).reshape(-1, 2, 3))
-        self._surfaces_scene = scene
-        return self._surfaces
-
     def free_units(self, program: moderngl.Program) -> int:
         """Texture units a material may use in ``program``: the profile's, less the pass's own samplers."""
         own = sum(u.array_length for name, u in self.cache.uniforms(program).items()
@@ -640,12 +601,7 @@ class SceneGeometry:
         """
         if not self.frustum_culling:
             view_proj = None
-        if self.merge_static and scene is self._frame_scene:  # a subset (one pass's casters) draws its meshes as they are
-            meshes = self.surfaces(scene)
-            if view_proj is not None:
-                meshes = [gpu for gpu, out in zip(meshes, outside_frustum(self._surfaces_corners, view_proj)) if not out]
-        else:
-            meshes = self.by_material(scene) if view_proj is None else self.visible(scene, view_proj)
+        meshes = self.by_material(scene) if view_proj is None else self.visible(scene, view_proj)
         return self._draw(program, [(gpu, None) for gpu in meshes], "surface" if materials else "clip", False, view_proj)
 
     def draw_blended(self, program: moderngl.Program, scene: Scene, view: np.ndarray, view_proj: np.ndarray, before=None) -> int:
@@ -805,38 +761,6 @@ class SceneGeometry:
                 sampler.value = tuple(used) if sampler.array_length > 1 else used[0]
         if variant.st_rows and "u_mat_st" in uniforms:
             uniforms["u_mat_st"].write(variant.st_rows)
-
-
-#: ``scene.merge_static``: cells per axis of the grid whose cells are merged into one mesh each
-MERGE_GRID = 4
-
-
-def mergeable_surface(m: Mesh) -> bool:
-    """Whether a camera pass may draw ``m`` merged into a world-space mesh (:meth:`SceneGeometry.surfaces`)."""
-    return (m.skin is None and m.instances is None and not m.animated and m.colors is None and m.tangents is None
-            and not _mirrored(m) and bool(m.parts) and not any(p.material.blended for p in m.parts))
-
-
-def merge_meshes(meshes: list[Mesh], path: str) -> Mesh:
-    """``meshes`` (all :func:`mergeable_surface`, alike in ``double_sided`` and texture coordinates) as one world-space mesh,
-    one part per material (in order of first use), world matrix the identity."""
-    positions = _world_positions(meshes)
-    normals = []
-    for m in meshes:
-        n = m.normals.astype(np.float64) @ normal_matrix(m.world).T
-        normals.append(n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-20))
-    uvs = np.concatenate([m.uvs for m in meshes]).astype(np.float32) if meshes[0].uvs is not None else None
-    parts: dict[int, tuple[Material, list[np.ndarray]]] = {}
-    base = 0
-    for m in meshes:
-        for part in m.parts:
-            parts.setdefault(id(part.material), (part.material, []))[1].append(part.indices.astype(np.uint32) + base)
-        base += len(m.positions)
-    return Mesh(
-        path, positions, np.concatenate(normals).astype(np.float32), np.arange(len(positions), dtype=np.int32),
-        [MeshPart(np.concatenate(ix).reshape(-1, 3), mat) for mat, ix in parts.values()], np.eye(4), uvs=uvs,
-        double_sided=meshes[0].double_sided,
-    )
 
 
 def _world_positions(meshes: list[Mesh]) -> np.ndarray:

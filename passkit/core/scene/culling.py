@@ -22,14 +22,6 @@ SETTINGS = (
         "false: every mesh is drawn (shadow casters are culled per cascade either way).",
         kind=bool,
     ),
-    Setting(
-        "scene.merge_static",
-        False,
-        "Draw the static opaque meshes of the camera passes merged into world-space meshes, one per material and cell of a "
-        "4x4x4 grid over them (fewer draw calls, each culled by its cell's box). false (default): one draw per mesh and part, "
-        "pixel for pixel what a per-mesh draw gives (merging transforms vertices on the CPU, so an edge pixel may differ).",
-        kind=bool,
-    ),
 )
 
 
