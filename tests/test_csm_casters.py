@@ -80,3 +80,22 @@ def test_culled_casters_change_no_pixel_of_the_mask(monkeypatch):
     assert (culled[..., 0] < 0.5).mean() > 0.05  # there are shadows to lose
     assert sum(culled_counts.values()) < 0.8 * sum(square_counts.values())  # measured 0.64 on this stage
     assert all(culled_counts[k] <= square_counts[k] for k in square_counts)
+
+
+def test_visibility_is_kept_per_caster_object_and_fit():
+    """A caster object seen before keeps its answer while the fit holds; a new object (a moved caster) is tested."""
+    from passkit_csm import ShadowMapData, ShadowMapPass
+
+    tri = convex_hull_2d(np.array([[-0.8, -0.8], [0.8, -0.8], [-0.8, 0.8]]))
+    cascades = [cascade(tri), cascade(None)]
+    a, b, moved_b = object(), object(), object()
+    inside, outside = box_corners((-0.5, -0.5), (-0.3, -0.3)), box_corners((0.5, 0.5), (0.7, 0.7))
+    data = ShadowMapData("depth")
+    first = ShadowMapPass.visibility(cascades, [a, b], np.concatenate([inside, outside]), data)
+    assert first.tolist() == [[True, False], [True, True]]
+    # b moves into the outline as a new object; a's stale corners are not looked at again (they are kept per object)
+    second = ShadowMapPass.visibility(cascades, [a, moved_b], np.concatenate([outside, inside]), data)
+    assert second.tolist() == [[True, True], [True, True]]
+    # a new fit tests every caster again
+    third = ShadowMapPass.visibility([cascade(tri), cascade(None)], [a, moved_b], np.concatenate([outside, inside]), data)
+    assert third.tolist() == [[False, True], [True, True]]

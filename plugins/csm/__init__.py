@@ -120,6 +120,7 @@ class ShadowMapData:
     fit: tuple = (None, [])  # (inputs key, cascades) of the last fit
     lookup: tuple = (None, None, None)  # (cascades, receiver texels, ShadowLookup) of the last frame
     plan: tuple = (None, None, [])  # (casters' scene, cascades, CascadeDraws of each) of the last frame
+    seen: tuple = (None, {})  # (cascades, {id(caster): (caster, which cascades see it)}): ShadowMapPass.visibility
 
 
 @dataclass(frozen=True)
@@ -188,8 +189,8 @@ class ShadowMapPass(ShadowPass):
         moving = [m for m, keep in zip(casters, moving_mask) if keep]
         if data.plan[0] is not scene or data.plan[1] is not cascades:
             draws, subsets = [], {}  # one scene per distinct list of other casters: the geometry's caches hold across cascades
-            for cascade in cascades:
-                seen = casters_visible(cascade, corners)
+            visible = cls.visibility(cascades, casters, corners, data)
+            for cascade, seen in zip(cascades, visible):
                 if not seen.any():
                     continue
                 others = seen & ~merge
@@ -201,6 +202,21 @@ class ShadowMapPass(ShadowPass):
                 ))
             data.plan = (scene, cascades, draws)
         return data.plan[2], moving
+
+    @staticmethod
+    def visibility(cascades: list[Cascade], casters: list, corners: np.ndarray, data: ShadowMapData) -> np.ndarray:
+        """(cascades, casters) bool: which cascades see each caster (:func:`casters_visible`), tested once per
+        caster object and fit. A caster the sync left as it was (the same object: a static mesh) keeps its
+        answer while the fit holds; a moved or re-posed one is a new object and is tested again."""
+        known = data.seen[1] if data.seen[0] is cascades else {}
+        rows = [known.get(id(m)) for m in casters]
+        fresh = [i for i, (m, row) in enumerate(zip(casters, rows)) if row is None or row[0] is not m]
+        if fresh:
+            tested = np.array([casters_visible(c, corners[fresh]) for c in cascades]).reshape(len(cascades), len(fresh))
+            for j, i in enumerate(fresh):
+                rows[i] = (casters[i], tested[:, j])
+        data.seen = (cascades, {id(m): row for m, row in zip(casters, rows)})
+        return np.array([row[1] for row in rows], bool).reshape(len(casters), len(cascades)).T
 
     @staticmethod
     def lookup(ctx, scene, cascades: list[Cascade], data: ShadowMapData) -> ShadowLookup:
