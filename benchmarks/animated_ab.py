@@ -20,7 +20,6 @@ the first, then over rounds. Nothing is asserted; ``--save`` writes
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import statistics
@@ -30,26 +29,12 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from frame_ab import parse_variant, source_tree  # noqa: E402
-from report import ROOT, write_results  # noqa: E402
+from frame_ab import CHILD_PREAMBLE, emit, parse_variant, source_tree, variant_parser  # noqa: E402
 
-RESULTS = ROOT / "benchmarks" / "results"
-
-_CHILD = r"""
-import json, logging, statistics, sys, time
-import passkit
-assert passkit.__file__.startswith(sys.argv[4]), (passkit.__file__, sys.argv[4])
-logging.getLogger("passkit").setLevel(logging.ERROR)
+_CHILD = CHILD_PREAMBLE + r"""
 from pxr import Usd
-from passkit.core.renderer import Session
 from passkit.resources import BACKBUFFER
-scene, profile, overrides = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
-still = Session(scene, profile, None, None, overrides, None)
-still_graph = still.compile()
-still.prepare(still_graph)
-frame = still.scene_at(still.default_time())
-for _ in range(3):
-    still.draw(still_graph, frame)
+still, still_graph, frame = prepared(3)
 seq = Session(scene, profile, None, None, overrides, None)
 graph = seq.compile()
 seq.prepare(graph)
@@ -99,13 +84,7 @@ def run_child(path: Path, scene: str, profile: str, overrides: dict, cwd: str) -
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scene")
-    parser.add_argument("--profile", default="iphone4s")
-    parser.add_argument("--variant", action="append", required=True, help="LABEL[@REVISION][:KEY=VALUE,...]")
-    parser.add_argument("--rounds", type=int, default=4)
-    parser.add_argument("--save", action="store_true")
-    args = parser.parse_args()
+    args = variant_parser(__doc__.splitlines()[0], rounds=4).parse_args()
     variants = [parse_variant(v) for v in args.variant]
     scene = str(Path(args.scene).resolve())
     results: dict[str, list[dict]] = {label: [] for label, _, _ in variants}
@@ -132,11 +111,7 @@ def main() -> int:
         loads = ", ".join(f"{r['load']:.1f}" for r in results[label])
         lines.append(f"| {label} | {s['static_ms']:.2f} | {s['step_ms']:.2f} | {s['ratio']:.3f} ({rounds}) | {s['scene_at']:.2f} | "
                      f"{s['draw_extra']:.2f} | {s['read']:.2f} | {s['extra']:.2f} | {loads} |")
-    text = "\n".join(lines) + "\n"
-    if args.save:
-        write_results(RESULTS, "animated_ab", {"scene": args.scene, "profile": args.profile, "variants": args.variant, "summary": summary, "rounds": results}, lambda _: text)
-    else:
-        print(text)
+    emit(args.save, "animated_ab", {"scene": args.scene, "profile": args.profile, "variants": args.variant, "summary": summary, "rounds": results}, lines)
     return 0
 
 

@@ -38,19 +38,28 @@ RESULTS = ROOT / "benchmarks" / "results"
 # module name -> folder in a source tree (pyproject's package-dir)
 PACKAGES = {"passkit": "passkit", **{f"passkit_{p}": f"plugins/{p}" for p in ("csm", "forward", "lpp", "post", "shlight", "footik", "physics")}}
 
-_CHILD = r"""
-import json, sys, statistics, logging, resource
+#: the start of a variant's child script: the revision's passkit is the one imported; argv: scene, profile, overrides (JSON), tree
+CHILD_PREAMBLE = r"""
+import json, logging, resource, statistics, sys, time
 import passkit
 assert passkit.__file__.startswith(sys.argv[4]), (passkit.__file__, sys.argv[4])
 logging.getLogger("passkit").setLevel(logging.ERROR)
 from passkit.core.renderer import Session
 scene, profile, overrides = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
-session = Session(scene, profile, None, None, overrides, None)
-graph = session.compile()
-session.prepare(graph)
-frame = session.scene_at(session.default_time())
-for _ in range(5):
-    session.draw(graph, frame)
+
+
+def prepared(warmup):  # (session, graph, frame): the scene at its default time, compiled, allocated, drawn warmup times
+    session = Session(scene, profile, None, None, overrides, None)
+    graph = session.compile()
+    session.prepare(graph)
+    frame = session.scene_at(session.default_time())
+    for _ in range(warmup):
+        session.draw(graph, frame)
+    return session, graph, frame
+"""
+
+_CHILD = CHILD_PREAMBLE + r"""
+session, graph, frame = prepared(5)
 print("ready", flush=True)
 for line in sys.stdin:
     n = int(line)
@@ -106,14 +115,20 @@ def source_tree_links(root: Path, scratch: Path) -> Path:
     return links
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def variant_parser(description: str, rounds: int) -> argparse.ArgumentParser:
+    """The options every variant comparison takes: the scene, the profile, the variants, rounds, --save."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("scene")
     parser.add_argument("--profile", default="iphone4s")
     parser.add_argument("--variant", action="append", required=True, help="LABEL[@REVISION][:KEY=VALUE,...]")
-    parser.add_argument("--rounds", type=int, default=8)
-    parser.add_argument("--frames", type=int, default=10, help="frames per block")
+    parser.add_argument("--rounds", type=int, default=rounds)
     parser.add_argument("--save", action="store_true")
+    return parser
+
+
+def main() -> int:
+    parser = variant_parser(__doc__.splitlines()[0], rounds=8)
+    parser.add_argument("--frames", type=int, default=10, help="frames per block")
     args = parser.parse_args()
     variants = [parse_variant(v) for v in args.variant]
     results: dict[str, list[dict]] = {label: [] for label, _, _ in variants}
@@ -179,12 +194,17 @@ def main() -> int:
     row("Python and state calls (draws stubbed)", lambda s: s["python_ms"])
     for name in names:
         row(name, lambda s, name=name: s["passes_ms"].get(name, 0.0), lambda s, name=name: s["passes_cpu_ms"].get(name, 0.0))
+    emit(args.save, "frame_ab", {"scene": args.scene, "profile": args.profile, "variants": args.variant, "summary": summary, "blocks": results}, lines)
+    return 0
+
+
+def emit(save: bool, name: str, data: dict, lines: list[str]) -> None:
+    """The table ``lines``: printed, or with ``save`` written with ``data`` to ``benchmarks/results/<name>.{json,md}``."""
     text = "\n".join(lines) + "\n"
-    if args.save:
-        write_results(RESULTS, "frame_ab", {"scene": args.scene, "profile": args.profile, "variants": args.variant, "summary": summary, "blocks": results}, lambda _: text)
+    if save:
+        write_results(RESULTS, name, data, lambda _: text)
     else:
         print(text)
-    return 0
 
 
 if __name__ == "__main__":

@@ -412,3 +412,32 @@ def test_view_bench_quick(tmp_path):
     table = (tmp_path / "view_bench.md").read_text()
     assert has_row(table, "orbit, WebSocket client at 60 Hz", f"{orbit['fps']:.1f}", str(orbit["frames"]), str(orbit["requests"]), str(orbit["dropped"]))
     assert has_row(table, "play (walkers, foot IK)", f"{play['fps']:.1f}", str(play["frames"]))
+
+
+@pytest.mark.gl
+def test_frame_ab_compares_a_revision_and_settings_with_their_work():
+    """``frame_ab.py``: variants of one revision share its tree; every row has a value and a ratio per variant."""
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "frame_ab.py"), str(ROOT / "stages" / "basic.usda"), "--variant", "a",
+         "--variant", "b@HEAD", "--variant", "c@HEAD:post.bloom.intensity=0", "--rounds", "1", "--frames", "1"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in proc.stdout.splitlines() if line.startswith("| ") and "---" not in line}
+    assert len(rows["CPU work, all threads"]) == 3 * 2 + 3  # value and ratio per variant, then the CPU columns
+    assert float(rows["CPU work, all threads"][0]) > 0 and rows["CPU work, all threads"][1].strip() == "1.00"
+    assert "post.bloom" in rows and "lpp.lights" in rows
+
+
+@pytest.mark.gl
+@pytest.mark.slow
+def test_animated_ab_reports_the_ratio_and_the_cpu_beyond_a_static_frame():
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "animated_ab.py"), str(ROOT / "stages" / "footik_demo.usda"), "--variant", "a", "--rounds", "1"],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    row = next(line for line in proc.stdout.splitlines() if line.startswith("| a |")).split("|")[2:-1]
+    static_ms, step_ms, ratio = float(row[0]), float(row[1]), float(row[2].split()[0])
+    assert static_ms > 0 and step_ms > 0 and 0 < ratio < 1.5  # a step does at least a static frame's work, give or take noise
+    assert float(row[3]) > 0  # the foot IK modifier and the sync ran in every step
