@@ -14,6 +14,7 @@ import pytest
 
 from passkit.core.config.profile import ProfileRegistry
 from passkit.core.shader.dialect import load_program
+from passkit.model import frustum_matrix, ortho_matrix
 from passkit_lpp.volume import silhouette_clip, silhouette_polygon
 
 SHADERS = Path(__file__).resolve().parents[1] / "plugins" / "lpp" / "shaders"
@@ -21,12 +22,12 @@ W, H = 96, 64
 
 
 def perspective(fov_y_deg: float = 60.0, aspect: float = W / H, near: float = 0.1, far: float = 100.0) -> np.ndarray:
-    f = 1.0 / np.tan(np.radians(fov_y_deg) / 2.0)
-    return np.array([[f / aspect, 0, 0, 0], [0, f, 0, 0], [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)], [0, 0, -1, 0]])
+    top = near * np.tan(np.radians(fov_y_deg) / 2.0)
+    return frustum_matrix(-top * aspect, top * aspect, -top, top, near, far)
 
 
 def orthographic(half_w: float = 6.0, half_h: float = 4.0, near: float = 0.1, far: float = 100.0) -> np.ndarray:
-    return np.array([[1 / half_w, 0, 0, 0], [0, 1 / half_h, 0, 0], [0, 0, -2 / (far - near), -(far + near) / (far - near)], [0, 0, 0, 1]])
+    return ortho_matrix(-half_w, half_w, -half_h, half_h, near, far)
 
 
 #: (view-space centre, radius, projection): on the axis, off to the side, near the limit d = r + 2 near, orthographic

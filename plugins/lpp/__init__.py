@@ -289,8 +289,8 @@ class LightsPass(Pass):
         for prog in lighting:
             self._bind_gbuffer(ctx, cfg, prog, proj)
             ctx.set(prog, "u_inv_size", (1.0 / w, 1.0 / h))
-        mark = ctx.program("mark") if mode == "simple" else point  # the minimal shader, or (full) the lighting shader itself
-        for prog in lighting if mark is point else [*lighting, mark]:
+        programs = lighting + ([ctx.program("mark")] if mode == "simple" else [])
+        for prog in programs:
             ctx.set_matrix(prog, "u_view", view)
             ctx.set_matrix(prog, "u_proj", proj)
         radii = data[:, 3] * VOLUME_CIRCUMRADIUS
@@ -314,6 +314,7 @@ class LightsPass(Pass):
             with ctx.count("shaded_pixels"):
                 self._shape(ctx, "silhouette", shaped).draw(lighting[-1], outside)
             return
+        mark = programs[-1]  # the minimal shader (simple) or the lighting shader itself (full)
         for start in range(0, len(outside), STENCIL_BITS):
             self.outside(ctx, shape, mark, point, outside[start : start + STENCIL_BITS])
 

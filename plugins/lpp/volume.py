@@ -7,6 +7,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from passkit.model import basis_from_direction
+
 
 #: circumradius of the subdivision-1 volume with inradius 1 (its vertices lie this far out)
 VOLUME_CIRCUMRADIUS = 1.0705
@@ -86,10 +88,8 @@ def silhouette_clip(centre: np.ndarray, radius: float, proj: np.ndarray, corners
     d = float(np.linalg.norm(c))
     axis = np.array([0.0, 0.0, -1.0]) if ortho else c / d
     rho = radius if ortho else radius * d / np.sqrt(max(d * d - radius * radius, 1e-12))
-    helper = np.array([0.0, 1.0, 0.0]) if abs(axis[1]) < 0.99 else np.array([1.0, 0.0, 0.0])
-    u = np.cross(axis, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(axis, u)
+    x, y, _ = basis_from_direction(axis)
+    u, v = -x, -y  # the shader's frame: basis_from_direction's turned half a turn about the axis
     xy = np.asarray(corners, np.float64)[:, :2]
     points = c + rho * (xy[:, :1] * u + xy[:, 1:2] * v)
     clip = np.concatenate([points, np.ones((len(points), 1))], axis=1) @ proj.T

@@ -35,6 +35,7 @@ vec4 silhouette_vertex(vec3 c, float r, vec2 corner) {
     float d = length(c);
     vec3 axis = ortho ? vec3(0.0, 0.0, -1.0) : c / d;
     float rho = ortho ? r : r * d / sqrt(max(d * d - r * r, 1e-12));  // the tangent cone's radius at c
+    // the helper axis swaps from +Y to +X at |axis.y| 0.99, as passkit.basis_from_direction's (BASIS_HELPER_SWAP)
     vec3 u = normalize(cross(axis, abs(axis.y) < 0.99 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0)));
     vec3 v = cross(axis, u);
     vec4 clip = u_proj * vec4(c + rho * (corner.x * u + corner.y * v), 1.0);
