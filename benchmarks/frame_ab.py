@@ -40,7 +40,7 @@ PACKAGES = {"passkit": "passkit", **{f"passkit_{p}": f"plugins/{p}" for p in ("c
 
 #: the start of a variant's child script: the revision's passkit is the one imported; argv: scene, profile, overrides (JSON), tree
 CHILD_PREAMBLE = r"""
-import json, logging, resource, statistics, sys, time
+import json, logging, statistics, sys, time
 import passkit
 assert passkit.__file__.startswith(sys.argv[4]), (passkit.__file__, sys.argv[4])
 logging.getLogger("passkit").setLevel(logging.ERROR)
@@ -68,14 +68,13 @@ for line in sys.stdin:
         for name, ms in session.draw(graph, frame, timing="finish").passes.items():
             passes.setdefault(name, []).append(ms)
     frames, cpu = [], {}
-    start = resource.getrusage(resource.RUSAGE_SELF)
+    start = time.process_time()  # every thread, as passkit bench's work_ms
     for _ in range(n):
         rep = session.draw(graph, frame)
         frames.append(rep.frame_ms)
         for name, ms in getattr(rep, "passes_cpu", {}).items():
             cpu.setdefault(name, []).append(ms)
-    end = resource.getrusage(resource.RUSAGE_SELF)
-    work = (end.ru_utime + end.ru_stime - start.ru_utime - start.ru_stime) * 1000.0 / n
+    work = (time.process_time() - start) * 1000.0 / n
     from passkit.core.bench import _draws_stubbed
     with _draws_stubbed():
         python = [session.draw(graph, frame).cpu_ms for _ in range(n)]
